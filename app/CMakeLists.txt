@@ -1,0 +1,21 @@
+# ngarig_app: the command line (a library so tests can call it) and the `ngarig` executable.
+configure_file(src/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/version.h @ONLY)
+ngarig_module(ngarig_app
+  SOURCES
+    src/cli.cc
+  PUBLIC_LINKS
+    ngarig_firmware_iface
+    ngarig_acquisition
+    ngarig_calib
+    ngarig_reconstruction
+    ngarig_nga
+    ngarig_sim
+  PRIVATE_LINKS
+    CLI11::CLI11
+    spdlog::spdlog
+    nlohmann_json::nlohmann_json)
+target_include_directories(ngarig_app PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+add_executable(ngarig src/main.cc)
+target_link_libraries(ngarig PRIVATE ngarig_app ngarig_build_flags)
+set_target_properties(ngarig PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -1,0 +1,10 @@
+# ngarig_calib: camera model, board layouts, AprilTag detection, intrinsics/pose/axis calibration.
+# apriltag and Ceres are PRIVATE: no public header includes them.
+ngarig_module(ngarig_calib
+  SOURCES
+    src/camera.cc
+  PUBLIC_LINKS
+    Eigen3::Eigen
+    opencv_core
+  PRIVATE_LINKS
+    spdlog::spdlog)

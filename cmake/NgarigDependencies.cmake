@@ -1,0 +1,23 @@
+# Every dependency comes from a Debian package (scripts/setup installs them) and is
+# found through the package's own CMake config where it ships one.
+find_package(Threads REQUIRED)
+find_package(fmt CONFIG REQUIRED)
+find_package(spdlog CONFIG REQUIRED)
+find_package(nlohmann_json 3.10 CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+find_package(OpenCV 4.6 CONFIG REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
+find_package(apriltag CONFIG REQUIRED)
+find_package(CGAL 5.5 CONFIG REQUIRED)
+find_package(Ceres CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)
+find_package(yaml-cpp CONFIG REQUIRED)
+# libsocketcan ships only a pkg-config file.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)
+if(NGARIG_BUILD_TESTS)
+  find_package(GTest CONFIG REQUIRED)
+endif()
+if(NGARIG_BUILD_BENCHMARKS)
+  find_package(benchmark CONFIG REQUIRED)
+endif()

@@ -1,0 +1,21 @@
+# Test support library (test-only): temporary directories, seeds, data paths, a main.
+add_library(ngarig_test_support STATIC support/src/support.cc support/src/gtest_main.cc)
+target_include_directories(ngarig_test_support PUBLIC support/include)
+target_link_libraries(ngarig_test_support PUBLIC GTest::gtest PRIVATE ngarig_build_flags)
+target_compile_definitions(ngarig_test_support PRIVATE
+  NGARIG_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  NGARIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# One folder per module, mirroring the source tree.
+add_subdirectory(firmware_iface)
+add_subdirectory(calib)
+add_subdirectory(acquisition)
+add_subdirectory(planner)
+add_subdirectory(sim)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt)
+  add_subdirectory(vcan)
+endif()
+add_subdirectory(app)
+if(NGARIG_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,3 @@
+ngarig_add_gtest(acquisition_scan_options_test MODULE acquisition LABELS unit
+  SOURCES scan_options_test.cc
+  LINKS ngarig_acquisition)

@@ -1,0 +1,7 @@
+ngarig_add_gtest(app_cli_test MODULE app LABELS unit
+  SOURCES cli_test.cc
+  LINKS ngarig_app nlohmann_json::nlohmann_json)
+
+# The installed command itself: --help lists every subcommand of the documented interface.
+ngarig_add_script_test(app/ngarig_help_lists_subcommands LABELS integration
+  COMMAND ${CMAKE_COMMAND} -DNGARIG=$<TARGET_FILE:ngarig> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_help.cmake)

@@ -1,0 +1,114 @@
+#include "ngarig/sim/virtual_bus.h"
+
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "ngarig/firmware_iface/error.h"
+#include "ngarig/test/support.h"
+
+namespace ngarig::sim {
+namespace {
+
+using namespace std::chrono_literals;
+
+const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
+  std::string open;
+  for (auto& n : LiveVirtualChannels()) open += n + " ";
+  return open.empty() ? std::string() : "still open after the test: " + open;
+});
+
+fw::CanFrame Frame(uint32_t id, uint8_t b0 = 0) {
+  const uint8_t d[] = {b0, 2, 3};
+  return fw::CanFrame::Make(id, d);
+}
+
+TEST(VirtualBus, DeliversToEveryoneButTheSender) {
+  VirtualBus a("t1"), b("t1"), c("t1");
+  a.Send(Frame(0x123, 7));
+  auto fb = b.Receive(100ms);
+  auto fc = c.Receive(100ms);
+  ASSERT_TRUE(fb);
+  ASSERT_TRUE(fc);
+  EXPECT_EQ(*fb, Frame(0x123, 7));
+  EXPECT_EQ(*fc, Frame(0x123, 7));
+  EXPECT_GT(fb->timestamp.count(), 0);
+  EXPECT_FALSE(a.Receive(0ms));
+}
+
+TEST(VirtualBus, ChannelsAreSeparate) {
+  VirtualBus a("t-left"), b("t-right");
+  a.Send(Frame(0x100));
+  EXPECT_FALSE(b.Receive(10ms));
+}
+
+TEST(VirtualBus, FiltersAreAppliedByReceive) {
+  VirtualBus a("t2"), b("t2");
+  b.SetFilters({fw::CanFilter{0x580, 0x780}});  // SDO responses of any node
+  a.Send(Frame(0x181));
+  a.Send(Frame(0x582, 9));
+  auto f = b.Receive(100ms);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->id, 0x582u);
+  EXPECT_FALSE(b.Receive(0ms));
+}
+
+TEST(VirtualBus, ErrorFramesOnlyWhenTheirClassIsInTheMask) {
+  VirtualBus a("t3"), b("t3");
+  fw::CanFrame err;
+  err.error = true;
+  err.id = fw::CanErrorMask::kBusOff;
+  err.dlc = 8;
+  a.Send(err);
+  EXPECT_FALSE(b.Receive(10ms));
+  b.SetErrorMask(fw::CanErrorMask::kDefault);
+  a.Send(err);
+  auto f = b.Receive(100ms);
+  ASSERT_TRUE(f);
+  EXPECT_TRUE(f->error);
+}
+
+TEST(VirtualBus, BoundedQueueCountsOverruns) {
+  VirtualBusOptions o;
+  o.queue_capacity = 4;
+  VirtualBus a("t4"), b("t4", o);
+  for (int i = 0; i < 10; ++i) a.Send(Frame(0x200 + i));
+  EXPECT_EQ(b.queued(), 4u);
+  EXPECT_EQ(b.overruns(), 6u);
+  EXPECT_EQ(b.Receive(0ms)->id, 0x200u);  // oldest kept, newest dropped
+}
+
+TEST(VirtualBus, ReceiveTimesOutAndWakesOnSend) {
+  VirtualBus a("t5"), b("t5");
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_FALSE(b.Receive(20ms));
+  EXPECT_GE(std::chrono::steady_clock::now() - t0, 20ms);
+  std::thread sender([&] {
+    std::this_thread::sleep_for(5ms);
+    a.Send(Frame(0x300));
+  });
+  auto f = b.Receive(2s);
+  sender.join();
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->id, 0x300u);
+}
+
+TEST(VirtualBus, RegistryEmptiesWithTheLastParticipant) {
+  {
+    VirtualBus a("t6");
+    auto live = LiveVirtualChannels();
+    EXPECT_NE(std::find(live.begin(), live.end(), "t6"), live.end());
+  }
+  auto live = LiveVirtualChannels();
+  EXPECT_EQ(std::find(live.begin(), live.end(), "t6"), live.end());
+}
+
+TEST(VirtualBus, RejectsBadOptions) {
+  VirtualBusOptions o;
+  o.queue_capacity = 0;
+  EXPECT_THROW(VirtualBus("t7", o), fw::InputError);
+  EXPECT_THROW(VirtualBus(""), fw::InputError);
+}
+
+}  // namespace
+}  // namespace ngarig::sim
