@@ -3,6 +3,8 @@ configure_file(src/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/version.h 
 ngarig_module(ngarig_app
   SOURCES
     src/cli.cc
+    src/cmd_run.cc
+    src/cmd_planned.cc
   PUBLIC_LINKS
     ngarig_firmware_iface
     ngarig_acquisition
