@@ -20,6 +20,11 @@ option(NGARIG_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(NgarigWarnings)
 include(NgarigDependencies)
+if(NGARIG_FUZZ)
+  # Instrument all code for coverage-guided fuzzing (the fuzzer mains link -fsanitize=fuzzer).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Modules, in dependency order (see docs/architecture.md). Each folder defines
 # exactly one library target per module (planner has two: reconstruction and nga).

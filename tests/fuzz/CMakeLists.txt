@@ -3,13 +3,14 @@
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "NGARIG_FUZZ needs clang (cmake --preset fuzz)")
 endif()
+add_custom_target(ngarig_fuzzers)  # builds every fuzzer, nothing else
 function(ngarig_add_fuzzer name)
   cmake_parse_arguments(F "" "" "SOURCES;LINKS" ${ARGN})
   add_executable(fuzz_${name} ${F_SOURCES})
   target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(fuzz_${name} PRIVATE ${F_LINKS})
-  set_property(GLOBAL APPEND PROPERTY NGARIG_FUZZERS ${name})
+  add_dependencies(ngarig_fuzzers fuzz_${name})
 endfunction()
 
 ngarig_add_fuzzer(candump_line SOURCES candump_line_fuzz.cc LINKS ngarig_firmware_iface)
