@@ -30,8 +30,10 @@ std::optional<CanFrame> CanBus::Receive(std::chrono::nanoseconds timeout) {
     auto f = ReceiveRaw(std::max(left, std::chrono::nanoseconds{0}), &filtered);
     if (!f) return std::nullopt;
     if (filtered || Accept(*f)) return f;
+    // A rejected frame does not end the wait: with the time left (or none: poll once more)
+    // look at the next one, so Receive(0) still finds an accepted frame queued behind
+    // rejected ones. ReceiveRaw(0) returns nullopt once nothing is waiting.
     left = std::chrono::duration_cast<std::chrono::nanoseconds>(deadline - std::chrono::steady_clock::now());
-    if (left <= std::chrono::nanoseconds{0}) return std::nullopt;
   }
 }
 

@@ -83,6 +83,8 @@ std::chrono::nanoseconds ParseTimestamp(std::string_view tok, std::string_view l
   if (r1.ec != std::errc() || r1.ptr != s.data() + s.size() || r2.ec != std::errc() ||
       r2.ptr != u.data() + u.size() || sec < 0)
     Bad(line, "bad timestamp");
+  // Nanoseconds since the epoch in an int64 reach to 2262-04-11 (9223372036 s).
+  if (sec > 9223372035) Bad(line, "timestamp out of range (after the year 2262)");
   for (size_t i = u.size(); i < 9; ++i) frac *= 10;
   return std::chrono::seconds(sec) + std::chrono::nanoseconds(frac);
 }

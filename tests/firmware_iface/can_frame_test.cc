@@ -86,3 +86,15 @@ TEST(CanFrameText, ParsesRealDriveExcerpts) {
 
 }  // namespace
 }  // namespace ngarig::fw
+
+namespace ngarig::fw {
+namespace {
+
+// Found by the fuzzer: seconds past 2262 overflow the int64 nanosecond count.
+TEST(CanFrameText, RejectsTimestampsBeyondTheNanosecondRange) {
+  EXPECT_THROW(ParseCandumpLine("(9999999999.000000) can0 123#00"), InputError);
+  EXPECT_TRUE(ParseCandumpLine("(9000000000.000000) can0 123#00"));
+}
+
+}  // namespace
+}  // namespace ngarig::fw

@@ -53,6 +53,18 @@ TEST(VirtualBus, FiltersAreAppliedByReceive) {
   EXPECT_FALSE(b.Receive(0ms));
 }
 
+// Receive(0) must still find an accepted frame queued behind frames the filters reject.
+TEST(VirtualBus, PollingReceiveLooksPastRejectedFrames) {
+  VirtualBus a("t2b"), b("t2b");
+  b.SetFilters({fw::CanFilter{0x582, 0x7FF}});
+  a.Send(Frame(0x181));
+  a.Send(Frame(0x182));
+  a.Send(Frame(0x582, 4));
+  auto f = b.Receive(std::chrono::nanoseconds{0});
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->id, 0x582u);
+}
+
 TEST(VirtualBus, ErrorFramesOnlyWhenTheirClassIsInTheMask) {
   VirtualBus a("t3"), b("t3");
   fw::CanFrame err;
