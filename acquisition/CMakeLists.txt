@@ -2,9 +2,29 @@
 ngarig_module(ngarig_acquisition
   SOURCES
     src/scan_options.cc
+    src/frame_checks.cc
+    src/file_system.cc
+    src/session.cc
+    src/fake_stage.cc
+    src/test_camera.cc
+    src/recorded_camera.cc
+    src/v4l2_camera.cc
+    src/scan_controller.cc
+    src/turntable_stage.cc
+    src/scan_config.cc
   PUBLIC_LINKS
     ngarig_firmware_iface
     ngarig_calib
+    opencv_core
   PRIVATE_LINKS
     spdlog::spdlog
-    nlohmann_json::nlohmann_json)
+    nlohmann_json::nlohmann_json
+    opencv_imgproc
+    opencv_imgcodecs
+    opencv_videoio
+    yaml-cpp)
+
+# Google Benchmark programs (scan wall time on the simulated rig).
+if(NGARIG_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

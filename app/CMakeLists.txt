@@ -5,6 +5,13 @@ ngarig_module(ngarig_app
     src/cli.cc
     src/cmd_run.cc
     src/cmd_planned.cc
+    src/cmd_board.cc
+    src/cmd_sim_render.cc
+    src/cmd_scan.cc
+    src/cmd_drive.cc
+    src/cmd_sim.cc
+    src/cmd_plan.cc
+    src/cmd_reconstruct.cc
   PUBLIC_LINKS
     ngarig_firmware_iface
     ngarig_acquisition
@@ -15,7 +22,8 @@ ngarig_module(ngarig_app
   PRIVATE_LINKS
     CLI11::CLI11
     spdlog::spdlog
-    nlohmann_json::nlohmann_json)
+    nlohmann_json::nlohmann_json
+    ngarig_nga_render)
 target_include_directories(ngarig_app PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
 add_executable(ngarig src/main.cc)

@@ -3,8 +3,16 @@
 ngarig_module(ngarig_calib
   SOURCES
     src/camera.cc
+    src/board.cc
+    src/board_io.cc
+    src/board_draw.cc
   PUBLIC_LINKS
     Eigen3::Eigen
     opencv_core
   PRIVATE_LINKS
-    spdlog::spdlog)
+    spdlog::spdlog
+    apriltag::apriltag
+    opencv_imgproc
+    opencv_imgcodecs
+    nlohmann_json::nlohmann_json
+    yaml-cpp)

@@ -4,8 +4,22 @@ ngarig_module(ngarig_firmware_iface
   SOURCES
     src/can_frame.cc
     src/can_bus.cc
+    src/socketcan_bus.cc
+    src/candump_log.cc
+    src/canopen.cc
+    src/canopen_error.cc
+    src/sdo_client.cc
+    src/pdo.cc
+    src/cia402.cc
+    src/turntable.cc
   PUBLIC_LINKS
     Threads::Threads
   PRIVATE_LINKS
     spdlog::spdlog
+    fmt::fmt
     PkgConfig::SOCKETCAN)
+
+# Google Benchmark programs (CAN transport round trips).
+if(NGARIG_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -33,6 +33,8 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action);
 void RegisterPlanCommand(CLI::App& app, CommandAction& action);
 void RegisterExportCommand(CLI::App& app, CommandAction& action);
 void RegisterSimCommand(CLI::App& app, CommandAction& action);
+// `sim render` (cmd_sim_render.cc), added to the `sim` subcommand by RegisterSimCommand.
+void RegisterSimRenderSubcommand(CLI::App& sim, CommandAction& action);
 void RegisterDriveCommand(CLI::App& app, CommandAction& action);
 void RegisterBoardCommand(CLI::App& app, CommandAction& action);
 void RegisterServeCommand(CLI::App& app, CommandAction& action);

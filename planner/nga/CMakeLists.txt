@@ -1,8 +1,34 @@
-# ngarig_nga: mega-surfaces, facing couples, the quadratic criterion, positioning, confining.
+# ngarig_nga: mega-surfaces, facing couples, the quadratic criterion, positioning, confining, grasp
+# checks, axes.json (docs/nga.md). ngarig_nga_render: the plan's pictures (OpenCV, kept apart so the
+# planner itself needs only Eigen).
 ngarig_module(ngarig_nga
   SOURCES
     src/nga_options.cc
+    src/nga_prepare.cc
+    src/nga_surfaces.cc
+    src/nga_criterion.cc
+    src/nga_geometry.cc
+    src/nga_planner.cc
+    src/nga_json.cc
+    src/nga_shapes.cc
   PUBLIC_LINKS
     Eigen3::Eigen
+    ngarig_mesh
   PRIVATE_LINKS
-    spdlog::spdlog)
+    spdlog::spdlog
+    nlohmann_json::nlohmann_json)
+
+ngarig_module(ngarig_nga_render
+  SOURCES
+    src/nga_render.cc
+  PUBLIC_LINKS
+    ngarig_nga
+  PRIVATE_LINKS
+    opencv_core
+    opencv_imgproc
+    opencv_imgcodecs)
+
+# Google Benchmark programs (planner speed on 5k / 20k / 80k triangles).
+if(NGARIG_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

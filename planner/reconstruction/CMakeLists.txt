@@ -2,8 +2,35 @@
 ngarig_module(ngarig_reconstruction
   SOURCES
     src/reconstruction_options.cc
+    src/calibrated_view.cc
+    src/middlebury.cc
+    src/silhouette.cc
+    src/voxel_grid.cc
+    src/view_set.cc
+    src/visual_hull.cc
+    src/voxel_colouring.cc
+    src/marching_cubes.cc
+    src/voxel_surface.cc
+    src/convex_hull.cc
+    src/mesh_preview.cc
+    src/reconstruction_eval.cc
+    src/reconstruct.cc
+    src/reconstruction_io.cc
+    src/synthetic_scene.cc
   PUBLIC_LINKS
     ngarig_calib
+    ngarig_mesh
     Eigen3::Eigen
+    opencv_core
   PRIVATE_LINKS
-    spdlog::spdlog)
+    spdlog::spdlog
+    TBB::tbb
+    CGAL::CGAL
+    nlohmann_json::nlohmann_json
+    opencv_imgproc
+    opencv_imgcodecs
+    opencv_calib3d)
+
+if(NGARIG_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -33,7 +33,7 @@ TEST(Cli, BadUsageExitsTwo) {
 
 TEST(Cli, CommandsNotBuiltYetSaySoAndFail) {
   EXPECT_EQ(Ngarig({"calibrate", "somewhere"}), kExitJobFailed);
-  EXPECT_EQ(Ngarig({"drive", "--sim", "status"}), kExitJobFailed);
+  EXPECT_EQ(Ngarig({"serve", "--config", "rig.yaml"}), kExitJobFailed);
 }
 
 TEST(Cli, RunReportsEachStageHonestly) {

@@ -1,3 +1,24 @@
 ngarig_add_gtest(firmware_iface_can_frame_test MODULE firmware_iface LABELS unit
   SOURCES can_frame_test.cc
   LINKS ngarig_firmware_iface)
+ngarig_add_gtest(firmware_iface_socketcan_bus_test MODULE firmware_iface LABELS unit
+  SOURCES socketcan_bus_test.cc
+  LINKS ngarig_firmware_iface)
+ngarig_add_gtest(firmware_iface_candump_log_test MODULE firmware_iface LABELS unit
+  SOURCES candump_log_test.cc
+  LINKS ngarig_firmware_iface)
+# CANopen master and CiA 402 drive master, frame by frame against scripted peers.
+ngarig_add_gtest(firmware_iface_canopen_test MODULE firmware_iface LABELS unit
+  SOURCES canopen_test.cc sdo_client_test.cc cia402_test.cc
+  LINKS ngarig_firmware_iface)
+# The turntable contract against the simulated drive on the virtual bus (ManualClock: instant).
+ngarig_add_gtest(firmware_iface_turntable_sim_test MODULE firmware_iface LABELS integration
+  SOURCES turntable_sim_test.cc
+  LINKS ngarig_firmware_iface ngarig_sim)
+# The same contract over a vcan against `ngarig sim drive` as a separate process (label vcan:
+# tests/vcan/run-vcan-suite runs it; skipped without the interface).
+ngarig_add_gtest(firmware_iface_turntable_vcan_test MODULE vcan LABELS vcan TIMEOUT 600
+  SOURCES turntable_vcan_test.cc
+  LINKS ngarig_firmware_iface ngarig_sim)
+target_compile_definitions(firmware_iface_turntable_vcan_test PRIVATE NGARIG_BIN="$<TARGET_FILE:ngarig>")
+add_dependencies(firmware_iface_turntable_vcan_test ngarig)

@@ -1,3 +1,18 @@
 ngarig_add_gtest(planner_options_test MODULE planner LABELS unit
   SOURCES options_test.cc
   LINKS ngarig_reconstruction ngarig_nga)
+ngarig_add_gtest(planner_mesh_test MODULE planner LABELS unit
+  SOURCES mesh_test.cc
+  LINKS ngarig_mesh)
+ngarig_add_gtest(planner_nga_test MODULE planner LABELS unit
+  SOURCES nga_test.cc
+  LINKS ngarig_nga ngarig_nga_render nlohmann_json::nlohmann_json)
+ngarig_add_gtest(planner_nga_teapot_test MODULE planner LABELS unit
+  SOURCES nga_teapot_test.cc
+  LINKS ngarig_nga ngarig_nga_render ngarig_sim)
+ngarig_add_gtest(planner_reconstruction_test MODULE planner LABELS unit TIMEOUT 300
+  SOURCES reconstruction_test.cc
+  LINKS ngarig_reconstruction nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+ngarig_add_gtest(planner_nga_ycb_test MODULE planner LABELS unit
+  SOURCES nga_ycb_test.cc
+  LINKS ngarig_nga)

@@ -1,3 +1,16 @@
 ngarig_add_gtest(sim_virtual_bus_test MODULE sim LABELS unit
   SOURCES virtual_bus_test.cc
   LINKS ngarig_sim)
+ngarig_add_gtest(sim_virtual_bus_faults_test MODULE sim LABELS unit
+  SOURCES virtual_bus_faults_test.cc
+  LINKS ngarig_sim)
+ngarig_add_gtest(sim_virtual_bus_contract_test MODULE sim LABELS unit
+  SOURCES virtual_bus_contract_test.cc
+  LINKS ngarig_sim)
+ngarig_add_gtest(sim_drive_test MODULE sim LABELS unit
+  SOURCES sim_drive_test.cc
+  LINKS ngarig_sim)
+# The rendered rig (issue #4): teapot, renderer, ground truth, apriltag agreement, rig file, SimCamera, sessions.
+ngarig_add_gtest(sim_render_test MODULE sim LABELS unit TIMEOUT 600
+  SOURCES render_test.cc
+  LINKS ngarig_sim apriltag::apriltag opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)

@@ -4,3 +4,4 @@
 # create a vcan interface, or inside a throwaway QEMU VM with a Debian kernel that has CAN
 # (see docs/vcan.md). The interface is named by NGARIG_VCAN_IFACE (default vcan0).
 ngarig_add_gtest(vcan_raw_socket_test MODULE vcan LABELS vcan SOURCES raw_socket_test.cc)
+ngarig_add_gtest(vcan_socketcan_bus_test MODULE vcan LABELS vcan SOURCES socketcan_bus_test.cc LINKS ngarig_firmware_iface)

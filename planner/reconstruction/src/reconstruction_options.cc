@@ -1,15 +1,106 @@
 #include "ngarig/planner/reconstruction_options.h"
 
 #include <cmath>
+#include <sstream>
 
 namespace ngarig::planner {
+namespace {
+
+[[noreturn]] void Bad(const std::string& what) { throw InputError("reconstruction options: " + what); }
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+void Range(const char* name, double v, double lo, double hi, const char* unit = "") {
+  if (!(v >= lo && v <= hi) || !std::isfinite(v))
+    Bad(std::string(name) + " must be in [" + Num(lo) + ", " + Num(hi) + "]" + unit + ", got " + Num(v));
+}
+
+}  // namespace
+
+const char* SilhouetteMethodName(SilhouetteMethod m) {
+  switch (m) {
+    case SilhouetteMethod::kAuto: return "auto";
+    case SilhouetteMethod::kGiven: return "given";
+    case SilhouetteMethod::kBackground: return "background";
+    case SilhouetteMethod::kDarkThreshold: return "dark";
+    case SilhouetteMethod::kColourModel: return "colour-model";
+  }
+  return "?";
+}
+
+SilhouetteMethod SilhouetteMethodFromName(const std::string& name) {
+  for (auto m : {SilhouetteMethod::kAuto, SilhouetteMethod::kGiven, SilhouetteMethod::kBackground,
+                 SilhouetteMethod::kDarkThreshold, SilhouetteMethod::kColourModel})
+    if (name == SilhouetteMethodName(m)) return m;
+  throw InputError("unknown silhouette method '" + name + "': use auto, given, background, dark or colour-model");
+}
+
+const char* ConsistencyMeasureName(ConsistencyMeasure m) {
+  switch (m) {
+    case ConsistencyMeasure::kPixels: return "pixels";
+    case ConsistencyMeasure::kViewMeans: return "view-means";
+    case ConsistencyMeasure::kRobust: return "robust";
+  }
+  return "?";
+}
+
+ConsistencyMeasure ConsistencyMeasureFromName(const std::string& name) {
+  for (auto m : {ConsistencyMeasure::kPixels, ConsistencyMeasure::kViewMeans, ConsistencyMeasure::kRobust})
+    if (name == ConsistencyMeasureName(m)) return m;
+  throw InputError("unknown consistency measure '" + name + "': use pixels, view-means or robust");
+}
+
+const char* SurfaceMethodName(SurfaceMethod m) {
+  return m == SurfaceMethod::kMarchingCubes ? "marching-cubes" : "convex-hull";
+}
+
+SurfaceMethod SurfaceMethodFromName(const std::string& name) {
+  if (name == "marching-cubes" || name == "mc") return SurfaceMethod::kMarchingCubes;
+  if (name == "convex-hull" || name == "delaunay") return SurfaceMethod::kConvexHull;
+  throw InputError("unknown surface method '" + name + "': use marching-cubes or convex-hull");
+}
+
+void SilhouetteOptions::Check() const {
+  Range("silhouette.background_threshold", background_threshold, 1, 255, " levels");
+  Range("silhouette.shadow_min_ratio", shadow_min_ratio, 0, 1);
+  Range("silhouette.shadow_max_chroma", shadow_max_chroma, 0, 255, " levels");
+  Range("silhouette.dark_threshold", dark_threshold, 0, 1);
+  Range("silhouette.dark_dilate_px", dark_dilate_px, 0, 100, " px");
+  Range("silhouette.dark_erode_px", dark_erode_px, 0, 100, " px");
+  Range("silhouette.region_radius_m", region_radius_m, 0.001, 10, " m");
+  Range("silhouette.region_height_m", region_height_m, 0.001, 10, " m");
+  Range("silhouette.colour_model_min_probability", colour_model_min_probability, 0, 1);
+  Range("silhouette.open_px", open_px, 0, 50, " px");
+  Range("silhouette.close_px", close_px, 0, 50, " px");
+  Range("silhouette.min_blob_px", min_blob_px, 0, 1e7, " px");
+  Range("silhouette.max_hole_px", max_hole_px, 0, 1e7, " px");
+}
 
 void ReconstructionOptions::Check() const {
-  auto bad = [](const std::string& what) { throw InputError("reconstruction options: " + what); };
-  if (!(voxel_mm >= 0.1 && voxel_mm <= 100)) bad("voxel_mm must be in [0.1, 100] mm, got " + std::to_string(voxel_mm));
-  if (coarse_levels < 0 || coarse_levels > 8) bad("coarse_levels must be in 0..8");
-  if (!(threshold > 0) || !std::isfinite(threshold)) bad("threshold must be a positive number");
-  if (min_views < 1) bad("min_views must be at least 1");
+  if (!(voxel_mm >= 0.1 && voxel_mm <= 100))
+    Bad("voxel_mm must be in [0.1, 100] mm, got " + Num(voxel_mm) + (voxel_mm > 0 && voxel_mm < 0.1 ? " (metres? the option is in millimetres)" : ""));
+  if (coarse_levels < 0 || coarse_levels > 8) Bad("coarse_levels must be in 0..8, got " + std::to_string(coarse_levels));
+  if (!region.isEmpty() && !(region.sizes().array() > 0).all()) Bad("region must have a positive size on every axis");
+  Range("ground_margin_mm", ground_margin_mm, -100, 100, " mm");
+  if (min_views < 1) Bad("min_views must be at least 1, got " + std::to_string(min_views));
+  Range("min_view_fraction", min_view_fraction, 0, 1);
+  Range("bbox_margin_mm", bbox_margin_mm, 0, 1000, " mm");
+  if (!(threshold > 0) || !std::isfinite(threshold)) Bad("threshold must be a positive number (8-bit levels), got " + Num(threshold));
+  Range("adaptive_gain", adaptive_gain, 0, 10);
+  Range("max_view_angle_deg", max_view_angle_deg, 1, 90, " deg");
+  Range("min_support", min_support, 0, 1);
+  if (min_footprint_px < 1) Bad("min_footprint_px must be at least 1");
+  if (max_iterations < 1 || max_iterations > 100000) Bad("max_iterations must be in 1..100000");
+  Range("max_carved_fraction", max_carved_fraction, 0, 1);
+  Range("max_carve_depth_mm", max_carve_depth_mm, 0, 10000, " mm");
+  Range("close_radius_mm", close_radius_mm, 0, 1000, " mm");
+  Range("min_component_fraction", min_component_fraction, 0, 1);
+  if (threads < 0 || threads > 1024) Bad("threads must be in 0..1024 (0 = all cores)");
+  silhouette.Check();
 }
 
 }  // namespace ngarig::planner

@@ -1,24 +1,107 @@
 #pragma once
-// Options of the Natural Grasping Axis planner (paper section 2). Lengths in metres.
+// Options of the Natural Grasping Axis planner (paper section 2, docs/nga.md). Lengths in metres,
+// angles in degrees, areas in square metres. Every constant of the method is here.
+#include <Eigen/Core>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace ngarig::planner {
 
+// Bad planner options or an unusable input mesh (exit code 2 in the CLI). The message names what
+// was wrong and what to do.
 class NgaInputError : public std::invalid_argument {
  public:
   using std::invalid_argument::invalid_argument;
 };
 
 struct NgaOptions {
-  double parallelism_deg = 15.0;   // mega-surface growth: max angle to the region's mean normal
-  double pad_area_m2 = 0.02 * 0.02;  // mega-surface cap: one finger pad, about 20 mm x 20 mm
-  double friction = 0.5;           // Coulomb friction mu; alpha_max = atan(mu) by default
-  double max_opening_m = 0.25;     // d_max, the gripper's maximum opening
-  int axes = 6;                    // K, size of the ranked panel
-  double reducing_coefficient = 0.1;  // influence multiplier of couples that produced an axis
+  // ---- input checks and preparation -------------------------------------------------------
+  double max_object_extent_m = 2.0;   // larger bounding-box side: rejected (a mesh in millimetres?)
+  double min_object_extent_m = 0.002; // smaller largest side: rejected (a mesh in kilometres?)
+  // Edges longer than this are split (conforming bisection) before the mega-surfaces are grown, so
+  // large flat triangles (a 12-triangle box) become finger-sized pieces. 0 disables. Default 10 mm.
+  double max_edge_m = 0.01;
 
+  // ---- step 1: mega-surfaces ----------------------------------------------------------------
+  double parallelism_deg = 15.0;     // max angle of a triangle's normal to the region's mean normal
+  // Passes of 1-ring normal averaging (across edges sharper than parallelism_deg never) before the
+  // growth, so that scanned meshes' noisy normals do not break smooth surfaces into slivers. 0..10.
+  int normal_smoothing = 0;
+  double pad_area_m2 = 0.02 * 0.02;  // region area cap: one finger pad, about 20 mm x 20 mm
+  // Region size cap: triangle centroids within this distance of the seed's, so that on thin curved
+  // parts (a handle) regions stay finger-sized instead of growing into long strips. 0 (default):
+  // 1.2 * sqrt(pad_area_m2 / pi), 13.5 mm for the default pad (a 400 mm^2 disc has radius 11.3 mm).
+  double max_patch_radius_m = 0.0;
+  // Regions smaller than this fraction of pad_area_m2 left between full ones are merged into the
+  // most parallel neighbouring region (within parallelism_deg), if any. [0, 1).
+  double min_patch_fraction = 0.25;
+
+  // ---- step 2: facing couples (eq. 2) --------------------------------------------------------
+  double friction = 0.5;           // Coulomb friction mu of the finger pads
+  // alpha_max of eq. (2): couples with alpha_ij <= alpha_max face each other. <= 0 (default): the
+  // friction cone half-angle atan(mu) (26.57 deg at mu = 0.5), the antipodal condition.
+  double max_facing_deg = 0.0;
+  double max_opening_m = 0.25;     // d_max, the gripper's maximum opening: ||p_ij|| < d_max
+
+  // ---- step 3: the criterion (eq. 3) --------------------------------------------------------
+  // Relative eigen-gap (lambda2 - lambda1) / lambda3 of M below which u* is undetermined within a
+  // plane (single couple, sphere, flat plate): the axis is flagged ill_defined. [0, 1).
+  // Also: when the first solve's (lambda3 - lambda1) / lambda3 is below it, the object as a whole
+  // prefers no direction (sphere, cube) and every axis of the panel is flagged.
+  double ill_defined_gap = 0.1;
+
+  // ---- step 4: positioning ------------------------------------------------------------------
+  // A couple supports u* (is influent) when the angle between u* and its local grasping plane is at
+  // most this: |u*.d_ij| <= sin(influent_deg).
+  double influent_deg = 10.0;
+  // Midpoints of the influent couples, projected on the plane perpendicular to u*, are clustered
+  // on a grid of this cell size (connected occupied cells form one class).
+  double cluster_radius_m = 0.01;
+  // Classes holding less than this fraction of the direction's influent weight give no axis.
+  double min_class_fraction = 0.01;
+
+  // ---- step 6: iteration -------------------------------------------------------------------
+  int axes = 6;                       // K, the size of the ranked panel (1..100)
+  double reducing_coefficient = 0.1;  // zeta of the couples that produced an axis is multiplied by it
+  // Stop when the remaining weight sum(zeta w) / sum(w) falls below this. [0, 1).
+  double min_remaining_weight = 0.02;
+  int max_iterations = 0;             // criterion solves at most; 0: 4 * axes
+  // A new axis within this angle and distance of one already in the panel is a duplicate (its
+  // couples are still reduced).
+  double duplicate_angle_deg = 10.0;
+  double duplicate_distance_m = 0.01;
+  // Ranking: by score (the area that generated the axis, discounted by the influence already used
+  // by earlier axes), an ill-defined axis's score multiplied by this (its direction is only one
+  // choice within a plane). 1: ignore definiteness; 0: ill-defined axes last. [0, 1].
+  double ill_defined_rank_factor = 0.5;
+
+  // ---- step 7: grasp checks and frames ------------------------------------------------------
+  // Hand model: two box fingers. width along the axis u, thickness along the closing direction,
+  // length along the approach direction; the fingertip reaches tip_beyond past the contact line.
+  double finger_width_m = 0.02;
+  double finger_thickness_m = 0.01;
+  double finger_length_m = 0.05;
+  double finger_tip_beyond_m = 0.01;
+  double plate_clearance_m = 0.0;  // the hand must stay at z >= this above the plate top (z = 0)
+  // Grasp search: closing directions tried in the plane perpendicular to u (over 180 deg), and
+  // positions tried along the confined segment, nearest to the class centre first.
+  int closing_samples = 12;
+  int position_samples = 9;
+  // The robot's base frame: x_robot = robot_from_table * x_table (rigid, 4 x 4). Default identity.
+  Eigen::Matrix4d robot_from_table = Eigen::Matrix4d::Identity();
+
+  // alpha_max in radians (max_facing_deg, or atan(friction) when max_facing_deg <= 0).
+  double MaxFacingRad() const;
+  double FrictionConeRad() const;  // atan(friction)
+  // Throws NgaInputError naming the field and the accepted range.
   void Check() const;
 };
+
+// Sets the numeric option `name` (the field's name, as in axes.json's "options"; integers must be
+// whole numbers) without checking it (call Check()); throws NgaInputError naming the known options
+// for an unknown name. robot_from_table is set directly.
+void SetNgaOption(NgaOptions& options, const std::string& name, double value);
+std::vector<std::string> NgaOptionNames();
 
 }  // namespace ngarig::planner

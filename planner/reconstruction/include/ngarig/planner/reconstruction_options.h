@@ -1,22 +1,140 @@
 #pragma once
-// Options of the reconstruction (paper section 3: voxel colouring, coarse to fine).
+// Options of the reconstruction (paper section 3: silhouettes, voxels, the colour-consistency test of
+// eq. (4), coarse to fine as Fig. 11) and of the surface made from the voxels. docs/reconstruction.md.
+//
+// Units: lengths in metres, except the fields whose name ends in _mm (millimetres, as the CLI's
+// --voxel-mm) and _px (pixels). Colour levels are 8-bit (0..255).
+#include <Eigen/Geometry>
 #include <stdexcept>
 #include <string>
 
 namespace ngarig::planner {
 
+// Bad input or a bad option (exit code 2 in the CLI).
 class InputError : public std::invalid_argument {
  public:
   using std::invalid_argument::invalid_argument;
 };
 
-struct ReconstructionOptions {
-  double voxel_mm = 2.0;            // finest voxel edge, millimetres
-  int coarse_levels = 3;            // coarse-to-fine levels above the finest (each doubles the edge)
-  double threshold = 30.0;          // eq. (4): dR + dG + dB (std. dev. sum, 8-bit levels) below this is consistent
-  bool adaptive_threshold = false;  // scale the threshold with the footprint's texture
-  int min_views = 2;                // a voxel must be seen by at least this many views to be tested
+// How the silhouettes (object masks) are made.
+enum class SilhouetteMethod {
+  kAuto,           // kGiven when every view carries a mask, else kBackground when every view has a
+                   // background image, else kColourModel
+  kGiven,          // the views' own masks (CalibratedView::mask)
+  kBackground,     // difference from the empty-turntable image of the same pose, shadow-aware
+  kDarkThreshold,  // the Middlebury recipe: grey level above a threshold on a dark background, then
+                   // dilate and erode (dinoSparseRing/README.txt)
+  kColourModel,    // a colour model of plate and background learnt from pixels whose rays miss the
+                   // object's region (known geometry), then per-pixel classification
+};
+const char* SilhouetteMethodName(SilhouetteMethod m);  // "auto", "given", "background", "dark", "colour-model"
+SilhouetteMethod SilhouetteMethodFromName(const std::string& name);  // throws InputError listing the names
 
+struct SilhouetteOptions {
+  SilhouetteMethod method = SilhouetteMethod::kAuto;
+  // kBackground: a pixel is object when its colour differs from the background's by more than this
+  // (largest channel difference, 8-bit levels) and it is not a shadow.
+  double background_threshold = 28.0;
+  // kBackground: a pixel darker than the background by a common factor in [shadow_min_ratio, 1) with
+  // its chromaticity kept (within shadow_max_chroma levels) is a shadow on the plate, not object.
+  double shadow_min_ratio = 0.25;
+  double shadow_max_chroma = 10.0;
+  // kDarkThreshold (the Middlebury recipe): grey level (Matlab's rgb2gray) above this, 0..1.
+  double dark_threshold = 0.19;
+  int dark_dilate_px = 10;  // then dilate by this radius, pixels (disc)
+  int dark_erode_px = 7;    // then erode by this radius, pixels (disc)
+  // kColourModel: the object lies in the cylinder of this radius and height about the table's z axis;
+  // pixels whose ray misses it train the background colour model (metres).
+  double region_radius_m = 0.22;
+  double region_height_m = 0.35;
+  double colour_model_min_probability = 0.02;  // a colour seen less often than this in the background
+                                               // (fraction of the densest bin) is object
+  // Clean-up (every method except kDarkThreshold, which has its own): opening then closing with
+  // discs of these radii, pixels (0 = none).
+  int open_px = 1;
+  int close_px = 1;
+  int min_blob_px = 150;  // object blobs smaller than this are dropped, pixels
+  int max_hole_px = 60;   // holes smaller than this are filled, pixels; larger ones (the handle's) stay
+
+  void Check() const;  // throws InputError naming the field
+};
+
+// What eq. (4)'s standard deviations are taken over.
+enum class ConsistencyMeasure {
+  kPixels,     // the paper: every pixel of the voxel's footprint in every view that sees it (K pixels)
+  kViewMeans,  // each view's footprint mean colour (K views): texture inside one footprint does not count,
+               // only disagreement between the views
+  kRobust,     // as kViewMeans over the 75 % of the views closest to the median colour (a highlight or a
+               // texture edge seen by a few views does not count)
+};
+const char* ConsistencyMeasureName(ConsistencyMeasure m);                 // "pixels", "view-means", "robust"
+ConsistencyMeasure ConsistencyMeasureFromName(const std::string& name);   // throws InputError
+
+// How the voxels become a triangle mesh.
+enum class SurfaceMethod {
+  kMarchingCubes,  // marching cubes on the (slightly smoothed) occupancy: closed, 2-manifold, keeps holes
+  kConvexHull,     // the paper's Delaunay step: the convex hull of the surface voxels (fills the handle)
+};
+const char* SurfaceMethodName(SurfaceMethod m);                // "marching-cubes", "convex-hull"
+SurfaceMethod SurfaceMethodFromName(const std::string& name);  // throws InputError
+
+struct ReconstructionOptions {
+  // ---- volume -------------------------------------------------------------------------------
+  double voxel_mm = 2.0;            // finest voxel edge, millimetres
+  int coarse_levels = 3;            // coarse-to-fine levels above the finest (each doubles the edge);
+                                    // 0 = the plain single-resolution pass over the whole region
+  // The region searched for the object, metres, in the views' frame (table or world). Empty (the
+  // default): found from the cameras, the cube around the point nearest every optical axis that every
+  // view sees, clipped to z >= ground margin when ground_plane is set.
+  Eigen::AlignedBox3d region;
+  bool ground_plane = true;         // the object stands on the plate: voxels only above z = 0 + margin
+  double ground_margin_mm = 0.0;    // height of the first voxel layer's bottom above z = 0, millimetres
+  int min_views = 2;                // a voxel must lie in at least this many views' images to be kept, and
+                                    // be visible in at least this many to be colour-tested
+  double min_view_fraction = 0.5;   // ... and in the images of at least this fraction of the views (a voxel
+                                    // that few views can see is a ghost of the others' silhouettes)
+  double bbox_margin_mm = 4.0;      // padding around the visual hull's bounding box, millimetres
+
+  // ---- voxel colouring (eq. (4)) -------------------------------------------------------------
+  bool colouring = true;            // false: the visual hull only
+  // Defaults chosen on the simulated teapot (docs/reconstruction.md has the sweep): the paper's own
+  // measure (kPixels) fails on every texture edge and carving then tunnels into the object.
+  ConsistencyMeasure measure = ConsistencyMeasure::kViewMeans;
+  double threshold = 15.0;          // eq. (4): dR + dG + dB (std. dev. sum, 8-bit levels) below this is consistent
+  bool adaptive_threshold = false;  // scale the threshold with the footprint's texture (Slabaugh et al.):
+                                    // consistent when dR+dG+dB < threshold + adaptive_gain * mean per-view std
+  double adaptive_gain = 1.0;       // the texture term's weight, 0..10
+  // Compare brightness-normalised colours (each pixel scaled to the footprint's mean brightness per
+  // view) instead of raw RGB: on a turntable the light does not turn with the object, so a surface
+  // point's shading changes from view to view. false = the paper's test on raw RGB.
+  bool normalise_shading = true;
+  double max_view_angle_deg = 75;   // views seeing the surface more obliquely than this (from the voxels'
+                                    // normal) colour the voxel but are not tested (90 = every view): at
+                                    // grazing angles a footprint smears the texture and carving tunnels in
+  // An inconsistent voxel is carved only when at least this fraction of its tested 26-neighbours on
+  // the surface are inconsistent too (0 = the paper: carve every inconsistent voxel). Lone failures on
+  // the true surface (texture edges seen with parallax, highlights) then stay, and cannot open a hole
+  // that carving would deepen pass after pass. Default 0.5.
+  double min_support = 0.5;
+  int min_footprint_px = 2;         // fewer visible foreground pixels in all views together: not tested
+  int max_iterations = 60;          // carving passes (item buffers rebuilt after each)
+  double max_carved_fraction = 0.85;  // carving more of the visual hull than this is an error (threshold too low)
+  double max_carve_depth_mm = 0.0;  // never carve deeper than this below the visual hull (0 = no limit)
+  // After carving, a morphological closing with a ball of this radius (millimetres), kept inside the
+  // visual hull, fills the pits and tunnels narrower than the ball that lone failures of the test dig
+  // (texture edges, highlights); concavities wider than the ball stay. 0 = none.
+  double close_radius_mm = 4.0;
+
+  // ---- surface ------------------------------------------------------------------------------
+  SurfaceMethod surface = SurfaceMethod::kMarchingCubes;
+  bool smooth = true;               // smooth the occupancy (3x3x3 binomial) before marching cubes
+  double min_component_fraction = 0.05;  // 26-connected voxel components smaller than this fraction of the
+                                         // largest are dropped (floating voxels)
+
+  int threads = 0;                  // worker threads (0 = all cores)
+  SilhouetteOptions silhouette;
+
+  double voxel_m() const { return voxel_mm * 1e-3; }
   // Throws InputError naming the option.
   void Check() const;
 };

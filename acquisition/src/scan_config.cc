@@ -1,0 +1,141 @@
+#include "ngarig/acquisition/scan_config.h"
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <fstream>
+#include <functional>
+#include <map>
+#include <sstream>
+
+#include "ngarig/acquisition/errors.h"
+
+namespace ngarig::acq {
+
+namespace {
+
+using Setter = std::function<void(const YAML::Node&)>;
+
+template <class T>
+T As(const YAML::Node& n, const std::string& where, const char* type) {
+  if (!n.IsScalar()) throw InputError(fmt::format("{}: expected {}", where, type));
+  try {
+    return n.as<T>();
+  } catch (const YAML::Exception&) {
+    throw InputError(fmt::format("{}: expected {}, got '{}'", where, type, n.Scalar()));
+  }
+}
+
+// Applies `section` of the file with one setter per allowed key.
+void Section(const YAML::Node& root, const char* name, const std::string& source,
+             const std::map<std::string, std::function<void(const YAML::Node&, const std::string&)>>& keys) {
+  const YAML::Node s = root[name];
+  if (!s || s.IsNull()) return;
+  if (!s.IsMap()) throw InputError(fmt::format("{}: {}: expected a mapping of keys", source, name));
+  for (const auto& kv : s) {
+    const std::string key = kv.first.as<std::string>();
+    const std::string where = fmt::format("{}: {}.{}", source, name, key);
+    auto it = keys.find(key);
+    if (it == keys.end()) {
+      std::string known;
+      for (const auto& [k, f] : keys) known += (known.empty() ? "" : ", ") + k;
+      throw InputError(fmt::format("{}: unknown key (known: {})", where, known));
+    }
+    it->second(kv.second, where);
+  }
+}
+
+#define NG_INT(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<int>(n, w, "an integer"); }}
+#define NG_DBL(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<double>(n, w, "a number"); }}
+#define NG_BOOL(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<bool>(n, w, "true or false"); }}
+#define NG_STR(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<std::string>(n, w, "a string"); }}
+#define NG_OPT(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<double>(n, w, "a number"); }}
+#define NG_MS(field, key) {key, [&](const YAML::Node& n, const std::string& w) { o.field = std::chrono::milliseconds(As<int64_t>(n, w, "an integer (ms)")); }}
+
+}  // namespace
+
+ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(fmt::format("{}: not valid YAML: {}", source, e.what()));
+  }
+  ScanConfig c;
+  if (!root || root.IsNull()) return c;
+  if (!root.IsMap()) throw InputError(source + ": expected a mapping with sections scan, checks, camera, drive");
+  for (const auto& kv : root) {
+    const std::string k = kv.first.as<std::string>();
+    if (k != "scan" && k != "checks" && k != "camera" && k != "drive")
+      throw InputError(fmt::format("{}: {}: unknown section (known: scan, checks, camera, drive)", source, k));
+  }
+  {
+    ScanOptions& o = c.scan;
+    Section(root, "scan", source,
+            {NG_INT(steps), NG_DBL(step_deg), NG_DBL(extra_settle_ms), NG_INT(flush_frames), NG_INT(capture_retries),
+             NG_BOOL(background_pass), NG_DBL(move_timeout_s), NG_BOOL(return_to_zero), NG_DBL(position_tolerance_deg),
+             NG_DBL(poll_interval_ms),
+             {"homing", [&](const YAML::Node& n, const std::string& w) {
+                try {
+                  o.homing = ParseHoming(As<std::string>(n, w, "a string"));
+                } catch (const InputError& e) {
+                  throw InputError(w + ": " + e.what());
+                }
+              }}});
+  }
+  {
+    FrameCheckOptions& o = c.scan.checks;
+    Section(root, "checks", source,
+            {NG_BOOL(enabled), NG_DBL(black_mean_max), NG_DBL(black_p99_max), NG_DBL(saturated_level),
+             NG_DBL(saturated_fraction_max), NG_BOOL(frozen), NG_DBL(blur_ratio_min), NG_INT(blur_min_history)});
+  }
+  {
+    V4l2CameraOptions& o = c.camera;
+    Section(root, "camera", source,
+            {NG_STR(device), NG_INT(width_px), NG_INT(height_px), NG_STR(fourcc), NG_OPT(exposure), NG_OPT(gain),
+             NG_OPT(white_balance_k), NG_INT(buffer_size), NG_BOOL(require_locked)});
+  }
+  {
+    fw::TurntableOptions& o = c.drive;
+    Section(root, "drive", source,
+            {NG_INT(node_id),
+             {"motor_counts_per_rev", [&](const YAML::Node& n, const std::string& w) {
+                o.motor_counts_per_rev = As<uint32_t>(n, w, "a positive integer");
+              }},
+             NG_DBL(gear_ratio), NG_DBL(profile_velocity_deg_s), NG_DBL(profile_acceleration_deg_s2),
+             NG_DBL(profile_deceleration_deg_s2), NG_DBL(position_window_deg),
+             {"window_time_ms", [&](const YAML::Node& n, const std::string& w) {
+                o.window_time_ms = As<uint32_t>(n, w, "a non-negative integer (ms)");
+              }},
+             NG_MS(settle_timeout, "settle_timeout_ms"), NG_MS(homing_timeout, "homing_timeout_ms"),
+             NG_MS(heartbeat_period, "heartbeat_period_ms"), NG_INT(homing_method), NG_BOOL(use_pdo)});
+  }
+  // Check everything here so a bad file fails before any device is touched (out_dir comes later).
+  ScanOptions probe = c.scan;
+  if (probe.out_dir.empty()) probe.out_dir = "-";
+  try {
+    probe.Check();
+    c.camera.Check();
+    c.drive.Check();
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: {}", source, e.what()));
+  }
+  return c;
+}
+
+#undef NG_INT
+#undef NG_DBL
+#undef NG_BOOL
+#undef NG_STR
+#undef NG_OPT
+#undef NG_MS
+
+ScanConfig LoadScanConfig(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("cannot read the configuration file {}", path.string()));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ParseScanConfig(ss.str(), path.string());
+}
+
+}  // namespace ngarig::acq

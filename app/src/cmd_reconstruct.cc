@@ -1,0 +1,232 @@
+// ngarig reconstruct: silhouettes, visual hull (coarse to fine), voxel colouring and a hole-keeping
+// mesh (docs/reconstruction.md). Input: a session whose views carry their cameras (a calibrated scan,
+// `ngarig sim render --truth-cameras`, an imported data set), or a Middlebury par file (--middlebury).
+// Output: SESSION/reconstruction/{masks/, voxels.ply, mesh.ply, quality.json, pictures/}.
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <set>
+
+#include "command.h"
+#include "ngarig/acquisition/session.h"
+#include "ngarig/app/cli.h"
+#include "ngarig/planner/mesh_io.h"
+#include "ngarig/planner/middlebury.h"
+#include "ngarig/planner/reconstruction.h"
+#include "ngarig/planner/reconstruction_io.h"
+#include "ngarig/planner/silhouette.h"
+
+namespace ngarig::app {
+namespace {
+
+namespace fs = std::filesystem;
+using planner::CalibratedView;
+
+struct ReconstructArgs {
+  std::string session;
+  std::string middlebury;
+  std::string out;
+  std::string truth;
+  double voxel_mm = planner::ReconstructionOptions{}.voxel_mm;
+  double threshold = planner::ReconstructionOptions{}.threshold;
+  bool adaptive = false;
+  double adaptive_gain = planner::ReconstructionOptions{}.adaptive_gain;
+  std::string measure = planner::ConsistencyMeasureName(planner::ReconstructionOptions{}.measure);
+  double min_support = planner::ReconstructionOptions{}.min_support;
+  bool hull_only = false;
+  bool raw_shading = false;
+  std::string surface = "marching-cubes";
+  std::string silhouette = "auto";
+  int coarse_levels = planner::ReconstructionOptions{}.coarse_levels;
+  int min_views = planner::ReconstructionOptions{}.min_views;
+  int threads = 0;
+  bool no_pictures = false;
+  bool all_views = false;
+};
+
+// The session's views with their cameras and, when scanned, their background frames.
+std::vector<CalibratedView> SessionViews(const fs::path& dir, acq::Session& session) {
+  session = acq::LoadSession(dir);
+  std::vector<CalibratedView> views;
+  for (const auto& r : session.views) {
+    if (r.status != acq::ViewStatus::kOk) {
+      spdlog::warn("view {} failed during the scan ({}); reconstructing without it", r.index, r.error);
+      continue;
+    }
+    const std::string field = "session.json: views[" + std::to_string(r.index) + "]";
+    if (!r.camera || !r.camera->table_from_camera)
+      throw planner::InputError(field + " has no camera (K and table_from_camera): calibrate the session first "
+                                "(`ngarig calibrate SESSION`, issue #6), or render it with `ngarig sim render "
+                                "--truth-cameras`");
+    const auto& K = r.camera->K;
+    if (std::abs(K[1]) > 1e-9 || K[3] != 0 || K[6] != 0 || K[7] != 0 || K[8] != 1)
+      throw planner::InputError(field + ".camera.K must be [fx 0 cx, 0 fy cy, 0 0 1] (no skew)");
+    CalibratedView v;
+    v.name = fs::path(r.file).stem().string();
+    v.source = r.file;
+    v.camera.width_px = r.width_px;
+    v.camera.height_px = r.height_px;
+    v.camera.fx_px = K[0];
+    v.camera.cx_px = K[2];
+    v.camera.fy_px = K[4];
+    v.camera.cy_px = K[5];
+    const auto& d = r.camera->distortion;
+    for (std::size_t k = 5; k < d.size(); ++k)
+      if (d[k] != 0)
+        throw planner::InputError(field + ".camera.distortion: only k1 k2 p1 p2 k3 are supported (coefficient " +
+                                  std::to_string(k) + " is not zero)");
+    double* dst[5] = {&v.camera.k1, &v.camera.k2, &v.camera.p1, &v.camera.p2, &v.camera.k3};
+    for (std::size_t k = 0; k < d.size() && k < 5; ++k) *dst[k] = d[k];
+    const auto& p = *r.camera->table_from_camera;
+    Eigen::Matrix3d R;
+    R << p.R[0], p.R[1], p.R[2], p.R[3], p.R[4], p.R[5], p.R[6], p.R[7], p.R[8];
+    v.table_from_camera.linear() = R;
+    v.table_from_camera.translation() = Eigen::Vector3d(p.t[0], p.t[1], p.t[2]);
+    v.image = cv::imread(acq::ConfinedPath(dir, r.file, field + ".file").string(), cv::IMREAD_COLOR);
+    if (v.image.empty()) throw planner::InputError(field + ": cannot decode " + r.file);
+    if (const auto* bg = session.Find(acq::Pass::kBackground, r.index); bg && bg->status == acq::ViewStatus::kOk) {
+      v.background = cv::imread(acq::ConfinedPath(dir, bg->file, "background").string(), cv::IMREAD_COLOR);
+      if (v.background.empty()) throw planner::InputError("session.json: background view " + std::to_string(r.index) + ": cannot decode " + bg->file);
+    }
+    views.push_back(std::move(v));
+  }
+  if (views.empty()) throw planner::InputError(dir.string() + ": the session has no usable view");
+  return views;
+}
+
+// Middlebury: the views, and (when the data set lists them) only the views its authors found good
+// for silhouettes.
+std::vector<CalibratedView> MiddleburyViews(const fs::path& par, bool all_views) {
+  auto views = planner::LoadMiddlebury(par);
+  if (all_views) return views;
+  for (const auto& entry : fs::directory_iterator(par.parent_path())) {
+    const std::string name = entry.path().filename().string();
+    if (name.find("good_silhouette_images") == std::string::npos) continue;
+    std::ifstream in(entry.path());
+    std::set<std::string> good;
+    std::string s;
+    while (in >> s) good.insert(fs::path(s).stem().string());
+    std::vector<CalibratedView> kept;
+    for (auto& v : views)
+      if (good.count(v.name)) kept.push_back(std::move(v));
+      else spdlog::info("{}: not in {} (the data set's list of good silhouettes): left out", v.name, name);
+    return kept;
+  }
+  return views;
+}
+
+int RunReconstruct(const ReconstructArgs& a) {
+  if (a.session.empty() == a.middlebury.empty())
+    throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
+  planner::ReconstructionOptions o;
+  o.voxel_mm = a.voxel_mm;
+  o.threshold = a.threshold;
+  o.adaptive_threshold = a.adaptive;
+  o.adaptive_gain = a.adaptive_gain;
+  o.measure = planner::ConsistencyMeasureFromName(a.measure);
+  o.min_support = a.min_support;
+  o.colouring = !a.hull_only;
+  o.normalise_shading = !a.raw_shading;
+  o.surface = planner::SurfaceMethodFromName(a.surface);
+  o.silhouette.method = planner::SilhouetteMethodFromName(a.silhouette);
+  o.coarse_levels = a.coarse_levels;
+  o.min_views = a.min_views;
+  o.threads = a.threads;
+  std::vector<CalibratedView> views;
+  acq::Session session;
+  fs::path out;
+  if (!a.middlebury.empty()) {
+    if (a.out.empty()) throw std::invalid_argument("ngarig reconstruct --middlebury: give --out DIR for the results");
+    views = MiddleburyViews(a.middlebury, a.all_views);
+    o.ground_plane = false;  // the data set's world frame has no turntable plate
+    if (o.silhouette.method == planner::SilhouetteMethod::kAuto) o.silhouette.method = planner::SilhouetteMethod::kDarkThreshold;
+    out = a.out;
+  } else {
+    views = SessionViews(a.session, session);
+    out = a.out.empty() ? fs::path(a.session) / "reconstruction" : fs::path(a.out);
+  }
+  o.Check();
+  spdlog::info("reconstruct: {} views, {} mm voxels, silhouettes '{}', {}", views.size(), o.voxel_mm,
+               planner::SilhouetteMethodName(planner::ResolveSilhouetteMethod(views, o.silhouette.method)),
+               o.colouring ? "voxel colouring (threshold " + std::to_string(o.threshold) + ")" : "visual hull only");
+  const planner::ReconstructionResult r = planner::Reconstruct(views, o);
+
+  // Ground truth when there is one (a simulated session, or --truth).
+  fs::path truth = a.truth;
+  if (truth.empty() && !a.session.empty() && fs::exists(fs::path(a.session) / "ground_truth" / "object.ply"))
+    truth = fs::path(a.session) / "ground_truth" / "object.ply";
+  std::optional<planner::Evaluation> eval;
+  if (!truth.empty()) {
+    eval = planner::EvaluateAgainstTruth(r.mesh, planner::LoadMesh(truth));
+    spdlog::info("against the truth ({}): accuracy p90 {:.2f} mm, completeness (2 mm) {:.1f} %, volume IoU {:.3f}",
+                 truth.string(), eval->accuracy_p90_m * 1e3, eval->completeness * 100, eval->volume_iou);
+  }
+  planner::OutputOptions oo;
+  oo.pictures = !a.no_pictures;
+  planner::WriteReconstruction(out, r, views, o, oo, eval ? &*eval : nullptr);
+  if (!a.session.empty()) {
+    // Ground-truth masks of a simulated session: how good the silhouettes were.
+    const fs::path gt = fs::path(a.session) / "ground_truth" / "masks";
+    if (fs::exists(gt)) {
+      double sum = 0, mn = 1;
+      int n = 0;
+      for (std::size_t i = 0; i < views.size(); ++i) {
+        const cv::Mat m = cv::imread((gt / (views[i].name + ".png")).string(), cv::IMREAD_GRAYSCALE);
+        if (m.empty() || m.size() != r.masks[i].size()) continue;
+        const double iou = planner::MaskIoU(m, r.masks[i]);
+        sum += iou;
+        mn = std::min(mn, iou);
+        ++n;
+      }
+      if (n) spdlog::info("silhouettes against the true masks: IoU mean {:.4f}, min {:.4f} ({} views)", sum / n, mn, n);
+    }
+    const fs::path rel = fs::relative(out, a.session);
+    if (!rel.empty() && rel.native()[0] != '.') {
+      session.products["reconstruction_mesh"] = (rel / "mesh.ply").generic_string();
+      session.products["reconstruction_quality"] = (rel / "quality.json").generic_string();
+      acq::SaveSession(session, a.session);
+    }
+  }
+  const auto& t = r.topology;
+  std::cout << "wrote " << (out / "mesh.ply").string() << ": " << t.vertices << " vertices, " << t.faces << " faces, "
+            << t.components << " component(s), genus " << t.genus << ", " << t.boundary_edges << " boundary edges, "
+            << (t.closed && t.manifold && t.oriented ? "closed 2-manifold" : "NOT a closed 2-manifold") << "\n"
+            << "reprojection IoU against the silhouettes: mean " << r.mean_reprojection_iou << ", min "
+            << r.min_reprojection_iou << "; " << r.timings.total << " s\n";
+  if (eval)
+    std::cout << "against the truth: accuracy p90 " << eval->accuracy_p90_m * 1e3 << " mm, completeness "
+              << eval->completeness * 100 << " % within 2 mm, volume IoU " << eval->volume_iou << "\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
+  auto a = std::make_shared<ReconstructArgs>();
+  auto* cmd = app.add_subcommand("reconstruct", "Reconstruct the object (silhouettes, voxel colouring) and write mesh.ply");
+  cmd->add_option("SESSION", a->session, "session folder whose views carry their cameras");
+  cmd->add_option("--middlebury", a->middlebury, "a Middlebury *_par.txt file instead of a session (needs --out)");
+  cmd->add_option("--out", a->out, "output folder (default SESSION/reconstruction)");
+  cmd->add_option("--voxel-mm", a->voxel_mm, "finest voxel edge, millimetres")->capture_default_str();
+  cmd->add_option("--threshold", a->threshold, "colour consistency threshold: dR+dG+dB, 8-bit levels")->capture_default_str();
+  cmd->add_flag("--adaptive", a->adaptive, "adaptive threshold: + gain x the footprints' own texture");
+  cmd->add_option("--adaptive-gain", a->adaptive_gain, "weight of the texture term of --adaptive")->capture_default_str();
+  cmd->add_option("--measure", a->measure, "what eq. (4) is taken over: pixels (the paper), view-means, robust")->capture_default_str();
+  cmd->add_option("--min-support", a->min_support, "carve an inconsistent voxel only if this fraction of its neighbours is inconsistent too")->capture_default_str();
+  cmd->add_flag("--hull-only", a->hull_only, "the visual hull only (no voxel colouring)");
+  cmd->add_flag("--raw-shading", a->raw_shading, "compare raw RGB (the paper) instead of brightness-normalised colours");
+  cmd->add_option("--surface", a->surface, "marching-cubes (keeps holes) or convex-hull (the paper's Delaunay)")->capture_default_str();
+  cmd->add_option("--silhouette", a->silhouette, "auto, background, colour-model, dark (Middlebury recipe), given")->capture_default_str();
+  cmd->add_option("--coarse-levels", a->coarse_levels, "coarse-to-fine levels above the finest (0: the plain pass)")->capture_default_str();
+  cmd->add_option("--min-views", a->min_views, "views a voxel must lie in to be kept")->capture_default_str();
+  cmd->add_option("--truth", a->truth, "a true mesh to measure the result against (default: SESSION/ground_truth/object.ply)");
+  cmd->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
+  cmd->add_flag("--no-pictures", a->no_pictures, "skip the pictures");
+  cmd->add_flag("--all-views", a->all_views, "Middlebury: use every view, not only the data set's good-silhouette list");
+  cmd->callback([&action, a] { action = [a] { return RunReconstruct(*a); }; });
+}
+
+}  // namespace ngarig::app

@@ -1,0 +1,233 @@
+// ngarig scan (--sim | --can IFACE --camera DEV) --out SESSION [--config FILE] [--resume SESSION]
+//             [--sim-rig FILE]
+// Scans the object on the turntable: check options and devices, home, 20 absolute moves of 18 deg with a
+// checked frame after each settle, every frame and session.json written atomically, the CAN traffic in
+// SESSION/can.log. SIGINT/SIGTERM stop the motor and leave the session resumable (--resume).
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "command.h"
+#include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/recorded_camera.h"
+#include "ngarig/acquisition/scan_config.h"
+#include "ngarig/acquisition/scan_controller.h"
+#include "ngarig/acquisition/test_camera.h"
+#include "ngarig/acquisition/turntable_stage.h"
+#include "ngarig/acquisition/v4l2_camera.h"
+#include "ngarig/app/cli.h"
+#include "ngarig/firmware_iface/candump_log.h"
+#include "ngarig/firmware_iface/canopen_error.h"
+#include "ngarig/firmware_iface/socketcan_bus.h"
+#include "ngarig/firmware_iface/turntable.h"
+#include "ngarig/sim/render.h"
+#include "ngarig/sim/sim_camera_adapter.h"
+#include "ngarig/sim/sim_drive.h"
+#include "ngarig/sim/virtual_bus.h"
+
+namespace ngarig::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ScanArgs {
+  bool sim = false;
+  std::string can, camera, out, config, resume, sim_rig;
+};
+
+// The camera named by --camera: "test[:FAULT,...]" (the test pattern at the drive's actual angle), a
+// session folder (its recorded frames), or a V4L2 device path or index.
+std::unique_ptr<acq::Camera> MakeCamera(const std::string& spec, const acq::ScanConfig& cfg, const fw::Clock& clock,
+                                        std::function<double()> angle, acq::TestCamera** test_camera) {
+  if (spec == "test" || spec.rfind("test:", 0) == 0) {
+    acq::TestCameraOptions o;
+    if (spec.size() > 5) {
+      std::stringstream ss(spec.substr(5));
+      for (std::string f; std::getline(ss, f, ',');) o.faults.push_back(acq::CameraFault::Parse(f));
+    }
+    auto cam = std::make_unique<acq::TestCamera>(o, std::move(angle), clock);
+    *test_camera = cam.get();
+    return cam;
+  }
+  std::error_code ec;
+  if (fs::is_directory(spec, ec) && fs::exists(fs::path(spec) / acq::kSessionFileName, ec))
+    return std::make_unique<acq::RecordedCamera>(spec, clock);
+  acq::V4l2CameraOptions o = cfg.camera;
+  o.device = spec;
+  return std::make_unique<acq::V4l2Camera>(o, clock);
+}
+
+int RunScan(const ScanArgs& a) {
+  if (a.sim == !a.can.empty()) throw acq::InputError("ngarig scan: give exactly one of --sim or --can IFACE");
+  if (!a.can.empty() && a.camera.empty())
+    throw acq::InputError("ngarig scan --can: give the camera too (--camera /dev/video0)");
+  if (a.out.empty() && a.resume.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
+  if (!a.out.empty() && !a.resume.empty() && fs::weakly_canonical(a.out) != fs::weakly_canonical(a.resume))
+    throw acq::InputError("ngarig scan: --out and --resume name different sessions; give only --resume SESSION");
+  const bool resume = !a.resume.empty();
+  const fs::path dir = resume ? fs::path(a.resume) : fs::path(a.out);
+
+  acq::ScanConfig cfg = a.config.empty() ? acq::ScanConfig{} : acq::LoadScanConfig(a.config);
+  acq::ScanOptions options = cfg.scan;
+  options.out_dir = dir;
+  if (!resume) {
+    options.Check();  // bad options: exit 2 before any device is touched
+    std::error_code ec;
+    if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
+      throw acq::InputError(fmt::format("session folder {} exists and is not empty: choose a new --out, or continue "
+                                        "that session with --resume {}",
+                                        dir.string(), dir.string()));
+  } else {
+    acq::LoadSession(dir);  // a malformed or missing session: exit 2 before any device is touched
+  }
+
+  fw::SteadyClock clock;
+  // The drive: the simulated one in real time on its own thread, or the real one on SocketCAN.
+  std::unique_ptr<fw::CanBus> bus;
+  std::unique_ptr<sim::VirtualBus> sim_bus;
+  std::unique_ptr<sim::SimDriveRunner> sim_drive;  // declared after the buses: stops first
+  std::unique_ptr<fw::Turntable> turntable;        // set below; the camera may ask it for the angle
+  std::function<double()> angle;
+  if (a.sim) {
+    const std::string channel = "ngarig-scan-sim";
+    bus = std::make_unique<sim::VirtualBus>(channel);
+    sim_bus = std::make_unique<sim::VirtualBus>(channel);
+    sim::SimDriveOptions so;
+    so.node_id = static_cast<uint8_t>(cfg.drive.node_id);
+    so.counts_per_rev = static_cast<int32_t>(cfg.drive.CountsPerRev());
+    sim_drive = std::make_unique<sim::SimDriveRunner>(*sim_bus, so);
+    sim::SimDriveRunner* runner = sim_drive.get();
+    angle = [runner] { return runner->Snapshot().shaft_deg; };
+  } else {
+    angle = [&turntable] { return turntable ? turntable->PositionDeg() : 0.0; };
+  }
+  acq::TestCamera* test_camera = nullptr;
+  sim::SimCameraAdapter* sim_camera = nullptr;
+  std::unique_ptr<acq::Camera> camera;
+  if (a.sim && a.camera.empty()) {
+    // The rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle.
+    sim::RigConfig rig_config;
+    if (!a.sim_rig.empty()) rig_config = sim::LoadRig(a.sim_rig);
+    auto scene = std::make_shared<const sim::Scene>(rig_config);
+    auto cam = std::make_unique<sim::SimCameraAdapter>(scene, angle, clock);
+    sim_camera = cam.get();
+    camera = std::move(cam);
+  } else {
+    if (!a.sim_rig.empty()) throw acq::InputError("ngarig scan: --sim-rig is for the rendered camera (--sim without --camera)");
+    camera = MakeCamera(a.camera, cfg, clock, angle, &test_camera);
+  }
+  camera->Open();  // the camera first: a missing one is reported before the bus is touched (exit 3)
+  if (!a.sim) {
+    fw::SocketCanOptions so;
+    so.interface = a.can;
+    bus = std::make_unique<fw::SocketCanBus>(so);
+  }
+
+  // The CAN traffic of the scan goes to SESSION/can.log (appended on resume).
+  fs::create_directories(dir);
+  fw::CandumpLoggerOptions lo;
+  lo.append = resume;
+  fw::CandumpLogger logger(dir / "can.log", lo);
+  fw::LoggingCanBusOptions bo;
+  bo.log_iface = a.sim ? "simcan0" : a.can;
+  fw::LoggingCanBus logged(*bus, logger, bo);
+  turntable = std::make_unique<fw::Turntable>(logged, clock, cfg.drive);
+  auto stop_on_signal = fw::InstallStopOnSignal(*turntable);
+  acq::TurntableStage stage(*turntable, a.sim ? "sim drive (in-process, real time)"
+                                              : fmt::format("CiA 402 drive, node {} on {}", cfg.drive.node_id, a.can));
+
+  acq::ScanHooks hooks;
+  hooks.cancel_requested = []() -> std::optional<std::string> {
+    const int sig = fw::StopOnSignal::Received();
+    if (sig == 0) return std::nullopt;
+    return std::string(sig == SIGINT ? "interrupted by SIGINT" : sig == SIGTERM ? "terminated by SIGTERM"
+                                                                               : "stopped by a signal");
+  };
+  hooks.on_view = [](const acq::ScanProgress& p) {
+    std::cout << fmt::format("{:<10} view {:>3}/{}  commanded {:8.3f} deg  reached {:8.3f} deg  {:5.2f} s{}\n",
+                             acq::PassName(p.pass), p.index + 1, p.steps, p.commanded_deg, p.reported_deg,
+                             std::chrono::duration<double>(p.view_time).count(),
+                             p.attempts > 1 ? fmt::format("  ({} attempts)", p.attempts) : std::string())
+              << std::flush;
+  };
+  const bool recorded = dynamic_cast<acq::RecordedCamera*>(camera.get()) != nullptr;
+  hooks.between_passes = [test_camera, sim_camera, recorded, sim = a.sim](const fs::path&) {
+    if (recorded) return;  // the recording holds both passes
+    if (sim && (test_camera || sim_camera)) {
+      if (test_camera) test_camera->SetObjectPresent(true);
+      if (sim_camera) sim_camera->SetObjectPresent(true);
+      std::cout << "background pass done; the simulated object is placed on the turntable\n";
+      return;
+    }
+    std::cout << "background pass done: place the object on the turntable, then press Enter\n" << std::flush;
+    std::string line;
+    if (!std::getline(std::cin, line)) throw acq::ScanCancelled("no object placed (stdin closed after the background pass)");
+  };
+  // With a background pass still to do, the simulated object is not on the plate yet.
+  bool background_pending = options.background_pass && !resume;
+  if (resume) {
+    const acq::Session s = acq::LoadSession(dir);
+    background_pending = s.rig.background_pass && s.GoodViews(acq::Pass::kObject) == 0;
+  }
+  if (background_pending && test_camera) test_camera->SetObjectPresent(false);
+  if (background_pending && sim_camera) sim_camera->SetObjectPresent(false);
+
+  acq::ScanEnvironment env;
+  env.clock = &clock;
+  env.sleep = [](std::chrono::nanoseconds d) { std::this_thread::sleep_for(d); };
+  env.producer = VersionString();
+  acq::RigDescription rig{a.sim ? "sim" : "can", a.sim ? "" : a.can, stage.Describe()};
+  acq::ScanController controller(options, rig, stage, *camera, env, hooks);
+  std::cout << fmt::format("ngarig scan {} -> {}{}\n", a.sim ? "--sim" : "--can " + a.can, dir.string(),
+                           resume ? " (resume)" : "");
+  try {
+    const acq::ScanResult r = resume ? controller.Resume() : controller.Run();
+    const double total = std::chrono::duration<double>(r.elapsed).count();
+    const double motion = std::chrono::duration<double>(r.home_time + r.move_time + r.settle_time).count();
+    std::cout << fmt::format("session {} complete: {} views captured{} in {:.2f} s (homing, moving and settling {:.2f} s)\n",
+                             dir.string(), r.views_captured,
+                             r.views_skipped ? fmt::format(", {} kept from before", r.views_skipped) : std::string(),
+                             total, motion);
+    turntable->Stop();
+    return kExitOk;
+  } catch (const acq::ScanCancelled& e) {
+    spdlog::error("scan stopped: {}; the motor was stopped. Continue with: ngarig scan {} --resume {}", e.what(),
+                  (a.sim ? std::string("--sim") : "--can " + a.can) + (a.camera.empty() ? "" : " --camera " + a.camera) +
+                      (a.config.empty() ? "" : " --config " + a.config),
+                  dir.string());
+    return kExitJobFailed;
+  } catch (const acq::StorageError& e) {
+    spdlog::error("writing the session failed: {} — {}", e.what(), e.hint());
+    return kExitJobFailed;
+  } catch (const fw::InterruptedError& e) {
+    spdlog::error("{}; continue with --resume {}", e.what(), dir.string());
+    return kExitJobFailed;
+  }
+}
+
+}  // namespace
+
+void RegisterScanCommand(CLI::App& app, CommandAction& action) {
+  auto a = std::make_shared<ScanArgs>();
+  auto* scan = app.add_subcommand(
+      "scan", "Scan the object: 20 moves of 18 deg, a frame after each (--sim | --can IFACE --camera DEV)");
+  scan->add_flag("--sim", a->sim, "use the in-process simulated drive (virtual CAN bus, real time)");
+  scan->add_option("--can", a->can, "CAN interface of the turntable drive (e.g. can0)");
+  scan->add_option("--camera", a->camera,
+                   "camera: a V4L2 device (/dev/video0 or 0), a recorded session folder, or test[:FAULT,...]");
+  scan->add_option("--out", a->out, "the new session folder");
+  scan->add_option("--config", a->config, "configuration file (YAML: scan, checks, camera, drive; docs/acquisition.md)");
+  scan->add_option("--resume", a->resume, "continue an incomplete session after its last good view");
+  scan->add_option("--sim-rig", a->sim_rig, "with --sim: the simulated rig file for the rendered camera (docs/sim-rig.md)");
+  scan->callback([&action, a] { action = [a] { return RunScan(*a); }; });
+}
+
+}  // namespace ngarig::app

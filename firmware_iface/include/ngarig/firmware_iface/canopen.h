@@ -1,0 +1,178 @@
+#pragma once
+// A small CANopen (CiA 301) master: the predefined connection set (default COB-IDs), NMT
+// commands, heartbeat consumer and EMCY consumer.
+//
+// Every protocol object here is non-blocking: OnFrame() is fed every received frame (it ignores
+// what is not its own and returns whether it used the frame), Step(now) advances its timers, and
+// frames go out through the `send` function it was given. None sleeps or reads a clock.
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ngarig/firmware_iface/can_frame.h"
+
+namespace ngarig::fw {
+
+using SendFn = std::function<void(const CanFrame&)>;
+
+// CiA 301 predefined connection set for node n (1..127).
+namespace cob {
+constexpr uint32_t kNmt = 0x000;
+constexpr uint32_t kSync = 0x080;
+constexpr uint32_t Emcy(uint8_t n) { return 0x080u + n; }
+constexpr uint32_t Tpdo1(uint8_t n) { return 0x180u + n; }
+constexpr uint32_t Rpdo1(uint8_t n) { return 0x200u + n; }
+constexpr uint32_t Tpdo2(uint8_t n) { return 0x280u + n; }
+constexpr uint32_t Rpdo2(uint8_t n) { return 0x300u + n; }
+constexpr uint32_t SdoTx(uint8_t n) { return 0x580u + n; }  // server -> client (the drive answers)
+constexpr uint32_t SdoRx(uint8_t n) { return 0x600u + n; }  // client -> server (the master asks)
+constexpr uint32_t Heartbeat(uint8_t n) { return 0x700u + n; }
+}  // namespace cob
+
+// Throws InputError unless 1 <= node <= 127.
+void CheckNodeId(int node, const std::string& what);
+
+// Little-endian packing (CANopen's byte order).
+inline uint16_t GetLe16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | (p[1] << 8)); }
+inline uint32_t GetLe32(const uint8_t* p) {
+  return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) | (static_cast<uint32_t>(p[2]) << 16) |
+         (static_cast<uint32_t>(p[3]) << 24);
+}
+inline void PutLe16(uint8_t* p, uint16_t v) {
+  p[0] = static_cast<uint8_t>(v);
+  p[1] = static_cast<uint8_t>(v >> 8);
+}
+inline void PutLe32(uint8_t* p, uint32_t v) {
+  for (int i = 0; i < 4; ++i) p[i] = static_cast<uint8_t>(v >> (8 * i));
+}
+
+// ---- NMT ------------------------------------------------------------------------------------
+
+enum class NmtCommand : uint8_t {
+  kStart = 0x01,               // -> operational
+  kStop = 0x02,                // -> stopped
+  kEnterPreOperational = 0x80, // -> pre-operational
+  kResetNode = 0x81,           // application reset; the node sends a boot-up afterwards
+  kResetCommunication = 0x82,  // communication parameters reset; boot-up afterwards
+};
+
+// NMT state as reported in the heartbeat (byte 0, bit 7 = toggle of node guarding, masked off).
+enum class NmtState : uint8_t { kBootUp = 0x00, kStopped = 0x04, kOperational = 0x05, kPreOperational = 0x7F };
+std::string ToString(NmtState s);
+std::string ToString(NmtCommand c);
+
+// The NMT master: emits `000#cs.node`. node 0 addresses every node.
+class Nmt {
+ public:
+  explicit Nmt(SendFn send) : send_(std::move(send)) {}
+  void Command(NmtCommand cs, uint8_t node);
+  void Start(uint8_t node) { Command(NmtCommand::kStart, node); }
+  void Stop(uint8_t node) { Command(NmtCommand::kStop, node); }
+  void EnterPreOperational(uint8_t node) { Command(NmtCommand::kEnterPreOperational, node); }
+  void ResetNode(uint8_t node) { Command(NmtCommand::kResetNode, node); }
+  void ResetCommunication(uint8_t node) { Command(NmtCommand::kResetCommunication, node); }
+  static CanFrame Frame(NmtCommand cs, uint8_t node);
+
+ private:
+  SendFn send_;
+};
+
+// ---- Heartbeat consumer ---------------------------------------------------------------------
+
+struct HeartbeatOptions {
+  // Time allowed for the node's first life sign (a boot-up message or a heartbeat) after Arm(),
+  // and for the first heartbeat after a boot-up message. CiA 301 starts monitoring only with the
+  // first heartbeat; ngarig also times out a node that never sends one. Default 5 s.
+  std::chrono::nanoseconds first_timeout = std::chrono::seconds(5);
+  // Heartbeat consumer time: the longest gap between two heartbeats. 1.5 x the producer period
+  // is usual. Default 150 ms (for a 100 ms producer).
+  std::chrono::nanoseconds consumer_time = std::chrono::milliseconds(150);
+  void Check() const;
+};
+
+class HeartbeatConsumer {
+ public:
+  enum class Status { kIdle, kWaitingFirst, kAlive, kTimedOut };
+
+  HeartbeatConsumer(uint8_t node, HeartbeatOptions options = {});
+  // Starts (or restarts) monitoring at the next Step(): the first life sign must come within
+  // first_timeout. Clears the timeout latch and the boot-up counter.
+  void Arm();
+  void Disarm();
+  // Takes 0x700+n frames. Returns true when the frame was this node's heartbeat.
+  bool OnFrame(const CanFrame& f);
+  void Step(std::chrono::nanoseconds now);
+
+  Status status() const { return status_; }
+  bool timed_out() const { return status_ == Status::kTimedOut; }
+  // The last state reported by the node; nullopt before the first heartbeat.
+  std::optional<NmtState> state() const { return state_; }
+  // Boot-up messages (0x700+n with data 00) seen since Arm(): each one is a (re)boot of the node.
+  uint32_t boot_ups() const { return boot_ups_; }
+  // Heartbeats (including boot-ups) seen since Arm().
+  uint64_t heard() const { return heard_; }
+  // Time of the last heartbeat (at the Step() after it arrived).
+  std::optional<std::chrono::nanoseconds> last_heard() const { return last_heard_; }
+  const HeartbeatOptions& options() const { return options_; }
+  void set_options(const HeartbeatOptions& o);
+  uint8_t node() const { return node_; }
+
+ private:
+  uint8_t node_;
+  HeartbeatOptions options_;
+  Status status_ = Status::kIdle;
+  bool arm_pending_ = false;
+  bool heard_since_step_ = false;
+  bool bootup_since_step_ = false;
+  std::optional<NmtState> state_;
+  uint32_t boot_ups_ = 0;
+  uint64_t heard_ = 0;
+  std::optional<std::chrono::nanoseconds> last_heard_;
+  std::chrono::nanoseconds deadline_{0};
+};
+
+// ---- EMCY consumer --------------------------------------------------------------------------
+
+// A readable name for a CiA 301 / CiA 402 emergency error code: the exact code when known
+// (0x8611 "following error"), else its class (0x73xx "sensor"), else "device specific".
+std::string EmcyCodeName(uint16_t code);
+// The set bits of the error register (0x1001) as words: "generic, current, ...".
+std::string ErrorRegisterText(uint8_t reg);
+
+struct EmcyRecord {
+  uint16_t code = 0;                      // 0x0000: error reset / no error
+  uint8_t error_register = 0;             // object 0x1001
+  std::array<uint8_t, 5> manufacturer{};  // manufacturer-specific bytes 3..7
+  std::chrono::nanoseconds at{0};         // clock time of the Step() after it arrived
+  std::string Describe() const;           // "EMCY 0x8611 following error (register 0x21: generic, ...)"
+};
+
+class EmcyConsumer {
+ public:
+  explicit EmcyConsumer(uint8_t node, size_t history_capacity = 32);
+  // Takes 0x080+n frames with 8 (or, tolerated, fewer) data bytes.
+  bool OnFrame(const CanFrame& f);
+  void Step(std::chrono::nanoseconds now);
+  // Oldest first; bounded to history_capacity.
+  const std::deque<EmcyRecord>& history() const { return history_; }
+  std::optional<EmcyRecord> last() const;
+  // The last record with a non-zero code that has not been followed by an error reset (0x0000).
+  std::optional<EmcyRecord> active() const;
+  uint64_t count() const { return count_; }
+  void Clear();
+
+ private:
+  uint8_t node_;
+  size_t capacity_;
+  std::deque<EmcyRecord> history_;
+  size_t unstamped_ = 0;
+  std::chrono::nanoseconds last_now_{0};
+  uint64_t count_ = 0;
+};
+
+}  // namespace ngarig::fw

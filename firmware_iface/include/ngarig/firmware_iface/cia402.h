@@ -1,0 +1,244 @@
+#pragma once
+// A CiA 402 drive master for profile position mode (and homing), non-blocking.
+//
+// The master runs one operation at a time (configure PDOs, configure profile position, enable,
+// move, home, halt); each is a short sequence of steps advanced by Step(now) and by the frames
+// fed to OnFrame(). The caller polls op_state() and reads op_error() when it failed. Halt() (quick
+// stop then disable voltage) pre-empts whatever runs.
+//
+// Transport: with PDOs (the default after ConfigurePdo succeeds) the controlword and target go out
+// in RPDO1 (0x200+n: controlword u16, target position i32) and statusword + position actual come
+// in TPDO1 (0x180+n: statusword u16, position i32). When the drive refuses that mapping the master
+// falls back to SDO-only mode: controlword and target are SDO writes of 0x6040 / 0x607A, and the
+// statusword and position are polled by SDO reads of 0x6041 / 0x6064 every poll_period.
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <exception>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ngarig/firmware_iface/canopen.h"
+#include "ngarig/firmware_iface/sdo_client.h"
+
+namespace ngarig::fw {
+
+namespace cia402 {
+// Objects.
+constexpr uint16_t kControlword = 0x6040;
+constexpr uint16_t kStatusword = 0x6041;
+constexpr uint16_t kQuickStopOptionCode = 0x605A;
+constexpr uint16_t kModesOfOperation = 0x6060;
+constexpr uint16_t kModesOfOperationDisplay = 0x6061;
+constexpr uint16_t kPositionActual = 0x6064;
+constexpr uint16_t kPositionWindow = 0x6067;
+constexpr uint16_t kPositionWindowTime = 0x6068;
+constexpr uint16_t kTargetPosition = 0x607A;
+constexpr uint16_t kProfileVelocity = 0x6081;
+constexpr uint16_t kProfileAcceleration = 0x6083;
+constexpr uint16_t kProfileDeceleration = 0x6084;
+constexpr uint16_t kHomingMethod = 0x6098;
+// Modes of operation.
+constexpr int8_t kModeProfilePosition = 1;
+constexpr int8_t kModeHoming = 6;
+// Controlword commands (CiA 402 table: device control commands).
+constexpr uint16_t kCwShutdown = 0x0006;
+constexpr uint16_t kCwSwitchOn = 0x0007;
+constexpr uint16_t kCwEnableOperation = 0x000F;
+constexpr uint16_t kCwDisableVoltage = 0x0000;
+constexpr uint16_t kCwQuickStop = 0x0002;
+constexpr uint16_t kCwFaultReset = 0x0080;  // acts on the rising edge of bit 7
+// Controlword bits of profile position and homing mode.
+constexpr uint16_t kCwNewSetPoint = 1u << 4;         // PP: new set-point; HM: homing operation start
+constexpr uint16_t kCwChangeSetImmediately = 1u << 5;
+constexpr uint16_t kCwRelative = 1u << 6;
+constexpr uint16_t kCwHalt = 1u << 8;
+// Statusword bits.
+constexpr uint16_t kSwReadyToSwitchOn = 1u << 0;
+constexpr uint16_t kSwSwitchedOn = 1u << 1;
+constexpr uint16_t kSwOperationEnabled = 1u << 2;
+constexpr uint16_t kSwFault = 1u << 3;
+constexpr uint16_t kSwVoltageEnabled = 1u << 4;
+constexpr uint16_t kSwQuickStop = 1u << 5;  // 0 = quick stop active
+constexpr uint16_t kSwSwitchOnDisabled = 1u << 6;
+constexpr uint16_t kSwWarning = 1u << 7;
+constexpr uint16_t kSwRemote = 1u << 9;
+constexpr uint16_t kSwTargetReached = 1u << 10;
+constexpr uint16_t kSwInternalLimit = 1u << 11;
+constexpr uint16_t kSwSetPointAcknowledge = 1u << 12;  // HM: homing attained
+constexpr uint16_t kSwFollowingError = 1u << 13;       // HM: homing error
+}  // namespace cia402
+
+enum class DriveState {
+  kNotReadyToSwitchOn,   // xxxx xxxx x0xx 0000 (mask 0x4F, value 0x00)
+  kSwitchOnDisabled,     // xxxx xxxx x1xx 0000 (mask 0x4F, value 0x40)
+  kReadyToSwitchOn,      // xxxx xxxx x01x 0001 (mask 0x6F, value 0x21)
+  kSwitchedOn,           // xxxx xxxx x01x 0011 (mask 0x6F, value 0x23)
+  kOperationEnabled,     // xxxx xxxx x01x 0111 (mask 0x6F, value 0x27)
+  kQuickStopActive,      // xxxx xxxx x00x 0111 (mask 0x6F, value 0x07)
+  kFaultReactionActive,  // xxxx xxxx x0xx 1111 (mask 0x4F, value 0x0F)
+  kFault,                // xxxx xxxx x0xx 1000 (mask 0x4F, value 0x08)
+  kUnknown,              // no row of the table matches
+};
+DriveState DecodeStatusword(uint16_t sw);
+std::string ToString(DriveState s);
+// "0x0737 (Operation enabled; voltage enabled, remote, target reached)".
+std::string DescribeStatusword(uint16_t sw);
+std::string DescribeControlword(uint16_t cw);
+
+struct Cia402Options {
+  std::chrono::nanoseconds state_timeout = std::chrono::milliseconds(1000);  // per state transition; 1 s
+  std::chrono::nanoseconds setpoint_ack_timeout = std::chrono::milliseconds(500);  // bit 12 after bit 4; 500 ms
+  std::chrono::nanoseconds poll_period = std::chrono::milliseconds(5);  // SDO-only mode status poll; 5 ms
+  bool use_pdo = true;                 // false: SDO-only from the start (no remap attempted)
+  uint8_t rpdo_transmission_type = 255;  // asynchronous
+  uint8_t tpdo_transmission_type = 255;  // event-driven (manufacturer-specific event: on change)
+  uint16_t tpdo_inhibit_100us = 10;      // TPDO1 inhibit time, 100 us units; 1 ms
+  uint16_t tpdo_event_timer_ms = 50;     // TPDO1 event timer: sent at least every 50 ms
+  int max_fault_resets = 1;              // fault resets tried by Enable() before giving up
+  void Check() const;
+};
+
+// Profile position parameters, in drive units (position units = encoder counts).
+struct ProfileParams {
+  uint32_t velocity = 0;       // 0x6081, counts/s
+  uint32_t acceleration = 0;   // 0x6083, counts/s^2
+  uint32_t deceleration = 0;   // 0x6084, counts/s^2
+  uint32_t window = 0;         // 0x6067, counts (bit 10 when |actual - target| <= window ...)
+  uint16_t window_time_ms = 0; // 0x6068, ... for this long
+};
+
+struct DriveStatus {
+  bool valid = false;      // a statusword has been received
+  uint16_t statusword = 0;
+  int32_t position = 0;    // 0x6064, counts
+  uint64_t stamp = 0;      // increases with every new status (TPDO received / SDO poll issued)
+  DriveState state() const { return DecodeStatusword(statusword); }
+};
+
+class Cia402Master {
+ public:
+  enum class OpState { kIdle, kRunning, kDone, kFailed };
+
+  // `sdo` is the SDO client of the same node; `emcy` (optional) is read for error messages.
+  Cia402Master(uint8_t node, SdoClient& sdo, SendFn send, Cia402Options options = {},
+               const EmcyConsumer* emcy = nullptr);
+  ~Cia402Master();
+  Cia402Master(const Cia402Master&) = delete;
+  Cia402Master& operator=(const Cia402Master&) = delete;
+
+  // Takes TPDO1 (0x180+n) in PDO mode; returns true when used.
+  bool OnFrame(const CanFrame& f);
+  void Step(std::chrono::nanoseconds now);
+
+  // ---- operations (one at a time; starting one while another runs throws std::logic_error) ----
+  // Maps RPDO1/TPDO1 (drive in pre-operational). On an SDO abort from the drive, switches to
+  // SDO-only mode (logged as a warning) and still completes; timeouts fail.
+  void ConfigurePdo();
+  // Reads statusword and position actual by SDO (works in both modes).
+  void ReadStatus();
+  // 0x6060 = 1 confirmed by reading 0x6061, then 0x6081/83/84/67/68.
+  void ConfigureProfilePosition(const ProfileParams& p);
+  // Walks the state machine to Operation enabled (fault reset on a rising edge of bit 7 first
+  // when the drive is in Fault, at most max_fault_resets times).
+  void Enable();
+  // Absolute move in profile position mode with the set-point handshake. `window` (counts) is
+  // the master's own check that a "target reached" is about this set-point; `timeout` bounds
+  // the time from the acknowledge to target reached.
+  void Move(int32_t target, uint32_t window, std::chrono::nanoseconds timeout);
+  // Homing mode: method (fallback when the drive aborts the method write; 0 = none), then back
+  // to profile position mode.
+  void Home(int8_t method, int8_t fallback_method, std::chrono::nanoseconds timeout);
+  // Quick stop (0x02), wait for Quick stop active / Switch on disabled, then disable voltage
+  // (0x00). Pre-empts the running operation (which fails with InterruptedError). Never throws;
+  // op_error() says when the stop could not be confirmed.
+  void Halt();
+
+  OpState op_state() const { return op_state_; }
+  const std::string& op_name() const { return op_name_; }
+  std::exception_ptr op_error() const { return op_error_; }
+  bool busy() const { return op_state_ == OpState::kRunning; }
+  // During Move(): the drive acknowledged the set-point (bit 12) and bit 4 has been cleared.
+  bool setpoint_acknowledged() const { return setpoint_acked_; }
+  // An error outside any operation (a failed SDO poll in SDO-only mode); cleared when read.
+  std::exception_ptr TakeBackgroundError();
+
+  const DriveStatus& status() const { return status_; }
+  bool pdo_mode() const { return pdo_mode_; }
+  bool transport_ready() const { return transport_ready_; }
+  // Why the master is in SDO-only mode (empty in PDO mode).
+  const std::string& fallback_reason() const { return fallback_reason_; }
+  int8_t mode() const { return mode_; }  // last confirmed mode of operation (0 = none yet)
+  int32_t target() const { return target_; }
+  uint16_t last_controlword() const { return last_cw_; }
+  int8_t homing_method_used() const { return homing_method_used_; }
+  uint8_t node() const { return node_; }
+
+  // Forget PDO/SDO mode, mode of operation and status (after a reboot / before reconnecting).
+  void Reset();
+
+ private:
+  using Action = std::function<bool(std::chrono::nanoseconds now)>;  // true when finished; throws on failure
+  struct Step_ {
+    std::string what;
+    Action run;
+  };
+
+  void BeginOp(const std::string& name, bool preempt = false);
+  void Push(std::string what, Action a);
+  void Fail(std::exception_ptr e);
+  void SendControlword(uint16_t cw);
+  void SendSetPoint(uint16_t cw, int32_t target);
+  void StartPoll(std::chrono::nanoseconds now);
+  void PublishStatus(uint16_t sw, int32_t pos, uint64_t stamp);
+
+  // Step builders.
+  Action SdoWriteStep(uint16_t index, uint8_t sub, std::vector<uint8_t> data,
+                      std::function<bool(std::exception_ptr)> on_error = {});
+  Action SdoReadStep(uint16_t index, uint8_t sub, std::function<void(const std::vector<uint8_t>&)> use);
+  Action ConfirmModeStep(int8_t mode);
+  Action WaitCwWrites();
+  Action WaitFresh(std::function<bool(const DriveStatus&)> pred, std::chrono::nanoseconds timeout,
+                   std::function<std::exception_ptr()> on_timeout);
+  void CheckMotionHealth(const char* what) const;
+  std::string EmcyText() const;
+  uint16_t EmcyCode() const;
+
+  uint8_t node_;
+  SdoClient& sdo_;
+  SendFn send_;
+  Cia402Options options_;
+  const EmcyConsumer* emcy_;
+
+  OpState op_state_ = OpState::kIdle;
+  std::string op_name_;
+  std::exception_ptr op_error_;
+  std::deque<Step_> steps_;
+  std::exception_ptr background_error_;
+
+  DriveStatus status_;
+  uint64_t stamp_ = 0;
+  uint64_t marker_ = 0;  // stamp at the last controlword / set-point sent
+  bool pdo_mode_ = false;
+  bool transport_ready_ = false;  // ConfigurePdo() decided between PDO and SDO-only mode
+  std::string fallback_reason_;
+  int8_t mode_ = 0;
+  int32_t target_ = 0;
+  uint16_t last_cw_ = 0;
+  bool setpoint_acked_ = false;
+  int8_t homing_method_used_ = 0;
+  int cw_writes_inflight_ = 0;
+
+  // SDO-only polling.
+  bool polling_ = false;
+  bool poll_inflight_ = false;
+  std::chrono::nanoseconds next_poll_{0};
+  std::chrono::nanoseconds now_{0};
+  // Lifetime token: SDO callbacks hold a weak reference and do nothing once the master is gone.
+  std::shared_ptr<int> alive_;
+};
+
+}  // namespace ngarig::fw

@@ -1,0 +1,939 @@
+#include "ngarig/firmware_iface/cia402.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdlib>
+#include <stdexcept>
+#include <utility>
+
+#include "ngarig/firmware_iface/canopen_error.h"
+#include "ngarig/firmware_iface/error.h"
+#include "ngarig/firmware_iface/pdo.h"
+
+namespace ngarig::fw {
+
+using namespace cia402;
+using std::chrono::nanoseconds;
+
+namespace {
+int64_t Ms(nanoseconds d) { return std::chrono::duration_cast<std::chrono::milliseconds>(d).count(); }
+}  // namespace
+
+// ---- statusword / controlword ----
+
+DriveState DecodeStatusword(uint16_t sw) {
+  // CiA 402 table "state coding" — the 0x4F rows first, then the 0x6F rows.
+  switch (sw & 0x4F) {
+    case 0x00: return DriveState::kNotReadyToSwitchOn;
+    case 0x40: return DriveState::kSwitchOnDisabled;
+    case 0x0F: return DriveState::kFaultReactionActive;
+    case 0x08: return DriveState::kFault;
+    default: break;
+  }
+  switch (sw & 0x6F) {
+    case 0x21: return DriveState::kReadyToSwitchOn;
+    case 0x23: return DriveState::kSwitchedOn;
+    case 0x27: return DriveState::kOperationEnabled;
+    case 0x07: return DriveState::kQuickStopActive;
+    default: return DriveState::kUnknown;
+  }
+}
+
+std::string ToString(DriveState s) {
+  switch (s) {
+    case DriveState::kNotReadyToSwitchOn: return "Not ready to switch on";
+    case DriveState::kSwitchOnDisabled: return "Switch on disabled";
+    case DriveState::kReadyToSwitchOn: return "Ready to switch on";
+    case DriveState::kSwitchedOn: return "Switched on";
+    case DriveState::kOperationEnabled: return "Operation enabled";
+    case DriveState::kQuickStopActive: return "Quick stop active";
+    case DriveState::kFaultReactionActive: return "Fault reaction active";
+    case DriveState::kFault: return "Fault";
+    case DriveState::kUnknown: return "unknown state";
+  }
+  return "unknown state";
+}
+
+std::string DescribeStatusword(uint16_t sw) {
+  std::string flags;
+  auto add = [&](uint16_t bit, const char* name) {
+    if (sw & bit) {
+      if (!flags.empty()) flags += ", ";
+      flags += name;
+    }
+  };
+  add(kSwVoltageEnabled, "voltage enabled");
+  add(kSwWarning, "warning");
+  add(kSwRemote, "remote");
+  add(kSwTargetReached, "target reached");
+  add(kSwInternalLimit, "internal limit active");
+  add(kSwSetPointAcknowledge, "set-point acknowledge");
+  add(kSwFollowingError, "following error");
+  return fmt::format("0x{:04X} ({}{}{})", sw, ToString(DecodeStatusword(sw)), flags.empty() ? "" : "; ", flags);
+}
+
+std::string DescribeControlword(uint16_t cw) {
+  const char* cmd = "";
+  if (cw & 0x80)
+    cmd = "Fault reset";
+  else if ((cw & 0x02) == 0)
+    cmd = "Disable voltage";
+  else if ((cw & 0x06) == 0x02)
+    cmd = "Quick stop";
+  else if ((cw & 0x0F) == 0x06)
+    cmd = "Shutdown";
+  else if ((cw & 0x0F) == 0x07)
+    cmd = "Switch on";
+  else if ((cw & 0x0F) == 0x0F)
+    cmd = "Enable operation";
+  std::string extra;
+  if (cw & kCwNewSetPoint) extra += ", bit 4 (new set-point / homing start)";
+  if (cw & kCwChangeSetImmediately) extra += ", bit 5 (change set immediately)";
+  if (cw & kCwRelative) extra += ", bit 6 (relative)";
+  if (cw & kCwHalt) extra += ", bit 8 (halt)";
+  return fmt::format("0x{:04X} ({}{})", cw, cmd, extra);
+}
+
+void Cia402Options::Check() const {
+  auto in = [](nanoseconds v, nanoseconds lo, nanoseconds hi, const char* name) {
+    if (v < lo || v > hi)
+      throw InputError(fmt::format("CiA 402 options: {} must be in {}..{} ms, got {} ms", name, Ms(lo), Ms(hi), Ms(v)));
+  };
+  in(state_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "state_timeout");
+  in(setpoint_ack_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "setpoint_ack_timeout");
+  in(poll_period, nanoseconds{0}, std::chrono::seconds(1), "poll_period");
+  if (max_fault_resets < 0 || max_fault_resets > 10)
+    throw InputError("CiA 402 options: max_fault_resets must be in 0..10");
+}
+
+// ---- master ----
+
+Cia402Master::Cia402Master(uint8_t node, SdoClient& sdo, SendFn send, Cia402Options options,
+                           const EmcyConsumer* emcy)
+    : node_(node), sdo_(sdo), send_(std::move(send)), options_(options), emcy_(emcy), alive_(std::make_shared<int>(0)) {
+  CheckNodeId(node, "CiA 402 master");
+  options_.Check();
+  if (!send_) throw InputError("CiA 402 master: no send function");
+}
+
+Cia402Master::~Cia402Master() = default;
+
+void Cia402Master::Reset() {
+  sdo_.CancelAll();
+  steps_.clear();
+  op_state_ = OpState::kIdle;
+  op_name_.clear();
+  op_error_ = nullptr;
+  background_error_ = nullptr;
+  status_ = DriveStatus{};
+  pdo_mode_ = false;
+  transport_ready_ = false;
+  fallback_reason_.clear();
+  mode_ = 0;
+  setpoint_acked_ = false;
+  cw_writes_inflight_ = 0;
+  polling_ = false;
+  poll_inflight_ = false;
+}
+
+std::exception_ptr Cia402Master::TakeBackgroundError() { return std::exchange(background_error_, nullptr); }
+
+std::string Cia402Master::EmcyText() const {
+  if (!emcy_) return "no EMCY consumer";
+  if (auto r = emcy_->last()) return r->Describe();
+  return "no EMCY received";
+}
+
+uint16_t Cia402Master::EmcyCode() const {
+  if (emcy_)
+    if (auto r = emcy_->last()) return r->code;
+  return 0;
+}
+
+void Cia402Master::PublishStatus(uint16_t sw, int32_t pos, uint64_t stamp) {
+  const bool changed = !status_.valid || sw != status_.statusword;
+  status_.valid = true;
+  status_.statusword = sw;
+  status_.position = pos;
+  status_.stamp = stamp;
+  if (changed) spdlog::trace("node {}: statusword {}", node_, DescribeStatusword(sw));
+}
+
+bool Cia402Master::OnFrame(const CanFrame& f) {
+  if (f.error || f.rtr || f.extended || f.id != cob::Tpdo1(node_)) return false;
+  if (!pdo_mode_) return false;  // not our mapping (yet)
+  if (f.dlc < 2) return true;
+  const uint16_t sw = GetLe16(f.data.data());
+  const int32_t pos = f.dlc >= 6 ? static_cast<int32_t>(GetLe32(f.data.data() + 2)) : status_.position;
+  PublishStatus(sw, pos, ++stamp_);
+  return true;
+}
+
+void Cia402Master::SendControlword(uint16_t cw) {
+  last_cw_ = cw;
+  if (pdo_mode_) {
+    uint8_t d[6];
+    PutLe16(d, cw);
+    PutLe32(d + 2, static_cast<uint32_t>(target_));
+    send_(CanFrame::Make(cob::Rpdo1(node_), d));
+  } else {
+    ++cw_writes_inflight_;
+    sdo_.Download(kControlword, 0, SdoBytesU16(cw), [this, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
+      if (alive.expired()) return;
+      if (cw_writes_inflight_ > 0) --cw_writes_inflight_;
+      if (!r.ok() && !background_error_) background_error_ = r.error;
+    });
+  }
+  marker_ = stamp_;
+  spdlog::trace("node {}: controlword {}", node_, DescribeControlword(cw));
+}
+
+void Cia402Master::SendSetPoint(uint16_t cw, int32_t target) {
+  target_ = target;
+  if (pdo_mode_) {
+    SendControlword(cw);
+    return;
+  }
+  ++cw_writes_inflight_;
+  sdo_.Download(kTargetPosition, 0, SdoBytesI32(target),
+                [this, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
+                  if (alive.expired()) return;
+                  if (cw_writes_inflight_ > 0) --cw_writes_inflight_;
+                  if (!r.ok() && !background_error_) background_error_ = r.error;
+                });
+  SendControlword(cw);
+}
+
+void Cia402Master::StartPoll(nanoseconds /*now*/) {
+  poll_inflight_ = true;
+  const uint64_t stamp = ++stamp_;
+  struct Poll {
+    uint16_t sw = 0;
+    bool sw_ok = false;
+  };
+  auto p = std::make_shared<Poll>();
+  std::weak_ptr<int> alive = alive_;
+  sdo_.Upload(kStatusword, 0, [this, p, alive](const SdoResult& r) {
+    if (alive.expired()) return;
+    if (!r.ok()) {
+      if (!background_error_) background_error_ = r.error;
+      return;
+    }
+    if (auto v = SdoValueU32(r.data, 2)) {
+      p->sw = static_cast<uint16_t>(*v);
+      p->sw_ok = true;
+    }
+  });
+  sdo_.Upload(kPositionActual, 0, [this, p, alive, stamp](const SdoResult& r) {
+    if (alive.expired()) return;
+    poll_inflight_ = false;
+    if (!r.ok()) {
+      if (!background_error_) background_error_ = r.error;
+      return;
+    }
+    auto v = SdoValueU32(r.data, 4);
+    if (p->sw_ok && v) PublishStatus(p->sw, static_cast<int32_t>(*v), stamp);
+  });
+}
+
+void Cia402Master::Step(nanoseconds now) {
+  now_ = now;
+  if (polling_ && !poll_inflight_ && now >= next_poll_) {
+    StartPoll(now);
+    next_poll_ = now + options_.poll_period;
+  }
+  if (op_state_ != OpState::kRunning) return;
+  if (background_error_) {
+    Fail(TakeBackgroundError());
+    return;
+  }
+  try {
+    while (!steps_.empty()) {
+      if (!steps_.front().run(now)) return;
+      steps_.pop_front();
+    }
+    op_state_ = OpState::kDone;
+  } catch (...) {
+    Fail(std::current_exception());
+  }
+}
+
+void Cia402Master::BeginOp(const std::string& name, bool preempt) {
+  if (op_state_ == OpState::kRunning && !preempt)
+    throw std::logic_error(fmt::format("Cia402Master: '{}' started while '{}' runs", name, op_name_));
+  op_state_ = OpState::kRunning;
+  op_name_ = name;
+  op_error_ = nullptr;
+  steps_.clear();
+  setpoint_acked_ = false;
+}
+
+void Cia402Master::Push(std::string what, Action a) { steps_.push_back({std::move(what), std::move(a)}); }
+
+void Cia402Master::Fail(std::exception_ptr e) {
+  const std::string step = steps_.empty() ? std::string() : steps_.front().what;
+  op_state_ = OpState::kFailed;
+  op_error_ = std::move(e);
+  steps_.clear();
+  try {
+    std::rethrow_exception(op_error_);
+  } catch (const std::exception& ex) {
+    spdlog::debug("node {}: '{}' failed at '{}': {}", node_, op_name_, step, ex.what());
+  } catch (...) {
+  }
+}
+
+// ---- step builders ----
+
+Cia402Master::Action Cia402Master::SdoWriteStep(uint16_t index, uint8_t sub, std::vector<uint8_t> data,
+                                                std::function<bool(std::exception_ptr)> on_error) {
+  struct St {
+    bool issued = false, done = false;
+    std::exception_ptr err;
+  };
+  auto st = std::make_shared<St>();
+  return [this, st, index, sub, data = std::move(data), on_error = std::move(on_error)](nanoseconds) -> bool {
+    if (!st->issued) {
+      st->issued = true;
+      sdo_.Download(index, sub, data, [st, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
+        if (alive.expired()) return;
+        st->done = true;
+        st->err = r.error;
+      });
+      return false;
+    }
+    if (!st->done) return false;
+    if (st->err) {
+      if (on_error && on_error(st->err)) return true;
+      std::rethrow_exception(st->err);
+    }
+    return true;
+  };
+}
+
+Cia402Master::Action Cia402Master::SdoReadStep(uint16_t index, uint8_t sub,
+                                               std::function<void(const std::vector<uint8_t>&)> use) {
+  struct St {
+    bool issued = false, done = false;
+    SdoResult res;
+  };
+  auto st = std::make_shared<St>();
+  return [this, st, index, sub, use = std::move(use)](nanoseconds) -> bool {
+    if (!st->issued) {
+      st->issued = true;
+      sdo_.Upload(index, sub, [st, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
+        if (alive.expired()) return;
+        st->done = true;
+        st->res = r;
+      });
+      return false;
+    }
+    if (!st->done) return false;
+    if (st->res.error) std::rethrow_exception(st->res.error);
+    use(st->res.data);
+    return true;
+  };
+}
+
+Cia402Master::Action Cia402Master::ConfirmModeStep(int8_t mode) {
+  struct St {
+    bool started = false, inflight = false, got = false;
+    nanoseconds deadline{0}, next{0};
+    SdoResult res;
+    int last = 0;
+  };
+  auto st = std::make_shared<St>();
+  return [this, st, mode](nanoseconds now) -> bool {
+    if (!st->started) {
+      st->started = true;
+      st->deadline = now + options_.state_timeout;
+    }
+    if (st->inflight) {
+      if (!st->got) return false;
+      st->inflight = false;
+      if (st->res.error) std::rethrow_exception(st->res.error);
+      auto v = SdoValueU32(st->res.data, 1);
+      st->last = v ? static_cast<int8_t>(*v) : -128;
+      if (v && static_cast<int8_t>(*v) == mode) {
+        mode_ = mode;
+        return true;
+      }
+      st->next = now + options_.poll_period;
+    }
+    if (now >= st->deadline)
+      throw DriveStateError(fmt::format("node {}: the drive did not confirm mode of operation {} (0x6061 reads {}) "
+                                        "within {} ms",
+                                        node_, mode, st->last, Ms(options_.state_timeout)),
+                            "check that the drive supports this mode (0x6502) and is under CAN control", status_.statusword);
+    if (now < st->next) return false;
+    st->inflight = true;
+    st->got = false;
+    sdo_.Upload(kModesOfOperationDisplay, 0, [st, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
+      if (alive.expired()) return;
+      st->got = true;
+      st->res = r;
+    });
+    return false;
+  };
+}
+
+Cia402Master::Action Cia402Master::WaitCwWrites() {
+  return [this](nanoseconds) { return cw_writes_inflight_ == 0; };
+}
+
+Cia402Master::Action Cia402Master::WaitFresh(std::function<bool(const DriveStatus&)> pred, nanoseconds timeout,
+                                             std::function<std::exception_ptr()> on_timeout) {
+  struct St {
+    bool started = false;
+    nanoseconds deadline{0};
+    uint64_t mark = 0;
+  };
+  auto st = std::make_shared<St>();
+  return [this, st, pred = std::move(pred), timeout, on_timeout = std::move(on_timeout)](nanoseconds now) -> bool {
+    if (!st->started) {
+      st->started = true;
+      st->deadline = now + timeout;
+      st->mark = marker_;
+    }
+    if (cw_writes_inflight_ == 0 && status_.valid && status_.stamp > st->mark && pred(status_)) return true;
+    if (now >= st->deadline) std::rethrow_exception(on_timeout());
+    return false;
+  };
+}
+
+void Cia402Master::CheckMotionHealth(const char* what) const {
+  if (!status_.valid) return;
+  const uint16_t sw = status_.statusword;
+  const DriveState s = DecodeStatusword(sw);
+  const bool fault = s == DriveState::kFault || s == DriveState::kFaultReactionActive;
+  if (fault && mode_ == kModeProfilePosition && ((sw & kSwFollowingError) || EmcyCode() == 0x8611))
+    throw FollowingError(fmt::format("node {}: following error during {}: the drive faulted with statusword {}; "
+                                     "position actual {} counts, target {}; last {}",
+                                     node_, what, DescribeStatusword(sw), status_.position, target_, EmcyText()),
+                         "the table lags its profile (blocked, stalled or overloaded): check the mechanics, lower "
+                         "the profile velocity/acceleration, or widen the drive's following error window (0x6065); "
+                         "then reconnect",
+                         sw, EmcyCode());
+  if (fault)
+    throw DriveFaultError(fmt::format("node {}: drive fault during {}: statusword {}; last {}", node_, what,
+                                      DescribeStatusword(sw), EmcyText()),
+                          "read the fault on the drive (display/LEDs, EMCY code above); fix the cause, then "
+                          "reconnect (the fault is reset on connect)",
+                          sw, EmcyCode());
+  if (s != DriveState::kOperationEnabled)
+    throw DriveStateError(fmt::format("node {}: the drive left Operation enabled during {}: statusword {}", node_, what,
+                                      DescribeStatusword(sw)),
+                          "something else disabled the drive (quick stop input, safe torque off, another master); "
+                          "check the drive, then reconnect",
+                          sw);
+  if (mode_ == kModeProfilePosition && (sw & kSwFollowingError))
+    throw FollowingError(fmt::format("node {}: following error during {} (statusword bit 13): statusword {}; "
+                                     "position actual {} counts, target {}; last {}",
+                                     node_, what, DescribeStatusword(sw), status_.position, target_, EmcyText()),
+                         "the table lags its profile: check for a blocked or overloaded table, lower the profile "
+                         "velocity/acceleration, or widen the drive's following error window (0x6065)",
+                         sw, EmcyCode());
+  if (sw & kSwInternalLimit)
+    throw DriveLimitError(fmt::format("node {}: internal limit active during {} (statusword bit 11): statusword {}; "
+                                      "position actual {} counts",
+                                      node_, what, DescribeStatusword(sw), status_.position),
+                          "a position limit (0x607D), current or velocity limit is active; check the target against "
+                          "the drive's software limits and the limit switches",
+                          sw, EmcyCode());
+}
+
+// ---- operations ----
+
+void Cia402Master::ConfigurePdo() {
+  BeginOp("configure PDOs");
+  if (!options_.use_pdo) {
+    Push("SDO-only mode", [this](nanoseconds) {
+      pdo_mode_ = false;
+      polling_ = true;
+      transport_ready_ = true;
+      fallback_reason_ = "SDO-only mode was asked for (use_pdo = false)";
+      return true;
+    });
+    return;
+  }
+  auto writes = RpdoMappingWrites(node_, 1, {{kControlword, 0, 16}, {kTargetPosition, 0, 32}},
+                                  options_.rpdo_transmission_type);
+  auto t = TpdoMappingWrites(node_, 1, {{kStatusword, 0, 16}, {kPositionActual, 0, 32}},
+                             options_.tpdo_transmission_type, options_.tpdo_inhibit_100us,
+                             options_.tpdo_event_timer_ms);
+  writes.insert(writes.end(), t.begin(), t.end());
+  auto seq = std::make_shared<SdoWriteSequence>(sdo_, std::move(writes));
+  Push("map RPDO1 (controlword, target) and TPDO1 (statusword, position)", [this, seq](nanoseconds) {
+    if (!seq->started()) seq->Start();
+    if (!seq->done()) return false;
+    transport_ready_ = true;
+    if (!seq->failed()) {
+      pdo_mode_ = true;
+      polling_ = false;
+      fallback_reason_.clear();
+      spdlog::debug("node {}: RPDO1 = 0x6040 + 0x607A, TPDO1 = 0x6041 + 0x6064", node_);
+      return true;
+    }
+    try {
+      std::rethrow_exception(seq->error());
+    } catch (const SdoAbortError& e) {
+      pdo_mode_ = false;
+      polling_ = true;
+      const auto w = seq->failed_write();
+      fallback_reason_ = fmt::format("{} refused: {}", w ? w->what : std::string("PDO mapping"), e.what());
+      spdlog::warn("node {}: the drive refuses the PDO mapping ({}); falling back to SDO-only mode (controlword and "
+                   "target by SDO writes, statusword and position polled every {} ms)",
+                   node_, fallback_reason_, Ms(options_.poll_period));
+      // Best effort: leave both PDOs disabled so stale mappings do not confuse anyone.
+      sdo_.Download(0x1400, 1, SdoBytesU32(DefaultRpdoCobId(1, node_) | 0x80000000u), {});
+      sdo_.Download(0x1800, 1, SdoBytesU32(DefaultTpdoCobId(1, node_) | 0x80000000u), {});
+      return true;
+    }
+  });
+}
+
+void Cia402Master::ReadStatus() {
+  BeginOp("read status");
+  struct St {
+    bool issued = false;
+    int done = 0;
+    uint16_t sw = 0;
+    int32_t pos = 0;
+    uint64_t stamp = 0;
+    std::exception_ptr err;
+  };
+  auto st = std::make_shared<St>();
+  Push("read 0x6041 and 0x6064", [this, st](nanoseconds) -> bool {
+    if (!st->issued) {
+      st->issued = true;
+      st->stamp = ++stamp_;
+      std::weak_ptr<int> alive = alive_;
+      sdo_.Upload(kStatusword, 0, [this, st, alive](const SdoResult& r) {
+        if (alive.expired()) return;
+        ++st->done;
+        if (!r.ok()) {
+          if (!st->err) st->err = r.error;
+          return;
+        }
+        auto v = SdoValueU32(r.data, 2);
+        if (!v && !st->err)
+          st->err = std::make_exception_ptr(
+              SdoAbortError(node_, kStatusword, 0, sdo_abort::kTypeLength, true));
+        st->sw = v ? static_cast<uint16_t>(*v) : 0;
+      });
+      sdo_.Upload(kPositionActual, 0, [this, st, alive](const SdoResult& r) {
+        if (alive.expired()) return;
+        ++st->done;
+        if (!r.ok()) {
+          if (!st->err) st->err = r.error;
+          return;
+        }
+        auto v = SdoValueU32(r.data, 4);
+        if (!v && !st->err)
+          st->err = std::make_exception_ptr(
+              SdoAbortError(node_, kPositionActual, 0, sdo_abort::kTypeLength, true));
+        st->pos = v ? static_cast<int32_t>(*v) : 0;
+      });
+      return false;
+    }
+    if (st->done < 2) return false;
+    if (st->err) std::rethrow_exception(st->err);
+    PublishStatus(st->sw, st->pos, st->stamp);
+    return true;
+  });
+}
+
+void Cia402Master::ConfigureProfilePosition(const ProfileParams& p) {
+  BeginOp("configure profile position mode");
+  Push("0x6060 = 1", SdoWriteStep(kModesOfOperation, 0, SdoBytesI8(kModeProfilePosition)));
+  Push("confirm 0x6061 = 1", ConfirmModeStep(kModeProfilePosition));
+  Push("0x6081 profile velocity", SdoWriteStep(kProfileVelocity, 0, SdoBytesU32(p.velocity)));
+  Push("0x6083 profile acceleration", SdoWriteStep(kProfileAcceleration, 0, SdoBytesU32(p.acceleration)));
+  Push("0x6084 profile deceleration", SdoWriteStep(kProfileDeceleration, 0, SdoBytesU32(p.deceleration)));
+  Push("0x6067 position window", SdoWriteStep(kPositionWindow, 0, SdoBytesU32(p.window)));
+  Push("0x6068 position window time", SdoWriteStep(kPositionWindowTime, 0, SdoBytesU16(p.window_time_ms)));
+}
+
+void Cia402Master::Enable() {
+  BeginOp("enable");
+  struct St {
+    bool started = false;
+    bool have_last = false;
+    DriveState last = DriveState::kUnknown;
+    nanoseconds state_deadline{0}, total_deadline{0};
+    int resets = 0;
+    uint16_t cw = 0;
+    bool cw_sent = false;
+  };
+  auto st = std::make_shared<St>();
+  Push("walk the state machine to Operation enabled", [this, st](nanoseconds now) -> bool {
+    if (!transport_ready_)
+      throw std::logic_error("Cia402Master::Enable before ConfigurePdo");
+    if (!st->started) {
+      st->started = true;
+      st->state_deadline = now + options_.state_timeout;
+      st->total_deadline = now + 6 * options_.state_timeout;
+    }
+    if (cw_writes_inflight_ > 0) return false;
+    if (!status_.valid) {
+      if (now >= st->state_deadline)
+        throw DriveStateError(fmt::format("node {}: no statusword from the drive within {} ms", node_,
+                                          Ms(options_.state_timeout)),
+                              "check the TPDO1 mapping and that the drive is operational (NMT start)", 0);
+      return false;
+    }
+    const uint16_t sw = status_.statusword;
+    const DriveState s = DecodeStatusword(sw);
+    if (s == DriveState::kOperationEnabled) {
+      if (mode_ == kModeProfilePosition && (sw & kSwFollowingError))
+        throw FollowingError(fmt::format("node {}: following error right after enable: statusword {}", node_,
+                                         DescribeStatusword(sw)),
+                             "the table is blocked or the position loop is unstable; check the mechanics", sw,
+                             EmcyCode());
+      return true;
+    }
+    if (!st->have_last || s != st->last) {
+      // Entered a new state: give the command that leads on from it.
+      st->have_last = true;
+      st->last = s;
+      st->state_deadline = now + options_.state_timeout;
+      st->cw_sent = true;
+      auto command = [&](uint16_t cw) {
+        st->cw = cw;
+        SendControlword(cw);
+      };
+      switch (s) {
+        case DriveState::kSwitchOnDisabled: command(kCwShutdown); break;
+        case DriveState::kReadyToSwitchOn: command(kCwSwitchOn); break;
+        case DriveState::kSwitchedOn: command(kCwEnableOperation); break;
+        case DriveState::kQuickStopActive: command(kCwDisableVoltage); break;
+        case DriveState::kFault:
+          if (st->resets >= options_.max_fault_resets)
+            throw DriveFaultError(fmt::format("node {}: the drive is in Fault (statusword {}){}; last {}", node_,
+                                              DescribeStatusword(sw),
+                                              st->resets ? fmt::format(" again after {} fault reset(s)", st->resets)
+                                                         : std::string(),
+                                              EmcyText()),
+                                  "read the fault on the drive (display/LEDs, EMCY code); fix its cause, then "
+                                  "reconnect",
+                                  sw, EmcyCode());
+          ++st->resets;
+          spdlog::warn("node {}: drive in Fault ({}); fault reset {} of {}", node_, EmcyText(), st->resets,
+                       options_.max_fault_resets);
+          // Fault reset acts on the rising edge of bit 7: bit 7 = 0 first, then 1.
+          SendControlword(kCwDisableVoltage);
+          SendControlword(kCwFaultReset);
+          st->cw = kCwFaultReset;
+          break;
+        default: st->cw_sent = false; break;  // transient states: wait
+      }
+      return false;
+    }
+    if (now >= st->state_deadline || now >= st->total_deadline) {
+      const std::string after =
+          st->cw_sent ? fmt::format(" after controlword {}", DescribeControlword(st->cw)) : std::string();
+      if (s == DriveState::kFault || s == DriveState::kFaultReactionActive)
+        throw DriveFaultError(fmt::format("node {}: the fault did not clear{}: statusword {}; last {}", node_, after,
+                                          DescribeStatusword(sw), EmcyText()),
+                              "the fault cause persists; read it on the drive, fix it, then reconnect", sw,
+                              EmcyCode());
+      throw DriveStateError(fmt::format("node {}: enable refused: the drive stayed in '{}'{} for {} ms "
+                                        "(statusword {})",
+                                        node_, ToString(s), after, Ms(options_.state_timeout),
+                                        DescribeStatusword(sw)),
+                            "check the drive's enable inputs (STO, enable, limit switches), its supply voltage and "
+                            "that it is under CAN control",
+                            sw);
+    }
+    return false;
+  });
+}
+
+void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
+  BeginOp("move");
+  if (mode_ != kModeProfilePosition) {
+    Push("0x6060 = 1", SdoWriteStep(kModesOfOperation, 0, SdoBytesI8(kModeProfilePosition)));
+    Push("confirm 0x6061 = 1", ConfirmModeStep(kModeProfilePosition));
+  }
+  Push("check enabled", [this](nanoseconds) -> bool {
+    if (!transport_ready_) throw std::logic_error("Cia402Master::Move before ConfigurePdo");
+    if (!status_.valid || status_.state() != DriveState::kOperationEnabled) {
+      CheckMotionHealth("the move");  // a fault says so
+      throw DriveStateError(fmt::format("node {}: cannot move: the drive is {}", node_,
+                                        status_.valid ? "in '" + ToString(status_.state()) + "'" : "silent"),
+                            "enable the drive first (Connect)", status_.statusword);
+    }
+    CheckMotionHealth("the move");
+    return true;
+  });
+  // A set-point acknowledge still set from the previous set-point must be gone first.
+  {
+    struct St {
+      bool started = false;
+      nanoseconds deadline{0};
+    };
+    auto st = std::make_shared<St>();
+    Push("wait for bit 12 clear", [this, st](nanoseconds now) -> bool {
+      if (!st->started) {
+        st->started = true;
+        st->deadline = now + options_.setpoint_ack_timeout;
+      }
+      if (cw_writes_inflight_ == 0 && !(status_.statusword & kSwSetPointAcknowledge)) return true;
+      if (now >= st->deadline)
+        throw DriveStateError(fmt::format("node {}: set-point acknowledge (bit 12) still set {} ms after the "
+                                          "previous set-point",
+                                          node_, Ms(options_.setpoint_ack_timeout)),
+                              "the drive does not follow the CiA 402 set-point handshake; check its PP settings",
+                              status_.statusword);
+      return false;
+    });
+  }
+  const uint16_t base = kCwEnableOperation | kCwChangeSetImmediately;  // 0x2F: absolute, change immediately
+  Push("write target", [this, target, base](nanoseconds) {
+    SendSetPoint(base, target);                   // target 0x607A with bit 4 low
+    SendControlword(base | kCwNewSetPoint);       // 0x3F: rising edge of bit 4
+    return true;
+  });
+  {
+    struct St {
+      bool started = false;
+      nanoseconds deadline{0};
+      uint64_t mark = 0;
+    };
+    auto st = std::make_shared<St>();
+    Push("wait for set-point acknowledge (bit 12)", [this, st, base](nanoseconds now) -> bool {
+      if (!st->started) {
+        st->started = true;
+        st->deadline = now + options_.setpoint_ack_timeout;
+        st->mark = marker_;
+      }
+      CheckMotionHealth("the move");
+      if (cw_writes_inflight_ == 0 && status_.stamp > st->mark && (status_.statusword & kSwSetPointAcknowledge)) {
+        SendControlword(base);  // clear bit 4
+        setpoint_acked_ = true;
+        return true;
+      }
+      if (now >= st->deadline)
+        throw DriveStateError(fmt::format("node {}: the drive did not acknowledge the set-point {} (statusword bit "
+                                          "12) within {} ms; statusword {}",
+                                          node_, target_, Ms(options_.setpoint_ack_timeout),
+                                          DescribeStatusword(status_.statusword)),
+                              "check that the drive is in profile position mode (0x6061 = 1) and the target is "
+                              "inside its limits",
+                              status_.statusword);
+      return false;
+    });
+  }
+  {
+    struct St {
+      bool started = false;
+      nanoseconds deadline{0};
+      uint64_t mark = 0;
+    };
+    auto st = std::make_shared<St>();
+    Push("wait for target reached (bit 10)", [this, st, target, window, timeout](nanoseconds now) -> bool {
+      if (!st->started) {
+        st->started = true;
+        st->deadline = now + timeout;
+        st->mark = marker_;  // the status must be newer than the bit-4 clear
+      }
+      CheckMotionHealth("the move");
+      const int64_t err = static_cast<int64_t>(status_.position) - target;
+      if (cw_writes_inflight_ == 0 && status_.stamp > st->mark && (status_.statusword & kSwTargetReached) &&
+          std::llabs(err) <= static_cast<int64_t>(window))
+        return true;
+      if (now >= st->deadline)
+        throw MotionTimeoutError(fmt::format("node {}: target {} counts not reached within {} ms: position actual {} "
+                                             "counts ({:+} from the target), statusword {}",
+                                             node_, target, Ms(timeout), status_.position, -err,
+                                             DescribeStatusword(status_.statusword)),
+                                 "the table stalled or is obstructed, or the position window is too tight for the "
+                                 "mechanics; check the table, then widen the window or raise the settle timeout");
+      return false;
+    });
+  }
+}
+
+void Cia402Master::Home(int8_t method, int8_t fallback_method, nanoseconds timeout) {
+  BeginOp("home");
+  Push("check enabled", [this](nanoseconds) -> bool {
+    if (!transport_ready_) throw std::logic_error("Cia402Master::Home before ConfigurePdo");
+    CheckMotionHealth("homing");
+    if (!status_.valid) throw DriveStateError("cannot home: no statusword", "enable the drive first", 0);
+    return true;
+  });
+  Push("0x6060 = 6", SdoWriteStep(kModesOfOperation, 0, SdoBytesI8(kModeHoming)));
+  Push("confirm 0x6061 = 6", ConfirmModeStep(kModeHoming));
+  auto use_fallback = std::make_shared<bool>(false);
+  Push("0x6098 homing method", SdoWriteStep(kHomingMethod, 0, SdoBytesI8(method),
+                                            [this, use_fallback, method, fallback_method](std::exception_ptr e) {
+                                              try {
+                                                std::rethrow_exception(e);
+                                              } catch (const SdoAbortError& a) {
+                                                if (fallback_method == 0) return false;
+                                                spdlog::warn("node {}: the drive refuses homing method {} ({}); "
+                                                             "trying method {}",
+                                                             node_, method, a.text(), fallback_method);
+                                                *use_fallback = true;
+                                                return true;
+                                              } catch (...) {
+                                                return false;
+                                              }
+                                            }));
+  {
+    struct St {
+      bool started = false;
+      std::optional<Action> write;
+    };
+    auto st = std::make_shared<St>();
+    Push("0x6098 fallback homing method", [this, st, use_fallback, method, fallback_method](nanoseconds now) -> bool {
+      if (!*use_fallback) {
+        homing_method_used_ = method;
+        return true;
+      }
+      if (!st->write)
+        st->write = SdoWriteStep(kHomingMethod, 0, SdoBytesI8(fallback_method), [this, method, fallback_method](
+                                                                                      std::exception_ptr e) -> bool {
+          try {
+            std::rethrow_exception(e);
+          } catch (const SdoAbortError& a) {
+            throw HomingError(fmt::format("node {}: the drive refuses homing methods {} and {} ({})", node_, method,
+                                          fallback_method, a.text()),
+                              "pick a homing method the drive supports (see its manual) with --homing-method",
+                              status_.statusword, 0);
+          }
+        });
+      if (!(*st->write)(now)) return false;
+      homing_method_used_ = fallback_method;
+      return true;
+    });
+  }
+  Push("homing start (bit 4)", [this](nanoseconds) {
+    SendControlword(kCwEnableOperation | kCwNewSetPoint);
+    return true;
+  });
+  {
+    struct St {
+      bool started = false;
+      nanoseconds deadline{0};
+      uint64_t mark = 0;
+    };
+    auto st = std::make_shared<St>();
+    Push("wait for homing attained (bits 10 and 12)", [this, st, timeout](nanoseconds now) -> bool {
+      if (!st->started) {
+        st->started = true;
+        st->deadline = now + timeout;
+        st->mark = marker_;
+      }
+      CheckMotionHealth("homing");  // mode_ is 6 here: bit 13 is the homing error, checked below
+      const uint16_t sw = status_.statusword;
+      if (cw_writes_inflight_ == 0 && status_.stamp > st->mark) {
+        if (sw & kSwFollowingError)
+          throw HomingError(fmt::format("node {}: homing error (statusword bit 13) with method {}: statusword {}; "
+                                        "last {}",
+                                        node_, homing_method_used_, DescribeStatusword(sw), EmcyText()),
+                            "check the homing method and the reference switch / index pulse wiring", sw, EmcyCode());
+        if ((sw & kSwTargetReached) && (sw & kSwSetPointAcknowledge)) return true;
+      }
+      if (now >= st->deadline)
+        throw MotionTimeoutError(fmt::format("node {}: homing (method {}) not attained within {} ms: statusword {}",
+                                             node_, homing_method_used_, Ms(timeout), DescribeStatusword(sw)),
+                                 "the table may be blocked or the reference not found; check it, raise the homing "
+                                 "timeout, or choose another method");
+      return false;
+    });
+  }
+  Push("clear bit 4", [this](nanoseconds) {
+    SendControlword(kCwEnableOperation);
+    return true;
+  });
+  Push("0x6060 = 1", SdoWriteStep(kModesOfOperation, 0, SdoBytesI8(kModeProfilePosition)));
+  Push("confirm 0x6061 = 1", ConfirmModeStep(kModeProfilePosition));
+  Push("read 0x6064", SdoReadStep(kPositionActual, 0, [this](const std::vector<uint8_t>& d) {
+         auto v = SdoValueU32(d, 4);
+         if (!v) throw SdoAbortError(node_, kPositionActual, 0, sdo_abort::kTypeLength, true);
+         status_.position = static_cast<int32_t>(*v);
+         target_ = status_.position;
+       }));
+}
+
+void Cia402Master::Halt() {
+  const bool was_running = op_state_ == OpState::kRunning;
+  const std::string was = op_name_;
+  BeginOp("halt", true);
+  if (was_running) spdlog::debug("node {}: halt pre-empts '{}'", node_, was);
+  // Nothing queued may delay the stop.
+  sdo_.CancelAll();
+  cw_writes_inflight_ = 0;
+  poll_inflight_ = false;
+  next_poll_ = nanoseconds{0};
+  auto unconfirmed = std::make_shared<std::string>();
+  if (!transport_ready_) {
+    // PDOs not configured: best-effort SDO writes, errors ignored.
+    Push("quick stop by SDO", SdoWriteStep(kControlword, 0, SdoBytesU16(kCwQuickStop), [](std::exception_ptr) {
+           return true;
+         }));
+    Push("disable voltage by SDO", SdoWriteStep(kControlword, 0, SdoBytesU16(kCwDisableVoltage),
+                                                [](std::exception_ptr) { return true; }));
+    last_cw_ = kCwDisableVoltage;
+    return;
+  }
+  Push("quick stop", [this](nanoseconds) {
+    SendControlword(kCwQuickStop);
+    return true;
+  });
+  struct St {
+    bool started = false;
+    nanoseconds deadline{0};
+  };
+  auto qs = std::make_shared<St>();
+  Push("wait for the quick stop to end", [this, qs, unconfirmed](nanoseconds now) -> bool {
+    if (!qs->started) {
+      qs->started = true;
+      qs->deadline = now + options_.state_timeout;
+    }
+    if (cw_writes_inflight_ == 0 && status_.valid) {
+      const DriveState s = status_.state();
+      const bool stopped = (s == DriveState::kQuickStopActive && (status_.statusword & kSwTargetReached)) ||
+                           s == DriveState::kSwitchOnDisabled || s == DriveState::kFault ||
+                           s == DriveState::kNotReadyToSwitchOn || s == DriveState::kReadyToSwitchOn;
+      if (stopped) return true;
+    }
+    if (now >= qs->deadline) {
+      *unconfirmed = fmt::format("quick stop not confirmed within {} ms (statusword {})", Ms(options_.state_timeout),
+                                 status_.valid ? DescribeStatusword(status_.statusword) : std::string("unknown"));
+      return true;
+    }
+    return false;
+  });
+  Push("disable voltage", [this](nanoseconds) {
+    SendControlword(kCwDisableVoltage);
+    return true;
+  });
+  auto dv = std::make_shared<St>();
+  Push("wait for Switch on disabled", [this, dv, unconfirmed](nanoseconds now) -> bool {
+    if (!dv->started) {
+      dv->started = true;
+      dv->deadline = now + options_.state_timeout;
+    }
+    if (cw_writes_inflight_ == 0 && status_.valid) {
+      const DriveState s = status_.state();
+      if (s == DriveState::kSwitchOnDisabled || s == DriveState::kFault || s == DriveState::kNotReadyToSwitchOn)
+        return true;
+    }
+    if (now >= dv->deadline) {
+      if (!unconfirmed->empty()) *unconfirmed += "; ";
+      *unconfirmed += fmt::format("disable voltage not confirmed within {} ms (statusword {})",
+                                  Ms(options_.state_timeout),
+                                  status_.valid ? DescribeStatusword(status_.statusword) : std::string("unknown"));
+      throw DriveStateError(fmt::format("node {}: halt: {}", node_, *unconfirmed),
+                            "the drive did not confirm the stop: cut its power / press the emergency stop if the "
+                            "table still moves",
+                            status_.statusword);
+    }
+    return false;
+  });
+}
+
+}  // namespace ngarig::fw

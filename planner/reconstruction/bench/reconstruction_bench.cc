@@ -1,0 +1,155 @@
+// The paper's workload (section 3.2: 20 images of a teapot, ~1.5 M voxels of 2 mm) on the simulated
+// rig: silhouettes, view preparation (undistortion), visual hull coarse to fine (Fig. 11) against the
+// plain single-resolution pass, voxel colouring, and the surface. Wall clock, 2 worker threads
+// (the lead's machine has 2 cores); the views are rendered once before the benchmarks run.
+#include <benchmark/benchmark.h>
+#include <spdlog/spdlog.h>
+
+#include <memory>
+
+#include "ngarig/planner/reconstruction.h"
+#include "ngarig/planner/silhouette.h"
+#include "ngarig/planner/voxel_surface.h"
+#include "ngarig/sim/render.h"
+
+namespace ngarig::planner {
+namespace {
+
+constexpr int kThreads = 2;
+
+struct Workload {
+  std::vector<CalibratedView> views;
+  std::vector<cv::Mat> masks;
+  std::unique_ptr<ViewSet> set;
+  ReconstructionOptions options;
+  VoxelGrid hull;
+  HullStats hull_stats;
+};
+
+const Workload& Get() {
+  static const Workload w = [] {
+    spdlog::set_level(spdlog::level::warn);
+    Workload x;
+    sim::RigConfig rig;
+    rig.quality.threads = 0;
+    auto scene = std::make_shared<const sim::Scene>(rig);
+    sim::Renderer r(scene);
+    for (int k = 0; k < rig.views; ++k) {
+      const double deg = k * rig.step_deg;
+      CalibratedView v;
+      v.name = "view_" + std::to_string(k);
+      v.camera = rig.camera;
+      v.table_from_camera = r.Truth(deg).table_from_camera;
+      v.image = r.Render(deg, rig.seed + static_cast<uint64_t>(k));
+      v.background = r.Expose(r.RenderBackground(deg).radiance, rig.seed + 1000 + static_cast<uint64_t>(k));
+      x.views.push_back(v);
+    }
+    x.options.threads = kThreads;
+    x.masks = ComputeSilhouettes(x.views, x.options.silhouette, kThreads);
+    x.set = std::make_unique<ViewSet>(x.views, x.masks, kThreads);
+    x.hull = VisualHull(*x.set, x.options, &x.hull_stats);
+    RemoveSmallComponents(x.hull, x.options.min_component_fraction);
+    CropToSolid(x.hull, 4);
+    return x;
+  }();
+  return w;
+}
+
+void Silhouettes(benchmark::State& state) {
+  const auto& w = Get();
+  for (auto _ : state) benchmark::DoNotOptimize(ComputeSilhouettes(w.views, w.options.silhouette, kThreads));
+}
+BENCHMARK(Silhouettes)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void PrepareViews(benchmark::State& state) {
+  const auto& w = Get();
+  for (auto _ : state) {
+    ViewSet set(w.views, w.masks, kThreads);
+    benchmark::DoNotOptimize(set.size());
+  }
+}
+BENCHMARK(PrepareViews)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void HullCoarseToFine(benchmark::State& state) {
+  const auto& w = Get();
+  ReconstructionOptions o = w.options;
+  o.coarse_levels = static_cast<int>(state.range(0));
+  HullStats st;
+  for (auto _ : state) benchmark::DoNotOptimize(VisualHull(*w.set, o, &st));
+  state.counters["voxels"] = static_cast<double>(st.voxels);
+  state.counters["projections"] = static_cast<double>(st.projections);
+  state.counters["region_voxels"] = (st.region.sizes() / o.voxel_m()).prod();
+}
+BENCHMARK(HullCoarseToFine)->Arg(3)->Arg(4)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The plain single-resolution pass over the hull's own (padded) box: every 2 mm voxel of the
+// paper's ~1.5 M projected into every view (the bounding box given, as the paper's calibration did).
+void HullPlainOverBox(benchmark::State& state) {
+  const auto& w = Get();
+  ReconstructionOptions o = w.options;
+  o.coarse_levels = 0;
+  o.region = w.hull_stats.bbox;
+  o.region.min().array() -= 0.004;
+  o.region.max().array() += 0.004;
+  o.region.min().z() = 0;
+  HullStats st;
+  for (auto _ : state) benchmark::DoNotOptimize(VisualHull(*w.set, o, &st));
+  state.counters["voxels"] = static_cast<double>(st.voxels);
+  state.counters["projections"] = static_cast<double>(st.projections);
+  state.counters["region_voxels"] = (st.region.sizes() / o.voxel_m()).prod();
+}
+BENCHMARK(HullPlainOverBox)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The plain pass over the whole automatic region (no box known beforehand).
+void HullPlainOverRegion(benchmark::State& state) {
+  const auto& w = Get();
+  ReconstructionOptions o = w.options;
+  o.coarse_levels = 0;
+  HullStats st;
+  for (auto _ : state) benchmark::DoNotOptimize(VisualHull(*w.set, o, &st));
+  state.counters["projections"] = static_cast<double>(st.projections);
+  state.counters["region_voxels"] = (st.region.sizes() / o.voxel_m()).prod();
+}
+BENCHMARK(HullPlainOverRegion)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
+
+void Colouring(benchmark::State& state) {
+  const auto& w = Get();
+  ColouringStats st;
+  for (auto _ : state) {
+    state.PauseTiming();
+    VoxelGrid g = w.hull;
+    state.ResumeTiming();
+    st = ColourVoxels(g, *w.set, w.options);
+  }
+  state.counters["passes"] = st.iterations;
+  state.counters["carved"] = static_cast<double>(st.carved);
+  state.counters["tests"] = static_cast<double>(st.tested);
+}
+BENCHMARK(Colouring)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void Surface(benchmark::State& state) {
+  const auto& w = Get();
+  for (auto _ : state) benchmark::DoNotOptimize(VoxelSurface(w.hull, w.options));
+}
+BENCHMARK(Surface)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The paper's stages together: silhouettes + preparation + visual hull (coarse to fine) + colouring.
+void PaperWorkload(benchmark::State& state) {
+  const auto& w = Get();
+  ReconstructionOptions o = w.options;
+  o.coarse_levels = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    auto masks = ComputeSilhouettes(w.views, o.silhouette, kThreads);
+    ViewSet set(w.views, masks, kThreads);
+    VoxelGrid g = VisualHull(set, o);
+    RemoveSmallComponents(g, o.min_component_fraction);
+    CropToSolid(g, 4);
+    benchmark::DoNotOptimize(ColourVoxels(g, set, o));
+  }
+}
+BENCHMARK(PaperWorkload)->Arg(0)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace ngarig::planner
+
+BENCHMARK_MAIN();

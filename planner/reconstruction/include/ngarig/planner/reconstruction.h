@@ -1,0 +1,131 @@
+#pragma once
+// The reconstruction (paper section 3, docs/reconstruction.md): calibrated views -> silhouettes ->
+// visual hull, coarse to fine (Fig. 11: big voxels find the object, the box is refined around it) ->
+// voxel colouring with the colour-consistency test of eq. (4) and item-buffer visibility
+// (Generalized Voxel Coloring: right for cameras all around the object) -> a closed 2-manifold mesh
+// that keeps holes (marching cubes), or the paper's convex hull for comparison.
+#include <cstddef>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "ngarig/planner/calibrated_view.h"
+#include "ngarig/planner/mesh.h"
+#include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/planner/voxel_grid.h"
+
+namespace ngarig::planner {
+
+// The reconstruction failed on valid input (exit code 1): every voxel carved, no view sees the
+// object, ... The message says what happened and what to try.
+class ReconstructionError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// The views prepared once: images and masks undistorted to the pinhole camera of the same K, the
+// 3x4 projections, integral images of the masks. Shared by the hull, the colouring and the benchmarks.
+class ViewSet {
+ public:
+  // masks: one per view (CV_8UC1, nonzero = object, the original image geometry). Throws InputError.
+  ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv::Mat>& masks, int threads = 0);
+  ~ViewSet();
+  ViewSet(const ViewSet&) = delete;
+  ViewSet& operator=(const ViewSet&) = delete;
+
+  int size() const;
+  // Views whose silhouette is empty take no part in the hull (they saw nothing, or segmentation failed).
+  bool UsedForHull(int view) const;
+  const cv::Mat& UndistortedImage(int view) const;
+  const cv::Mat& UndistortedMask(int view) const;
+  // The region searched when ReconstructionOptions::region is empty (see there).
+  Eigen::AlignedBox3d AutomaticRegion(bool ground_plane, double ground_z) const;
+
+  struct Impl;
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+struct HullStats {
+  Eigen::AlignedBox3d region;        // searched
+  Eigen::AlignedBox3d bbox;          // of the hull, metres
+  std::size_t cells_tested = 0;      // octree cells and voxels classified, all levels
+  std::size_t projections = 0;       // cell/voxel x view projections made
+  std::size_t voxels = 0;            // solid voxels of the hull
+  std::size_t grid_voxels = 0;       // voxels of the dense grid over the (padded) bbox
+};
+// The visual hull at options.voxel_mm, coarse to fine over options.region (or the automatic region).
+// A voxel is solid when its centre falls on the silhouette in every view whose image it lies in, and
+// it lies in at least min_views images. Throws ReconstructionError when nothing is left.
+VoxelGrid VisualHull(const ViewSet& views, const ReconstructionOptions& options, HullStats* stats = nullptr);
+
+struct ColouringStats {
+  int iterations = 0;
+  std::size_t carved = 0;           // voxels removed by the consistency test
+  std::size_t tested = 0;           // consistency tests made, all passes
+  std::size_t surface_voxels = 0;   // at the end
+  std::size_t coloured = 0;         // surface voxels given a colour
+  double mean_deviation = 0;        // mean dR+dG+dB of the final surface voxels, 8-bit levels
+};
+// Voxel colouring with item buffers: per view, per pixel the nearest surface voxel; a surface voxel
+// is carved when the pixels of its footprint in the views that see it fail eq. (4); repeated until
+// nothing changes. Kept voxels get the mean colour of their footprints. Throws ReconstructionError
+// when more than max_carved_fraction of the voxels would go.
+ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& views, const ReconstructionOptions& options);
+// Colours of the surface voxels without carving (the hull-only path).
+ColouringStats PaintVoxels(VoxelGrid& grid, const ViewSet& views, const ReconstructionOptions& options);
+
+// The consistency test's numbers for every surface voxel, with the current item buffers (for tuning
+// the threshold and for tests).
+struct VoxelConsistency {
+  uint32_t voxel = 0;       // grid index
+  int views = 0;            // views that see it
+  int pixels = 0;           // visible foreground pixels in all of them
+  double deviation = 0;     // eq. (4): dR + dG + dB over all the pixels, 8-bit levels
+  double texture = 0;       // mean over the views of the per-view dR + dG + dB (the adaptive term)
+  double between = 0;       // dR + dG + dB of the per-view mean colours
+  double robust = 0;        // the same over the 75 % of views closest to the median colour
+  bool tested = false;      // enough views and pixels to be tested
+  bool consistent = true;
+};
+std::vector<VoxelConsistency> MeasureConsistency(VoxelGrid& grid, const ViewSet& views,
+                                                 const ReconstructionOptions& options);
+
+struct ViewReport {
+  std::string name;
+  bool used_for_hull = true;
+  std::size_t mask_pixels = 0;
+  double reprojection_iou = 0;   // the mesh projected into the view vs the silhouette
+};
+
+struct ReconstructionTimings {  // seconds, wall clock
+  double silhouettes = 0, prepare = 0, hull = 0, colouring = 0, surface = 0, total = 0;
+};
+
+struct ReconstructionResult {
+  std::vector<cv::Mat> masks;       // per view, CV_8UC1, original image geometry
+  SilhouetteMethod silhouette_method = SilhouetteMethod::kAuto;
+  VoxelGrid voxels;                 // after colouring and clean-up
+  TriangleMesh mesh;                // table frame, metres, vertex colours (linear RGB)
+  MeshTopology topology;
+  std::vector<ViewReport> views;
+  HullStats hull;
+  ColouringStats colouring;
+  std::size_t closed_voxels = 0;    // refilled by the closing after carving
+  std::size_t removed_component_voxels = 0;
+  int voxel_components = 0;
+  std::size_t cavity_voxels_filled = 0;
+  ReconstructionTimings timings;
+  double mean_reprojection_iou = 0;
+  double min_reprojection_iou = 0;
+};
+
+// The whole reconstruction. Throws InputError for bad views or options, ReconstructionError when
+// it fails on them.
+ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const ReconstructionOptions& options);
+
+}  // namespace ngarig::planner

@@ -1,0 +1,143 @@
+#include "ngarig/planner/reconstruction_io.h"
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include "ngarig/planner/mesh_io.h"
+#include "ngarig/planner/mesh_preview.h"
+#include "ngarig/planner/voxel_surface.h"
+
+namespace ngarig::planner {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json TopologyJson(const MeshTopology& t, const TriangleMesh& m) {
+  return {{"vertices", t.vertices},
+          {"edges", t.edges},
+          {"faces", t.faces},
+          {"euler_characteristic", t.euler},
+          {"genus", t.genus},
+          {"components", t.components},
+          {"boundary_edges", t.boundary_edges},
+          {"nonmanifold_edges", t.nonmanifold_edges},
+          {"nonmanifold_vertices", t.nonmanifold_vertices},
+          {"misoriented_edges", t.misoriented_edges},
+          {"closed", t.closed},
+          {"manifold", t.manifold},
+          {"oriented", t.oriented},
+          {"watertight_2_manifold", t.closed && t.manifold && t.oriented},
+          {"volume_m3", t.closed ? SignedVolume(m) : 0.0},
+          {"area_m2", SurfaceArea(m)}};
+}
+
+void WriteImage(const fs::path& path, const cv::Mat& img) {
+  if (!cv::imwrite(path.string(), img))
+    throw InputError(path.string() + ": cannot write the image (check the folder is writable)");
+}
+
+}  // namespace
+
+std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptions& o, const Evaluation* ev) {
+  nlohmann::json j;
+  j["mesh"] = TopologyJson(r.topology, r.mesh);
+  const Eigen::AlignedBox3d b = BoundingBox(r.mesh);
+  j["mesh"]["bbox_m"] = {{"min", {b.min().x(), b.min().y(), b.min().z()}}, {"max", {b.max().x(), b.max().y(), b.max().z()}}};
+  j["options"] = {{"voxel_mm", o.voxel_mm},
+                  {"coarse_levels", o.coarse_levels},
+                  {"colouring", o.colouring},
+                  {"threshold", o.threshold},
+                  {"adaptive_threshold", o.adaptive_threshold},
+                  {"adaptive_gain", o.adaptive_gain},
+                  {"normalise_shading", o.normalise_shading},
+                  {"min_views", o.min_views},
+                  {"ground_plane", o.ground_plane},
+                  {"surface", SurfaceMethodName(o.surface)},
+                  {"silhouette", SilhouetteMethodName(r.silhouette_method)}};
+  j["voxels"] = {{"grid", {r.voxels.dims.x(), r.voxels.dims.y(), r.voxels.dims.z()}},
+                 {"grid_voxels", r.voxels.size()},
+                 {"hull_voxels", r.hull.voxels},
+                 {"carved", r.colouring.carved},
+                 {"refilled_by_closing", r.closed_voxels},
+                 {"final_voxels", r.voxels.Count()},
+                 {"components_26", r.voxel_components},
+                 {"removed_small_component_voxels", r.removed_component_voxels},
+                 {"cavity_voxels_filled", r.cavity_voxels_filled},
+                 {"colouring_passes", r.colouring.iterations},
+                 {"surface_voxels", r.colouring.surface_voxels},
+                 {"mean_colour_deviation", r.colouring.mean_deviation},
+                 {"hull_cells_tested", r.hull.cells_tested},
+                 {"hull_projections", r.hull.projections},
+                 {"region_m", {{"min", {r.hull.region.min().x(), r.hull.region.min().y(), r.hull.region.min().z()}},
+                               {"max", {r.hull.region.max().x(), r.hull.region.max().y(), r.hull.region.max().z()}}}}};
+  nlohmann::json views = nlohmann::json::array();
+  for (const auto& v : r.views)
+    views.push_back({{"name", v.name}, {"used_for_hull", v.used_for_hull}, {"mask_pixels", v.mask_pixels},
+                     {"reprojection_iou", v.reprojection_iou}});
+  j["views"] = views;
+  j["reprojection_iou"] = {{"mean", r.mean_reprojection_iou}, {"min", r.min_reprojection_iou}};
+  j["timings_s"] = {{"silhouettes", r.timings.silhouettes}, {"prepare", r.timings.prepare}, {"hull", r.timings.hull},
+                    {"colouring", r.timings.colouring},     {"surface", r.timings.surface}, {"total", r.timings.total}};
+  if (ev)
+    j["against_truth"] = {{"accuracy_p50_m", ev->accuracy_p50_m},   {"accuracy_p90_m", ev->accuracy_p90_m},
+                          {"accuracy_max_m", ev->accuracy_max_m},   {"completeness", ev->completeness},
+                          {"completeness_p90_m", ev->completeness_p90_m}, {"volume_iou", ev->volume_iou},
+                          {"volume_m3", ev->volume_m3},             {"truth_volume_m3", ev->truth_volume_m3}};
+  return j.dump(2) + "\n";
+}
+
+void WriteReconstruction(const fs::path& dir, const ReconstructionResult& r, const std::vector<CalibratedView>& views,
+                         const ReconstructionOptions& o, const OutputOptions& out, const Evaluation* ev) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw InputError(dir.string() + ": cannot create the output folder: " + ec.message());
+  if (out.masks) {
+    fs::create_directories(dir / "masks");
+    for (std::size_t i = 0; i < r.masks.size() && i < views.size(); ++i)
+      WriteImage(dir / "masks" / (views[i].name + ".png"), r.masks[i]);
+  }
+  if (out.voxels) SaveVoxelsPly(r.voxels, dir / "voxels.ply");
+  SaveMesh(r.mesh, dir / "mesh.ply");
+  nlohmann::json quality = nlohmann::json::parse(QualityJson(r, o, ev));
+  if (out.pictures) {
+    fs::create_directories(dir / "pictures");
+    WriteImage(dir / "pictures" / "mesh_views.png",
+               RenderThreeViews(r.mesh, 420, std::string("ngarig reconstruction: ") + SurfaceMethodName(o.surface) +
+                                                 ", genus " + std::to_string(r.topology.genus) + ", " +
+                                                 std::to_string(r.topology.components) + " component(s)"));
+    if (o.surface == SurfaceMethod::kMarchingCubes) {
+      // The paper's triangulation of the same voxels, for comparison (it fills every hole).
+      try {
+        ReconstructionOptions ho = o;
+        ho.surface = SurfaceMethod::kConvexHull;
+        const TriangleMesh hull = VoxelSurface(r.voxels, ho);
+        const MeshTopology ht = AnalyzeTopology(hull);
+        quality["convex_hull_comparison"] = TopologyJson(ht, hull);
+        WriteImage(dir / "pictures" / "convex_hull_views.png",
+                   RenderThreeViews(hull, 420, "the paper's Delaunay / convex hull of the same voxels: genus " +
+                                                   std::to_string(ht.genus)));
+      } catch (const std::exception& e) {
+        spdlog::warn("convex hull comparison skipped: {}", e.what());
+      }
+    }
+    std::vector<cv::Mat> tiles;
+    const std::size_t n = views.size();
+    const std::size_t want = std::min<std::size_t>(n, 6);
+    for (std::size_t k = 0; k < want; ++k) {
+      const std::size_t i = k * n / want;
+      cv::Mat overlay = MaskOverlay(views[i].image, r.masks[i], RenderMask(r.mesh, views[i].camera, views[i].table_from_camera));
+      cv::putText(overlay, views[i].name + " IoU " + cv::format("%.3f", r.views[i].reprojection_iou), cv::Point(8, 22),
+                  cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+      tiles.push_back(overlay);
+    }
+    WriteImage(dir / "pictures" / "masks.png", Montage(tiles, 3, 420));
+  }
+  std::ofstream q(dir / "quality.json");
+  q << quality.dump(2) << "\n";
+  if (!q) throw InputError((dir / "quality.json").string() + ": cannot write the quality report");
+}
+
+}  // namespace ngarig::planner

@@ -1,0 +1,257 @@
+#include "ngarig/planner/silhouette.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+
+#include "parallel.h"
+
+namespace ngarig::planner {
+namespace {
+
+cv::Mat Disc(int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)); }
+
+cv::Mat BackgroundDifference(const cv::Mat& img, const cv::Mat& bg, const SilhouetteOptions& o) {
+  cv::Mat mask(img.size(), CV_8UC1);
+  const float t = static_cast<float>(o.background_threshold);
+  const float rmin = static_cast<float>(o.shadow_min_ratio);
+  const float chroma = static_cast<float>(o.shadow_max_chroma);
+  for (int y = 0; y < img.rows; ++y) {
+    const auto* I = img.ptr<cv::Vec3b>(y);
+    const auto* B = bg.ptr<cv::Vec3b>(y);
+    auto* m = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < img.cols; ++x) {
+      float d = 0, ib = 0, bb = 0;
+      for (int c = 0; c < 3; ++c) {
+        const float i = I[x][c], b = B[x][c];
+        d = std::max(d, std::abs(i - b));
+        ib += i * b;
+        bb += b * b;
+      }
+      bool object = d > t;
+      if (object) {
+        // A shadow darkens the background by one factor and keeps its chromaticity.
+        const float a = ib / (bb + 1.0f);
+        if (a >= rmin && a < 1.0f) {
+          float cd = 0;
+          for (int c = 0; c < 3; ++c) cd = std::max(cd, std::abs(I[x][c] - a * B[x][c]));
+          // The chroma tolerance grows a little with brightness (noise is larger in bright pixels).
+          if (cd <= chroma * (0.5f + 0.5f * std::sqrt(bb / (3 * 128.0f * 128.0f)))) object = false;
+        }
+      }
+      m[x] = object ? 255 : 0;
+    }
+  }
+  return mask;
+}
+
+// Pixels the object's region (a cylinder about the table's z axis) can cover: its projection, convex
+// up to distortion, filled and dilated a little.
+cv::Mat RegionMask(const CalibratedView& v, const SilhouetteOptions& o) {
+  const Eigen::Isometry3d camera_from_table = v.table_from_camera.inverse();
+  std::vector<cv::Point> pts;
+  const int n = 96;
+  for (int ring = 0; ring < 2; ++ring) {
+    const double z = ring ? o.region_height_m : 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double a = 2 * std::numbers::pi * i / n;
+      const Eigen::Vector3d p(o.region_radius_m * std::cos(a), o.region_radius_m * std::sin(a), z);
+      const auto px = v.camera.Project(camera_from_table * p);
+      if (!px) continue;
+      pts.emplace_back(static_cast<int>(std::lround(std::clamp(px->x(), -1e5, 1e5))),
+                       static_cast<int>(std::lround(std::clamp(px->y(), -1e5, 1e5))));
+    }
+  }
+  cv::Mat region(v.image.size(), CV_8UC1, cv::Scalar(0));
+  if (pts.size() < 3 || static_cast<int>(pts.size()) < 2 * n) {
+    region.setTo(255);  // the camera is inside or behind the region: no certain background
+    return region;
+  }
+  std::vector<cv::Point> hull;
+  cv::convexHull(pts, hull);
+  cv::fillConvexPoly(region, hull, cv::Scalar(255));
+  cv::dilate(region, region, Disc(4));
+  return region;
+}
+
+constexpr int kBins = 16;  // per channel
+int Bin(const cv::Vec3b& c) { return (c[0] / 16) + kBins * ((c[1] / 16) + kBins * (c[2] / 16)); }
+
+}  // namespace
+
+SilhouetteMethod ResolveSilhouetteMethod(const std::vector<CalibratedView>& views, SilhouetteMethod m) {
+  if (m != SilhouetteMethod::kAuto) return m;
+  const bool masks = !views.empty() && std::all_of(views.begin(), views.end(), [](auto& v) { return !v.mask.empty(); });
+  if (masks) return SilhouetteMethod::kGiven;
+  const bool bgs =
+      !views.empty() && std::all_of(views.begin(), views.end(), [](auto& v) { return !v.background.empty(); });
+  return bgs ? SilhouetteMethod::kBackground : SilhouetteMethod::kColourModel;
+}
+
+cv::Mat MiddleburySilhouette(const cv::Mat& bgr, double threshold, int dilate_px, int erode_px) {
+  cv::Mat mask(bgr.size(), CV_8UC1);
+  // Matlab's rgb2gray weights, then im2bw's "greater than level".
+  const double t = threshold * 255.0;
+  for (int y = 0; y < bgr.rows; ++y) {
+    const auto* p = bgr.ptr<cv::Vec3b>(y);
+    auto* m = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < bgr.cols; ++x) {
+      const double g = 0.2989 * p[x][2] + 0.5870 * p[x][1] + 0.1140 * p[x][0];
+      m[x] = g > t ? 255 : 0;
+    }
+  }
+  if (dilate_px > 0) cv::dilate(mask, mask, Disc(dilate_px));
+  if (erode_px > 0) cv::erode(mask, mask, Disc(erode_px));
+  return mask;
+}
+
+void CleanMask(cv::Mat& mask, const SilhouetteOptions& o) {
+  if (o.open_px > 0) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, Disc(o.open_px));
+  if (o.close_px > 0) cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, Disc(o.close_px));
+  cv::Mat labels, stats, centroids;
+  if (o.min_blob_px > 0) {
+    const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+    std::vector<uint8_t> keep(static_cast<std::size_t>(n), 1);
+    for (int i = 1; i < n; ++i) keep[static_cast<std::size_t>(i)] = stats.at<int>(i, cv::CC_STAT_AREA) >= o.min_blob_px;
+    for (int y = 0; y < mask.rows; ++y) {
+      auto* m = mask.ptr<uint8_t>(y);
+      const int* l = labels.ptr<int>(y);
+      for (int x = 0; x < mask.cols; ++x)
+        if (m[x] && !keep[static_cast<std::size_t>(l[x])]) m[x] = 0;
+    }
+  }
+  if (o.max_hole_px > 0) {
+    cv::Mat inv = 255 - mask;
+    const int n = cv::connectedComponentsWithStats(inv, labels, stats, centroids, 4, CV_32S);
+    std::vector<uint8_t> fill(static_cast<std::size_t>(n), 0);
+    for (int i = 1; i < n; ++i) {
+      const int x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
+      const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+      const bool border = x0 == 0 || y0 == 0 || x0 + w == mask.cols || y0 + h == mask.rows;
+      fill[static_cast<std::size_t>(i)] = !border && stats.at<int>(i, cv::CC_STAT_AREA) < o.max_hole_px;
+    }
+    for (int y = 0; y < mask.rows; ++y) {
+      auto* m = mask.ptr<uint8_t>(y);
+      const int* l = labels.ptr<int>(y);
+      for (int x = 0; x < mask.cols; ++x)
+        if (!m[x] && fill[static_cast<std::size_t>(l[x])]) m[x] = 255;
+    }
+  }
+}
+
+cv::Mat ComputeSilhouette(const CalibratedView& view, const SilhouetteOptions& o) {
+  switch (o.method) {
+    case SilhouetteMethod::kGiven:
+      if (view.mask.empty()) throw InputError("view '" + view.name + "': silhouette method 'given' but the view has no mask");
+      return view.mask > 0;
+    case SilhouetteMethod::kBackground: {
+      if (view.background.empty())
+        throw InputError("view '" + view.name +
+                         "': silhouette method 'background' needs the empty-turntable image of this pose "
+                         "(scan with a background pass, or use --silhouette colour-model)");
+      cv::Mat m = BackgroundDifference(view.image, view.background, o);
+      CleanMask(m, o);
+      return m;
+    }
+    case SilhouetteMethod::kDarkThreshold:
+      return MiddleburySilhouette(view.image, o.dark_threshold, o.dark_dilate_px, o.dark_erode_px);
+    case SilhouetteMethod::kColourModel:
+      return ComputeSilhouettes({view}, o, 1).front();
+    case SilhouetteMethod::kAuto: {
+      SilhouetteOptions r = o;
+      r.method = ResolveSilhouetteMethod({view}, o.method);
+      return ComputeSilhouette(view, r);
+    }
+  }
+  return {};
+}
+
+std::vector<cv::Mat> ComputeSilhouettes(const std::vector<CalibratedView>& views, const SilhouetteOptions& options,
+                                        int threads) {
+  SilhouetteOptions o = options;
+  o.Check();
+  o.method = ResolveSilhouetteMethod(views, o.method);
+  std::vector<cv::Mat> masks(views.size());
+  const int n = static_cast<int>(views.size());
+  if (o.method != SilhouetteMethod::kColourModel) {
+    ParallelFor(threads, n, [&](int i) { masks[static_cast<std::size_t>(i)] = ComputeSilhouette(views[static_cast<std::size_t>(i)], o); });
+    return masks;
+  }
+  // Colour model: a histogram of the colours of pixels the object cannot cover, pooled over the
+  // views, with darker copies (shadows on the plate) added; a pixel inside the region whose colour
+  // is rare in that model is object.
+  std::vector<cv::Mat> regions(views.size());
+  std::vector<std::vector<double>> hists(views.size(), std::vector<double>(kBins * kBins * kBins, 0.0));
+  ParallelFor(threads, n, [&](int i) {
+    const auto& v = views[static_cast<std::size_t>(i)];
+    regions[static_cast<std::size_t>(i)] = RegionMask(v, o);
+    auto& h = hists[static_cast<std::size_t>(i)];
+    for (int y = 0; y < v.image.rows; y += 2) {
+      const auto* p = v.image.ptr<cv::Vec3b>(y);
+      const auto* r = regions[static_cast<std::size_t>(i)].ptr<uint8_t>(y);
+      for (int x = 0; x < v.image.cols; x += 2) {
+        if (r[x]) continue;
+        for (const float s : {1.0f, 0.8f, 0.6f, 0.45f, 0.3f}) {
+          const cv::Vec3b c(static_cast<uint8_t>(p[x][0] * s), static_cast<uint8_t>(p[x][1] * s),
+                            static_cast<uint8_t>(p[x][2] * s));
+          h[static_cast<std::size_t>(Bin(c))] += s == 1.0f ? 1.0 : 0.5;
+        }
+      }
+    }
+  });
+  std::vector<double> hist(kBins * kBins * kBins, 0.0), smooth(hist.size(), 0.0);
+  for (const auto& h : hists)
+    for (std::size_t k = 0; k < h.size(); ++k) hist[k] += h[k];
+  for (int b2 = 0; b2 < kBins; ++b2)
+    for (int b1 = 0; b1 < kBins; ++b1)
+      for (int b0 = 0; b0 < kBins; ++b0) {
+        double s = 0;
+        for (int d2 = -1; d2 <= 1; ++d2)
+          for (int d1 = -1; d1 <= 1; ++d1)
+            for (int d0 = -1; d0 <= 1; ++d0) {
+              const int c0 = b0 + d0, c1 = b1 + d1, c2 = b2 + d2;
+              if (c0 < 0 || c1 < 0 || c2 < 0 || c0 >= kBins || c1 >= kBins || c2 >= kBins) continue;
+              const double w = (d0 == 0 ? 2 : 1) * (d1 == 0 ? 2 : 1) * (d2 == 0 ? 2 : 1);
+              s += w * hist[static_cast<std::size_t>(c0 + kBins * (c1 + kBins * c2))];
+            }
+        smooth[static_cast<std::size_t>(b0 + kBins * (b1 + kBins * b2))] = s;
+      }
+  const double peak = *std::max_element(smooth.begin(), smooth.end());
+  const double cut = peak * o.colour_model_min_probability;
+  ParallelFor(threads, n, [&](int i) {
+    const auto& v = views[static_cast<std::size_t>(i)];
+    cv::Mat m(v.image.size(), CV_8UC1, cv::Scalar(0));
+    for (int y = 0; y < v.image.rows; ++y) {
+      const auto* p = v.image.ptr<cv::Vec3b>(y);
+      const auto* r = regions[static_cast<std::size_t>(i)].ptr<uint8_t>(y);
+      auto* mm = m.ptr<uint8_t>(y);
+      for (int x = 0; x < v.image.cols; ++x)
+        if (r[x] && smooth[static_cast<std::size_t>(Bin(p[x]))] < cut) mm[x] = 255;
+    }
+    CleanMask(m, o);
+    masks[static_cast<std::size_t>(i)] = m;
+  });
+  return masks;
+}
+
+double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
+  CV_Assert(a.size() == b.size() && a.type() == CV_8UC1 && b.type() == CV_8UC1);
+  std::size_t inter = 0, uni = 0;
+  for (int y = 0; y < a.rows; ++y) {
+    const auto* pa = a.ptr<uint8_t>(y);
+    const auto* pb = b.ptr<uint8_t>(y);
+    for (int x = 0; x < a.cols; ++x) {
+      const bool u = pa[x] != 0, v = pb[x] != 0;
+      inter += u && v;
+      uni += u || v;
+    }
+  }
+  return uni == 0 ? 1.0 : static_cast<double>(inter) / static_cast<double>(uni);
+}
+
+}  // namespace ngarig::planner

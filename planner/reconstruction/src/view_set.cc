@@ -1,0 +1,142 @@
+#include <algorithm>
+#include <cmath>
+#include <Eigen/Eigenvalues>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include "ngarig/planner/reconstruction.h"
+#include "parallel.h"
+#include "view_set_impl.h"
+
+namespace ngarig::planner {
+
+ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv::Mat>& masks, int threads)
+    : impl_(std::make_unique<Impl>()) {
+  if (views.empty()) throw InputError("reconstruction: no views given");
+  if (masks.size() != views.size())
+    throw InputError("reconstruction: " + std::to_string(masks.size()) + " masks for " + std::to_string(views.size()) +
+                     " views");
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    views[i].Check();
+    if (masks[i].size() != views[i].image.size() || masks[i].type() != CV_8UC1)
+      throw InputError("view '" + views[i].name + "': its mask must be CV_8UC1 of the image's size");
+  }
+  impl_->threads = threads;
+  impl_->views.resize(views.size());
+  ParallelFor(threads, static_cast<int>(views.size()), [&](int i) {
+    const CalibratedView& v = views[static_cast<std::size_t>(i)];
+    PreparedView& p = impl_->views[static_cast<std::size_t>(i)];
+    p.name = v.name;
+    p.w = v.image.cols;
+    p.h = v.image.rows;
+    p.camera = v.camera;
+    p.P = v.PinholeProjection();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) p.Pf[static_cast<std::size_t>(4 * r + c)] = static_cast<float>(p.P(r, c));
+    p.f = 0.5 * (v.camera.fx_px + v.camera.fy_px);
+    p.centre = v.table_from_camera.translation();
+    p.camera_from_table_R = v.table_from_camera.linear().transpose();
+    const cv::Mat mask = masks[static_cast<std::size_t>(i)] > 0;
+    const auto& c = v.camera;
+    const bool distorted = c.k1 != 0 || c.k2 != 0 || c.p1 != 0 || c.p2 != 0 || c.k3 != 0;
+    if (!distorted) {
+      p.image = v.image;
+      p.mask = mask;
+      p.valid = cv::Mat(v.image.size(), CV_8UC1, cv::Scalar(255));
+    } else {
+      // Undistort once to the pinhole camera of the same K, so that voxels project with P alone.
+      const cv::Matx33d K(c.fx_px, 0, c.cx_px, 0, c.fy_px, c.cy_px, 0, 0, 1);
+      const cv::Mat D = (cv::Mat_<double>(1, 5) << c.k1, c.k2, c.p1, c.p2, c.k3);
+      cv::Mat mx, my;
+      cv::initUndistortRectifyMap(K, D, cv::Mat(), K, v.image.size(), CV_32FC1, mx, my);
+      cv::remap(v.image, p.image, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
+      cv::Mat m;
+      cv::remap(mask, m, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      p.valid = cv::Mat(v.image.size(), CV_8UC1);
+      const float xmax = static_cast<float>(p.w) - 0.5f, ymax = static_cast<float>(p.h) - 0.5f;
+      for (int y = 0; y < p.h; ++y) {
+        const float* ax = mx.ptr<float>(y);
+        const float* ay = my.ptr<float>(y);
+        auto* ok = p.valid.ptr<uint8_t>(y);
+        for (int x = 0; x < p.w; ++x)
+          ok[x] = (ax[x] >= -0.5f && ax[x] < xmax && ay[x] >= -0.5f && ay[x] < ymax) ? 255 : 0;
+      }
+      p.mask = (m >= 128) & p.valid;
+    }
+    p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
+    cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
+    cv::Mat ones_mask = p.mask / 255, ones_valid = p.valid / 255;
+    cv::integral(ones_mask, p.mask_sum, CV_32S);
+    cv::integral(ones_valid, p.valid_sum, CV_32S);
+    p.used = p.mask_pixels > 0;
+  });
+  for (const auto& p : impl_->views)
+    if (!p.used)
+      spdlog::warn("view '{}': its silhouette is empty; it takes no part in the visual hull (it sees nothing, or "
+                   "segmentation failed there)",
+                   p.name);
+}
+
+ViewSet::~ViewSet() = default;
+
+int ViewSet::size() const { return static_cast<int>(impl_->views.size()); }
+bool ViewSet::UsedForHull(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).used; }
+const cv::Mat& ViewSet::UndistortedImage(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).image; }
+const cv::Mat& ViewSet::UndistortedMask(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).mask; }
+
+Eigen::AlignedBox3d ViewSet::AutomaticRegion(bool ground_plane, double ground_z) const {
+  // The point nearest every optical axis (least squares), then a cube about it as large as the
+  // typical view's frustum allows.
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> axes;
+  for (const auto& v : impl_->views) {
+    if (!v.used) continue;
+    // The optical axis: the camera's z axis in the table frame, the third row of camera_from_table.
+    const Eigen::Vector3d a = v.camera_from_table_R.row(2).transpose().normalized();
+    axes.push_back(a);
+    const Eigen::Matrix3d Q = Eigen::Matrix3d::Identity() - a * a.transpose();
+    A += Q;
+    b += Q * v.centre;
+  }
+  if (axes.empty()) throw ReconstructionError("every silhouette is empty: no view sees the object");
+  Eigen::Vector3d p;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(A);
+  if (eig.eigenvalues()(0) < 1e-3 * std::max(1.0, eig.eigenvalues()(2))) {
+    // Axes (nearly) parallel: half a metre in front of the first camera.
+    const auto& v0 = *std::find_if(impl_->views.begin(), impl_->views.end(), [](auto& v) { return v.used; });
+    p = v0.centre + 0.5 * axes.front();
+  } else {
+    p = A.ldlt().solve(b);
+  }
+  std::vector<double> radii;
+  double nearest = 1e30;
+  for (std::size_t i = 0; i < impl_->views.size(); ++i) {
+    const auto& v = impl_->views[i];
+    if (!v.used) continue;
+    const Eigen::Vector3d q = v.camera_from_table_R * (p - v.centre);  // p in the camera frame
+    nearest = std::min(nearest, q.norm());
+    if (q.z() <= 0) continue;
+    const double l = (-0.5 - v.camera.cx_px) / v.camera.fx_px, r = (v.w - 0.5 - v.camera.cx_px) / v.camera.fx_px;
+    const double t = (-0.5 - v.camera.cy_px) / v.camera.fy_px, bo = (v.h - 0.5 - v.camera.cy_px) / v.camera.fy_px;
+    const double d = std::min({(q.x() - l * q.z()) / std::hypot(1.0, l), (r * q.z() - q.x()) / std::hypot(1.0, r),
+                               (q.y() - t * q.z()) / std::hypot(1.0, t), (bo * q.z() - q.y()) / std::hypot(1.0, bo)});
+    if (d > 0) radii.push_back(d);
+  }
+  double R = 0.5 * nearest;
+  if (!radii.empty()) {
+    std::nth_element(radii.begin(), radii.begin() + static_cast<long>(radii.size() / 2), radii.end());
+    R = std::min(1.2 * radii[radii.size() / 2], 0.8 * nearest);
+  }
+  Eigen::AlignedBox3d box(p - Eigen::Vector3d::Constant(R), p + Eigen::Vector3d::Constant(R));
+  if (ground_plane) {
+    box.min().z() = std::max(box.min().z(), ground_z);
+    if (box.max().z() <= ground_z + 1e-3)
+      throw ReconstructionError("the cameras look at a point below the turntable plate (z = " + std::to_string(p.z()) +
+                                " m): wrong table_from_camera (inverted pose?), or reconstruct with ground_plane off");
+  }
+  return box;
+}
+
+}  // namespace ngarig::planner

@@ -1,0 +1,55 @@
+#pragma once
+// ViewSet's insides, shared by the hull, the colouring and the pipeline (not a public header).
+#include <Eigen/Core>
+#include <array>
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "ngarig/calib/camera.h"
+#include "ngarig/planner/reconstruction.h"
+
+namespace ngarig::planner {
+
+struct PreparedView {
+  std::string name;
+  int w = 0, h = 0;
+  Eigen::Matrix<double, 3, 4> P;   // pinhole projection of the undistorted images
+  std::array<float, 12> Pf{};      // the same, row-major floats
+  double f = 0;                    // mean focal length, pixels
+  Eigen::Vector3d centre;          // camera centre, table frame
+  Eigen::Matrix3d camera_from_table_R;  // rotation of camera_from_table
+  calib::CameraIntrinsics camera;  // the original camera (with distortion)
+  cv::Mat image;                   // undistorted, CV_8UC3
+  cv::Mat mask;                    // undistorted, CV_8UC1, 255 = object (0 where invalid)
+  cv::Mat valid;                   // CV_8UC1, 255 where the undistorted pixel has a source pixel
+  cv::Mat colour_mask;             // the mask eroded by one pixel: the pixels the colour test may use
+                                   // (silhouette-edge pixels mix in the background)
+  cv::Mat mask_sum, valid_sum;     // integral images, CV_32S, (h + 1) x (w + 1)
+  bool used = true;                // takes part in the hull
+  std::size_t mask_pixels = 0;
+
+  // Homogeneous projection of a table point with the float matrix.
+  void Project(float x, float y, float z, float& hu, float& hv, float& hw) const {
+    const float* p = Pf.data();
+    hu = p[0] * x + p[1] * y + p[2] * z + p[3];
+    hv = p[4] * x + p[5] * y + p[6] * z + p[7];
+    hw = p[8] * x + p[9] * y + p[10] * z + p[11];
+  }
+  // Sum over the inclusive pixel rectangle [c0, c1] x [r0, r1] (already clipped to the image).
+  static int RectSum(const cv::Mat& integral, int c0, int r0, int c1, int r1) {
+    return integral.at<int>(r1 + 1, c1 + 1) - integral.at<int>(r0, c1 + 1) - integral.at<int>(r1 + 1, c0) +
+           integral.at<int>(r0, c0);
+  }
+};
+
+struct ViewSet::Impl {
+  std::vector<PreparedView> views;
+  int threads = 0;
+};
+
+// The pixel a point projects to (OpenCV convention: pixel i covers [i - 0.5, i + 0.5)).
+inline int PixelIndex(float u) { return static_cast<int>(std::floor(u + 0.5f)); }
+
+}  // namespace ngarig::planner

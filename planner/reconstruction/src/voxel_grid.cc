@@ -1,0 +1,256 @@
+#include "ngarig/planner/voxel_grid.h"
+
+#include <algorithm>
+#include <bit>
+#include <cstring>
+#include <fstream>
+
+#include "ngarig/planner/reconstruction_options.h"
+
+namespace ngarig::planner {
+
+VoxelGrid::VoxelGrid(const Eigen::Vector3d& origin_m, double voxel, const Eigen::Vector3i& n)
+    : origin(origin_m), voxel_m(voxel), dims(n) {
+  const std::size_t total = static_cast<std::size_t>(n.x()) * static_cast<std::size_t>(n.y()) * static_cast<std::size_t>(n.z());
+  occupied.assign(total, 0);
+  colour.assign(total, 0);
+}
+
+std::size_t VoxelGrid::Count() const {
+  return static_cast<std::size_t>(std::count(occupied.begin(), occupied.end(), uint8_t{1}));
+}
+
+Eigen::AlignedBox3d VoxelGrid::SolidBounds() const {
+  Eigen::AlignedBox3i b;
+  for (int z = 0; z < dims.z(); ++z)
+    for (int y = 0; y < dims.y(); ++y)
+      for (int x = 0; x < dims.x(); ++x)
+        if (occupied[Index(x, y, z)]) b.extend(Eigen::Vector3i(x, y, z));
+  Eigen::AlignedBox3d out;
+  if (b.isEmpty()) return out;
+  out.extend(origin + voxel_m * (b.min().cast<double>() - Eigen::Vector3d::Constant(0.5)));
+  out.extend(origin + voxel_m * (b.max().cast<double>() + Eigen::Vector3d::Constant(0.5)));
+  return out;
+}
+
+std::vector<uint32_t> VoxelGrid::SurfaceVoxels() const {
+  std::vector<uint32_t> out;
+  for (int z = 0; z < dims.z(); ++z)
+    for (int y = 0; y < dims.y(); ++y)
+      for (int x = 0; x < dims.x(); ++x) {
+        const std::size_t i = Index(x, y, z);
+        if (!occupied[i]) continue;
+        if (!At(x - 1, y, z) || !At(x + 1, y, z) || !At(x, y - 1, z) || !At(x, y + 1, z) || !At(x, y, z - 1) ||
+            !At(x, y, z + 1))
+          out.push_back(static_cast<uint32_t>(i));
+      }
+  return out;
+}
+
+std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* components) {
+  const std::size_t n = g.size();
+  std::vector<int32_t> label(n, -1);
+  std::vector<std::size_t> sizes;
+  std::vector<uint32_t> stack;
+  for (std::size_t s = 0; s < n; ++s) {
+    if (!g.occupied[s] || label[s] >= 0) continue;
+    const int id = static_cast<int>(sizes.size());
+    std::size_t count = 0;
+    stack.assign(1, static_cast<uint32_t>(s));
+    label[s] = id;
+    while (!stack.empty()) {
+      const uint32_t i = stack.back();
+      stack.pop_back();
+      ++count;
+      const Eigen::Vector3i c = g.Coord(i);
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int x = c.x() + dx, y = c.y() + dy, z = c.z() + dz;
+            if (!g.Inside(x, y, z)) continue;
+            const std::size_t j = g.Index(x, y, z);
+            if (g.occupied[j] && label[j] < 0) {
+              label[j] = id;
+              stack.push_back(static_cast<uint32_t>(j));
+            }
+          }
+    }
+    sizes.push_back(count);
+  }
+  if (components) *components = static_cast<int>(sizes.size());
+  if (sizes.empty()) return 0;
+  const std::size_t largest = *std::max_element(sizes.begin(), sizes.end());
+  std::size_t removed = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (label[i] >= 0 && static_cast<double>(sizes[static_cast<std::size_t>(label[i])]) < min_fraction * static_cast<double>(largest)) {
+      g.occupied[i] = 0;
+      g.colour[i] = 0;
+      ++removed;
+    }
+  return removed;
+}
+
+std::size_t FillCavities(VoxelGrid& g) {
+  const std::size_t n = g.size();
+  std::vector<uint8_t> outside(n, 0);
+  std::vector<uint32_t> stack;
+  auto seed = [&](int x, int y, int z) {
+    const std::size_t i = g.Index(x, y, z);
+    if (!g.occupied[i] && !outside[i]) {
+      outside[i] = 1;
+      stack.push_back(static_cast<uint32_t>(i));
+    }
+  };
+  const Eigen::Vector3i d = g.dims;
+  for (int z = 0; z < d.z(); ++z)
+    for (int y = 0; y < d.y(); ++y)
+      for (int x = 0; x < d.x(); ++x)
+        if (x == 0 || y == 0 || z == 0 || x == d.x() - 1 || y == d.y() - 1 || z == d.z() - 1) seed(x, y, z);
+  static const int kN[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  while (!stack.empty()) {
+    const Eigen::Vector3i c = g.Coord(stack.back());
+    stack.pop_back();
+    for (const auto& k : kN) {
+      const int x = c.x() + k[0], y = c.y() + k[1], z = c.z() + k[2];
+      if (g.Inside(x, y, z)) seed(x, y, z);
+    }
+  }
+  std::size_t filled = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (!g.occupied[i] && !outside[i]) {
+      g.occupied[i] = 1;
+      ++filled;
+    }
+  return filled;
+}
+
+namespace {
+
+// One dimension of Felzenszwalb & Huttenlocher's squared distance transform (the lower envelope of
+// parabolas rooted at every sample): f in, d out, n samples. "Infinity" is a large finite value.
+void Edt1d(const double* f, double* d, int n, std::vector<int>& v, std::vector<double>& z) {
+  constexpr double kInf = 1e30;
+  v.assign(static_cast<std::size_t>(n), 0);
+  z.assign(static_cast<std::size_t>(n) + 1, 0.0);
+  int k = 0;
+  z[0] = -kInf;
+  z[1] = kInf;
+  auto meet = [&](int q, int p) { return ((f[q] + double(q) * q) - (f[p] + double(p) * p)) / (2.0 * (q - p)); };
+  for (int q = 1; q < n; ++q) {
+    double sq = meet(q, v[static_cast<std::size_t>(k)]);
+    while (k > 0 && sq <= z[static_cast<std::size_t>(k)]) {
+      --k;
+      sq = meet(q, v[static_cast<std::size_t>(k)]);
+    }
+    if (k == 0 && sq <= z[0]) {
+      v[0] = q;
+      continue;
+    }
+    ++k;
+    v[static_cast<std::size_t>(k)] = q;
+    z[static_cast<std::size_t>(k)] = sq;
+    z[static_cast<std::size_t>(k) + 1] = kInf;
+  }
+  k = 0;
+  for (int q = 0; q < n; ++q) {
+    while (z[static_cast<std::size_t>(k) + 1] < q) ++k;
+    const int p = v[static_cast<std::size_t>(k)];
+    d[q] = double(q - p) * (q - p) + f[p];
+  }
+}
+
+}  // namespace
+
+std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, const Eigen::Vector3i& n) {
+  constexpr double kInf = 1e30;
+  std::vector<double> d(target.size());
+  for (std::size_t i = 0; i < target.size(); ++i) d[i] = target[i] ? 0.0 : kInf;
+  const std::size_t nx = static_cast<std::size_t>(n.x()), ny = static_cast<std::size_t>(n.y());
+  const std::size_t stride[3] = {1, nx, nx * ny};
+  std::vector<double> f, out;
+  std::vector<int> v;
+  std::vector<double> z;
+  for (int axis = 0; axis < 3; ++axis) {
+    const int len = n[axis];
+    f.resize(static_cast<std::size_t>(len));
+    out.resize(static_cast<std::size_t>(len));
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    for (int j = 0; j < n[a2]; ++j)
+      for (int i = 0; i < n[a1]; ++i) {
+        const std::size_t base = static_cast<std::size_t>(i) * stride[a1] + static_cast<std::size_t>(j) * stride[a2];
+        for (int k = 0; k < len; ++k) f[static_cast<std::size_t>(k)] = d[base + static_cast<std::size_t>(k) * stride[axis]];
+        Edt1d(f.data(), out.data(), len, v, z);
+        for (int k = 0; k < len; ++k) d[base + static_cast<std::size_t>(k) * stride[axis]] = out[static_cast<std::size_t>(k)];
+      }
+  }
+  std::vector<float> r(d.size());
+  for (std::size_t i = 0; i < d.size(); ++i) r[i] = static_cast<float>(std::min(d[i], 1e30));
+  return r;
+}
+
+std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double radius) {
+  if (radius <= 0) return 0;
+  const float r2 = static_cast<float>(radius * radius);
+  const auto to_solid = SquaredDistanceTransform(g.occupied, g.dims);
+  std::vector<uint8_t> outside_dilated(g.size());
+  for (std::size_t i = 0; i < g.size(); ++i) outside_dilated[i] = to_solid[i] > r2 ? 1 : 0;
+  // Voxels beyond the grid are outside the dilation too: the grid's padding must exceed the radius.
+  const auto to_outside = SquaredDistanceTransform(outside_dilated, g.dims);
+  std::size_t added = 0;
+  for (std::size_t i = 0; i < g.size(); ++i)
+    if (!g.occupied[i] && limit[i] && to_outside[i] > r2) {
+      g.occupied[i] = 1;
+      ++added;
+    }
+  return added;
+}
+
+void CropToSolid(VoxelGrid& g, int pad) {
+  Eigen::AlignedBox3i b;
+  for (int z = 0; z < g.dims.z(); ++z)
+    for (int y = 0; y < g.dims.y(); ++y)
+      for (int x = 0; x < g.dims.x(); ++x)
+        if (g.occupied[g.Index(x, y, z)]) b.extend(Eigen::Vector3i(x, y, z));
+  if (b.isEmpty()) return;
+  const Eigen::Vector3i lo = b.min() - Eigen::Vector3i::Constant(pad);
+  const Eigen::Vector3i n = b.sizes() + Eigen::Vector3i::Constant(1 + 2 * pad);
+  if (lo == Eigen::Vector3i::Zero() && n == g.dims) return;
+  VoxelGrid out(g.origin + g.voxel_m * lo.cast<double>(), g.voxel_m, n);
+  for (int z = 0; z < n.z(); ++z)
+    for (int y = 0; y < n.y(); ++y)
+      for (int x = 0; x < n.x(); ++x) {
+        const int sx = x + lo.x(), sy = y + lo.y(), sz = z + lo.z();
+        if (!g.Inside(sx, sy, sz)) continue;
+        const std::size_t i = g.Index(sx, sy, sz), j = out.Index(x, y, z);
+        out.occupied[j] = g.occupied[i];
+        out.colour[j] = g.colour[i];
+      }
+  g = std::move(out);
+}
+
+void SaveVoxelsPly(const VoxelGrid& g, const std::filesystem::path& path) {
+  const auto surface = g.SurfaceVoxels();
+  std::ofstream o(path, std::ios::binary);
+  if (!o) throw InputError(path.string() + ": cannot write the voxel file (check the folder exists and is writable)");
+  o << "ply\nformat binary_little_endian 1.0\ncomment ngarig surface voxels, table frame, metres; voxel edge "
+    << g.voxel_m << " m\nelement vertex " << surface.size()
+    << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\n"
+       "property uchar blue\nend_header\n";
+  for (const uint32_t i : surface) {
+    const Eigen::Vector3i c = g.Coord(i);
+    const Eigen::Vector3f p = g.Centre(c.x(), c.y(), c.z()).cast<float>();
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t u = std::bit_cast<uint32_t>(p[k]);
+      const char le[4] = {static_cast<char>(u & 255), static_cast<char>((u >> 8) & 255),
+                          static_cast<char>((u >> 16) & 255), static_cast<char>(u >> 24)};
+      o.write(le, 4);
+    }
+    const uint32_t col = g.colour[i] ? g.colour[i] : 0x1B4B4B4u;
+    const char rgb[3] = {static_cast<char>((col >> 16) & 255), static_cast<char>((col >> 8) & 255),
+                         static_cast<char>(col & 255)};
+    o.write(rgb, 3);
+  }
+  if (!o) throw InputError(path.string() + ": writing the voxel file failed (disk full?)");
+}
+
+}  // namespace ngarig::planner

@@ -1,0 +1,440 @@
+// Scene construction: the object (teapot or mesh file), its normals and material, the boards' tag
+// bitmaps and printed labels, the room.
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <numbers>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "ngarig/planner/mesh_io.h"
+#include "render_impl.h"
+
+namespace ngarig::sim {
+namespace {
+
+float SrgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
+
+// Hashed value noise in [0, 1] with smooth interpolation.
+inline uint32_t Hash3(int x, int y, int z) {
+  uint32_t h = static_cast<uint32_t>(x) * 0x8da6b343u ^ static_cast<uint32_t>(y) * 0xd8163841u ^
+               static_cast<uint32_t>(z) * 0xcb1ab31fu;
+  h ^= h >> 13;
+  h *= 0x5bd1e995u;
+  h ^= h >> 15;
+  return h;
+}
+inline float Lattice(int x, int y, int z) { return static_cast<float>(Hash3(x, y, z) & 0xffffff) / 16777215.0f; }
+float ValueNoise(const Eigen::Vector3d& p) {
+  const double fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
+  const int x = static_cast<int>(fx), y = static_cast<int>(fy), z = static_cast<int>(fz);
+  auto s = [](double t) { return static_cast<float>(t * t * (3 - 2 * t)); };
+  const float u = s(p.x() - fx), v = s(p.y() - fy), w = s(p.z() - fz);
+  auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+  const float c00 = lerp(Lattice(x, y, z), Lattice(x + 1, y, z), u);
+  const float c10 = lerp(Lattice(x, y + 1, z), Lattice(x + 1, y + 1, z), u);
+  const float c01 = lerp(Lattice(x, y, z + 1), Lattice(x + 1, y, z + 1), u);
+  const float c11 = lerp(Lattice(x, y + 1, z + 1), Lattice(x + 1, y + 1, z + 1), u);
+  return lerp(lerp(c00, c10, v), lerp(c01, c11, v), w);
+}
+float ValueNoise2(double px, double py, int layer) {
+  const double fx = std::floor(px), fy = std::floor(py);
+  const int x = static_cast<int>(fx), y = static_cast<int>(fy);
+  auto s = [](double t) { return static_cast<float>(t * t * (3 - 2 * t)); };
+  const float u = s(px - fx), v = s(py - fy);
+  const float a = Lattice(x, y, layer), b = Lattice(x + 1, y, layer), c = Lattice(x, y + 1, layer), d = Lattice(x + 1, y + 1, layer);
+  return (a + (b - a) * u) + ((c + (d - c) * u) - (a + (b - a) * u)) * v;
+}
+// atan2 to ~1e-5 rad (a minimax polynomial on [0, 1] and octant folding)
+double FastAtan2(double y, double x) {
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double mx = std::max(ax, ay), mn = std::min(ax, ay);
+  if (mx == 0) return 0;
+  const double a = mn / mx, s = a * a;
+  double r = a * (0.99997726 + s * (-0.33262347 + s * (0.19354346 + s * (-0.11643287 + s * (0.05265332 + s * -0.01172120)))));
+  if (ay > ax) r = std::numbers::pi / 2 - r;
+  if (x < 0) r = std::numbers::pi - r;
+  return y < 0 ? -r : r;
+}
+float Smoothstep(float a, float b, float x) {
+  const float t = std::clamp((x - a) / (b - a), 0.0f, 1.0f);
+  return t * t * (3 - 2 * t);
+}
+
+}  // namespace
+
+Rgb CeramicAlbedo(const Eigen::Vector3d& p) {
+  // A glazed stoneware look: cream and terracotta mottling on a ~2 cm scale, finer variation at
+  // ~7 mm, dark iron speckles of ~3 mm, and thin painted bands around the body. Colours avoid the
+  // backdrop's blue so silhouettes stay separable.
+  const Eigen::Vector3d q = p / 0.018;
+  const float n1 = 0.55f * ValueNoise(q) + 0.30f * ValueNoise(q * 2.7 + Eigen::Vector3d(5.1, 1.3, 7.7)) +
+                   0.15f * ValueNoise(q * 7.3 + Eigen::Vector3d(2.2, 9.4, 3.1));
+  const Rgb cream(0.80f, 0.60f, 0.34f), terracotta(0.52f, 0.15f, 0.06f), ochre(0.62f, 0.38f, 0.07f),
+      iron(0.11f, 0.05f, 0.025f);
+  Rgb c = cream + (terracotta - cream) * Smoothstep(0.40f, 0.60f, n1);
+  const float band = std::sin(static_cast<float>(p.z() * 2 * std::numbers::pi / 0.028));
+  c = c + (ochre - c) * (0.65f * Smoothstep(0.86f, 0.93f, band));
+  const float n2 = ValueNoise(p / 0.0032 + Eigen::Vector3d(11.0, 3.0, 17.0));
+  c = c + (iron - c) * Smoothstep(0.74f, 0.80f, n2);
+  return c;
+}
+
+float FloorPattern(const Eigen::Vector3d& p) {
+  // grain along world x, slow blotches
+  const float grain = ValueNoise2(p.x() / 0.08, p.y() / 0.004, 1);
+  const float blotch = ValueNoise2(p.x() / 0.25, p.y() / 0.25, 2);
+  return 0.82f + 0.18f * grain + 0.15f * (blotch - 0.5f);
+}
+
+int BoardPrim::NearestTag(const Eigen::Vector2d& p) const {
+  if (tags.empty()) return -1;
+  if (!ring) {
+    const int c = std::clamp(static_cast<int>(std::floor((p.x() + grid_w / 2 + (pitch - board.tag_size_m) / 2) / pitch)), 0,
+                             board.cols - 1);
+    const int r = std::clamp(
+        static_cast<int>(std::floor((board.margin_m + grid_h - p.y() + (pitch - board.tag_size_m) / 2) / pitch)), 0,
+        board.rows - 1);
+    return r * board.cols + c;
+  }
+  const double step = 2 * std::numbers::pi / board.count;
+  const double a = FastAtan2(p.y(), p.x()) - board.start_deg * std::numbers::pi / 180;
+  int i = static_cast<int>(std::lround(a / step)) % board.count;
+  return i < 0 ? i + board.count : i;
+}
+
+bool BoardPrim::OnSheet(const Eigen::Vector2d& p) const {
+  if (!ring) return sheet.contains(p);
+  const double d2 = p.squaredNorm();
+  return d2 >= ring_radii.x() * ring_radii.x() && d2 <= ring_radii.y() * ring_radii.y();
+}
+
+Rgb SceneImpl::BoardAlbedo(const BoardPrim& b, const Eigen::Vector2d& p, BoardInk& ink, int& region) const {
+  static const Rgb paper(0.82f, 0.82f, 0.80f), black(0.035f, 0.035f, 0.035f), label_ink(0.17f, 0.17f, 0.17f);
+  ink = BoardInk::kPaper;
+  region = 0;
+  const int ti = b.NearestTag(p);
+  if (ti < 0) return paper;
+  const BoardPrim::FastTag& f = b.fast[ti];
+  // tag image coordinates (u right, v down, cells)
+  const double dx = p.x() - f.cx, dy = p.y() - f.cy;
+  const double lx = f.c * dx + f.s * dy, ly = -f.s * dx + f.c * dy;
+  const double u = lx * f.inv_cell + f.half, v = f.half - ly * f.inv_cell;
+  if (u >= 0 && v >= 0 && u < f.width && v < f.width) {
+    if (b.bitmaps[ti].at(static_cast<int>(u), static_cast<int>(v)) == 0) {
+      ink = BoardInk::kInk;
+      return black;
+    }
+    return paper;
+  }
+  if (f.label < 0) return paper;
+  const LabelTexture& L = b.labels[f.label];
+  const double ex = p.x() - L.centre.x(), ey = p.y() - L.centre.y();
+  const double ax = f.c * ex + f.s * ey, ay = -f.s * ex + f.c * ey;  // labels share their tag's rotation
+  if (std::abs(ax) > L.half_w || std::abs(ay) > L.half_h) return paper;
+  const int ix = std::clamp(static_cast<int>((ax + L.half_w) * L.px_per_m), 0, L.cover.cols - 1);
+  const int iy = std::clamp(static_cast<int>((L.half_h - ay) * L.px_per_m), 0, L.cover.rows - 1);
+  const float a = L.cover.at<uint8_t>(iy, ix) / 255.0f;
+  ink = BoardInk::kLabel;
+  region = f.label + 1;
+  return paper + (label_ink - paper) * a;
+}
+
+namespace {
+// Area of the convex polygon p (n vertices) clipped to the unit cell [x0, x0+1] x [y0, y0+1].
+double ClipArea(const double (*p)[2], int n, double x0, double y0) {
+  double a[12][2], b[12][2];
+  int na = n;
+  for (int i = 0; i < n; ++i) a[i][0] = p[i][0], a[i][1] = p[i][1];
+  // clip against x >= x0, x <= x0 + 1, y >= y0, y <= y0 + 1
+  for (int edge = 0; edge < 4 && na > 0; ++edge) {
+    const int axis = edge / 2;
+    const double lim = (edge % 2 == 0) ? (axis == 0 ? x0 : y0) : (axis == 0 ? x0 + 1 : y0 + 1);
+    const bool keep_ge = edge % 2 == 0;
+    int nb = 0;
+    for (int i = 0; i < na; ++i) {
+      const double* P = a[i];
+      const double* Q = a[(i + 1) % na];
+      const bool pin = keep_ge ? P[axis] >= lim : P[axis] <= lim;
+      const bool qin = keep_ge ? Q[axis] >= lim : Q[axis] <= lim;
+      if (pin) b[nb][0] = P[0], b[nb][1] = P[1], ++nb;
+      if (pin != qin) {
+        const double t = (lim - P[axis]) / (Q[axis] - P[axis]);
+        b[nb][0] = P[0] + t * (Q[0] - P[0]);
+        b[nb][1] = P[1] + t * (Q[1] - P[1]);
+        ++nb;
+      }
+    }
+    na = nb;
+    for (int i = 0; i < na; ++i) a[i][0] = b[i][0], a[i][1] = b[i][1];
+  }
+  double area = 0;
+  for (int i = 0; i < na; ++i) area += a[i][0] * a[(i + 1) % na][1] - a[(i + 1) % na][0] * a[i][1];
+  return std::abs(area) / 2;
+}
+}  // namespace
+
+bool SceneImpl::PrintCoverage(const BoardPrim& b, const Eigen::Vector2d q[4], Rgb& mean) const {
+  static const Rgb paper(0.82f, 0.82f, 0.80f), black(0.035f, 0.035f, 0.035f);
+  const Eigen::Vector2d centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+  const int ti = b.NearestTag(centre);
+  if (ti < 0) return false;
+  const BoardPrim::FastTag& f = b.fast[ti];
+  double uv[4][2];
+  double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
+  for (int k = 0; k < 4; ++k) {
+    const double dx = q[k].x() - f.cx, dy = q[k].y() - f.cy;
+    const double lx = f.c * dx + f.s * dy, ly = -f.s * dx + f.c * dy;
+    uv[k][0] = lx * f.inv_cell + f.half;
+    uv[k][1] = f.half - ly * f.inv_cell;
+    umin = std::min(umin, uv[k][0]), umax = std::max(umax, uv[k][0]);
+    vmin = std::min(vmin, uv[k][1]), vmax = std::max(vmax, uv[k][1]);
+  }
+  const double lim = 0.9 * b.free_cells;
+  if (umin < -lim || vmin < -lim || umax > f.width + lim || vmax > f.width + lim) return false;
+  if (f.label >= 0 && umax >= f.lu0 && umin <= f.lu1 && vmax >= f.lv0 && vmin <= f.lv1) return false;
+  double total = 0;
+  for (int k = 0; k < 4; ++k) total += uv[k][0] * uv[(k + 1) % 4][1] - uv[(k + 1) % 4][0] * uv[k][1];
+  total = std::abs(total) / 2;
+  if (!(total > 0)) return false;
+  double ink = 0;
+  const int i0 = std::max(0, static_cast<int>(std::floor(umin))), i1 = std::min(f.width - 1, static_cast<int>(std::floor(umax)));
+  const int j0 = std::max(0, static_cast<int>(std::floor(vmin))), j1 = std::min(f.width - 1, static_cast<int>(std::floor(vmax)));
+  const calib::TagBitmap& bm = b.bitmaps[ti];
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i)
+      if (bm.at(i, j) == 0) ink += ClipArea(uv, 4, i, j);
+  const float w = static_cast<float>(std::clamp(ink / total, 0.0, 1.0));
+  mean = paper + (black - paper) * w;
+  return true;
+}
+
+Eigen::Vector3d SceneImpl::ObjectNormal(const SurfaceHit& h) const {
+  const auto& n = corner_normals[h.index];
+  const Eigen::Vector3f v = n[0] * (1 - h.u - h.v) + n[1] * h.u + n[2] * h.v;
+  return v.cast<double>().normalized();
+}
+
+Rgb SceneImpl::ObjectAlbedo(const SurfaceHit& h, const Eigen::Vector3d& p) const {
+  const Eigen::Vector3i& f = mesh.faces[h.index];
+  const float w0 = 1 - h.u - h.v, w1 = h.u, w2 = h.v;
+  switch (material) {
+    case Material::kVertex: {
+      const Eigen::Vector3f c = vertex_albedo[f[0]] * w0 + vertex_albedo[f[1]] * w1 + vertex_albedo[f[2]] * w2;
+      return {c.x(), c.y(), c.z()};
+    }
+    case Material::kTexture: {
+      const Eigen::Vector3i& t = mesh.face_uvs[h.index];
+      const Eigen::Vector2d uv = mesh.uvs[t[0]] * w0 + mesh.uvs[t[1]] * w1 + mesh.uvs[t[2]] * w2;
+      // bilinear, wrapping; v = 0 is the bottom row
+      const double x = (uv.x() - std::floor(uv.x())) * texture.cols - 0.5;
+      const double y = (1.0 - (uv.y() - std::floor(uv.y()))) * texture.rows - 0.5;
+      const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+      const float ax = static_cast<float>(x - x0), ay = static_cast<float>(y - y0);
+      auto px = [&](int xx, int yy) {
+        xx = ((xx % texture.cols) + texture.cols) % texture.cols;
+        yy = std::clamp(yy, 0, texture.rows - 1);
+        const cv::Vec3f& c = texture.at<cv::Vec3f>(yy, xx);
+        return Rgb(c[0], c[1], c[2]);
+      };
+      return (px(x0, y0) * (1 - ax) + px(x0 + 1, y0) * ax) * (1 - ay) +
+             (px(x0, y0 + 1) * (1 - ax) + px(x0 + 1, y0 + 1) * ax) * ay;
+    }
+    case Material::kUniform:
+      return rig.object.color.cast<float>().array();
+    case Material::kCeramic:
+      break;
+  }
+  return CeramicAlbedo(p);
+}
+
+void SceneImpl::Build(const RigConfig& r, planner::TriangleMesh object) {
+  rig = r;
+  mesh = std::move(object);
+  mesh.Validate();
+  {
+    const planner::MeshTopology t = planner::AnalyzeTopology(mesh);
+    mesh_closed = t.closed && t.manifold && t.oriented && planner::SignedVolume(mesh) > 0;
+  }
+  // material
+  const std::string& m = rig.object.material;
+  const bool has_tex = mesh.HasUvs() && !mesh.texture_path.empty();
+  if (m == "texture" || (m == "auto" && has_tex)) {
+    if (!has_tex) throw calib::InputError("rig: object.material is \"texture\" but the mesh has no texture coordinates or texture file");
+    cv::Mat img = cv::imread(mesh.texture_path, cv::IMREAD_COLOR);
+    if (img.empty()) throw calib::InputError("rig: cannot read the object's texture '" + mesh.texture_path + "'");
+    cv::cvtColor(img, img, cv::COLOR_BGR2RGB);
+    img.convertTo(texture, CV_32FC3, 1.0 / 255);
+    for (int y = 0; y < texture.rows; ++y)
+      for (int x = 0; x < texture.cols; ++x) {
+        cv::Vec3f& c = texture.at<cv::Vec3f>(y, x);
+        for (int k = 0; k < 3; ++k) c[k] = SrgbToLinear(c[k]);
+      }
+    material = Material::kTexture;
+  } else if (m == "vertex" || (m == "auto" && mesh.HasColors())) {
+    if (!mesh.HasColors()) throw calib::InputError("rig: object.material is \"vertex\" but the mesh has no vertex colours");
+    material = Material::kVertex;  // PLY/OBJ colours are taken as sRGB and linearised
+    vertex_albedo = mesh.colors;
+    for (auto& c : vertex_albedo)
+      for (int k = 0; k < 3; ++k) c[k] = SrgbToLinear(std::clamp(c[k], 0.0f, 1.0f));
+  } else if (m == "uniform") {
+    material = Material::kUniform;
+  } else {
+    material = Material::kCeramic;
+  }
+
+  // BVH and crease-aware normals (smooth within 40 deg, sharp across creases such as the rim)
+  std::vector<detail::V3f> pos(mesh.vertices.size());
+  for (std::size_t i = 0; i < pos.size(); ++i)
+    pos[i] = detail::V3f(static_cast<float>(mesh.vertices[i].x()), static_cast<float>(mesh.vertices[i].y()),
+                         static_cast<float>(mesh.vertices[i].z()));
+  std::vector<int> idx;
+  idx.reserve(mesh.faces.size() * 3);
+  for (const auto& f : mesh.faces) idx.insert(idx.end(), {f[0], f[1], f[2]});
+  bvh.Build(pos, idx);
+  const auto fn = planner::FaceNormals(mesh);
+  std::vector<std::vector<int>> vf(mesh.vertices.size());
+  for (int i = 0; i < static_cast<int>(mesh.faces.size()); ++i)
+    for (int k = 0; k < 3; ++k) vf[mesh.faces[i][k]].push_back(i);
+  const double cos_crease = std::cos(40.0 * std::numbers::pi / 180);
+  corner_normals.resize(mesh.faces.size());
+  auto corner_angle = [&](int f, int v) {
+    const auto& F = mesh.faces[f];
+    const int k = F[0] == v ? 0 : F[1] == v ? 1 : 2;
+    const Eigen::Vector3d a = mesh.vertices[F[(k + 1) % 3]] - mesh.vertices[F[k]];
+    const Eigen::Vector3d b = mesh.vertices[F[(k + 2) % 3]] - mesh.vertices[F[k]];
+    const double la = a.norm(), lb = b.norm();
+    return la > 0 && lb > 0 ? std::acos(std::clamp(a.dot(b) / (la * lb), -1.0, 1.0)) : 0.0;
+  };
+  for (int i = 0; i < static_cast<int>(mesh.faces.size()); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.faces[i][k];
+      Eigen::Vector3d n = Eigen::Vector3d::Zero();
+      for (int g : vf[v])
+        if (fn[g].dot(fn[i]) >= cos_crease) n += corner_angle(g, v) * fn[g];
+      if (n.norm() < 1e-12) n = fn[i];
+      corner_normals[i][k] = n.normalized().cast<float>();
+    }
+
+  // boards
+  const calib::TagFamilyInfo& fam = rig.boards.Family();
+  boards.clear();
+  for (std::size_t b = 0; b < rig.boards.boards.size(); ++b) {
+    BoardPrim bp;
+    bp.board = rig.boards.boards[b];
+    bp.index = static_cast<int>(b);
+    bp.R_tb = bp.board.table_from_board.linear();
+    bp.t_tb = bp.board.table_from_board.translation();
+    bp.normal = bp.R_tb.col(2);
+    bp.ex = bp.R_tb.col(0);
+    bp.ey = bp.R_tb.col(1);
+    bp.plane_d = bp.normal.dot(bp.t_tb);
+    bp.tags = bp.board.Tags(fam);
+    for (const auto& t : bp.tags)
+      bp.fast.push_back({t.centre_m.x(), t.centre_m.y(), std::cos(t.rotation_rad), std::sin(t.rotation_rad), 1.0 / t.cell_m,
+                         t.total_width / 2.0, t.total_width, -1, 0, 0, 0, 0});
+    for (const auto& t : bp.tags) bp.bitmaps.push_back(calib::MakeTagBitmap(rig.boards.family, t.id));
+    bp.ring = bp.board.kind == calib::BoardKind::kRing;
+    if (bp.ring) bp.ring_radii = bp.board.RingSheetRadii();
+    else bp.sheet = bp.board.GridSheet();
+    if (bp.ring) {
+      bp.sphere_c = bp.t_tb;
+      bp.sphere_r2 = bp.ring_radii.y() * bp.ring_radii.y() * 1.0001;
+    } else {
+      const Eigen::Vector2d c = bp.sheet.center();
+      bp.sphere_c = bp.t_tb + bp.R_tb * Eigen::Vector3d(c.x(), c.y(), 0);
+      bp.sphere_r2 = 0.25 * bp.sheet.sizes().squaredNorm() * 1.0001;
+    }
+    bp.pitch = bp.board.tag_size_m + bp.board.spacing_m;
+    {
+      // white beyond a tag image before a neighbour's print: the gap between tag squares minus both
+      // tags' rings outside their squares, plus the neighbour's own white ring (classic families)
+      const double cell = bp.board.tag_size_m / fam.width_at_border;
+      double gap = bp.board.spacing_m;
+      if (bp.ring && bp.tags.size() > 1) {
+        gap = 1e9;
+        for (int k = 0; k < 4; ++k)
+          for (int l = 0; l < 4; ++l)
+            gap = std::min(gap, (bp.tags[0].corners[k] - bp.tags[1].corners[l]).norm());
+      } else if (bp.ring) {
+        gap = 1e9;
+      }
+      const double ring_cells = fam.total_width - fam.width_at_border;  // both sides' rings
+      bp.free_cells = std::max(0.0, gap / cell - ring_cells + (fam.reversed_border ? 0.0 : 1.0));
+      bp.free_cells = std::min(bp.free_cells, bp.board.margin_m / cell);
+    }
+    bp.grid_w = bp.board.cols * bp.board.tag_size_m + (bp.board.cols - 1) * bp.board.spacing_m;
+    bp.grid_h = bp.board.rows * bp.board.tag_size_m + (bp.board.rows - 1) * bp.board.spacing_m;
+    // the printed id labels, rasterised as the PNG drawing does (Hershey simplex)
+    const auto labels = bp.board.Labels(fam);
+    for (const calib::BoardLabel& l : labels) {
+      // the label's tag: the one whose id it prints, nearest to it
+      const int ti = bp.NearestTag(l.centre_m);
+      if (ti < 0 || std::to_string(bp.tags[ti].id) != l.text) continue;
+      bp.fast[ti].label = static_cast<int>(bp.labels.size());
+      LabelTexture L;
+      auto& ft = bp.fast[ti];
+      L.centre = l.centre_m;
+      L.rotation_rad = l.rotation_rad;
+      L.px_per_m = 12000;  // 12 px per mm
+      const double cap_px = l.height_m * L.px_per_m;
+      const double scale = cap_px / 22.0;
+      const int thick = std::max(1, static_cast<int>(std::lround(cap_px / 8)));
+      int base = 0;
+      const cv::Size sz = cv::getTextSize(l.text, cv::FONT_HERSHEY_SIMPLEX, scale, thick, &base);
+      const int pad = thick + 2;
+      L.cover = cv::Mat(sz.height + 2 * pad, sz.width + 2 * pad, CV_8UC1, cv::Scalar(0));
+      cv::putText(L.cover, l.text, cv::Point(pad, pad + sz.height), cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(255),
+                  thick, cv::LINE_AA);
+      L.half_w = L.cover.cols / 2.0 / L.px_per_m;
+      L.half_h = L.cover.rows / 2.0 / L.px_per_m;
+      {  // the label's box in the tag's image cells (labels share their tag's rotation)
+        const double dx = l.centre_m.x() - ft.cx, dy = l.centre_m.y() - ft.cy;
+        const double lx = ft.c * dx + ft.s * dy, ly = -ft.s * dx + ft.c * dy;
+        const double uc = lx * ft.inv_cell + ft.half, vc = ft.half - ly * ft.inv_cell;
+        ft.lu0 = uc - L.half_w * ft.inv_cell;
+        ft.lu1 = uc + L.half_w * ft.inv_cell;
+        ft.lv0 = vc - L.half_h * ft.inv_cell;
+        ft.lv1 = vc + L.half_h * ft.inv_cell;
+      }
+      bp.labels.push_back(std::move(L));
+    }
+    boards.push_back(std::move(bp));
+  }
+
+  spec_cutoff = std::pow(1e-4, 1.0 / rig.object.shininess);
+  // the room
+  floor_z = -rig.plate.thickness_m - rig.plate.base_height_m;
+  const double a = rig.placement.azimuth_deg * std::numbers::pi / 180;
+  backdrop_n = Eigen::Vector3d(std::cos(a), std::sin(a), 0);  // towards the camera
+  backdrop_d = rig.background.backdrop_distance_m;            // n . x + d = 0 at distance d behind the axis
+}
+
+Scene::Scene(const RigConfig& rig) : impl_(std::make_unique<SceneImpl>()) {
+  rig.Check();
+  planner::TriangleMesh m;
+  if (rig.object.mesh == "teapot") {
+    m = MakeTeapot(rig.object.teapot);
+  } else {
+    planner::MeshLoadOptions lo;
+    lo.scale = rig.object.scale;
+    m = planner::LoadMesh(rig.object.mesh, lo);
+    const auto topo = planner::AnalyzeTopology(m);
+    if (!topo.closed)
+      spdlog::warn("object mesh {} is not closed ({} boundary edges): its silhouettes are still exact, but it is no solid",
+                   rig.object.mesh, topo.boundary_edges);
+  }
+  planner::Transform(m, Eigen::Affine3d(rig.object.table_from_object.matrix()));
+  impl_->Build(rig, std::move(m));
+}
+
+Scene::Scene(const RigConfig& rig, planner::TriangleMesh object_in_table) : impl_(std::make_unique<SceneImpl>()) {
+  rig.Check();
+  impl_->Build(rig, std::move(object_in_table));
+}
+
+Scene::~Scene() = default;
+const RigConfig& Scene::rig() const { return impl_->rig; }
+const planner::TriangleMesh& Scene::object() const { return impl_->mesh; }
+
+}  // namespace ngarig::sim

@@ -1,0 +1,196 @@
+// fw::Turntable against the simulated CiA 402 drive (sim::SimDrive) on an in-process VirtualBus,
+// with a ManualClock advanced 1 ms per idle: the contract suite (turntable_contract.h) plus the
+// turntable's own checks (options, target rounding, signals). Deterministic and instant.
+#include <gtest/gtest.h>
+
+#include <csignal>
+
+#include "ngarig/firmware_iface/turntable.h"
+#include "ngarig/sim/sim_drive.h"
+#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/test/support.h"
+#include "sim_faults_for.h"
+#include "turntable_contract.h"
+
+namespace ngarig::test {
+namespace {
+
+using namespace std::chrono_literals;
+
+const PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
+  std::string open;
+  for (auto& n : sim::LiveVirtualChannels()) open += n + " ";
+  return open.empty() ? std::string() : "still open after the test: " + open;
+});
+
+std::string UniqueChannel() {
+  static int n = 0;
+  return "turntable-sim-" + std::to_string(++n);
+}
+
+class SimRig final : public TurntableRig {
+ public:
+  explicit SimRig(sim::SimDriveOptions o)
+      : name_(UniqueChannel()), master_bus_(name_), drive_bus_(name_), drive_(drive_bus_, clock_, std::move(o)) {
+    drive_.PowerOn();
+  }
+  fw::CanBus& bus() override { return master_bus_; }
+  const fw::Clock& clock() override { return clock_; }
+  std::function<void()> idle() override {
+    return [this] { Tick(); };
+  }
+  void Advance(std::chrono::milliseconds d) override {
+    for (int64_t i = 0; i < d.count(); ++i) Tick();
+  }
+  std::optional<double> TruePositionCounts() override { return drive_.PositionCounts(); }
+  std::optional<bool> MotorHalted() override {
+    const auto s = drive_.State();
+    const bool powered = s == sim::Cia402State::kOperationEnabled || s == sim::Cia402State::kQuickStopActive ||
+                         s == sim::Cia402State::kFaultReactionActive;
+    return !powered && std::abs(drive_.VelocityCountsS()) < 1e-3;
+  }
+  sim::SimDrive& drive() { return drive_; }
+  fw::ManualClock& manual_clock() { return clock_; }
+
+ private:
+  void Tick() {
+    clock_.Advance(1ms);
+    drive_.Poll();
+  }
+  std::string name_;
+  fw::ManualClock clock_;
+  sim::VirtualBus master_bus_, drive_bus_;
+  sim::SimDrive drive_;
+};
+
+sim::SimDriveOptions SimOptionsFor(DriveFault f) {
+  sim::SimDriveOptions o;  // node 1, 204800 counts per table turn (18 deg = 10240)
+  o.faults = SimFaultsFor(f);
+  return o;
+}
+
+TurntableBackend SimBackend() {
+  TurntableBackend b;
+  b.name = "SimDriveOnVirtualBus";
+  b.make = [](DriveFault f) -> std::unique_ptr<TurntableRig> { return std::make_unique<SimRig>(SimOptionsFor(f)); };
+  b.options = fw::TurntableOptions{};
+  return b;
+}
+
+INSTANTIATE_TEST_SUITE_P(Sim, TurntableContract, ::testing::Values(SimBackend()), TurntableBackendName);
+
+// ---- the turntable's own checks ----
+
+TEST(TurntableOptions, DefaultsAreValidAndEveryFieldIsChecked) {
+  fw::TurntableOptions o;
+  EXPECT_NO_THROW(o.Check());
+  EXPECT_EQ(o.CountsPerRev(), 204800);
+  auto bad = [](auto mutate, const char* field) {
+    fw::TurntableOptions x;
+    mutate(x);
+    try {
+      x.Check();
+      ADD_FAILURE() << field << " accepted";
+    } catch (const fw::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  bad([](auto& x) { x.node_id = 0; }, "node_id");
+  bad([](auto& x) { x.node_id = 128; }, "node_id");
+  bad([](auto& x) { x.gear_ratio = 0; }, "gear_ratio");
+  bad([](auto& x) { x.gear_ratio = 49.9; }, "motor_counts_per_rev x gear_ratio");  // 204390.4 counts
+  bad([](auto& x) { x.profile_velocity_deg_s = -1; }, "profile_velocity_deg_s");
+  bad([](auto& x) { x.profile_acceleration_deg_s2 = 0; }, "profile_acceleration_deg_s2");
+  bad([](auto& x) { x.position_window_deg = 0; }, "position_window_deg");
+  bad([](auto& x) { x.window_time_ms = 70000; }, "window_time_ms");
+  bad([](auto& x) { x.sdo_timeout = 0ms; }, "sdo_timeout");
+  bad([](auto& x) { x.heartbeat_consumer_factor = 1.0; }, "heartbeat_consumer_factor");
+  bad([](auto& x) { x.homing_method = 0; }, "homing_method");
+  bad([](auto& x) { x.max_fault_resets = 11; }, "max_fault_resets");
+}
+
+// Targets come from the absolute angle: with 12288 counts per turn (18 deg = 614.4 counts),
+// step k is round(614.4 k), and step 20 is exactly one turn — not 20 x 614 = 12280.
+TEST(Turntable, TargetCountsNeverAccumulateRounding) {
+  sim::VirtualBus bus(UniqueChannel());
+  fw::ManualClock clock;
+  fw::TurntableOptions o;
+  o.motor_counts_per_rev = 4096;
+  o.gear_ratio = 3;
+  fw::Turntable tt(bus, clock, o, [&] { clock.Advance(1ms); });
+  int64_t prev = 0;
+  for (int k = 1; k <= 20; ++k) {
+    const int32_t c = tt.TargetCounts(18.0 * k);
+    EXPECT_EQ(c, std::llround(614.4 * k)) << k;
+    EXPECT_TRUE(c - prev == 614 || c - prev == 615) << k;
+    prev = c;
+  }
+  EXPECT_EQ(tt.TargetCounts(360), 12288);
+  EXPECT_EQ(tt.TargetCounts(-18), -614);
+  EXPECT_EQ(tt.TargetCounts(720), 2 * 12288);
+  EXPECT_DOUBLE_EQ(tt.CountsToDeg(12288), 360.0);
+  EXPECT_THROW(tt.TargetCounts(1e9), fw::InputError);
+  EXPECT_THROW(tt.TargetCounts(std::nan("")), fw::InputError);
+  EXPECT_THROW(tt.MoveToDeg(18), fw::DriveStateError) << "not connected";
+}
+
+TEST(Turntable, SigintStopsTheMotorAndInterruptsTheCall) {
+  SimRig rig(sim::SimDriveOptions{});
+  fw::Turntable tt(rig.bus(), rig.clock(), fw::TurntableOptions{}, rig.idle());
+  tt.Connect();
+  tt.MoveToDeg(180);
+  {
+    auto guard = fw::InstallStopOnSignal(tt);
+    fw::StopOnSignal::Reset();
+    std::raise(SIGINT);  // the handler only sets a flag
+    EXPECT_EQ(fw::StopOnSignal::Received(), SIGINT);
+    try {
+      tt.WaitSettled();
+      FAIL() << "not interrupted";
+    } catch (const fw::InterruptedError& e) {
+      EXPECT_NE(std::string(e.what()).find("SIGINT"), std::string::npos) << e.what();
+    }
+  }
+  fw::StopOnSignal::Reset();
+  EXPECT_EQ(tt.state(), fw::TurntableState::kStopped);
+  rig.Advance(100ms);
+  EXPECT_TRUE(*rig.MotorHalted());
+  EXPECT_LT(rig.drive().PositionCounts(), tt.TargetCounts(180));
+  tt.ClearStopRequest();
+  tt.Connect();
+  EXPECT_EQ(tt.state(), fw::TurntableState::kReady);
+}
+
+TEST(Turntable, ConnectWithoutResetWaitsForTheHeartbeat) {
+  SimRig rig(sim::SimDriveOptions{});
+  rig.Advance(500ms);  // the drive booted long ago: only heartbeats now
+  fw::TurntableOptions o;
+  o.reset_communication_on_connect = false;
+  fw::Turntable tt(rig.bus(), rig.clock(), o, rig.idle());
+  tt.Connect();
+  EXPECT_EQ(tt.state(), fw::TurntableState::kReady);
+  tt.MoveToDegAndWait(36);
+  EXPECT_NEAR(tt.PositionDeg(), 36, o.position_window_deg);
+}
+
+// A move's wall of protocol: the time from MoveToDeg to settled is the drive's own profile plus
+// a few ms of handshake (in simulated time: the loop advances 1 ms per idle).
+TEST(Turntable, ProtocolOverheadPerMoveIsSmallInSimulatedTime) {
+  SimRig rig(sim::SimDriveOptions{});
+  fw::Turntable tt(rig.bus(), rig.clock(), fw::TurntableOptions{}, rig.idle());
+  tt.Connect();
+  tt.Home();
+  const auto t0 = rig.manual_clock().Now();
+  tt.MoveToDeg(18);
+  const auto t_ack = rig.manual_clock().Now();
+  tt.WaitSettled();
+  const auto t1 = rig.manual_clock().Now();
+  EXPECT_LE(t_ack - t0, 5ms) << "set-point handshake";
+  // Triangle profile of 18 deg at 180 deg/s^2: 2 sqrt(18/180) = 632 ms; plus window time 10 ms,
+  // servo settling and the TPDO path.
+  EXPECT_GE(t1 - t0, 632ms);
+  EXPECT_LE(t1 - t0, 632ms + 150ms);
+}
+
+}  // namespace
+}  // namespace ngarig::test

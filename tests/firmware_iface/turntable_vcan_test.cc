@@ -1,0 +1,113 @@
+// The turntable contract (turntable_contract.h) over a real SocketCAN interface: the turntable
+// in this process (SocketCanBus, SteadyClock, default idle) and the simulated drive as a separate
+// process, `ngarig sim drive --can IFACE --faults FILE`. No ground truth crosses the process
+// boundary, so the checks that need it are skipped; faults go to the process as SimDriveFaults
+// JSON. Label vcan: run by tests/vcan/run-vcan-suite (natively or in its VM). The interface is
+// NGARIG_VCAN_IFACE (default vcan0); without it every test is skipped loudly.
+#include <gtest/gtest.h>
+#include <net/if.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <thread>
+
+#include "ngarig/firmware_iface/socketcan_bus.h"
+#include "ngarig/test/support.h"
+#include "sim_faults_for.h"
+#include "turntable_contract.h"
+
+extern char** environ;
+
+namespace ngarig::test {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::string Iface() {
+  const char* e = std::getenv("NGARIG_VCAN_IFACE");
+  return (e && *e) ? e : "vcan0";
+}
+
+class ProcessRig final : public TurntableRig {
+ public:
+  explicit ProcessRig(DriveFault f) {
+    std::vector<std::string> args = {NGARIG_BIN, "--log-level", "warn", "sim", "drive", "--can", Iface(), "--node", "1"};
+    const auto faults = SimFaultsFor(f, 3000ms);
+    if (faults.Any()) {
+      const auto path = dir_ / "faults.json";
+      std::ofstream(path) << faults.ToJson();
+      args.push_back("--faults");
+      args.push_back(path.string());
+    }
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (posix_spawn(&pid_, argv[0], nullptr, nullptr, argv.data(), environ) != 0) {
+      pid_ = -1;
+      throw std::runtime_error("cannot start " + args[0]);
+    }
+    fw::SocketCanOptions o;
+    o.interface = Iface();
+    bus_ = std::make_unique<fw::SocketCanBus>(o);
+    // The process may take seconds to start (a large binary, maybe under emulation): wait for
+    // its first heartbeat before the turntable's own (5 s) boot timeout starts counting.
+    const auto deadline = std::chrono::steady_clock::now() + 60s;
+    for (;;) {
+      if (auto frame = bus_->Receive(100ms); frame && frame->id == 0x701) break;
+      int status = 0;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        throw std::runtime_error("ngarig sim drive exited early (status " + std::to_string(status) + ")");
+      }
+      if (std::chrono::steady_clock::now() > deadline)
+        throw std::runtime_error("ngarig sim drive sent no heartbeat within 60 s of starting");
+    }
+  }
+  ~ProcessRig() override {
+    bus_.reset();
+    if (pid_ > 0) {
+      kill(pid_, SIGTERM);
+      for (int i = 0; i < 200; ++i) {
+        if (waitpid(pid_, nullptr, WNOHANG) == pid_) return;
+        std::this_thread::sleep_for(10ms);
+      }
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  fw::CanBus& bus() override { return *bus_; }
+  const fw::Clock& clock() override { return clock_; }
+  std::function<void()> idle() override { return {}; }  // the Turntable's default: real time
+  void Advance(std::chrono::milliseconds d) override { std::this_thread::sleep_for(d); }
+
+ private:
+  TempDir dir_{"ngarig-vcan-turntable"};
+  pid_t pid_ = -1;
+  fw::SteadyClock clock_;
+  std::unique_ptr<fw::SocketCanBus> bus_;
+};
+
+TurntableBackend ProcessBackend() {
+  TurntableBackend b;
+  b.name = "SimDriveProcessOnVcan";
+  b.unavailable = []() -> std::string {
+    if (if_nametoindex(Iface().c_str()) == 0)
+      return "no interface " + Iface() + " (run tests/vcan/run-vcan-suite, which makes one)";
+    if (access(NGARIG_BIN, X_OK) != 0) return std::string("no ngarig binary at ") + NGARIG_BIN;
+    return {};
+  };
+  b.make = [](DriveFault f) -> std::unique_ptr<TurntableRig> { return std::make_unique<ProcessRig>(f); };
+  // Real time, maybe under software emulation: looser heartbeat and SDO timing.
+  b.options.heartbeat_consumer_factor = 3;
+  b.options.sdo_timeout = 1000ms;
+  return b;
+}
+
+INSTANTIATE_TEST_SUITE_P(Vcan, TurntableContract, ::testing::Values(ProcessBackend()), TurntableBackendName);
+
+}  // namespace
+}  // namespace ngarig::test

@@ -1,0 +1,546 @@
+// Reconstruction unit tests: options, the Middlebury importer, marching cubes topology, visual hull
+// edge cases, silhouettes, voxel colouring and whole reconstructions of synthetic scenes rendered by
+// the library's tiny ray caster (known cameras in a ring).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "ngarig/planner/mesh.h"
+#include "ngarig/planner/mesh_preview.h"
+#include "ngarig/planner/middlebury.h"
+#include "ngarig/planner/reconstruction.h"
+#include "ngarig/planner/reconstruction_eval.h"
+#include "ngarig/planner/reconstruction_io.h"
+#include "ngarig/planner/silhouette.h"
+#include "ngarig/planner/synthetic_scene.h"
+#include "ngarig/planner/voxel_surface.h"
+#include "ngarig/test/support.h"
+
+namespace ngarig::planner {
+namespace {
+
+// ---- scenes -------------------------------------------------------------------------------------
+
+calib::CameraIntrinsics SmallCamera() {
+  calib::CameraIntrinsics c;
+  c.width_px = 320;
+  c.height_px = 240;
+  c.fx_px = c.fy_px = 330;
+  c.cx_px = 159.5;
+  c.cy_px = 119.5;
+  return c;
+}
+
+SyntheticScene Spheres() {
+  SyntheticScene s;
+  SyntheticSolid a;
+  a.kind = SyntheticSolid::Kind::kSphere;
+  a.centre = {0.0, 0.0, 0.04};  // resting on the plate
+  a.size = {0.04, 0, 0};
+  SyntheticSolid b;
+  b.kind = SyntheticSolid::Kind::kBox;
+  b.centre = {0.07, 0.03, 0.025};
+  b.size = {0.02, 0.025, 0.025};
+  b.colour_a = {0.9, 0.8, 0.2};
+  b.colour_b = {0.3, 0.7, 0.2};
+  s.solids = {a, b};
+  s.noise = 1.5;
+  return s;
+}
+
+SyntheticScene FlatTorus() {
+  SyntheticScene s;
+  SyntheticSolid t;
+  t.kind = SyntheticSolid::Kind::kTorus;
+  t.centre = {0, 0, 0.016};
+  t.size = {0.05, 0.016, 0};
+  s.solids = {t};
+  s.noise = 1.0;
+  return s;
+}
+
+RingOptions Ring(int views = 20) {
+  RingOptions r;
+  r.views = views;
+  r.camera = SmallCamera();
+  r.distance_m = 0.5;
+  r.elevation_deg = 35;
+  r.target = {0.01, 0.0, 0.04};
+  return r;
+}
+
+ReconstructionOptions Fast() {
+  ReconstructionOptions o;
+  o.voxel_mm = 3.0;
+  o.threads = 2;
+  return o;
+}
+
+// ---- options ------------------------------------------------------------------------------------
+
+TEST(ReconstructionOptions, NestedSilhouetteOptionsAreChecked) {
+  ReconstructionOptions o;
+  EXPECT_NO_THROW(o.Check());
+  o.silhouette.background_threshold = 0;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.voxel_mm = 0.002;  // metres by mistake
+  try {
+    o.Check();
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("metres?"), std::string::npos) << e.what();
+  }
+  o = {};
+  o.max_carved_fraction = 1.5;
+  EXPECT_THROW(o.Check(), InputError);
+  EXPECT_EQ(SilhouetteMethodFromName("dark"), SilhouetteMethod::kDarkThreshold);
+  EXPECT_EQ(SurfaceMethodFromName("convex-hull"), SurfaceMethod::kConvexHull);
+  EXPECT_THROW(SilhouetteMethodFromName("magic"), InputError);
+}
+
+// ---- Middlebury importer ------------------------------------------------------------------------
+
+TEST(ReconstructionMiddlebury, ParsesParLinesIntoCamerasThatReproduceKRt) {
+  // A hand-made par file (tests/data/middlebury/PROVENANCE.md): two views, P = K [R | t].
+  const std::string text =
+      "2\n"
+      "a.png 800 0 320 0 810 240 0 0 1  1 0 0 0 1 0 0 0 1  0.01 -0.02 0.6\n"
+      "b.png 800 0 319.5 0 800 239.5 0 0 1  0 0 -1 0 1 0 1 0 0  0 0 0.5\r\n";
+  const auto views = ParseMiddleburyPar(text, "test.par");
+  ASSERT_EQ(views.size(), 2u);
+  EXPECT_EQ(views[0].name, "a");
+  EXPECT_EQ(views[0].source, "a.png");
+  EXPECT_DOUBLE_EQ(views[0].camera.fy_px, 810);
+  const Eigen::Vector3d X(0.03, 0.02, -0.01);
+  for (int k = 0; k < 2; ++k) {
+    const auto& v = views[static_cast<std::size_t>(k)];
+    const Eigen::Vector3d hom = v.PinholeProjection() * X.homogeneous();
+    // Direct K [R | t] X from the file's numbers.
+    Eigen::Matrix3d K, R;
+    Eigen::Vector3d t;
+    if (k == 0) {
+      K << 800, 0, 320, 0, 810, 240, 0, 0, 1;
+      R.setIdentity();
+      t << 0.01, -0.02, 0.6;
+    } else {
+      K << 800, 0, 319.5, 0, 800, 239.5, 0, 0, 1;
+      R << 0, 0, -1, 0, 1, 0, 1, 0, 0;
+      t << 0, 0, 0.5;
+    }
+    const Eigen::Vector3d direct = K * (R * X + t);
+    EXPECT_NEAR((hom.hnormalized() - direct.hnormalized()).norm(), 0, 1e-9);
+    // The camera centre: C = -R^T t.
+    EXPECT_NEAR((v.table_from_camera.translation() - (-R.transpose() * t)).norm(), 0, 1e-12);
+    // And calib's camera model agrees.
+    const auto px = v.camera.Project(v.table_from_camera.inverse() * X);
+    ASSERT_TRUE(px);
+    EXPECT_NEAR((*px - direct.hnormalized()).norm(), 0, 1e-9);
+  }
+}
+
+TEST(ReconstructionMiddlebury, BadParFilesNameTheLineAndField) {
+  auto message = [](const std::string& text) {
+    try {
+      ParseMiddleburyPar(text, "x.par");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("3\na.png 1 0 0 0 1 0 0 0 1 1 0 0 0 1 0 0 0 1 0 0 1\n").find("announces 3"), std::string::npos);
+  EXPECT_NE(message("1\na.png 1 0.5 0 0 1 0 0 0 1 1 0 0 0 1 0 0 0 1 0 0 1\n").find("skew"), std::string::npos);
+  EXPECT_NE(message("1\na.png 1 0 0 0 1 0 0 0 1 1 0 0 0 1 0 0 0 1 0 zero 1\n").find("x.par:2: field t2"), std::string::npos);
+  EXPECT_NE(message("1\na.png 1 0 0 0 1 0 0 0 1 2 0 0 0 1 0 0 0 1 0 0 1\n").find("not a rotation"), std::string::npos);
+  EXPECT_NE(message("").find("empty"), std::string::npos);
+}
+
+TEST(ReconstructionMiddlebury, RealDinoParFileImports) {
+  const auto par = test::SharedDataDir() / "middlebury_dinoSparseRing" / "dinoSparseRing" / "dinoSR_par.txt";
+  if (!std::filesystem::exists(par)) GTEST_SKIP() << "no shared data at " << par << " (optional; see tests/data/middlebury/PROVENANCE.md)";
+  const auto views = LoadMiddlebury(par);
+  ASSERT_EQ(views.size(), 16u);
+  // The README's tight bounding box projects inside every image, in front of the camera, ~0.65 m away.
+  const Eigen::Vector3d lo(-0.061897, -0.018874, -0.057845), hi(0.010897, 0.068227, 0.015495);
+  for (const auto& v : views) {
+    EXPECT_EQ(v.image.cols, 640);
+    EXPECT_EQ(v.image.rows, 480);
+    const Eigen::Vector3d c = v.table_from_camera.inverse() * (0.5 * (lo + hi));
+    EXPECT_GT(c.z(), 0.5);
+    EXPECT_LT(c.z(), 0.8);
+    const auto px = v.camera.Project(c);
+    ASSERT_TRUE(px);
+    EXPECT_TRUE(v.camera.InImage(*px)) << v.name;
+  }
+}
+
+// ---- marching cubes -----------------------------------------------------------------------------
+
+std::vector<float> Voxelise(const Eigen::Vector3i& n, const std::function<bool(const Eigen::Vector3d&)>& inside,
+                            double step, const Eigen::Vector3d& origin) {
+  std::vector<float> f(static_cast<std::size_t>(n.prod()));
+  for (int z = 0; z < n.z(); ++z)
+    for (int y = 0; y < n.y(); ++y)
+      for (int x = 0; x < n.x(); ++x)
+        f[static_cast<std::size_t>(x + n.x() * (y + n.y() * z))] = inside(origin + step * Eigen::Vector3d(x, y, z)) ? 1.f : 0.f;
+  return f;
+}
+
+TEST(ReconstructionMarchingCubes, VoxelisedTorusIsClosedManifoldGenusOne) {
+  const double step = 0.002;
+  const Eigen::Vector3i n(60, 60, 24);
+  const Eigen::Vector3d origin(-0.06, -0.06, -0.024);
+  auto torus = [](const Eigen::Vector3d& p) { return std::hypot(std::hypot(p.x(), p.y()) - 0.04, p.z()) < 0.015; };
+  for (const bool smooth : {false, true}) {
+    VoxelGrid g(origin, step, n);
+    const auto f = Voxelise(n, torus, step, origin);
+    for (std::size_t i = 0; i < f.size(); ++i) g.occupied[i] = f[i] > 0.5f ? 1 : 0;
+    ReconstructionOptions o;
+    o.smooth = smooth;
+    const TriangleMesh m = VoxelSurface(g, o);
+    const MeshTopology t = AnalyzeTopology(m);
+    EXPECT_TRUE(t.closed) << "smooth " << smooth;
+    EXPECT_TRUE(t.manifold);
+    EXPECT_TRUE(t.oriented);
+    EXPECT_EQ(t.components, 1);
+    EXPECT_EQ(t.genus, 1);
+    EXPECT_GT(SignedVolume(m), 0);  // outward faces
+    // Volume within a few % of the torus's 2 pi^2 R r^2.
+    const double v = 2 * std::numbers::pi * std::numbers::pi * 0.04 * 0.015 * 0.015;
+    EXPECT_NEAR(SignedVolume(m) / v, 1.0, 0.06);
+    // The convex hull of the same voxels fills the hole (the paper's triangulation).
+    o.surface = SurfaceMethod::kConvexHull;
+    const MeshTopology h = AnalyzeTopology(VoxelSurface(g, o));
+    EXPECT_TRUE(h.closed);
+    EXPECT_EQ(h.genus, 0);
+  }
+}
+
+TEST(ReconstructionMarchingCubes, RandomFieldsGiveClosedOrientedManifolds) {
+  auto rng = test::Rng(11);
+  std::uniform_real_distribution<float> U(0, 1);
+  for (int trial = 0; trial < 30; ++trial) {
+    const Eigen::Vector3i n(7, 6, 5);
+    std::vector<float> f(static_cast<std::size_t>(n.prod()));
+    const float density = 0.2f + 0.6f * U(rng);
+    for (auto& v : f) v = U(rng) < density ? 0.5f + 0.5f * U(rng) : 0.5f * U(rng);
+    const TriangleMesh m = MarchingCubes(f, n, Eigen::Vector3d::Zero(), 1.0, 0.5f);
+    const MeshTopology t = AnalyzeTopology(m);
+    ASSERT_TRUE(t.closed) << "trial " << trial << ": " << t.boundary_edges << " boundary, " << t.nonmanifold_edges
+                          << " non-manifold edges";
+    ASSERT_TRUE(t.manifold) << "trial " << trial << ": " << t.nonmanifold_vertices << " non-manifold vertices";
+    ASSERT_TRUE(t.oriented) << "trial " << trial << ": " << t.misoriented_edges << " misoriented edges";
+    EXPECT_GT(SignedVolume(m), 0);
+  }
+}
+
+TEST(ReconstructionMarchingCubes, EveryCaseIsClosedOnItsOwn) {
+  // Each of the 256 corner configurations of one cube (in a 2 x 2 x 2 field, outside beyond).
+  for (int cfg = 1; cfg < 256; ++cfg) {
+    std::vector<float> f(8);
+    for (int k = 0; k < 8; ++k) f[static_cast<std::size_t>(k)] = (cfg >> k) & 1 ? 1.0f : 0.0f;
+    const TriangleMesh m = MarchingCubes(f, Eigen::Vector3i(2, 2, 2), Eigen::Vector3d::Zero(), 1.0, 0.5f);
+    const MeshTopology t = AnalyzeTopology(m);
+    ASSERT_TRUE(t.closed && t.manifold && t.oriented) << "configuration " << cfg;
+  }
+}
+
+// ---- silhouettes --------------------------------------------------------------------------------
+
+TEST(ReconstructionSilhouette, BackgroundDifferenceMatchesExactMasks) {
+  auto views = RenderRing(Spheres(), Ring(4));
+  SilhouetteOptions o;
+  o.method = SilhouetteMethod::kBackground;
+  for (const auto& v : views) EXPECT_GT(MaskIoU(ComputeSilhouette(v, o), v.mask), 0.98) << v.name;
+}
+
+TEST(ReconstructionSilhouette, ColourModelSeparatesObjectFromPlateAndBackground) {
+  auto views = RenderRing(Spheres(), Ring(6));
+  for (auto& v : views) v.background = cv::Mat();
+  SilhouetteOptions o;
+  o.method = SilhouetteMethod::kColourModel;
+  o.region_radius_m = 0.12;
+  o.region_height_m = 0.15;
+  const auto masks = ComputeSilhouettes(views, o, 2);
+  for (std::size_t i = 0; i < views.size(); ++i) EXPECT_GT(MaskIoU(masks[i], views[i].mask), 0.97) << views[i].name;
+}
+
+TEST(ReconstructionSilhouette, MiddleburyRecipeThresholdsDilatesAndErodes) {
+  cv::Mat img(60, 80, CV_8UC3, cv::Scalar(10, 10, 10));
+  cv::rectangle(img, cv::Rect(20, 20, 30, 20), cv::Scalar(200, 200, 200), cv::FILLED);
+  img.at<cv::Vec3b>(30, 35) = cv::Vec3b(5, 5, 5);  // a dark speck inside: closed by the recipe
+  const cv::Mat m = MiddleburySilhouette(img, 0.19, 10, 7);
+  EXPECT_EQ(m.at<uint8_t>(30, 35), 255);
+  // Net dilation of 3 pixels.
+  EXPECT_EQ(m.at<uint8_t>(30, 18), 255);
+  EXPECT_EQ(m.at<uint8_t>(30, 15), 0);
+}
+
+TEST(ReconstructionSilhouette, CleanMaskKeepsLargeHolesAndFillsSmallOnes) {
+  cv::Mat m(100, 100, CV_8UC1, cv::Scalar(0));
+  cv::rectangle(m, cv::Rect(10, 10, 80, 80), cv::Scalar(255), cv::FILLED);
+  cv::rectangle(m, cv::Rect(30, 30, 20, 20), cv::Scalar(0), cv::FILLED);  // a handle's hole: 400 px
+  cv::rectangle(m, cv::Rect(70, 70, 4, 4), cv::Scalar(0), cv::FILLED);    // a speck: 16 px
+  m.at<uint8_t>(2, 2) = 255;                                              // a lone pixel outside
+  SilhouetteOptions o;
+  CleanMask(m, o);
+  EXPECT_EQ(m.at<uint8_t>(40, 40), 0);
+  EXPECT_EQ(m.at<uint8_t>(71, 71), 255);
+  EXPECT_EQ(m.at<uint8_t>(2, 2), 0);
+}
+
+// ---- visual hull edge cases ---------------------------------------------------------------------
+
+struct Hull {
+  VoxelGrid grid;
+  HullStats stats;
+};
+
+Hull HullOf(const std::vector<CalibratedView>& views, const std::vector<cv::Mat>& masks, ReconstructionOptions o) {
+  const ViewSet set(views, masks, 2);
+  Hull h;
+  h.grid = VisualHull(set, o, &h.stats);
+  return h;
+}
+
+std::vector<cv::Mat> ExactMasks(const std::vector<CalibratedView>& views) {
+  std::vector<cv::Mat> m;
+  for (const auto& v : views) m.push_back(v.mask.clone());
+  return m;
+}
+
+TEST(ReconstructionHull, ContainsTheObjectAndCoarseToFineEqualsThePlainPass) {
+  const SyntheticScene scene = Spheres();
+  const auto views = RenderRing(scene, Ring(12));
+  ReconstructionOptions o = Fast();
+  const Hull fine = HullOf(views, ExactMasks(views), o);
+  // Every solid point of the object (sampled) lies in a solid voxel (up to one voxel at the border).
+  int outside = 0, total = 0;
+  const TriangleMesh truth = scene.TruthMesh(0.002);
+  for (const auto& p : SampleSurface(truth, 2000, 3)) {
+    const Eigen::Vector3d in = p;  // on the surface: allow the neighbouring voxel
+    const Eigen::Vector3i c = ((in - fine.grid.origin) / fine.grid.voxel_m).array().round().cast<int>();
+    bool any = false;
+    for (int dz = -1; dz <= 1 && !any; ++dz)
+      for (int dy = -1; dy <= 1 && !any; ++dy)
+        for (int dx = -1; dx <= 1 && !any; ++dx) any = fine.grid.At(c.x() + dx, c.y() + dy, c.z() + dz);
+    outside += !any;
+    ++total;
+  }
+  EXPECT_LT(outside, total / 100);
+  // The plain single-resolution pass over the same region gives the same voxels, at more cost.
+  ReconstructionOptions plain = o;
+  plain.coarse_levels = 0;
+  plain.region = fine.stats.region;
+  const Hull flat = HullOf(views, ExactMasks(views), plain);
+  EXPECT_EQ(flat.stats.voxels, fine.stats.voxels);
+  EXPECT_GT(flat.stats.projections, 5 * fine.stats.projections);
+  EXPECT_NEAR((flat.stats.bbox.min() - fine.stats.bbox.min()).norm(), 0, 1e-9);
+}
+
+TEST(ReconstructionHull, AViewThatSeesNothingIsLeftOut) {
+  auto views = RenderRing(Spheres(), Ring(10));
+  // An 11th camera looking away from the object: an empty silhouette.
+  auto away = RenderView(Spheres(), SmallCamera(),
+                         LookAt(Eigen::Vector3d(0.3, 0.3, 0.3), Eigen::Vector3d(1.0, 1.0, 0.3)), true, true);
+  away.name = "away";
+  ASSERT_EQ(cv::countNonZero(away.mask), 0);
+  const Hull base = HullOf(views, ExactMasks(views), Fast());
+  views.push_back(away);
+  ReconstructionOptions o = Fast();
+  const ViewSet set(views, ExactMasks(views), 2);
+  EXPECT_FALSE(set.UsedForHull(10));
+  EXPECT_TRUE(set.UsedForHull(0));
+  HullStats st;
+  const VoxelGrid g = VisualHull(set, o, &st);
+  EXPECT_EQ(g.Count(), base.grid.Count());
+}
+
+TEST(ReconstructionHull, VoxelsBehindACameraAreNotCarvedByIt) {
+  auto views = RenderRing(Spheres(), Ring(10));
+  const Hull base = HullOf(views, ExactMasks(views), Fast());
+  // A camera between the object and the far side, looking away from it, whose whole image is
+  // "object": the voxels behind it get no say from it, so nothing changes; and in front of it there
+  // is nothing the other views keep.
+  CalibratedView behind;
+  behind.name = "behind";
+  behind.camera = SmallCamera();
+  behind.table_from_camera = LookAt(Eigen::Vector3d(0.0, 0.0, 0.2), Eigen::Vector3d(0.0, 0.0, 1.0), Eigen::Vector3d::UnitY());
+  behind.image = cv::Mat(240, 320, CV_8UC3, cv::Scalar(0, 0, 0));
+  behind.mask = cv::Mat(240, 320, CV_8UC1, cv::Scalar(255));
+  views.push_back(behind);
+  ReconstructionOptions o = Fast();
+  o.region = base.stats.region;
+  const Hull with = HullOf(views, ExactMasks(views), o);
+  EXPECT_EQ(with.grid.Count(), base.grid.Count());
+}
+
+TEST(ReconstructionHull, VoxelsOutsideAnImageAreNotCarvedByIt) {
+  const SyntheticScene scene = Spheres();
+  auto views = RenderRing(scene, Ring(10));
+  const Hull base = HullOf(views, ExactMasks(views), Fast());
+  // A zoomed view that sees only the middle of the sphere: the box and the sphere's top lie outside
+  // its image and must survive.
+  calib::CameraIntrinsics zoom = SmallCamera();
+  zoom.fx_px = zoom.fy_px = 2400;
+  auto close = RenderView(scene, zoom, LookAt(Eigen::Vector3d(0.0, -0.5, 0.05), Eigen::Vector3d(0.0, 0.0, 0.05)), true, true);
+  close.name = "zoom";
+  ASSERT_GT(cv::countNonZero(close.mask), 320 * 240 / 2);  // mostly object
+  views.push_back(close);
+  ReconstructionOptions o = Fast();
+  o.region = base.stats.region;
+  const Hull with = HullOf(views, ExactMasks(views), o);
+  EXPECT_LE(with.grid.Count(), base.grid.Count());
+  EXPECT_GT(static_cast<double>(with.grid.Count()), 0.97 * static_cast<double>(base.grid.Count()));
+  // The box's centre is still solid.
+  const Eigen::Vector3i c = ((Eigen::Vector3d(0.07, 0.03, 0.025) - with.grid.origin) / with.grid.voxel_m).array().round().cast<int>();
+  EXPECT_TRUE(with.grid.At(c.x(), c.y(), c.z()));
+  // The sphere's top (z = 0.08) too.
+  const Eigen::Vector3i t = ((Eigen::Vector3d(0.0, 0.0, 0.076) - with.grid.origin) / with.grid.voxel_m).array().round().cast<int>();
+  EXPECT_TRUE(with.grid.At(t.x(), t.y(), t.z()));
+}
+
+TEST(ReconstructionHull, NoCommonSilhouetteIsAClearError) {
+  auto views = RenderRing(Spheres(), Ring(6));
+  auto masks = ExactMasks(views);
+  for (auto& m : masks) m.setTo(0);
+  const ViewSet set(views, masks, 2);
+  try {
+    VisualHull(set, Fast());
+    FAIL();
+  } catch (const ReconstructionError& e) {
+    EXPECT_NE(std::string(e.what()).find("silhouette"), std::string::npos) << e.what();
+  }
+}
+
+// ---- voxel colouring and whole reconstructions --------------------------------------------------
+
+TEST(ReconstructionColouring, FineHighContrastCheckerDefeatsThePaperTestWithAClearError) {
+  // Sharp 12 mm checkers seen at ~2 px per 3 mm voxel: every cell edge looks inconsistent with
+  // parallax, and the paper's per-pixel test (no neighbour support) carves into the object until the
+  // limit stops it. The failure is an error naming the threshold, not an empty or shredded mesh.
+  SyntheticScene scene = Spheres();
+  for (auto& s : scene.solids) {
+    s.checker = true;
+    s.texture_m = 0.012;
+  }
+  const auto views = RenderRing(scene, Ring(12));
+  ReconstructionOptions o = Fast();
+  o.measure = ConsistencyMeasure::kPixels;
+  o.min_support = 0;
+  o.threshold = 30;
+  EXPECT_THROW(Reconstruct(views, o), ReconstructionError);
+}
+
+TEST(ReconstructionColouring, ThresholdSoLowThatEverythingIsCarvedIsAnError) {
+  const auto views = RenderRing(Spheres(), Ring(12));
+  ReconstructionOptions o = Fast();
+  o.threshold = 0.01;
+  o.normalise_shading = false;
+  try {
+    Reconstruct(views, o);
+    FAIL() << "expected an error";
+  } catch (const ReconstructionError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("threshold"), std::string::npos) << m;
+    EXPECT_NE(m.find("--threshold"), std::string::npos) << m;
+  }
+}
+
+void ExpectGood(const ReconstructionResult& r, const SyntheticScene& scene, int components, int genus, double voxel_m) {
+  EXPECT_TRUE(r.topology.closed);
+  EXPECT_TRUE(r.topology.manifold);
+  EXPECT_TRUE(r.topology.oriented);
+  EXPECT_EQ(r.topology.components, components);
+  EXPECT_EQ(r.topology.genus, genus);
+  EXPECT_GT(r.min_reprojection_iou, 0.93);
+  EvaluationOptions eo;
+  eo.samples = 20000;
+  eo.tolerance_m = voxel_m;
+  const Evaluation e = EvaluateAgainstTruth(r.mesh, scene.TruthMesh(0.0015), eo);
+  EXPECT_LT(e.accuracy_p90_m, 1.0 * voxel_m) << "p50 " << e.accuracy_p50_m;
+  EXPECT_GT(e.completeness, 0.85);  // the wedge under a resting sphere is seen by no camera
+  EXPECT_GT(e.volume_iou, 0.85);
+}
+
+TEST(ReconstructionPipeline, SpheresAndBoxFromBackgroundSilhouettes) {
+  const SyntheticScene scene = Spheres();
+  auto views = RenderRing(scene, Ring(20));
+  for (auto& v : views) v.mask = cv::Mat();  // segment from the backgrounds
+  const ReconstructionOptions o = Fast();
+  const auto r = Reconstruct(views, o);
+  EXPECT_EQ(r.silhouette_method, SilhouetteMethod::kBackground);
+  EXPECT_GT(r.colouring.coloured, 0u);
+  // A sphere and a box 5 mm apart: two components.
+  ExpectGood(r, scene, 2, 0, o.voxel_m());
+  ASSERT_TRUE(r.mesh.HasColors());
+}
+
+TEST(ReconstructionPipeline, TorusKeepsItsHoleWhereTheConvexHullFillsIt) {
+  const SyntheticScene scene = FlatTorus();
+  const auto views = RenderRing(scene, Ring(20));
+  ReconstructionOptions o = Fast();
+  o.voxel_mm = 2.5;
+  const auto r = Reconstruct(views, o);
+  ExpectGood(r, scene, 1, 1, o.voxel_m());
+  o.surface = SurfaceMethod::kConvexHull;
+  const auto hull = Reconstruct(views, o);
+  EXPECT_EQ(hull.topology.genus, 0);
+  EXPECT_LT(hull.mean_reprojection_iou, r.mean_reprojection_iou);
+}
+
+TEST(ReconstructionPipeline, DistortedCamerasAreUndistortedOnce) {
+  const SyntheticScene scene = Spheres();
+  RingOptions ring = Ring(16);
+  ring.camera.k1 = -0.15;
+  ring.camera.k2 = 0.08;
+  ring.camera.p1 = 0.001;
+  const auto views = RenderRing(scene, ring);
+  const auto r = Reconstruct(views, Fast());
+  ExpectGood(r, scene, 2, 0, Fast().voxel_m());
+}
+
+TEST(ReconstructionPipeline, HullOnlyAndAdaptiveThresholdAlsoWork) {
+  const SyntheticScene scene = Spheres();
+  const auto views = RenderRing(scene, Ring(16));
+  ReconstructionOptions o = Fast();
+  o.colouring = false;
+  const auto hull = Reconstruct(views, o);
+  EXPECT_EQ(hull.colouring.carved, 0u);
+  o.colouring = true;
+  o.adaptive_threshold = true;
+  o.threshold = 10;
+  const auto adaptive = Reconstruct(views, o);
+  EXPECT_LE(adaptive.voxels.Count(), hull.voxels.Count());
+  ExpectGood(adaptive, scene, 2, 0, o.voxel_m());
+}
+
+TEST(ReconstructionOutput, WritesMasksVoxelsMeshQualityAndPictures) {
+  const auto views = RenderRing(FlatTorus(), Ring(8));
+  ReconstructionOptions o = Fast();
+  o.voxel_mm = 4;
+  const auto r = Reconstruct(views, o);
+  test::TempDir dir;
+  WriteReconstruction(dir.path() / "reconstruction", r, views, o);
+  const auto d = dir.path() / "reconstruction";
+  for (const char* f : {"mesh.ply", "voxels.ply", "quality.json", "pictures/mesh_views.png", "pictures/masks.png",
+                        "pictures/convex_hull_views.png", "masks/view_000.png", "masks/view_007.png"})
+    EXPECT_TRUE(std::filesystem::exists(d / f)) << f;
+  std::ifstream in(d / "quality.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["mesh"]["genus"], r.topology.genus);
+  EXPECT_EQ(j["mesh"]["boundary_edges"], 0);
+  EXPECT_EQ(j["convex_hull_comparison"]["genus"], 0);
+  EXPECT_EQ(j["views"].size(), 8u);
+  const cv::Mat m = cv::imread((d / "masks/view_000.png").string(), cv::IMREAD_GRAYSCALE);
+  EXPECT_EQ(MaskIoU(m, r.masks[0]), 1.0);
+}
+
+}  // namespace
+}  // namespace ngarig::planner
