@@ -9,6 +9,10 @@
 //                             the drive's own motion + settle time (from the drive accepting the
 //                             set-point to it raising "target reached", read from the sim's ground
 //                             truth by a monitor thread). Counters: step_ms, drive_ms.
+//   ...Vcan variants           the real-time benchmarks with master and sim drive each on its own
+//                             SocketCanBus on a vcan (NGARIG_VCAN_IFACE, default vcan0); they
+//                             report an error (not a figure) where there is no vcan, and run in
+//                             the vcan VM: NGARIG_VCAN_VM_CMD='<bench>' tests/vcan/run-vcan-suite <build> --vm
 // Run: build/release/firmware_iface/bench/ngarig_bench_turntable
 #include <benchmark/benchmark.h>
 #include <spdlog/spdlog.h>
@@ -21,7 +25,11 @@
 #include <string>
 #include <thread>
 
+#include <cstdlib>
+
 #include "ngarig/firmware_iface/clock.h"
+#include "ngarig/firmware_iface/error.h"
+#include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/firmware_iface/sdo_client.h"
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_drive.h"
@@ -32,6 +40,32 @@ namespace {
 using namespace std::chrono_literals;
 namespace fw = ngarig::fw;
 namespace sim = ngarig::sim;
+
+// A master bus and a drive bus that hear each other: two endpoints of one virtual bus, or two
+// SocketCAN sockets on the same vcan. Null (with the reason) when the transport is missing.
+struct BusPair {
+  std::unique_ptr<fw::CanBus> master, drive;
+  std::string missing;
+};
+BusPair MakeBusPair(bool vcan, const std::string& name) {
+  BusPair p;
+  if (!vcan) {
+    p.master = std::make_unique<sim::VirtualBus>(name);
+    p.drive = std::make_unique<sim::VirtualBus>(name);
+    return p;
+  }
+  const char* env = std::getenv("NGARIG_VCAN_IFACE");
+  fw::SocketCanOptions o;
+  o.interface = env && *env ? env : "vcan0";
+  try {
+    p.master = std::make_unique<fw::SocketCanBus>(o);
+    p.drive = std::make_unique<fw::SocketCanBus>(o);
+  } catch (const fw::CanInitError& e) {
+    p = {};
+    p.missing = std::string("no vcan here (run it in the vcan VM): ") + e.what();
+  }
+  return p;
+}
 
 sim::SimDriveOptions FastSdo() {
   sim::SimDriveOptions o;
@@ -66,9 +100,15 @@ void BM_SdoRoundTripPumped(benchmark::State& state) {
 }
 BENCHMARK(BM_SdoRoundTripPumped);
 
-void BM_SdoRoundTripRealTime(benchmark::State& state) {
+void SdoRoundTripRealTime(benchmark::State& state, bool vcan) {
   spdlog::set_level(spdlog::level::warn);
-  sim::VirtualBus master("bench-sdo-rt"), drive_bus("bench-sdo-rt");
+  BusPair buses = MakeBusPair(vcan, "bench-sdo-rt");
+  if (!buses.master) {
+    state.SkipWithError(buses.missing.c_str());
+    return;
+  }
+  fw::CanBus& master = *buses.master;
+  fw::CanBus& drive_bus = *buses.drive;
   sim::SimDriveRunner runner(drive_bus, FastSdo());
   fw::SteadyClock clock;
   fw::SdoClient sdo(1, [&](const fw::CanFrame& f) { master.Send(f); });
@@ -89,7 +129,10 @@ void BM_SdoRoundTripRealTime(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations());
 }
+void BM_SdoRoundTripRealTime(benchmark::State& state) { SdoRoundTripRealTime(state, false); }
+void BM_SdoRoundTripRealTimeVcan(benchmark::State& state) { SdoRoundTripRealTime(state, true); }
 BENCHMARK(BM_SdoRoundTripRealTime)->UseRealTime();
+BENCHMARK(BM_SdoRoundTripRealTimeVcan)->UseRealTime();
 
 // Watches the sim drive's ground truth: when it accepted the last set-point and when it then
 // raised "target reached" (bit 10), in the drive's own (steady) time.
@@ -141,9 +184,15 @@ class DriveWatch {
   std::thread thread_;
 };
 
-void BM_TurntableStepOverhead(benchmark::State& state) {
+void TurntableStepOverhead(benchmark::State& state, bool vcan) {
   spdlog::set_level(spdlog::level::warn);
-  sim::VirtualBus master("bench-tt"), drive_bus("bench-tt");
+  BusPair buses = MakeBusPair(vcan, "bench-tt");
+  if (!buses.master) {
+    state.SkipWithError(buses.missing.c_str());
+    return;
+  }
+  fw::CanBus& master = *buses.master;
+  fw::CanBus& drive_bus = *buses.drive;
   sim::SimDriveRunner runner(drive_bus, sim::SimDriveOptions{});
   fw::SteadyClock clock;
   fw::TurntableOptions o;
@@ -180,7 +229,10 @@ void BM_TurntableStepOverhead(benchmark::State& state) {
   }
 }
 // Arg 1: PDO mode; arg 0: SDO-only mode (status polled every 5 ms).
+void BM_TurntableStepOverhead(benchmark::State& state) { TurntableStepOverhead(state, false); }
+void BM_TurntableStepOverheadVcan(benchmark::State& state) { TurntableStepOverhead(state, true); }
 BENCHMARK(BM_TurntableStepOverhead)->Arg(1)->Arg(0)->UseManualTime()->Iterations(20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TurntableStepOverheadVcan)->Arg(1)->Arg(0)->UseManualTime()->Iterations(20)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -5,3 +5,9 @@ ngarig_add_gtest(app_cli_test MODULE app LABELS unit
 # The installed command itself: --help lists every subcommand of the documented interface.
 ngarig_add_script_test(app/ngarig_help_lists_subcommands LABELS integration
   COMMAND ${CMAKE_COMMAND} -DNGARIG=$<TARGET_FILE:ngarig> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_help.cmake)
+
+# The drive command on the simulated drive: the scan motion without a camera.
+ngarig_add_script_test(app/ngarig_drive_sim_sweep LABELS integration TIMEOUT 60
+  COMMAND ${CMAKE_COMMAND} -DNGARIG=$<TARGET_FILE:ngarig> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_drive_sweep.cmake)
+ngarig_add_script_test(app/ngarig_drive_sigint_stops_the_motor LABELS integration TIMEOUT 60
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/drive_sigint.sh $<TARGET_FILE:ngarig>)
