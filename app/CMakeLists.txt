@@ -4,7 +4,6 @@ ngarig_module(ngarig_app
   SOURCES
     src/cli.cc
     src/cmd_run.cc
-    src/cmd_planned.cc
     src/cmd_board.cc
     src/cmd_sim_render.cc
     src/cmd_scan.cc
@@ -12,6 +11,16 @@ ngarig_module(ngarig_app
     src/cmd_sim.cc
     src/cmd_plan.cc
     src/cmd_reconstruct.cc
+    src/cmd_calibrate.cc
+    src/calibrate_stage.cc
+    src/cmd_config.cc
+    src/rig_config.cc
+    src/report.cc
+    src/appliance.cc
+    src/cmd_serve.cc
+    src/cmd_bench.cc
+    src/cmd_export.cc
+    src/axes_records.cc
   PUBLIC_LINKS
     ngarig_firmware_iface
     ngarig_acquisition
@@ -23,7 +32,11 @@ ngarig_module(ngarig_app
     CLI11::CLI11
     spdlog::spdlog
     nlohmann_json::nlohmann_json
-    ngarig_nga_render)
+    ngarig_nga_render
+    yaml-cpp
+    opencv_imgcodecs
+    opencv_imgproc
+    opencv_calib3d)
 target_include_directories(ngarig_app PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
 add_executable(ngarig src/main.cc)

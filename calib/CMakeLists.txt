@@ -6,6 +6,10 @@ ngarig_module(ngarig_calib
     src/board.cc
     src/board_io.cc
     src/board_draw.cc
+    src/detect.cc
+    src/calibrate.cc
+    src/calib_output.cc
+    src/calibrate_frames.cc
   PUBLIC_LINKS
     Eigen3::Eigen
     opencv_core
@@ -15,4 +19,9 @@ ngarig_module(ngarig_calib
     opencv_imgproc
     opencv_imgcodecs
     nlohmann_json::nlohmann_json
-    yaml-cpp)
+    yaml-cpp
+    opencv_calib3d
+    Ceres::ceres)
+if(NGARIG_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -12,6 +12,8 @@ ngarig_module(ngarig_firmware_iface
     src/pdo.cc
     src/cia402.cc
     src/turntable.cc
+    src/gripper_protocol.cc
+    src/gripper_export.cc
   PUBLIC_LINKS
     Threads::Threads
   PRIVATE_LINKS

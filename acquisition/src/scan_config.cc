@@ -108,7 +108,9 @@ ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
                 o.window_time_ms = As<uint32_t>(n, w, "a non-negative integer (ms)");
               }},
              NG_MS(settle_timeout, "settle_timeout_ms"), NG_MS(homing_timeout, "homing_timeout_ms"),
-             NG_MS(heartbeat_period, "heartbeat_period_ms"), NG_INT(homing_method), NG_BOOL(use_pdo)});
+             NG_MS(heartbeat_period, "heartbeat_period_ms"), NG_DBL(heartbeat_consumer_factor),
+             NG_MS(sdo_timeout, "sdo_timeout_ms"), NG_MS(boot_timeout, "boot_timeout_ms"), NG_INT(homing_method),
+             NG_BOOL(use_pdo)});
   }
   // Check everything here so a bad file fails before any device is touched (out_dir comes later).
   ScanOptions probe = c.scan;

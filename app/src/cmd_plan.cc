@@ -14,6 +14,7 @@
 
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/app/report.h"
 #include "ngarig/planner/mesh_io.h"
 #include "ngarig/planner/nga.h"
 #include "ngarig/planner/nga_json.h"
@@ -131,6 +132,9 @@ int RunPlan(const PlanArgs& a) {
     planner::RenderAxesPng(mesh, r, a.render, ro);
   }
 
+  // With a session: the axes drawn onto its captured frames through each view's calibrated camera.
+  std::vector<fs::path> overlays;
+  if (!a.session.empty()) overlays = DrawAxesOnFrames(a.session, 3, out, fs::path(a.session) / "plan");
   std::cout << "ngarig plan " << mesh_path.string() << ": " << r.surfaces.size() << " mega-surfaces, "
             << r.couples.size() << " facing couples, " << r.axes.size() << " axes in "
             << Fixed(r.timings.total_ms, 1) << " ms\n";
@@ -144,7 +148,9 @@ int RunPlan(const PlanArgs& a) {
               << Fixed(ax.checks.width_m * 1000, 1) << " mm  "
               << (ax.checks.passed ? "grasp ok" : "grasp fails") << "\n";
   }
-  std::cout << "wrote " << out.string() << (a.render.empty() ? "" : " and " + a.render) << "\n";
+  std::cout << "wrote " << out.string() << (a.render.empty() ? "" : " and " + a.render);
+  for (const auto& picture : overlays) std::cout << ", " << picture.string();
+  std::cout << "\n";
   if (r.axes.empty()) {
     spdlog::error("plan: no grasping axis found ({}); axes.json lists none",
                   r.warnings.empty() ? "see the warnings" : r.warnings.back());

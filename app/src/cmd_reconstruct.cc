@@ -164,9 +164,6 @@ int RunReconstruct(const ReconstructArgs& a) {
     spdlog::info("against the truth ({}): accuracy p90 {:.2f} mm, completeness (2 mm) {:.1f} %, volume IoU {:.3f}",
                  truth.string(), eval->accuracy_p90_m * 1e3, eval->completeness * 100, eval->volume_iou);
   }
-  planner::OutputOptions oo;
-  oo.pictures = !a.no_pictures;
-  planner::WriteReconstruction(out, r, views, o, oo, eval ? &*eval : nullptr);
   if (!a.session.empty()) {
     // Ground-truth masks of a simulated session: how good the silhouettes were.
     const fs::path gt = fs::path(a.session) / "ground_truth" / "masks";
@@ -181,8 +178,19 @@ int RunReconstruct(const ReconstructArgs& a) {
         mn = std::min(mn, iou);
         ++n;
       }
-      if (n) spdlog::info("silhouettes against the true masks: IoU mean {:.4f}, min {:.4f} ({} views)", sum / n, mn, n);
+      if (n) {
+        spdlog::info("silhouettes against the true masks: IoU mean {:.4f}, min {:.4f} ({} views)", sum / n, mn, n);
+        if (!eval) eval = planner::Evaluation{};
+        eval->silhouette_iou_mean = sum / n;
+        eval->silhouette_iou_min = mn;
+        eval->silhouette_views = n;
+      }
     }
+  }
+  planner::OutputOptions oo;
+  oo.pictures = !a.no_pictures;
+  planner::WriteReconstruction(out, r, views, o, oo, eval ? &*eval : nullptr);
+  if (!a.session.empty()) {
     const fs::path rel = fs::relative(out, a.session);
     if (!rel.empty() && rel.native()[0] != '.') {
       session.products["reconstruction_mesh"] = (rel / "mesh.ply").generic_string();
@@ -196,7 +204,7 @@ int RunReconstruct(const ReconstructArgs& a) {
             << (t.closed && t.manifold && t.oriented ? "closed 2-manifold" : "NOT a closed 2-manifold") << "\n"
             << "reprojection IoU against the silhouettes: mean " << r.mean_reprojection_iou << ", min "
             << r.min_reprojection_iou << "; " << r.timings.total << " s\n";
-  if (eval)
+  if (eval && eval->against_mesh)
     std::cout << "against the truth: accuracy p90 " << eval->accuracy_p90_m * 1e3 << " mm, completeness "
               << eval->completeness * 100 << " % within 2 mm, volume IoU " << eval->volume_iou << "\n";
   return kExitOk;

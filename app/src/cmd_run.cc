@@ -1,76 +1,332 @@
-// ngarig run: the one-button pipeline scan -> calibrate -> reconstruct -> plan -> export.
+// ngarig run: the one-button pipeline scan -> calibrate -> reconstruct -> plan -> export, then
+// report.html (docs/cli.md, docs/rig-config.md).
+//
+//   ngarig run (--sim | --can IFACE --camera DEV) [--config rig.yaml] --out DIR
+//   ngarig run --resume DIR [--sim | --can IFACE --camera DEV] [--config rig.yaml]
+//   ngarig run --from SESSION [--out DIR] [--stages calibrate,reconstruct,plan,export]
+//
+// Each stage is the module's own command, run in this process with the arguments the rig
+// configuration gives it (the report lists them, so any stage can be re-run by hand). The whole
+// configuration is checked before the first stage, so a bad key never moves the motor.
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
-#include <spdlog/spdlog.h>
+#include <set>
+#include <sstream>
 
 #include "command.h"
+#include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/app/report.h"
+#include "ngarig/app/rig_config.h"
+#include "ngarig/app/run_pipeline.h"
 #include "version.h"
 
 namespace ngarig::app {
+
+namespace fs = std::filesystem;
+
+const std::vector<std::string>& PipelineStages() {
+  static const std::vector<std::string> k = {"scan", "calibrate", "reconstruct", "plan", "export"};
+  return k;
+}
+
 namespace {
 
-struct Stage {
-  const char* name;
-  const char* what;
-  const char* issue;
-};
-// The pipeline of `ngarig run`, in order.
-constexpr Stage kStages[] = {
-    {"scan", "20 absolute moves of 18 deg over CiA 402, capture after settle", "#3 firmware_iface, #5 acquisition"},
-    {"calibrate", "AprilTag boards -> intrinsics, a pose per view, the turntable axis", "#6 calib"},
-    {"reconstruct", "silhouettes, voxel colouring, hole-preserving mesh", "#7 planner/reconstruction"},
-    {"plan", "Natural Grasping Axis panel with grasp checks", "#8 planner/nga"},
-    {"export", "axes to the gripper controller over CAN", "#8 planner/nga"},
-};
-
-struct RunArgs {
-  bool sim = false;
-  bool partial = false;
-  std::string can, camera, out;
-};
-
-int RunPipeline(const RunArgs& a) {
-  if (!a.sim && a.can.empty()) throw std::invalid_argument("ngarig run: give --sim or --can IFACE --camera DEV");
-  const std::filesystem::path out = a.out;
-  std::filesystem::create_directories(out);
-  nlohmann::json report;
-  report["ngarig_version"] = NGARIG_VERSION;
-  report["rig"] = a.sim ? "sim" : a.can;
-  report["stages"] = nlohmann::json::array();
-  int not_built = 0;
-  std::cout << "ngarig run " << (a.sim ? "--sim" : "--can " + a.can) << " -> " << out.string() << "\n";
-  for (const Stage& s : kStages) {
-    // No stage exists yet; each is reported as such rather than pretended.
-    ++not_built;
-    std::cout << "  [not built yet] " << s.name << ": " << s.what << "  (" << s.issue << ")\n";
-    report["stages"].push_back({{"name", s.name}, {"status", "not_built"}, {"issue", s.issue}});
+std::string Joined(const std::vector<std::string>& args) {
+  std::string s;
+  for (const auto& a : args) {
+    const bool quote = a.find_first_of(" \t\"'") != std::string::npos || a.empty();
+    s += (s.empty() ? "" : " ") + (quote ? "'" + a + "'" : a);
   }
-  report["complete"] = not_built == 0;
-  const auto path = out / "run.json";
-  std::ofstream(path) << report.dump(2) << "\n";
-  std::cout << "wrote " << path.string() << ": " << not_built << " of " << std::size(kStages)
-            << " stages are not built yet; no axes.json was produced.\n";
-  if (not_built && !a.partial) {
-    spdlog::error("the pipeline is incomplete ({} stages not built); rerun with --partial to accept that", not_built);
-    return kExitJobFailed;
-  }
-  return kExitOk;
+  return s;
 }
+
+double PeakMemoryMib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+}
+
+// A file in the temporary folder holding `text`, removed on destruction.
+class TempFile {
+ public:
+  TempFile(const std::string& stem, const std::string& text) {
+    path_ = fs::temp_directory_path() / fmt::format("ngarig-{}-{}-{}", stem, getpid(), ++counter_);
+    std::ofstream(path_) << text;
+  }
+  ~TempFile() {
+    std::error_code ec;
+    fs::remove(path_, ec);
+  }
+  TempFile(const TempFile&) = delete;
+  TempFile& operator=(const TempFile&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  static inline int counter_ = 0;
+  fs::path path_;
+};
 
 }  // namespace
 
+std::vector<std::string> ParseStageList(const std::string& list) {
+  std::vector<std::string> out;
+  std::stringstream ss(list);
+  for (std::string s; std::getline(ss, s, ',');) {
+    if (s.empty()) continue;
+    if (std::find(PipelineStages().begin(), PipelineStages().end(), s) == PipelineStages().end())
+      throw acq::InputError(fmt::format("--stages: '{}' is not a stage (scan, calibrate, reconstruct, plan, export)", s));
+    if (std::find(out.begin(), out.end(), s) != out.end()) throw acq::InputError(fmt::format("--stages: '{}' twice", s));
+    out.push_back(s);
+  }
+  if (out.empty()) throw acq::InputError("--stages: give at least one stage");
+  // In pipeline order, whatever order they were given in.
+  std::vector<std::string> ordered;
+  for (const auto& s : PipelineStages())
+    if (std::find(out.begin(), out.end(), s) != out.end()) ordered.push_back(s);
+  return ordered;
+}
+
+int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& on_stage) {
+  // ---- check everything before any stage (and any motor) starts ----
+  const int sources = (a.sim ? 1 : 0) + (!a.can.empty() ? 1 : 0) + (!a.from.empty() ? 1 : 0);
+  if (a.from.empty() && a.resume.empty() && sources != 1)
+    throw acq::InputError("ngarig run: give one of --sim, --can IFACE --camera DEV, or --from SESSION");
+  if (!a.from.empty() && (a.sim || !a.can.empty() || !a.resume.empty()))
+    throw acq::InputError("ngarig run --from SESSION re-runs stages of a finished scan: no --sim/--can/--resume with it");
+  if (!a.resume.empty() && !a.sim && a.can.empty())
+    throw acq::InputError("ngarig run --resume DIR: say which rig continues the scan (--sim, or --can IFACE --camera DEV)");
+  const RigConfig cfg = a.config.empty() ? ParseRigConfig("", "<defaults>") : LoadRigConfig(a.config);
+  std::string can = a.can, camera = a.camera;
+  if (!can.empty() && camera.empty()) camera = cfg.camera_device;
+  if (!can.empty() && camera.empty()) throw acq::InputError("ngarig run --can: give --camera DEV (or rig.camera_device)");
+
+  std::vector<std::string> stages = a.stages.empty()
+                                        ? (a.from.empty() ? PipelineStages()
+                                                          : std::vector<std::string>{"calibrate", "reconstruct", "plan", "export"})
+                                        : ParseStageList(a.stages);
+  fs::path dir;
+  if (!a.resume.empty()) dir = a.resume;
+  else if (!a.from.empty()) dir = a.out.empty() ? fs::path(a.from) : fs::path(a.out);
+  else dir = a.out;
+  if (dir.empty()) throw acq::InputError("ngarig run: give --out DIR");
+  const bool scans = std::find(stages.begin(), stages.end(), "scan") != stages.end();
+  if (!a.from.empty() && scans) throw acq::InputError("ngarig run --from: the session is already scanned; leave 'scan' out of --stages");
+  if (!a.resume.empty() || !a.from.empty()) acq::LoadSession(a.resume.empty() ? fs::path(a.from) : fs::path(a.resume));
+  if (a.resume.empty() && a.from.empty()) {
+    std::error_code ec;
+    if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
+      throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out, continue it with --resume {}, "
+                                        "or re-run stages with --from {}",
+                                        dir.string(), dir.string(), dir.string()));
+  }
+  std::string export_target = a.export_target.empty() ? cfg.export_target : a.export_target;
+  std::string export_iface = cfg.export_interface.empty() ? (can.empty() ? cfg.can_interface : can) : cfg.export_interface;
+  if (export_target == "can" && a.sim && cfg.export_interface.empty())
+    throw acq::InputError("ngarig run --sim with export.target can: name the gripper controller's bus (export.interface)");
+
+  // --from SESSION --out DIR: the stages write into a copy, the original stays as it was.
+  if (!a.from.empty() && !a.out.empty() && fs::weakly_canonical(a.from) != fs::weakly_canonical(a.out)) {
+    std::error_code ec;
+    if (fs::exists(dir, ec) && !fs::is_empty(dir, ec))
+      throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out", dir.string()));
+    fs::create_directories(dir);
+    fs::copy(a.from, dir, fs::copy_options::recursive);
+    spdlog::info("run: copied {} to {}", a.from, dir.string());
+  }
+
+  // The simulated rig places the object by itself, so `--sim` scans the empty turntable first
+  // (better silhouettes: docs/reconstruction.md) unless the configuration says otherwise.
+  std::string scan_yaml = cfg.scan_yaml;
+  if (a.sim && !cfg.background_pass_given && a.resume.empty()) {
+    YAML::Node n = YAML::Load(scan_yaml);
+    if (!n.IsMap()) n = YAML::Node(YAML::NodeType::Map);
+    n["scan"]["background_pass"] = true;
+    scan_yaml = YAML::Dump(n);
+  }
+  TempFile scan_cfg("scan-config", scan_yaml);
+  std::unique_ptr<TempFile> robot;
+  if (!cfg.robot_from_table_json.empty()) robot = std::make_unique<TempFile>("robot-from-table", cfg.robot_from_table_json);
+
+  // ---- the stages ----
+  RunRecord run;
+  run.version = VersionString();
+  run.title = "ngarig run " + (a.sim ? std::string("--sim") : !can.empty() ? "--can " + can : "--from " + a.from);
+  const std::string d = dir.string();
+  auto args_for = [&](const std::string& stage) -> std::vector<std::string> {
+    std::vector<std::string> v = {"ngarig"};
+    if (a.log_level.size()) v.insert(v.end(), {"--log-level", a.log_level});
+    if (stage == "scan") {
+      v.push_back("scan");
+      if (a.sim) {
+        v.push_back("--sim");
+        if (!cfg.sim_rig.empty()) v.insert(v.end(), {"--sim-rig", cfg.sim_rig});
+        if (!a.sim_faults.empty()) v.insert(v.end(), {"--sim-faults", a.sim_faults});
+      } else {
+        v.insert(v.end(), {"--can", can, "--camera", camera});
+      }
+      v.insert(v.end(), {"--config", scan_cfg.path().string()});
+      if (!a.resume.empty()) v.insert(v.end(), {"--resume", d});
+      else v.insert(v.end(), {"--out", d});
+    } else if (stage == "calibrate") {
+      v.insert(v.end(), {"calibrate", d});
+      if (!cfg.layout.empty()) v.insert(v.end(), {"--layout", cfg.layout});
+    } else if (stage == "reconstruct") {
+      v.insert(v.end(), {"reconstruct", d});
+      v.insert(v.end(), cfg.reconstruct_args.begin(), cfg.reconstruct_args.end());
+    } else if (stage == "plan") {
+      v.insert(v.end(), {"plan", d, "--out", (dir / "axes.json").string(), "--render", (dir / "plan" / "axes.png").string()});
+      v.insert(v.end(), cfg.plan_args.begin(), cfg.plan_args.end());
+      if (robot) v.insert(v.end(), {"--robot-from-table", robot->path().string()});
+    } else if (stage == "export") {
+      v.insert(v.end(), {"export", (dir / "axes.json").string()});
+      if (export_target == "jsonl") v.insert(v.end(), {"--jsonl", (dir / cfg.export_file).string()});
+      else {
+        v.insert(v.end(), {"--can", export_iface});
+        if (cfg.export_node) v.insert(v.end(), {"--node", std::to_string(cfg.export_node)});
+      }
+    }
+    return v;
+  };
+
+  std::cout << run.title << " -> " << d << ": " << stages.size() << " stage(s)\n" << std::flush;
+  int rc = kExitOk;
+  std::size_t k = 0;
+  for (const std::string& stage : stages) {
+    ++k;
+    StageRecord rec;
+    rec.name = stage;
+    if (stage == "export" && export_target == "none") {
+      rec.status = "skipped";
+      rec.message = "export.target is none";
+      run.stages.push_back(rec);
+      continue;
+    }
+    if (stage == "plan") fs::create_directories(dir / "plan");
+    const auto args = args_for(stage);
+    rec.command = Joined(std::vector<std::string>(args.begin(), args.end()));
+    std::cout << fmt::format("[{}/{}] {}: {}\n", k, stages.size(), stage, rec.command) << std::flush;
+    if (on_stage) on_stage(stage, static_cast<int>(k), static_cast<int>(stages.size()));
+    const auto t0 = std::chrono::steady_clock::now();
+    rec.exit_code = RunCli(args);
+    rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rec.status = rec.exit_code == kExitOk ? "ok" : "failed";
+    std::cout << fmt::format("[{}/{}] {} {} in {:.2f} s\n", k, stages.size(), stage,
+                             rec.exit_code == kExitOk ? "done" : fmt::format("FAILED (exit {})", rec.exit_code),
+                             rec.seconds)
+              << std::flush;
+    if (rec.exit_code != kExitOk) {
+      rec.message = stage == "scan" ? fmt::format("the session is resumable: ngarig run --resume {} {}", d,
+                                                  a.sim ? "--sim" : "--can " + can + " --camera " + camera)
+                                    : "see the log above";
+      run.warnings.push_back(fmt::format("stage {} failed with exit code {}", stage, rec.exit_code));
+      rc = rec.exit_code;
+      run.stages.push_back(rec);
+      for (std::size_t j = k; j < stages.size(); ++j) run.stages.push_back({stages[j], "not_run", 0, 0, "", "an earlier stage failed"});
+      break;
+    }
+    run.stages.push_back(rec);
+  }
+
+  // ---- summary, run.json, report.html ----
+  run.peak_memory_mib = PeakMemoryMib();
+  nlohmann::json j;
+  j["format"] = "ngarig-run";
+  j["version"] = 1;
+  j["generator"] = run.version;
+  j["complete"] = rc == kExitOk;
+  j["stages"] = nlohmann::json::array();
+  for (const auto& s : run.stages)
+    j["stages"].push_back({{"name", s.name}, {"status", s.status}, {"exit", s.exit_code}, {"seconds", s.seconds},
+                           {"command", s.command}, {"message", s.message}});
+  j["peak_memory_mib"] = run.peak_memory_mib;
+  fs::path report;
+  if (fs::is_directory(dir)) {
+    std::ofstream(dir / "run.json") << j.dump(2) << "\n";
+    try {
+      report = WriteReport(dir, run);
+    } catch (const std::exception& e) {
+      spdlog::warn("run: the report could not be written: {}", e.what());
+    }
+  }
+  PrintRunSummary(dir, run, std::cout);
+  if (!report.empty()) std::cout << "report: " << report.string() << "\n";
+  if (outcome) {
+    outcome->record = run;
+    outcome->dir = dir;
+  }
+  return rc;
+}
+
+void PrintRunSummary(const fs::path& dir, const RunRecord& run, std::ostream& out) {
+  out << "\nsummary\n";
+  out << fmt::format("  {:<12} {:<8} {:>9}\n", "stage", "status", "time (s)");
+  double total = 0;
+  for (const auto& s : run.stages) {
+    out << fmt::format("  {:<12} {:<8} {:>9.2f}\n", s.name, s.status, s.seconds);
+    total += s.seconds;
+  }
+  out << fmt::format("  {:<12} {:<8} {:>9.2f}   peak memory {:.0f} MiB\n", "total", "", total, run.peak_memory_mib);
+  auto read = [](const fs::path& p) -> std::optional<nlohmann::json> {
+    std::ifstream in(p);
+    if (!in) return std::nullopt;
+    try {
+      return nlohmann::json::parse(in);
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+  };
+  try {
+    const acq::Session s = acq::LoadSession(dir);
+    out << fmt::format("  views: {} of {} ({})\n", s.GoodViews(acq::Pass::kObject), s.rig.steps,
+                       acq::SessionStatusName(s.status));
+  } catch (const std::exception&) {
+  }
+  if (auto c = read(dir / "calibration" / "calibration.json")) {
+    for (const char* key : {"rms_px", "reprojection_rms_px"})
+      if (c->contains(key) && (*c)[key].is_number()) out << fmt::format("  reprojection RMS: {:.3f} px\n", (*c)[key].get<double>());
+  }
+  if (auto q = read(dir / "reconstruction" / "quality.json"); q && q->contains("mesh")) {
+    const auto& m = (*q)["mesh"];
+    out << fmt::format("  voxels: {}; mesh: {} vertices, {} faces, genus {}, {} component(s)\n",
+                       q->contains("voxels") ? (*q)["voxels"].value("final_voxels", 0) : 0, m.value("vertices", 0),
+                       m.value("faces", 0), m.value("genus", 0), m.value("components", 0));
+  }
+  if (auto ax = read(dir / "axes.json"); ax && ax->contains("axes")) {
+    out << fmt::format("  axes: {}\n", (*ax)["axes"].size());
+    for (const auto& a : (*ax)["axes"]) {
+      const auto& dv = a["direction"];
+      out << fmt::format("    #{} score {:.1f} cm2  dir ({:.3f}, {:.3f}, {:.3f})  {}\n", a.value("rank", 0),
+                         a.value("score_m2", 0.0) * 1e4, dv[0].get<double>(), dv[1].get<double>(), dv[2].get<double>(),
+                         a.contains("checks") && a["checks"].value("passed", false) ? "grasp ok" : "grasp fails");
+    }
+  }
+}
+
 void RegisterRunCommand(CLI::App& app, CommandAction& action) {
-  auto args = std::make_shared<RunArgs>();
-  auto* run = app.add_subcommand("run", "One button: scan -> calibrate -> reconstruct -> plan -> export");
-  run->add_flag("--sim", args->sim, "use the embedded simulated rig (virtual CAN bus, sim drive, rendered camera)");
-  run->add_option("--can", args->can, "CAN interface of the turntable drive (e.g. can0)");
-  run->add_option("--camera", args->camera, "camera device (e.g. /dev/video0)");
-  run->add_option("--out", args->out, "output folder (the session)")->required();
-  run->add_flag("--partial", args->partial, "run the stages that exist and exit 0 if they succeed");
-  run->callback([&action, args] { action = [args] { return RunPipeline(*args); }; });
+  auto a = std::make_shared<PipelineArgs>();
+  auto* run = app.add_subcommand("run", "One button: scan -> calibrate -> reconstruct -> plan -> export, then report.html");
+  run->add_flag("--sim", a->sim, "the embedded simulated rig (virtual CAN bus, sim drive, rendered camera, Utah teapot)");
+  run->add_option("--can", a->can, "CAN interface of the turntable drive (e.g. can0)");
+  run->add_option("--camera", a->camera, "camera: a V4L2 device, sim (rendered), test, or a recorded session folder");
+  run->add_option("--config", a->config, "rig configuration (YAML; `ngarig config init` writes the default)");
+  run->add_option("--out", a->out, "the session folder to create (with --from: where the copy goes)");
+  run->add_option("--from", a->from, "re-run stages of a scanned session (default stages: calibrate..export)");
+  run->add_option("--resume", a->resume, "continue an interrupted run's scan, then the remaining stages");
+  run->add_option("--stages", a->stages, "comma-separated stages to run (scan,calibrate,reconstruct,plan,export)");
+  run->add_option("--export", a->export_target, "override export.target: none, jsonl or can")
+      ->check(CLI::IsMember({"none", "jsonl", "can"}));
+  run->add_option("--sim-faults", a->sim_faults, "with --sim: fault injection for the simulated drive (JSON)");
+  run->add_option("--stage-log-level", a->log_level, "log level of the stages (default: as --log-level)");
+  run->callback([&action, a] { action = [a] { return RunPipeline(*a); }; });
 }
 
 }  // namespace ngarig::app

@@ -40,7 +40,7 @@ namespace fs = std::filesystem;
 
 struct ScanArgs {
   bool sim = false;
-  std::string can, camera, out, config, resume, sim_rig;
+  std::string can, camera, out, config, resume, sim_rig, sim_faults;
 };
 
 // The camera named by --camera: "test[:FAULT,...]" (the test pattern at the drive's actual angle), a
@@ -67,6 +67,7 @@ std::unique_ptr<acq::Camera> MakeCamera(const std::string& spec, const acq::Scan
 
 int RunScan(const ScanArgs& a) {
   if (a.sim == !a.can.empty()) throw acq::InputError("ngarig scan: give exactly one of --sim or --can IFACE");
+  if (!a.sim_faults.empty() && !a.sim) throw acq::InputError("ngarig scan: --sim-faults is for the simulated drive (--sim)");
   if (!a.can.empty() && a.camera.empty())
     throw acq::InputError("ngarig scan --can: give the camera too (--camera /dev/video0)");
   if (a.out.empty() && a.resume.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
@@ -103,6 +104,7 @@ int RunScan(const ScanArgs& a) {
     sim::SimDriveOptions so;
     so.node_id = static_cast<uint8_t>(cfg.drive.node_id);
     so.counts_per_rev = static_cast<int32_t>(cfg.drive.CountsPerRev());
+    if (!a.sim_faults.empty()) so.faults = sim::SimDriveFaults::FromJsonFile(a.sim_faults);
     sim_drive = std::make_unique<sim::SimDriveRunner>(*sim_bus, so);
     sim::SimDriveRunner* runner = sim_drive.get();
     angle = [runner] { return runner->Snapshot().shaft_deg; };
@@ -112,8 +114,9 @@ int RunScan(const ScanArgs& a) {
   acq::TestCamera* test_camera = nullptr;
   sim::SimCameraAdapter* sim_camera = nullptr;
   std::unique_ptr<acq::Camera> camera;
-  if (a.sim && a.camera.empty()) {
-    // The rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle.
+  if ((a.sim && a.camera.empty()) || a.camera == "sim") {
+    // The rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle (--sim), or at the
+    // position the drive reports (--can IFACE --camera sim: a simulated drive in another process).
     sim::RigConfig rig_config;
     if (!a.sim_rig.empty()) rig_config = sim::LoadRig(a.sim_rig);
     auto scene = std::make_shared<const sim::Scene>(rig_config);
@@ -121,7 +124,7 @@ int RunScan(const ScanArgs& a) {
     sim_camera = cam.get();
     camera = std::move(cam);
   } else {
-    if (!a.sim_rig.empty()) throw acq::InputError("ngarig scan: --sim-rig is for the rendered camera (--sim without --camera)");
+    if (!a.sim_rig.empty()) throw acq::InputError("ngarig scan: --sim-rig is for the rendered camera (--sim without --camera, or --camera sim)");
     camera = MakeCamera(a.camera, cfg, clock, angle, &test_camera);
   }
   camera->Open();  // the camera first: a missing one is reported before the bus is touched (exit 3)
@@ -222,11 +225,13 @@ void RegisterScanCommand(CLI::App& app, CommandAction& action) {
   scan->add_flag("--sim", a->sim, "use the in-process simulated drive (virtual CAN bus, real time)");
   scan->add_option("--can", a->can, "CAN interface of the turntable drive (e.g. can0)");
   scan->add_option("--camera", a->camera,
-                   "camera: a V4L2 device (/dev/video0 or 0), a recorded session folder, or test[:FAULT,...]");
+                   "camera: a V4L2 device (/dev/video0 or 0), a recorded session folder, sim (the rendered rig), or test[:FAULT,...]");
   scan->add_option("--out", a->out, "the new session folder");
   scan->add_option("--config", a->config, "configuration file (YAML: scan, checks, camera, drive; docs/acquisition.md)");
   scan->add_option("--resume", a->resume, "continue an incomplete session after its last good view");
   scan->add_option("--sim-rig", a->sim_rig, "with --sim: the simulated rig file for the rendered camera (docs/sim-rig.md)");
+  scan->add_option("--sim-faults", a->sim_faults,
+                   "with --sim: fault injection for the simulated drive (JSON, keys in docs/sim-drive.md)");
   scan->callback([&action, a] { action = [a] { return RunScan(*a); }; });
 }
 

@@ -1,18 +1,26 @@
 // ngarig sim: parts of the simulated rig as processes of their own.
 //   sim drive    the simulated CiA 402 turntable drive on a CAN interface (docs/sim-drive.md)
 //   sim render   a rendered sweep of the simulated rig with ground truth (cmd_sim_render.cc, docs/sim-rig.md)
-//   sim gripper  the gripper controller (issue #8, not built yet)
+//   sim gripper  the gripper controller: receives, verifies and stores the panel of `ngarig export`
+//                (docs/gripper-export.md)
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <random>
 #include <thread>
 
 #include "command.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/sim/sim_drive.h"
+#include "ngarig/sim/sim_gripper.h"
 
 namespace ngarig::app {
 namespace {
@@ -75,13 +83,112 @@ int RunSimDrive(const SimDriveArgs& a) {
   return kExitOk;
 }
 
-void AddNotBuilt(CLI::App& parent, CommandAction& action, const std::string& name, const std::string& help,
-                 const std::string& issue) {
-  auto* sub = parent.add_subcommand(name, help + "  [not built yet: issue " + issue + "]");
-  sub->allow_extras();
-  sub->callback([&action, name, issue] {
-    action = [name, issue]() -> int { throw NotBuiltError("'ngarig sim " + name + "' is not built yet", issue); };
-  });
+struct SimGripperArgs {
+  std::string can, store;
+  int node = 1;
+  int ack_delay_ms = static_cast<int>(sim::SimGripperOptions{}.ack_delay.count());
+  int ack_every = sim::SimGripperOptions{}.ack_every;
+  double drop_rate = 0;  // testing: lose this fraction of the frames received and of the acks sent
+  uint64_t seed = 1;
+};
+
+// A lossy view of a bus, for exercising retransmission over a real interface (a vcan cannot lose
+// frames): each received frame and each sent frame is lost with probability drop_rate.
+class LossyBus final : public fw::CanBus {
+ public:
+  LossyBus(fw::CanBus& inner, double drop_rate, uint64_t seed) : inner_(inner), drop_(drop_rate), rng_(seed) {}
+  std::string Name() const override { return inner_.Name(); }
+  void Send(const fw::CanFrame& frame) override {
+    if (Lose()) return;
+    inner_.Send(frame);
+  }
+  int PollFd() const override { return inner_.PollFd(); }
+  int lost() const { return lost_; }
+
+ protected:
+  std::optional<fw::CanFrame> ReceiveRaw(std::chrono::nanoseconds timeout, bool* filtered) override {
+    *filtered = true;  // the inner bus applied its filters
+    auto f = inner_.Receive(timeout);
+    if (f && Lose()) return std::nullopt;
+    return f;
+  }
+
+ private:
+  bool Lose() {
+    if (drop_ <= 0 || std::uniform_real_distribution<double>(0, 1)(rng_) >= drop_) return false;
+    ++lost_;
+    return true;
+  }
+  fw::CanBus& inner_;
+  double drop_;
+  std::mt19937_64 rng_;
+  int lost_ = 0;
+};
+
+// Writes the panel as JSON lines, atomically (a temporary file renamed over the target), so a
+// reader never sees half a panel.
+bool StorePanel(const std::filesystem::path& path, const fw::GripperPanel& panel) {
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) {
+      spdlog::error("sim gripper: cannot write {}", tmp.string());
+      return false;
+    }
+    f << fw::PanelToJsonLines(panel);
+    if (!f.flush()) {
+      spdlog::error("sim gripper: writing {} failed", tmp.string());
+      return false;
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    spdlog::error("sim gripper: cannot rename {} to {}: {}", tmp.string(), path.string(), ec.message());
+    return false;
+  }
+  return true;
+}
+
+int RunSimGripper(const SimGripperArgs& a) {
+  sim::SimGripperOptions o;
+  o.node = a.node;
+  o.ack_delay = std::chrono::milliseconds(a.ack_delay_ms);
+  o.ack_every = a.ack_every;
+  o.Check();
+  if (!a.store.empty()) {
+    const std::filesystem::path parent = std::filesystem::path(a.store).parent_path();
+    if (!parent.empty() && !std::filesystem::is_directory(parent))
+      throw std::invalid_argument("--store " + a.store + ": the folder " + parent.string() + " does not exist");
+  }
+
+  fw::SocketCanOptions so;
+  so.interface = a.can;
+  fw::SocketCanBus bus(so);  // CanInitError (exit 3) when the kernel or the interface lacks CAN
+  bus.SetFilters({fw::CanFilter{fw::gripper::kIdBlockFirst, 0x780, false}});  // 0x680..0x6FF
+  LossyBus lossy(bus, a.drop_rate, a.seed);
+  fw::SteadyClock clock;
+  sim::SimGripper::StoreFn store;
+  if (!a.store.empty()) store = [path = a.store](const fw::GripperPanel& p) { return StorePanel(path, p); };
+  sim::SimGripper gripper(lossy, clock, o, store);
+
+  StopSignals signals;
+  spdlog::info("sim gripper: node {} on {}{}{}; SIGINT/SIGTERM stops it", o.node, bus.Name(),
+               a.store.empty() ? std::string() : ", storing panels in " + a.store,
+               a.drop_rate > 0 ? fmt::format(", losing {:.0f} % of frames", 100 * a.drop_rate) : std::string());
+  using namespace std::chrono_literals;
+  while (signals.received() == 0) {
+    std::chrono::nanoseconds wait = 50ms;
+    if (auto due = gripper.NextDeadline()) wait = std::clamp(*due - clock.Now(), std::chrono::nanoseconds{0}, wait);
+    if (auto f = lossy.Receive(wait)) gripper.OnFrame(*f);
+    gripper.Poll();
+  }
+  const sim::SimGripperStats& s = gripper.stats();
+  spdlog::info("sim gripper: stopped by signal {} ({} panels stored, {} frames, {} duplicates, {} checksum errors, "
+               "{} rejected, {} acks, {} frames lost on purpose)",
+               signals.received(), s.panels_stored, s.frames, s.duplicates, s.checksum_errors, s.rejected,
+               s.acks_sent, lossy.lost());
+  return kExitOk;
 }
 
 }  // namespace
@@ -103,7 +210,26 @@ void RegisterSimCommand(CLI::App& app, CommandAction& action) {
   drive->callback([&action, args] { action = [args] { return RunSimDrive(*args); }; });
 
   RegisterSimRenderSubcommand(*sim, action);
-  AddNotBuilt(*sim, action, "gripper", "Simulated gripper controller on CAN", "#8");
+  auto gargs = std::make_shared<SimGripperArgs>();
+  auto* gripper = sim->add_subcommand(
+      "gripper",
+      "Run the simulated gripper controller on a CAN interface until SIGINT/SIGTERM: receives, verifies and stores "
+      "the panel of `ngarig export` (docs/gripper-export.md)");
+  gripper->add_option("--can", gargs->can, "CAN interface (e.g. vcan0)")->required();
+  gripper->add_option("--node", gargs->node, "gripper controller node")->check(CLI::Range(1, 8))->capture_default_str();
+  gripper->add_option("--store", gargs->store, "write each verified panel to this file as JSON lines");
+  gripper->add_option("--ack-delay-ms", gargs->ack_delay_ms, "acknowledge at most this long after a frame, ms")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  gripper->add_option("--ack-every", gargs->ack_every, "acknowledge at once after this many in-order frames")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  gripper->add_option("--drop-rate", gargs->drop_rate,
+                      "testing: lose this fraction of the frames received and of the acks sent")
+      ->check(CLI::Range(0.0, 0.9))
+      ->capture_default_str();
+  gripper->add_option("--seed", gargs->seed, "seed of --drop-rate")->capture_default_str();
+  gripper->callback([&action, gargs] { action = [gargs] { return RunSimGripper(*gargs); }; });
 }
 
 }  // namespace ngarig::app

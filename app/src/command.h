@@ -22,9 +22,6 @@ class NotBuiltError : public std::runtime_error {
   std::string issue_;
 };
 
-// Adds a placeholder subcommand for something not built yet: listed in --help with its issue.
-void RegisterPlannedCommand(CLI::App& app, CommandAction& action, const std::string& name, const std::string& help,
-                            const std::string& issue);
 
 void RegisterRunCommand(CLI::App& app, CommandAction& action);
 void RegisterScanCommand(CLI::App& app, CommandAction& action);

@@ -211,8 +211,9 @@ bool SceneImpl::PrintCoverage(const BoardPrim& b, const Eigen::Vector2d q[4], Rg
 
 Eigen::Vector3d SceneImpl::ObjectNormal(const SurfaceHit& h) const {
   const auto& n = corner_normals[h.index];
-  const Eigen::Vector3f v = n[0] * (1 - h.u - h.v) + n[1] * h.u + n[2] * h.v;
-  return v.cast<double>().normalized();
+  const Eigen::Vector3d v = (n[0] * (1 - h.u - h.v) + n[1] * h.u + n[2] * h.v).cast<double>();
+  const double n2 = v.squaredNorm();
+  return n2 > 0 ? Eigen::Vector3d(v * (1 / std::sqrt(n2))) : v;  // one division (this is hot)
 }
 
 Rgb SceneImpl::ObjectAlbedo(const SurfaceHit& h, const Eigen::Vector3d& p) const {

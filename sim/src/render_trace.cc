@@ -12,6 +12,187 @@ namespace ngarig::sim {
 
 // ------------------------------------------------------------------------------------ view
 
+void TriTiles::Build(const std::vector<std::array<Corner, 3>>& corners, const std::vector<int32_t>& prims) {
+  tris.clear();
+  boxes_.clear();
+  valid = false;
+  double lo_x = 1e300, lo_y = 1e300, hi_x = -1e300, hi_y = -1e300, area_sum = 0;
+  for (std::size_t k = 0; k < corners.size(); ++k) {
+    const Corner &a = corners[k][0], &b = corners[k][1], &c = corners[k][2];
+    const double area2 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    const double size2 = std::max({(b.x - a.x) * (b.x - a.x) + (b.y - a.y) * (b.y - a.y),
+                                   (c.x - a.x) * (c.x - a.x) + (c.y - a.y) * (c.y - a.y),
+                                   (c.x - b.x) * (c.x - b.x) + (c.y - b.y) * (c.y - b.y)});
+    Tri t{};
+    t.prim = prims[k];
+    t.flat = !(std::abs(area2) > 1e-9 * size2);
+    t.vmax = std::max({a.value, b.value, c.value});
+    if (!t.flat) {
+      const double sg = area2 > 0 ? 1.0 : -1.0;
+      const Corner* P[3] = {&a, &b, &c};
+      for (int e = 0; e < 3; ++e) {
+        const double ex = P[(e + 1) % 3]->x - P[e]->x, ey = P[(e + 1) % 3]->y - P[e]->y;
+        const double len = std::sqrt(ex * ex + ey * ey);
+        t.nx[e] = -sg * ey / len;
+        t.ny[e] = sg * ex / len;
+        t.c[e] = -(t.nx[e] * P[e]->x + t.ny[e] * P[e]->y);
+      }
+      const double inv = 1 / area2;  // the value's plane through the three corners
+      t.a = ((b.value - a.value) * (c.y - a.y) - (c.value - a.value) * (b.y - a.y)) * inv;
+      t.b = ((c.value - a.value) * (b.x - a.x) - (b.value - a.value) * (c.x - a.x)) * inv;
+      t.d = a.value - t.a * a.x - t.b * a.y;
+      area_sum += std::abs(area2) / 2;
+    }
+    const std::array<double, 4> box = {std::min({a.x, b.x, c.x}) - kMargin, std::min({a.y, b.y, c.y}) - kMargin,
+                                       std::max({a.x, b.x, c.x}) + kMargin, std::max({a.y, b.y, c.y}) + kMargin};
+    lo_x = std::min(lo_x, box[0]), lo_y = std::min(lo_y, box[1]), hi_x = std::max(hi_x, box[2]), hi_y = std::max(hi_y, box[3]);
+    boxes_.push_back(box);
+    tris.push_back(t);
+  }
+  if (tris.empty()) return;
+  // tiles of about one and a half triangles' area (at most 1024 across)
+  const double tile = std::max({std::sqrt(1.5 * area_sum / static_cast<double>(tris.size())),
+                                std::max(hi_x - lo_x, hi_y - lo_y) / 1024, 1e-9});
+  inv_tile = 1 / tile;
+  x0 = lo_x;
+  y0 = lo_y;
+  cols = static_cast<int>((hi_x - lo_x) * inv_tile) + 1;
+  rows = static_cast<int>((hi_y - lo_y) * inv_tile) + 1;
+  const std::size_t n_tiles = static_cast<std::size_t>(cols) * rows;
+  first.assign(n_tiles + 1, 0);
+  auto range = [&](const std::array<double, 4>& b, int& i0, int& i1, int& j0, int& j1) {
+    i0 = std::clamp(static_cast<int>((b[0] - x0) * inv_tile), 0, cols - 1);
+    i1 = std::clamp(static_cast<int>((b[2] - x0) * inv_tile), 0, cols - 1);
+    j0 = std::clamp(static_cast<int>((b[1] - y0) * inv_tile), 0, rows - 1);
+    j1 = std::clamp(static_cast<int>((b[3] - y0) * inv_tile), 0, rows - 1);
+  };
+  int i0, i1, j0, j1;
+  for (const auto& b : boxes_) {  // counting sort by tile
+    range(b, i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) ++first[static_cast<std::size_t>(j) * cols + i + 1];
+  }
+  for (std::size_t k = 0; k < n_tiles; ++k) first[k + 1] += first[k];
+  items.resize(static_cast<std::size_t>(first[n_tiles]));
+  thread_local std::vector<int32_t> fill;
+  fill.assign(first.begin(), first.end() - 1);
+  for (std::size_t k = 0; k < boxes_.size(); ++k) {
+    range(boxes_[k], i0, i1, j0, j1);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) items[static_cast<std::size_t>(fill[static_cast<std::size_t>(j) * cols + i]++)] = static_cast<int32_t>(k);
+  }
+  valid = true;
+}
+
+int TriTiles::Above(double x, double y, double value) const {
+  const double fi = (x - x0) * inv_tile, fj = (y - y0) * inv_tile;
+  if (!(fi >= 0 && fj >= 0 && fi < cols && fj < rows)) return 0;  // off every triangle's (grown) box
+  const std::size_t tile = static_cast<std::size_t>(fj) * cols + static_cast<std::size_t>(fi);
+  bool undecided = false;
+  for (int32_t k = first[tile]; k < first[tile + 1]; ++k) {
+    const Tri& t = tris[static_cast<std::size_t>(items[static_cast<std::size_t>(k)])];
+    if (t.vmax < value - kMargin) continue;  // wholly below
+    if (t.flat) {
+      undecided = true;
+      continue;
+    }
+    const double e = std::min({t.nx[0] * x + t.ny[0] * y + t.c[0], t.nx[1] * x + t.ny[1] * y + t.c[1],
+                               t.nx[2] * x + t.ny[2] * y + t.c[2]});
+    if (e < -kMargin) continue;  // clearly outside
+    if (e > kMargin) {
+      const double v = t.a * x + t.b * y + t.d;
+      if (v > value + kMargin) return 1;  // inside and above
+      if (v < value - kMargin) continue;  // inside and below
+    }
+    undecided = true;
+  }
+  return undecided ? -1 : 0;
+}
+
+int TriTiles::Top(double x, double y) const {
+  if (!valid) return -1;
+  const double fi = (x - x0) * inv_tile, fj = (y - y0) * inv_tile;
+  if (!(fi >= 0 && fj >= 0 && fi < cols && fj < rows)) return -2;
+  const std::size_t tile = static_cast<std::size_t>(fj) * cols + static_cast<std::size_t>(fi);
+  int best = -1;
+  double best_v = -1e300, other = -1e300;  // the best inside value; the largest (bound) of all others
+  for (int32_t k = first[tile]; k < first[tile + 1]; ++k) {
+    const Tri& t = tris[static_cast<std::size_t>(items[static_cast<std::size_t>(k)])];
+    if (t.flat) {
+      other = std::max(other, t.vmax);
+      continue;
+    }
+    const double e = std::min({t.nx[0] * x + t.ny[0] * y + t.c[0], t.nx[1] * x + t.ny[1] * y + t.c[1],
+                               t.nx[2] * x + t.ny[2] * y + t.c[2]});
+    if (e < -kMargin) continue;
+    if (e > kMargin) {
+      const double v = t.a * x + t.b * y + t.d;
+      if (v > best_v) {
+        other = std::max(other, best_v);
+        best_v = v;
+        best = t.prim;
+      } else {
+        other = std::max(other, v);
+      }
+    } else {
+      other = std::max(other, t.vmax);
+    }
+  }
+  if (best < 0) return other > -1e300 ? -1 : -2;
+  return other < best_v * (1 - 1e-5) ? best : -1;
+}
+
+namespace {
+
+// The object's tiles of a view: from the light (when shadows are on) and from the camera (when every
+// vertex lies in front of it).
+void BuildObjectTiles(const SceneImpl& s, const ViewGeom& v, ObjectTiles& ot) {
+  const auto& V = s.mesh.vertices;
+  const auto& F = s.mesh.faces;
+  thread_local std::vector<std::array<TriTiles::Corner, 3>> corners;
+  thread_local std::vector<int32_t> prims;
+  thread_local std::vector<TriTiles::Corner> q;
+  q.resize(V.size());
+  ot.light.valid = false;
+  ot.camera.valid = false;
+  if (s.rig.light.shadows) {
+    ot.l = v.l_t.normalized();
+    ot.lu = ot.l.cross(std::abs(ot.l.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY()).normalized();
+    ot.lw = ot.l.cross(ot.lu).normalized();  // (lu, lw, l) is right-handed
+    for (std::size_t i = 0; i < V.size(); ++i) q[i] = {ot.lu.dot(V[i]), ot.lw.dot(V[i]), ot.l.dot(V[i])};
+    corners.clear();
+    prims.clear();
+    for (std::size_t k = 0; k < F.size(); ++k) {
+      const TriTiles::Corner &a = q[F[k][0]], &b = q[F[k][1]], &c = q[F[k][2]];
+      // the projected signed area is the face normal's component towards the light
+      if (s.mesh_closed && (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x) < 0) continue;
+      corners.push_back({a, b, c});
+      prims.push_back(static_cast<int32_t>(k));
+    }
+    ot.light.Build(corners, prims);
+  }
+  const Eigen::Matrix3d R_ct = v.R_tc.transpose();
+  const Eigen::Vector3d t_ct = -R_ct * v.c_t;
+  thread_local std::vector<Eigen::Vector3d> pc;
+  pc.resize(V.size());
+  for (std::size_t i = 0; i < V.size(); ++i) {
+    pc[i] = R_ct * V[i] + t_ct;
+    if (pc[i].z() < 1e-3) return;  // at or behind the camera: no camera tiles
+    q[i] = {pc[i].x() / pc[i].z(), pc[i].y() / pc[i].z(), 1 / pc[i].z()};
+  }
+  corners.clear();
+  prims.clear();
+  for (std::size_t k = 0; k < F.size(); ++k) {
+    const auto& f = F[k];
+    if (s.mesh_closed && (pc[f[1]] - pc[f[0]]).cross(pc[f[2]] - pc[f[0]]).dot(pc[f[0]]) > 0) continue;  // back face
+    corners.push_back({q[f[0]], q[f[1]], q[f[2]]});
+    prims.push_back(static_cast<int32_t>(k));
+  }
+  ot.camera.Build(corners, prims);
+}
+
+}  // namespace
+
 ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
   ViewGeom v;
   const Eigen::Isometry3d wc = s.rig.WorldFromCamera();
@@ -27,23 +208,26 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
     v.board_oc.push_back(b.sphere_c - v.c_t);
     v.board_num.push_back(b.normal.dot(b.t_tb - v.c_t));
   }
+  thread_local std::shared_ptr<ViewGeom::Buffers> pool;
+  if (!pool || pool.use_count() > 1) pool = std::make_shared<ViewGeom::Buffers>();  // the last one is still in use
+  ViewGeom::Buffers& buf = *pool;
+  buf.shadow_grid.valid = false;
+  buf.tiles.light.valid = buf.tiles.camera.valid = false;
   // the shadow grid: casters standing above the plate, projected along the light
   if (s.rig.light.shadows && v.l_t.z() > 0.05) {
-    ShadowGrid& g = v.shadow_grid;
+    ShadowGrid& g = buf.shadow_grid;
     g.u = v.l_t.cross(std::abs(v.l_t.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY()).normalized();
     g.w = v.l_t.cross(g.u).normalized();
-    std::vector<std::array<Eigen::Vector2d, 2>> boxes;  // (lo, hi) in (u, w)
-    auto box_of = [&](std::initializer_list<Eigen::Vector3d> pts) {
-      Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
-      for (const auto& p : pts) {
-        const Eigen::Vector2d q(g.u.dot(p), g.w.dot(p));
-        lo = lo.cwiseMin(q);
-        hi = hi.cwiseMax(q);
-      }
-      boxes.push_back({lo, hi});
-    };
+    auto project = [&](const Eigen::Vector3d& p) { return Eigen::Vector2d(g.u.dot(p), g.w.dot(p)); };
+    thread_local std::vector<std::array<Eigen::Vector2d, 2>> tri_boxes;  // the object's triangles: (lo, hi) in (u, w)
+    tri_boxes.clear();
+    std::vector<std::array<Eigen::Vector2d, 4>> board_outlines;  // the standing boards' sheets, in (u, w)
     if (v.with_object)
-      for (const auto& f : s.mesh.faces) box_of({s.mesh.vertices[f[0]], s.mesh.vertices[f[1]], s.mesh.vertices[f[2]]});
+      for (const auto& f : s.mesh.faces) {
+        const Eigen::Vector2d a = project(s.mesh.vertices[f[0]]), b = project(s.mesh.vertices[f[1]]),
+                              c = project(s.mesh.vertices[f[2]]);
+        tri_boxes.push_back({a.cwiseMin(b).cwiseMin(c), a.cwiseMax(b).cwiseMax(c)});
+      }
     bool ok = true;
     for (const BoardPrim& b : s.boards) {
       const bool flat = b.normal.z() > 1 - 1e-9 && std::abs(b.t_tb.z()) < 1e-9;
@@ -53,12 +237,15 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
         break;
       }
       const auto& sh = b.sheet;
-      auto P = [&](double x, double y) { return Eigen::Vector3d(b.R_tb * Eigen::Vector3d(x, y, 0) + b.t_tb); };
-      box_of({P(sh.min().x(), sh.min().y()), P(sh.max().x(), sh.min().y()), P(sh.max().x(), sh.max().y()), P(sh.min().x(), sh.max().y())});
+      auto P = [&](double x, double y) { return project(b.R_tb * Eigen::Vector3d(x, y, 0) + b.t_tb); };
+      board_outlines.push_back({P(sh.min().x(), sh.min().y()), P(sh.max().x(), sh.min().y()), P(sh.max().x(), sh.max().y()),
+                                P(sh.min().x(), sh.max().y())});
     }
-    if (ok && !boxes.empty()) {
+    if (ok && (!tri_boxes.empty() || !board_outlines.empty())) {
       Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
-      for (const auto& bx : boxes) lo = lo.cwiseMin(bx[0]), hi = hi.cwiseMax(bx[1]);
+      for (const auto& bx : tri_boxes) lo = lo.cwiseMin(bx[0]), hi = hi.cwiseMax(bx[1]);
+      for (const auto& q : board_outlines)
+        for (const auto& p : q) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
       const double cell = std::max(0.002, std::max(hi.x() - lo.x(), hi.y() - lo.y()) / 1024);
       g.inv_cell = 1 / cell;
       g.u0 = lo.x() - 2 * cell;
@@ -66,17 +253,48 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
       g.nu = static_cast<int>((hi.x() - lo.x()) / cell) + 5;
       g.nw = static_cast<int>((hi.y() - lo.y()) / cell) + 5;
       g.occ.assign(static_cast<std::size_t>(g.nu) * g.nw, 0);
-      for (const auto& bx : boxes) {
-        const int i0 = std::max(0, static_cast<int>(std::floor((bx[0].x() - g.u0) * g.inv_cell)) - 1);
-        const int i1 = std::min(g.nu - 1, static_cast<int>(std::floor((bx[1].x() - g.u0) * g.inv_cell)) + 1);
-        const int j0 = std::max(0, static_cast<int>(std::floor((bx[0].y() - g.w0) * g.inv_cell)) - 1);
-        const int j1 = std::min(g.nw - 1, static_cast<int>(std::floor((bx[1].y() - g.w0) * g.inv_cell)) + 1);
-        for (int j = j0; j <= j1; ++j) std::fill(g.occ.begin() + static_cast<std::ptrdiff_t>(j) * g.nu + i0,
-                                                  g.occ.begin() + static_cast<std::ptrdiff_t>(j) * g.nu + i1 + 1, uint8_t{1});
+      auto cell_range = [&](const Eigen::Vector2d& blo, const Eigen::Vector2d& bhi, int& i0, int& i1, int& j0, int& j1) {
+        i0 = std::max(0, static_cast<int>(std::floor((blo.x() - g.u0) * g.inv_cell)) - 1);
+        i1 = std::min(g.nu - 1, static_cast<int>(std::floor((bhi.x() - g.u0) * g.inv_cell)) + 1);
+        j0 = std::max(0, static_cast<int>(std::floor((blo.y() - g.w0) * g.inv_cell)) - 1);
+        j1 = std::min(g.nw - 1, static_cast<int>(std::floor((bhi.y() - g.w0) * g.inv_cell)) + 1);
+      };
+      int i0, i1, j0, j1;
+      for (const auto& bx : tri_boxes) {
+        cell_range(bx[0], bx[1], i0, i1, j0, j1);
+        for (int j = j0; j <= j1; ++j)
+          for (int i = i0; i <= i1; ++i) g.occ[static_cast<std::size_t>(j) * g.nu + i] |= ShadowGrid::kObject;
+      }
+      // a board's outline is a parallelogram: mark the cells within one cell (plus the half diagonal) of it
+      const double reach = cell * (1 + std::sqrt(0.5)) * (1 + 1e-9);
+      for (const auto& q : board_outlines) {
+        Eigen::Vector2d blo = q[0], bhi = q[0];
+        for (const auto& p : q) blo = blo.cwiseMin(p), bhi = bhi.cwiseMax(p);
+        double area2 = 0;
+        for (int k = 0; k < 4; ++k) area2 += q[k].x() * q[(k + 1) % 4].y() - q[(k + 1) % 4].x() * q[k].y();
+        const double sg = area2 >= 0 ? 1.0 : -1.0;
+        Eigen::Vector2d n[4];  // inward unit normals
+        double c[4];
+        for (int k = 0; k < 4; ++k) {
+          const Eigen::Vector2d e = q[(k + 1) % 4] - q[k];
+          const double len = e.norm();
+          n[k] = len > 0 ? Eigen::Vector2d(-sg * e.y() / len, sg * e.x() / len) : Eigen::Vector2d::Zero();
+          c[k] = -n[k].dot(q[k]);
+        }
+        cell_range(blo, bhi, i0, i1, j0, j1);
+        for (int j = j0; j <= j1; ++j)
+          for (int i = i0; i <= i1; ++i) {
+            const Eigen::Vector2d centre(g.u0 + (i + 0.5) * cell, g.w0 + (j + 0.5) * cell);
+            bool near = true;
+            for (int k = 0; k < 4 && near; ++k) near = n[k].dot(centre) + c[k] >= -reach;
+            if (near) g.occ[static_cast<std::size_t>(j) * g.nu + i] |= ShadowGrid::kBoards;
+          }
       }
       g.valid = true;
     }
   }
+  if (v.with_object) BuildObjectTiles(s, v, buf.tiles);
+  v.buffers = pool;
   return v;
 }
 
@@ -212,13 +430,20 @@ SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmi
   return best;
 }
 
-bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax) {
+bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, bool object, bool boards) {
   const Eigen::Vector3d &o_w = r.o_w, &d_w = r.d_w, &o_t = r.o_t, &d_t = r.d_t;
   constexpr double tmin = 0;
-  if (v.with_object && s.bvh.Occluded(F(o_t), F(d_t), 0.0f, static_cast<float>(tmax))) return true;
+  if (object && v.with_object) {
+    // the light-space tiles decide most rays towards the light exactly; the BVH takes the rest
+    const bool towards_light = d_t == v.l_t && tmax >= 1e2;
+    const int blocked = towards_light ? v.tiles().Blocked(o_t) : -1;
+    if (blocked == 1) return true;
+    if (blocked < 0 && s.bvh.Occluded(F(o_t), F(d_t), 0.0f, static_cast<float>(tmax))) return true;
+  }
   double t;
-  for (const BoardPrim& b : s.boards)
-    if (BoardHit(b, o_t, d_t, tmin, tmax, t)) return true;
+  if (boards)
+    for (const BoardPrim& b : s.boards)
+      if (BoardHit(b, o_t, d_t, tmin, tmax, t)) return true;
   // the plate and its base lie below z = 0: a point above it with a ray going up cannot be blocked by them
   if (o_w.z() >= 0 && d_w.z() >= 0) return false;
   const auto& pl = s.rig.plate;
@@ -229,6 +454,21 @@ bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax) 
 }
 
 // ------------------------------------------------------------------------------------ shading
+
+namespace {
+// x^e for x in [0, 1]: by squaring when e is a small whole number (the default exponents, 20 and 40),
+// else std::pow.
+inline float PowF(float x, double e) {
+  const int k = static_cast<int>(e);
+  if (k != e || k < 1 || k > 256) return std::pow(x, static_cast<float>(e));
+  float r = 1, b = x;
+  for (int n = k; n > 0; n >>= 1) {
+    if (n & 1) r *= b;
+    b *= b;
+  }
+  return r;
+}
+}  // namespace
 
 Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam, int hint, bool maybe_object,
              int sure) {
@@ -317,8 +557,13 @@ Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam
   if (lit && L.shadows) {
     const Eigen::Vector3d o = p_w + n_w * 2e-5;
     const Eigen::Vector3d o_t = v.R_tw * o;
-    // at or above the plate and off the casters' shadow grid: nothing can shadow it
-    if (o_t.z() < -1e-7 || v.shadow_grid.Maybe(o_t)) lit = !Occluded(s, v, Ray{o, v.l_w, o_t, v.l_t}, 1e3);
+    // The shadow grid says which casters standing above the plate can shadow it. Below the plate's top
+    // the plate, its base and the boards lying on it can too (they are not on the grid).
+    const uint8_t casters = v.shadow_grid().Casters(o_t);
+    const bool below = o_t.z() < -1e-7;
+    if (below || casters != 0)
+      lit = !Occluded(s, v, Ray{o, v.l_w, o_t, v.l_t}, 1e3, (casters & ShadowGrid::kObject) != 0,
+                      below || (casters & ShadowGrid::kBoards) != 0);
   }
   if (!lit) key |= kKeyShadow;
   float diffuse = static_cast<float>(L.ambient);
@@ -326,12 +571,12 @@ Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam
   if (lit) {
     diffuse += static_cast<float>(L.intensity * ndl);
     if (spec > 0) {
-      const Eigen::Vector3d hv = (v.l_w - d_w.normalized()).normalized();
-      const double nh = n_w.dot(hv);
+      // n . h with h the unit half vector between the light and the viewer (one division, one sqrt each)
+      const Eigen::Vector3d hv = v.l_w - d_w * (1 / d_w.norm());
+      const double nh = n_w.dot(hv) / hv.norm();
       // below this the highlight is < 1e-4 of the light: skip the pow
       const double cutoff = h.kind == HitKind::kObject ? s.spec_cutoff : 0.63;  // plate: 0.63^20 = 1e-4
-      if (nh > cutoff)
-        highlight = static_cast<float>(spec * L.intensity) * std::pow(static_cast<float>(nh), static_cast<float>(shin));
+      if (nh > cutoff) highlight = static_cast<float>(spec * L.intensity) * PowF(static_cast<float>(nh), shin);
     }
   }
   out.light = diffuse;
@@ -363,9 +608,14 @@ void RenderRows(const SceneImpl& s, const ViewGeom& v, const UndistortTable& ut,
     int hint = -1;
     for (int i = 0; i <= W; ++i) {
       const std::size_t li = static_cast<std::size_t>(j) * (W + 1) + i;
-      const int sure = raster.empty() ? -1 : raster.sure[li];
-      const bool maybe = raster.empty() || (omask[li] && sure != -2);
-      row[i] = Shade(s, v, ut.Ray(i, j), hint >= 0 ? hint : (j > y0 ? top[i].prim : -1), maybe, sure);
+      int sure = raster.empty() ? -1 : raster.sure[li];
+      bool maybe = raster.empty() || (omask[li] && sure != -2);
+      const Eigen::Vector3d d = ut.Ray(i, j);
+      if (maybe && sure == -1) {  // the lattice raster cannot tell: ask the camera tiles
+        sure = v.tiles().camera.valid ? v.tiles().camera.Top(d.x(), d.y()) : -1;
+        maybe = sure != -2;
+      }
+      row[i] = Shade(s, v, d, hint >= 0 ? hint : (j > y0 ? top[i].prim : -1), maybe, sure);
       hint = row[i].prim;
     }
   };
@@ -445,7 +695,10 @@ void RenderRows(const SceneImpl& s, const ViewGeom& v, const UndistortTable& ut,
           const uint64_t r = Mix(base + static_cast<uint64_t>(b * n + a));
           const double jx = static_cast<double>(r & 0xffffffu) / 16777216.0;
           const double jy = static_cast<double>((r >> 24) & 0xffffffu) / 16777216.0;
-          const Sample smp = Shade(s, v, ut.RayAt(x, y, (a + jx) / n, (b + jy) / n), hint, maybe);
+          const Eigen::Vector3d d = ut.RayAt(x, y, (a + jx) / n, (b + jy) / n);
+          // the camera tiles give most rays their object triangle (or a certain miss) exactly
+          const int sure = maybe && v.tiles().camera.valid ? v.tiles().camera.Top(d.x(), d.y()) : -1;
+          const Sample smp = Shade(s, v, d, hint, maybe && sure != -2, sure);
           acc += smp.rgb;
           obj += smp.obj;
           if (smp.prim >= 0) hint = smp.prim;
@@ -489,13 +742,15 @@ void RasteriseObject(const SceneImpl& s, const ViewGeom& v, const calib::CameraI
   const Eigen::Matrix3d R_ct = v.R_tc.transpose();  // camera_from_table rotation
   const Eigen::Vector3d t_ct = -R_ct * v.c_t;
   const auto& V = s.mesh.vertices;
-  std::vector<Eigen::Vector3d> pc(V.size());
+  thread_local std::vector<Eigen::Vector3d> pc;  // per thread: fresh pages cost more than filling them
+  thread_local std::vector<Eigen::Vector2d> px;
+  pc.resize(V.size());
   for (std::size_t i = 0; i < V.size(); ++i) {
     pc[i] = R_ct * V[i] + t_ct;
     if (pc[i].z() < 1e-3) return;  // something at or behind the camera: no raster, trace every ray
   }
   auto project = [&](const Eigen::Vector3d& p) { return *K.Project(p); };
-  std::vector<Eigen::Vector2d> px(V.size());
+  px.resize(V.size());
   for (std::size_t i = 0; i < V.size(); ++i) px[i] = project(pc[i]);
   const std::size_t n = static_cast<std::size_t>(W + 1) * (H + 1);
   out.maybe.assign(n, 0);

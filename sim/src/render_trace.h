@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -12,22 +13,75 @@
 namespace ngarig::sim {
 
 // Where the shadow casters that stand above the plate (the object and the boards that are not lying flat)
-// project along the light, on a grid in a plane perpendicular to it (table frame). A point at or above
-// the plate's top whose projection lands on an empty cell cannot be in their shadow, so it needs no
-// shadow ray. Cells are marked conservatively (bounding boxes grown by one cell).
+// project along the light, on a grid in a plane perpendicular to it (table frame), one bit per kind of
+// caster. A point whose projection lands on a cell without a caster's bit cannot be in that caster's
+// shadow, so its shadow ray need not test it (and a point at or above the plate's top on an empty cell
+// needs no shadow ray at all). Cells are marked conservatively: the object's triangles by their bounding
+// boxes, the standing boards by their projected outlines, both grown by one cell.
 struct ShadowGrid {
+  static constexpr uint8_t kObject = 1, kBoards = 2;
   bool valid = false;
   Eigen::Vector3d u, w;  // unit axes of the plane (perpendicular to the light), table frame
   double u0 = 0, w0 = 0, inv_cell = 1;
   int nu = 0, nw = 0;
   std::vector<uint8_t> occ;
-  // false: certainly not shadowed by the grid's casters
-  bool Maybe(const Eigen::Vector3d& p_t) const {
-    if (!valid) return true;
+  // The casters (kObject | kBoards bits) that may shadow table point p_t; both when the grid is not valid.
+  uint8_t Casters(const Eigen::Vector3d& p_t) const {
+    if (!valid) return kObject | kBoards;
     const int i = static_cast<int>(std::floor((u.dot(p_t) - u0) * inv_cell));
     const int j = static_cast<int>(std::floor((w.dot(p_t) - w0) * inv_cell));
-    if (i < 0 || j < 0 || i >= nu || j >= nw) return false;
-    return occ[static_cast<std::size_t>(j) * nu + i] != 0;
+    if (i < 0 || j < 0 || i >= nu || j >= nw) return 0;
+    return occ[static_cast<std::size_t>(j) * nu + i];
+  }
+};
+
+// Triangles projected onto a plane (coordinates x, y) with a value that is affine over each projected
+// triangle and larger for what is nearer (the depth towards the light; 1/z for the camera), binned into
+// square tiles: exact visibility queries without traversing the BVH. A query point is decided only when
+// every triangle lies clearly (by kMargin in position, relatively for values) inside or outside of it,
+// otherwise it is left to the BVH; the margins are far above the BVH's float round-off.
+struct TriTiles {
+  static constexpr double kMargin = 2e-6;  // plane units (metres for the light, normalised image coordinates)
+  struct Corner {
+    double x, y, value;
+  };
+  struct Tri {
+    double nx[3], ny[3], c[3];  // edge k: nx x + ny y + c >= 0 inside, in plane units
+    double a, b, d;             // value = a x + b y + d
+    double vmax;                // the largest value at its corners
+    int32_t prim;               // the object's triangle
+    bool flat;                  // (nearly) edge-on: no usable edges, always undecided near it
+  };
+  bool valid = false;
+  double x0 = 0, y0 = 0, inv_tile = 1;
+  int cols = 0, rows = 0;  // tiles
+  std::vector<Tri> tris;
+  std::vector<int32_t> first;  // per tile (row-major), into items (cols * rows + 1 entries)
+  std::vector<int32_t> items;  // indices into tris
+  // Rebuilds from triangles (three corners each) and their object triangle indices (buffers reused).
+  void Build(const std::vector<std::array<Corner, 3>>& corners, const std::vector<int32_t>& prims);
+  // Whether a triangle covers (x, y) with a value above `value` (by kMargin): 1 certainly, 0 certainly
+  // not, -1 undecided.
+  int Above(double x, double y, double value) const;
+  // The triangle with the largest value at (x, y): its prim when certain (inside by kMargin, every other
+  // one near it smaller by a relative 1e-5), -2 when certainly none covers it, -1 undecided.
+  int Top(double x, double y) const;
+
+ private:
+  std::vector<std::array<double, 4>> boxes_;  // scratch
+};
+
+// The object seen from the light (the shadow test) and from the camera (supersampling rays), per view.
+// Closed meshes keep only the triangles facing the viewpoint: a ray from the light side that reaches the
+// solid enters it through one of those first, and a ray into the solid leaves it through one (so a ray
+// towards the light is blocked iff one of them blocks it).
+struct ObjectTiles {
+  TriTiles light;  // plane perpendicular to the light (axes lu, lw, table frame), value: depth along l
+  Eigen::Vector3d lu, lw, l;
+  TriTiles camera;  // undistorted normalised image coordinates (x / z, y / z), value: 1 / z
+  // The light side: whether the object blocks the ray from table point p_t towards the light.
+  int Blocked(const Eigen::Vector3d& p_t) const {
+    return light.valid ? light.Above(lu.dot(p_t), lw.dot(p_t), l.dot(p_t)) : -1;
   }
 };
 
@@ -43,7 +97,15 @@ struct ViewGeom {
   // per board, for rays from the camera centre: sphere centre - camera and normal . (origin - camera)
   std::vector<Eigen::Vector3d> board_oc;
   std::vector<double> board_num;
-  ShadowGrid shadow_grid;
+  // The shadow grid and the object's tiles, never null. Their buffers are reused by the thread's next
+  // view once no view holds them any more (fresh pages cost more than building them).
+  struct Buffers {
+    ShadowGrid shadow_grid;
+    ObjectTiles tiles;
+  };
+  std::shared_ptr<const Buffers> buffers;
+  const ShadowGrid& shadow_grid() const { return buffers->shadow_grid; }
+  const ObjectTiles& tiles() const { return buffers->tiles; }
 };
 
 // A ray in both frames (world and table share their origin; the table is turned about z).
@@ -102,7 +164,8 @@ struct UndistortTable {
 SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmin, double tmax, bool from_camera,
                  int hint = -1, bool maybe_object = true, int sure = -1);
 // Whether anything that casts shadows (object, boards, plate, base) blocks o + t d for t in (0, tmax).
-bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax);
+// object / boards = false: the caller knows that the object / the boards cannot block it (ShadowGrid).
+bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, bool object = true, bool boards = true);
 // Radiance along the camera ray d_cam (camera frame, z = 1).
 // maybe_object = false: the ray is known to miss the object (ObjectScreenMask), skip it.
 Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam, int hint = -1, bool maybe_object = true,

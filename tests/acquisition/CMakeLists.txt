@@ -13,3 +13,10 @@ ngarig_add_gtest(acquisition_scan_sim_stack_test MODULE acquisition LABELS integ
 ngarig_add_gtest(acquisition_scan_cli_test MODULE acquisition LABELS integration
   SOURCES scan_cli_test.cc
   LINKS ngarig_app ngarig_acquisition)
+# `ngarig scan --can` over a vcan against `ngarig sim drive` as a separate process (label vcan:
+# tests/vcan/run-vcan-suite runs it; skipped without the interface).
+ngarig_add_gtest(acquisition_scan_vcan_test MODULE vcan LABELS vcan TIMEOUT 600
+  SOURCES scan_vcan_test.cc
+  LINKS ngarig_app ngarig_acquisition ngarig_firmware_iface ngarig_sim)
+target_compile_definitions(acquisition_scan_vcan_test PRIVATE NGARIG_BIN="$<TARGET_FILE:ngarig>")
+add_dependencies(acquisition_scan_vcan_test ngarig)

@@ -11,3 +11,19 @@ ngarig_add_script_test(app/ngarig_drive_sim_sweep LABELS integration TIMEOUT 60
   COMMAND ${CMAKE_COMMAND} -DNGARIG=$<TARGET_FILE:ngarig> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_drive_sweep.cmake)
 ngarig_add_script_test(app/ngarig_drive_sigint_stops_the_motor LABELS integration TIMEOUT 60
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/drive_sigint.sh $<TARGET_FILE:ngarig>)
+
+# The appliance loop of `ngarig serve` on the virtual bus (fake pipeline, ManualClock).
+ngarig_add_gtest(app_appliance_test MODULE app LABELS unit
+  SOURCES appliance_test.cc
+  LINKS ngarig_app ngarig_sim ngarig_firmware_iface)
+
+# report.html of a real (rendered) session, loaded in headless Chromium.
+ngarig_add_gtest(app_report_test MODULE app LABELS integration TIMEOUT 300
+  SOURCES report_test.cc
+  LINKS ngarig_app opencv_imgcodecs)
+
+# axes.json -> gripper records and `ngarig export --jsonl` (issue #8; the CAN transfer: tests/sim, tests/firmware_iface).
+ngarig_add_gtest(app_export_test MODULE app LABELS unit
+  SOURCES export_test.cc
+  LINKS ngarig_app nlohmann_json::nlohmann_json)
+target_include_directories(app_export_test PRIVATE ${PROJECT_SOURCE_DIR}/app/src)

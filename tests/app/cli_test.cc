@@ -31,25 +31,40 @@ TEST(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(Ngarig({"run", "--out", dir.path().string()}), kExitBadInput);  // neither --sim nor --can
 }
 
-TEST(Cli, CommandsNotBuiltYetSaySoAndFail) {
-  EXPECT_EQ(Ngarig({"calibrate", "somewhere"}), kExitJobFailed);
-  EXPECT_EQ(Ngarig({"serve", "--config", "rig.yaml"}), kExitJobFailed);
+TEST(Cli, RunChecksEverythingBeforeAnyStage) {
+  test::TempDir dir;
+  const auto out = dir.path() / "s";
+  std::ofstream(dir.path() / "bad_key.yaml") << "reconstruction: {voxel_mn: 2}\n";
+  std::ofstream(dir.path() / "bad_value.yaml") << "plan: {friction: 7}\n";
+  std::ofstream(dir.path() / "bad_section.yaml") << "gripper: {}\n";
+  std::ofstream(dir.path() / "bad_scan.yaml") << "scan: {steps: -3}\n";
+  for (const char* f : {"bad_key.yaml", "bad_value.yaml", "bad_section.yaml", "bad_scan.yaml"}) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(Ngarig({"run", "--sim", "--config", (dir.path() / f).string(), "--out", out.string()}), kExitBadInput) << f;
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find(f), std::string::npos) << "the message names the file: " << err;
+    EXPECT_FALSE(std::filesystem::exists(out)) << f;  // nothing started
+  }
+  EXPECT_EQ(Ngarig({"run", "--sim", "--stages", "scan,paint", "--out", out.string()}), kExitBadInput);
+  EXPECT_EQ(Ngarig({"run", "--from", (dir.path() / "none").string()}), kExitBadInput);
+  EXPECT_EQ(Ngarig({"run", "--sim", "--can", "can0", "--out", out.string()}), kExitBadInput);
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
-TEST(Cli, RunReportsEachStageHonestly) {
+TEST(Cli, ConfigInitWritesADefaultThatChecksClean) {
   test::TempDir dir;
-  const auto out = dir.path() / "demo";
-  EXPECT_EQ(Ngarig({"run", "--sim", "--out", out.string()}), kExitJobFailed);  // incomplete pipeline is a failure
-  EXPECT_EQ(Ngarig({"run", "--sim", "--partial", "--out", out.string()}), kExitOk);
-  std::ifstream in(out / "run.json");
-  ASSERT_TRUE(in);
-  const auto j = nlohmann::json::parse(in);
-  ASSERT_EQ(j["stages"].size(), 5u);
-  bool complete = j["complete"];
-  int not_built = 0;
-  for (const auto& s : j["stages"]) not_built += s["status"] == "not_built";
-  EXPECT_EQ(complete, not_built == 0);
-  EXPECT_FALSE(std::filesystem::exists(out / "axes.json") && not_built > 0);
+  testing::internal::CaptureStdout();
+  ASSERT_EQ(Ngarig({"config", "init"}), kExitOk);
+  const std::string yaml = testing::internal::GetCapturedStdout();
+  for (const char* key : {"can_interface", "node_id", "motor_counts_per_rev", "profile_velocity_deg_s", "extra_settle_ms",
+                          "camera", "exposure", "layout", "voxel_mm", "threshold", "max_opening_mm", "finger_width_m",
+                          "friction", "robot_from_table", "export"})
+    EXPECT_NE(yaml.find(key), std::string::npos) << key;
+  const auto path = dir.path() / "rig.yaml";
+  std::ofstream(path) << yaml;
+  EXPECT_EQ(Ngarig({"config", "check", path.string()}), kExitOk);
+  std::ofstream(dir.path() / "typo.yaml") << "drive: {node_idd: 3}\n";
+  EXPECT_EQ(Ngarig({"config", "check", (dir.path() / "typo.yaml").string()}), kExitBadInput);
 }
 
 }  // namespace

@@ -5,3 +5,8 @@ ngarig_add_gtest(calib_camera_test MODULE calib LABELS unit
 ngarig_add_gtest(calib_board_test MODULE calib LABELS unit
   SOURCES board_test.cc
   LINKS ngarig_calib apriltag::apriltag opencv_imgcodecs)
+# Detection, turntable and intrinsic calibration against the simulator and real photos (issue #6).
+ngarig_add_gtest(calib_calibrate_test MODULE calib LABELS unit
+  SOURCES calibrate_test.cc
+  LINKS ngarig_calib ngarig_sim opencv_imgcodecs opencv_imgproc fmt::fmt
+  TIMEOUT 600)

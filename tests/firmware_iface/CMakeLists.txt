@@ -22,3 +22,16 @@ ngarig_add_gtest(firmware_iface_turntable_vcan_test MODULE vcan LABELS vcan TIME
   LINKS ngarig_firmware_iface ngarig_sim)
 target_compile_definitions(firmware_iface_turntable_vcan_test PRIVATE NGARIG_BIN="$<TARGET_FILE:ngarig>")
 add_dependencies(firmware_iface_turntable_vcan_test ngarig)
+# The gripper protocol (issue #8/#9): checksums, ids, gripper.dbc against the encoder, the sender's timeouts.
+ngarig_add_gtest(firmware_iface_gripper_export_test MODULE firmware_iface LABELS unit
+  SOURCES gripper_export_test.cc
+  LINKS ngarig_firmware_iface nlohmann_json::nlohmann_json)
+target_compile_definitions(firmware_iface_gripper_export_test PRIVATE
+  NGARIG_GRIPPER_DBC="${PROJECT_SOURCE_DIR}/firmware_iface/gripper.dbc")
+# The panel export between processes over a vcan: `ngarig export` -> `ngarig sim gripper --store`
+# (label vcan: tests/vcan/run-vcan-suite runs it; skipped without the interface).
+ngarig_add_gtest(firmware_iface_gripper_vcan_test MODULE vcan LABELS vcan TIMEOUT 600
+  SOURCES gripper_vcan_test.cc
+  LINKS ngarig_nga nlohmann_json::nlohmann_json)
+target_compile_definitions(firmware_iface_gripper_vcan_test PRIVATE NGARIG_BIN="$<TARGET_FILE:ngarig>")
+add_dependencies(firmware_iface_gripper_vcan_test ngarig)

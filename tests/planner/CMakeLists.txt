@@ -16,3 +16,8 @@ ngarig_add_gtest(planner_reconstruction_test MODULE planner LABELS unit TIMEOUT 
 ngarig_add_gtest(planner_nga_ycb_test MODULE planner LABELS unit
   SOURCES nga_ycb_test.cc
   LINKS ngarig_nga)
+# Issue #7's targets on the simulated teapot and the Middlebury data sets (~1 min; skips Middlebury
+# loudly without ../shared/data).
+ngarig_add_gtest(planner_reconstruction_eval_test MODULE planner LABELS integration TIMEOUT 600
+  SOURCES reconstruction_eval_test.cc
+  LINKS ngarig_reconstruction ngarig_sim nlohmann_json::nlohmann_json)

@@ -14,3 +14,7 @@ ngarig_add_gtest(sim_drive_test MODULE sim LABELS unit
 ngarig_add_gtest(sim_render_test MODULE sim LABELS unit TIMEOUT 600
   SOURCES render_test.cc
   LINKS ngarig_sim apriltag::apriltag opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+# The panel export (issue #8) end to end on the virtual bus with fault injection; issue #9's start/status frames.
+ngarig_add_gtest(sim_gripper_test MODULE sim LABELS unit
+  SOURCES sim_gripper_test.cc
+  LINKS ngarig_sim)

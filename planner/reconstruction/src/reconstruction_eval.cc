@@ -137,6 +137,7 @@ Evaluation EvaluateAgainstTruth(const TriangleMesh& rec, const TriangleMesh& tru
   if (rec.faces.empty()) throw InputError("evaluation: the reconstruction has no faces");
   if (truth.faces.empty()) throw InputError("evaluation: the truth mesh has no faces");
   Evaluation e;
+  e.against_mesh = true;
   const auto d_acc = Distances(SampleSurface(rec, o.samples, o.seed), truth);
   const auto d_comp = Distances(SampleSurface(truth, o.samples, o.seed + 1), rec);
   e.accuracy_p50_m = Percentile(d_acc, 0.5);

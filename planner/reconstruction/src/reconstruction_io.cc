@@ -81,11 +81,23 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
   j["reprojection_iou"] = {{"mean", r.mean_reprojection_iou}, {"min", r.min_reprojection_iou}};
   j["timings_s"] = {{"silhouettes", r.timings.silhouettes}, {"prepare", r.timings.prepare}, {"hull", r.timings.hull},
                     {"colouring", r.timings.colouring},     {"surface", r.timings.surface}, {"total", r.timings.total}};
-  if (ev)
+  if (ev && ev->against_mesh)
     j["against_truth"] = {{"accuracy_p50_m", ev->accuracy_p50_m},   {"accuracy_p90_m", ev->accuracy_p90_m},
                           {"accuracy_max_m", ev->accuracy_max_m},   {"completeness", ev->completeness},
                           {"completeness_p90_m", ev->completeness_p90_m}, {"volume_iou", ev->volume_iou},
                           {"volume_m3", ev->volume_m3},             {"truth_volume_m3", ev->truth_volume_m3}};
+  if (ev && ev->against_mesh) {
+    // Issue #7's targets for the simulated teapot (20 views, 2 mm voxels).
+    nlohmann::json targets = {{"accuracy_p90_le_2mm", ev->accuracy_p90_m <= 0.002},
+                              {"completeness_2mm_ge_95pct", ev->completeness >= 0.95},
+                              {"volume_iou_ge_0_9", ev->volume_iou >= 0.9}};
+    if (ev->silhouette_views > 0) targets["silhouette_iou_ge_0_98"] = ev->silhouette_iou_min >= 0.98;
+    j["against_truth"]["targets"] = targets;
+  }
+  if (ev && ev->silhouette_views > 0)
+    j["silhouettes_against_truth"] = {{"views", ev->silhouette_views},
+                                      {"iou_mean", ev->silhouette_iou_mean},
+                                      {"iou_min", ev->silhouette_iou_min}};
   return j.dump(2) + "\n";
 }
 

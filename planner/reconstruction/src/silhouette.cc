@@ -233,7 +233,28 @@ std::vector<cv::Mat> ComputeSilhouettes(const std::vector<CalibratedView>& views
       for (int x = 0; x < v.image.cols; ++x)
         if (r[x] && smooth[static_cast<std::size_t>(Bin(p[x]))] < cut) mm[x] = 255;
     }
-    CleanMask(m, o);
+    // The classification leaves specks of dark glaze inside the object; an opening would widen them
+    // into holes and eat thin parts (the handle), so the colour model's masks get no opening (the
+    // closing and the blob and hole rules still apply). Object pixels the model cannot place (a board
+    // standing on the plate, seen at a grazing angle) form separate blobs much smaller than the
+    // object: blobs under kMinorBlobFraction of the largest are dropped.
+    constexpr double kMinorBlobFraction = 0.2;
+    SilhouetteOptions co = o;
+    co.open_px = 0;
+    CleanMask(m, co);
+    cv::Mat labels, stats, centroids;
+    const int blobs = cv::connectedComponentsWithStats(m, labels, stats, centroids, 8, CV_32S);
+    int largest = 0;
+    for (int k = 1; k < blobs; ++k) largest = std::max(largest, stats.at<int>(k, cv::CC_STAT_AREA));
+    std::vector<uint8_t> keep(static_cast<std::size_t>(std::max(blobs, 1)), 0);
+    for (int k = 1; k < blobs; ++k)
+      keep[static_cast<std::size_t>(k)] = stats.at<int>(k, cv::CC_STAT_AREA) >= kMinorBlobFraction * largest;
+    for (int y = 0; y < m.rows; ++y) {
+      auto* mm = m.ptr<uint8_t>(y);
+      const int* l = labels.ptr<int>(y);
+      for (int x = 0; x < m.cols; ++x)
+        if (mm[x] && !keep[static_cast<std::size_t>(l[x])]) mm[x] = 0;
+    }
     masks[static_cast<std::size_t>(i)] = m;
   });
   return masks;

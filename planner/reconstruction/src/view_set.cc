@@ -10,6 +10,25 @@
 #include "view_set_impl.h"
 
 namespace ngarig::planner {
+namespace {
+
+// The integral image (CV_32S, (h + 1) x (w + 1)) of the nonzero pixels of a CV_8UC1 mask, counted as 1.
+cv::Mat Integral01(const cv::Mat& mask) {
+  cv::Mat sum(mask.rows + 1, mask.cols + 1, CV_32S, cv::Scalar(0));
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    const int* above = sum.ptr<int>(y);
+    int* row = sum.ptr<int>(y + 1);
+    int run = 0;
+    for (int x = 0; x < mask.cols; ++x) {
+      run += m[x] != 0;
+      row[x + 1] = above[x + 1] + run;
+    }
+  }
+  return sum;
+}
+
+}  // namespace
 
 ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv::Mat>& masks, int threads)
     : impl_(std::make_unique<Impl>()) {
@@ -24,6 +43,51 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
   }
   impl_->threads = threads;
   impl_->views.resize(views.size());
+  // The undistortion maps, once per distinct camera (a turntable scan has one camera for all views):
+  // fixed-point maps for remap, and where the undistorted pixel has a source pixel.
+  struct Maps {
+    calib::CameraIntrinsics camera;
+    cv::Mat m1, m2;  // CV_16SC2 + CV_16UC1 (cv::convertMaps)
+    cv::Mat valid;   // CV_8UC1
+    cv::Mat valid_sum;  // its integral image (0/1 counts), CV_32S
+  };
+  auto distorted = [](const calib::CameraIntrinsics& c) {
+    return c.k1 != 0 || c.k2 != 0 || c.p1 != 0 || c.p2 != 0 || c.k3 != 0;
+  };
+  auto same = [](const calib::CameraIntrinsics& a, const calib::CameraIntrinsics& b) {
+    return a.width_px == b.width_px && a.height_px == b.height_px && a.fx_px == b.fx_px && a.fy_px == b.fy_px &&
+           a.cx_px == b.cx_px && a.cy_px == b.cy_px && a.k1 == b.k1 && a.k2 == b.k2 && a.p1 == b.p1 && a.p2 == b.p2 &&
+           a.k3 == b.k3;
+  };
+  std::vector<Maps> maps;
+  std::vector<int> map_of(views.size(), -1);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const auto& c = views[i].camera;
+    if (!distorted(c)) continue;
+    for (std::size_t m = 0; m < maps.size() && map_of[i] < 0; ++m)
+      if (same(maps[m].camera, c)) map_of[i] = static_cast<int>(m);
+    if (map_of[i] >= 0) continue;
+    Maps m;
+    m.camera = c;
+    const cv::Matx33d K(c.fx_px, 0, c.cx_px, 0, c.fy_px, c.cy_px, 0, 0, 1);
+    const cv::Mat D = (cv::Mat_<double>(1, 5) << c.k1, c.k2, c.p1, c.p2, c.k3);
+    cv::Mat mx, my;
+    const cv::Size size(c.width_px, c.height_px);
+    cv::initUndistortRectifyMap(K, D, cv::Mat(), K, size, CV_32FC1, mx, my);
+    m.valid = cv::Mat(size, CV_8UC1);
+    const float xmax = static_cast<float>(c.width_px) - 0.5f, ymax = static_cast<float>(c.height_px) - 0.5f;
+    for (int y = 0; y < size.height; ++y) {
+      const float* ax = mx.ptr<float>(y);
+      const float* ay = my.ptr<float>(y);
+      auto* ok = m.valid.ptr<uint8_t>(y);
+      for (int x = 0; x < size.width; ++x)
+        ok[x] = (ax[x] >= -0.5f && ax[x] < xmax && ay[x] >= -0.5f && ay[x] < ymax) ? 255 : 0;
+    }
+    cv::convertMaps(mx, my, m.m1, m.m2, CV_16SC2);
+    m.valid_sum = Integral01(m.valid);
+    map_of[i] = static_cast<int>(maps.size());
+    maps.push_back(std::move(m));
+  }
   ParallelFor(threads, static_cast<int>(views.size()), [&](int i) {
     const CalibratedView& v = views[static_cast<std::size_t>(i)];
     PreparedView& p = impl_->views[static_cast<std::size_t>(i)];
@@ -38,37 +102,24 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
     p.centre = v.table_from_camera.translation();
     p.camera_from_table_R = v.table_from_camera.linear().transpose();
     const cv::Mat mask = masks[static_cast<std::size_t>(i)] > 0;
-    const auto& c = v.camera;
-    const bool distorted = c.k1 != 0 || c.k2 != 0 || c.p1 != 0 || c.p2 != 0 || c.k3 != 0;
-    if (!distorted) {
+    if (map_of[static_cast<std::size_t>(i)] < 0) {
       p.image = v.image;
       p.mask = mask;
       p.valid = cv::Mat(v.image.size(), CV_8UC1, cv::Scalar(255));
     } else {
       // Undistort once to the pinhole camera of the same K, so that voxels project with P alone.
-      const cv::Matx33d K(c.fx_px, 0, c.cx_px, 0, c.fy_px, c.cy_px, 0, 0, 1);
-      const cv::Mat D = (cv::Mat_<double>(1, 5) << c.k1, c.k2, c.p1, c.p2, c.k3);
-      cv::Mat mx, my;
-      cv::initUndistortRectifyMap(K, D, cv::Mat(), K, v.image.size(), CV_32FC1, mx, my);
-      cv::remap(v.image, p.image, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
-      cv::Mat m;
-      cv::remap(mask, m, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
-      p.valid = cv::Mat(v.image.size(), CV_8UC1);
-      const float xmax = static_cast<float>(p.w) - 0.5f, ymax = static_cast<float>(p.h) - 0.5f;
-      for (int y = 0; y < p.h; ++y) {
-        const float* ax = mx.ptr<float>(y);
-        const float* ay = my.ptr<float>(y);
-        auto* ok = p.valid.ptr<uint8_t>(y);
-        for (int x = 0; x < p.w; ++x)
-          ok[x] = (ax[x] >= -0.5f && ax[x] < xmax && ay[x] >= -0.5f && ay[x] < ymax) ? 255 : 0;
-      }
-      p.mask = (m >= 128) & p.valid;
+      const Maps& m = maps[static_cast<std::size_t>(map_of[static_cast<std::size_t>(i)])];
+      cv::remap(v.image, p.image, m.m1, m.m2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
+      cv::Mat mk;
+      cv::remap(mask, mk, m.m1, m.m2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      p.valid = m.valid;
+      p.mask = (mk >= 128) & p.valid;
     }
     p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
     cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
-    cv::Mat ones_mask = p.mask / 255, ones_valid = p.valid / 255;
-    cv::integral(ones_mask, p.mask_sum, CV_32S);
-    cv::integral(ones_valid, p.valid_sum, CV_32S);
+    p.mask_sum = Integral01(p.mask);
+    p.valid_sum = map_of[static_cast<std::size_t>(i)] < 0 ? Integral01(p.valid)
+                                                          : maps[static_cast<std::size_t>(map_of[static_cast<std::size_t>(i)])].valid_sum;
     p.used = p.mask_pixels > 0;
   });
   for (const auto& p : impl_->views)

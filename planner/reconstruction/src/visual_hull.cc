@@ -121,70 +121,95 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
   const int L = o.coarse_levels;
   const int scale = 1 << L;
   const double S = s * scale;
-  const Eigen::Vector3i n((region.sizes() / S).array().ceil().cast<int>().max(1));
-  const Eigen::Vector3d corner = region.min();  // lower corner of fine voxel (0, 0, 0)
-  const long long fine_total = static_cast<long long>(n.x()) * n.y() * n.z() * scale * scale * scale;
-  if (fine_total > 4'000'000'000LL)
-    throw InputError("reconstruction: the region " + std::to_string(region.sizes().x()) + " x " +
-                     std::to_string(region.sizes().y()) + " x " + std::to_string(region.sizes().z()) +
-                     " m at " + std::to_string(o.voxel_mm) + " mm voxels is too large; give a smaller region or larger voxels");
-  spdlog::debug("hull: region ({:.3f} {:.3f} {:.3f})..({:.3f} {:.3f} {:.3f}), {} levels, {}x{}x{} top cells",
-                region.min().x(), region.min().y(), region.min().z(), region.max().x(), region.max().y(),
-                region.max().z(), L, n.x(), n.y(), n.z());
-
-  std::vector<Cell> current;
-  current.reserve(static_cast<std::size_t>(n.prod()));
-  for (int z = 0; z < n.z(); ++z)
-    for (int y = 0; y < n.y(); ++y)
-      for (int x = 0; x < n.x(); ++x) current.push_back({L, x, y, z});
-  std::vector<Cell> full;       // solid cells of any level
-  std::vector<Eigen::Vector3i> voxels;  // solid finest voxels
-  std::mutex mu;
+  Eigen::Vector3d corner;                // lower corner of fine voxel (0, 0, 0)
+  std::vector<Cell> full;                // solid cells of any level
+  std::vector<Eigen::Vector3i> voxels;   // solid finest voxels
+  Eigen::AlignedBox3i box;               // of the solid voxels, finest indices
   std::atomic<std::size_t> projections{0}, tested{0};
-  for (int level = L; level >= 0 && !current.empty(); --level) {
-    const double edge = s * (1 << level);
-    std::vector<Cell> next;
-    tested += current.size();
-    ParallelRange(threads, current.size(), 256, [&](std::size_t b, std::size_t e) {
-      std::vector<Cell> lf, ln;
-      std::vector<Eigen::Vector3i> lv;
-      std::size_t proj = 0;
-      for (std::size_t i = b; i < e; ++i) {
-        const Cell& c = current[i];
-        const Eigen::Vector3d lo = corner + edge * Eigen::Vector3d(c.x, c.y, c.z);
-        if (level == 0) {
-          const Eigen::Vector3f centre = (lo + Eigen::Vector3d::Constant(0.5 * s)).cast<float>();
-          if (VoxelSolid(views, centre, min_views, proj)) lv.emplace_back(c.x, c.y, c.z);
-          continue;
+  // The automatic region is a guess from the cameras: when the hull touches its side, the region
+  // grows there by half its size and the hull is made again (at most three times).
+  for (int attempt = 0;; ++attempt) {
+    full.clear();
+    voxels.clear();
+    box.setEmpty();
+    const Eigen::Vector3i n((region.sizes() / S).array().ceil().cast<int>().max(1));
+    corner = region.min();
+    const long long fine_total = static_cast<long long>(n.x()) * n.y() * n.z() * scale * scale * scale;
+    if (fine_total > 4'000'000'000LL)
+      throw InputError("reconstruction: the region " + std::to_string(region.sizes().x()) + " x " +
+                       std::to_string(region.sizes().y()) + " x " + std::to_string(region.sizes().z()) +
+                       " m at " + std::to_string(o.voxel_mm) + " mm voxels is too large; give a smaller region or larger voxels");
+    spdlog::debug("hull: region ({:.3f} {:.3f} {:.3f})..({:.3f} {:.3f} {:.3f}), {} levels, {}x{}x{} top cells",
+                  region.min().x(), region.min().y(), region.min().z(), region.max().x(), region.max().y(),
+                  region.max().z(), L, n.x(), n.y(), n.z());
+
+    std::vector<Cell> current;
+    current.reserve(static_cast<std::size_t>(n.prod()));
+    for (int z = 0; z < n.z(); ++z)
+      for (int y = 0; y < n.y(); ++y)
+        for (int x = 0; x < n.x(); ++x) current.push_back({L, x, y, z});
+    std::mutex mu;
+    for (int level = L; level >= 0 && !current.empty(); --level) {
+      const double edge = s * (1 << level);
+      std::vector<Cell> next;
+      tested += current.size();
+      ParallelRange(threads, current.size(), 256, [&](std::size_t b, std::size_t e) {
+        std::vector<Cell> lf, ln;
+        std::vector<Eigen::Vector3i> lv;
+        std::size_t proj = 0;
+        for (std::size_t i = b; i < e; ++i) {
+          const Cell& c = current[i];
+          const Eigen::Vector3d lo = corner + edge * Eigen::Vector3d(c.x, c.y, c.z);
+          if (level == 0) {
+            const Eigen::Vector3f centre = (lo + Eigen::Vector3d::Constant(0.5 * s)).cast<float>();
+            if (VoxelSolid(views, centre, min_views, proj)) lv.emplace_back(c.x, c.y, c.z);
+            continue;
+          }
+          switch (ClassifyCell(views, lo.cast<float>(), static_cast<float>(edge), min_views, proj)) {
+            case CellState::kEmpty: break;
+            case CellState::kFull: lf.push_back(c); break;
+            case CellState::kBoundary:
+              for (int k = 0; k < 8; ++k)
+                ln.push_back({level - 1, 2 * c.x + (k & 1), 2 * c.y + ((k >> 1) & 1), 2 * c.z + ((k >> 2) & 1)});
+              break;
+          }
         }
-        switch (ClassifyCell(views, lo.cast<float>(), static_cast<float>(edge), min_views, proj)) {
-          case CellState::kEmpty: break;
-          case CellState::kFull: lf.push_back(c); break;
-          case CellState::kBoundary:
-            for (int k = 0; k < 8; ++k)
-              ln.push_back({level - 1, 2 * c.x + (k & 1), 2 * c.y + ((k >> 1) & 1), 2 * c.z + ((k >> 2) & 1)});
-            break;
-        }
+        projections += proj;
+        std::lock_guard lock(mu);
+        full.insert(full.end(), lf.begin(), lf.end());
+        next.insert(next.end(), ln.begin(), ln.end());
+        voxels.insert(voxels.end(), lv.begin(), lv.end());
+      });
+      current = std::move(next);
+    }
+    if (full.empty() && voxels.empty())
+      throw ReconstructionError("the visual hull is empty: the silhouettes have no common part (check the camera poses "
+                                "and the masks, e.g. with the pictures in reconstruction/pictures)");
+    // Bounding box in finest indices, then the dense grid around it.
+    for (const auto& c : full) {
+      const int k = 1 << c.level;
+      box.extend(Eigen::Vector3i(c.x * k, c.y * k, c.z * k));
+      box.extend(Eigen::Vector3i(c.x * k + k - 1, c.y * k + k - 1, c.z * k + k - 1));
+    }
+    for (const auto& v : voxels) box.extend(v);
+    if (!o.region.isEmpty() || attempt == 3 || (full.empty() && voxels.empty())) break;
+    const Eigen::Vector3i last = n * scale - Eigen::Vector3i::Ones();
+    bool grown = false;
+    const Eigen::Vector3d grow = 0.5 * region.sizes();
+    for (int k = 0; k < 3; ++k) {
+      if (box.min()(k) <= 0 && !(k == 2 && o.ground_plane)) {
+        region.min()(k) -= grow(k);
+        grown = true;
       }
-      projections += proj;
-      std::lock_guard lock(mu);
-      full.insert(full.end(), lf.begin(), lf.end());
-      next.insert(next.end(), ln.begin(), ln.end());
-      voxels.insert(voxels.end(), lv.begin(), lv.end());
-    });
-    current = std::move(next);
+      if (box.max()(k) >= last(k)) {
+        region.max()(k) += grow(k);
+        grown = true;
+      }
+    }
+    if (!grown) break;
+    spdlog::info("visual hull: the object touches the side of the automatic region; searching a larger one "
+                 "({:.3f} x {:.3f} x {:.3f} m)", region.sizes().x(), region.sizes().y(), region.sizes().z());
   }
-  if (full.empty() && voxels.empty())
-    throw ReconstructionError("the visual hull is empty: the silhouettes have no common part (check the camera poses "
-                              "and the masks, e.g. with the pictures in reconstruction/pictures)");
-  // Bounding box in finest indices, then the dense grid around it.
-  Eigen::AlignedBox3i box;
-  for (const auto& c : full) {
-    const int k = 1 << c.level;
-    box.extend(Eigen::Vector3i(c.x * k, c.y * k, c.z * k));
-    box.extend(Eigen::Vector3i(c.x * k + k - 1, c.y * k + k - 1, c.z * k + k - 1));
-  }
-  for (const auto& v : voxels) box.extend(v);
   const int pad = 1 + static_cast<int>(std::ceil(o.bbox_margin_mm * 1e-3 / s - 1e-9));
   const Eigen::Vector3i lo = box.min() - Eigen::Vector3i::Constant(pad);
   const Eigen::Vector3i dims = box.sizes() + Eigen::Vector3i::Constant(1 + 2 * pad);

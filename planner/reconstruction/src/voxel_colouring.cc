@@ -25,13 +25,25 @@ namespace {
 constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
 
 // Per view, per pixel of the region the grid projects to: the nearest surface voxel and its depth.
+// After the first pass only the tiles (kTile x kTile pixels) that carved voxels covered are rendered
+// again: elsewhere nothing in front changed.
+constexpr int kTile = 8;
+
 struct ItemBuffer {
   cv::Rect roi;                // pixels covered (image coordinates)
   std::vector<uint32_t> id;    // roi.width * roi.height, kNone where no voxel
   std::vector<uint32_t> prev;  // the previous pass's ids (to find the voxels whose pixels changed)
   std::vector<float> depth;
+  int tiles_x = 0, tiles_y = 0;
+  std::vector<uint8_t> tile_dirty;  // tiles_x * tiles_y
+  std::vector<std::vector<uint32_t>> tile_slots;  // per tile, the slots whose footprints touch it
+  bool rendered = false;            // the first (full) render was made
   std::size_t At(int x, int y) const {
     return static_cast<std::size_t>(y - roi.y) * static_cast<std::size_t>(roi.width) + static_cast<std::size_t>(x - roi.x);
+  }
+  std::size_t Tile(int x, int y) const {
+    return static_cast<std::size_t>((y - roi.y) / kTile) * static_cast<std::size_t>(tiles_x) +
+           static_cast<std::size_t>((x - roi.x) / kTile);
   }
 };
 
@@ -56,6 +68,24 @@ Footprint FootprintOf(const PreparedView& v, const cv::Rect& roi, const Eigen::V
   f.y1 = std::min(roi.y + roi.height - 1, static_cast<int>(std::floor(vv + r + 0.5f)));
   f.ok = f.x0 <= f.x1 && f.y0 <= f.y1;
   return f;
+}
+
+// A footprint as kept per view and per voxel (item buffers are re-rendered from these).
+struct PackedFootprint {
+  int16_t x0 = 0, x1 = -1, y0 = 0, y1 = -1;
+  float depth = 0;
+  bool ok() const { return x0 <= x1 && y0 <= y1; }
+};
+
+PackedFootprint Pack(const Footprint& f) {
+  PackedFootprint p;
+  if (!f.ok) return p;
+  p.x0 = static_cast<int16_t>(f.x0);
+  p.x1 = static_cast<int16_t>(f.x1);
+  p.y0 = static_cast<int16_t>(f.y0);
+  p.y1 = static_cast<int16_t>(f.y1);
+  p.depth = f.depth;
+  return p;
 }
 
 struct Moments {
@@ -119,6 +149,10 @@ class Colouring {
       b.id.assign(n, kNone);
       b.prev.assign(n, kNone);
       b.depth.assign(n, std::numeric_limits<float>::infinity());
+      b.tiles_x = (roi.width + kTile - 1) / kTile;
+      b.tiles_y = (roi.height + kTile - 1) / kTile;
+      b.tile_dirty.assign(static_cast<std::size_t>(b.tiles_x) * static_cast<std::size_t>(b.tiles_y), 0);
+      b.tile_slots.assign(b.tile_dirty.size(), {});
     }
     surface_flag_.assign(g_.size(), 0);
     dirty_.assign(g_.size(), 0);
@@ -126,7 +160,10 @@ class Colouring {
     state_.assign(g_.size(), 0);
     pending_colour_.assign(g_.size(), 0);
     deviation_.assign(g_.size(), 0.0f);
+    slot_.assign(g_.size(), kNone);
+    footprints_.resize(views_.size());
     for (const uint32_t i : g_.SurfaceVoxels()) {
+      AddSlot(i);
       surface_.push_back(i);
       surface_flag_[i] = 1;
       dirty_[i] = 1;
@@ -143,40 +180,125 @@ class Colouring {
     else f();
   }
 
-  // Re-renders the item buffers; marks dirty the voxels whose pixels changed.
+  // Re-renders the item buffers (the first time all of them, then the tiles that carved voxels
+  // covered); marks dirty the voxels whose pixels changed.
   void RenderBuffers() {
     std::vector<std::vector<uint32_t>> changed(views_.size());
     Run([&] {
       tbb::parallel_for(0, static_cast<int>(views_.size()), [&](int vi) {
         const auto& v = views_[static_cast<std::size_t>(vi)];
         auto& b = buffers_[static_cast<std::size_t>(vi)];
-        b.id.swap(b.prev);
-        std::fill(b.id.begin(), b.id.end(), kNone);
-        std::fill(b.depth.begin(), b.depth.end(), std::numeric_limits<float>::infinity());
         const float half = half_[static_cast<std::size_t>(vi)];
-        for (const uint32_t id : surface_) {
-          const Eigen::Vector3i c = g_.Coord(id);
-          const Footprint f = FootprintOf(v, b.roi, g_.Centre(c.x(), c.y(), c.z()).cast<float>(), half);
-          if (!f.ok) continue;
-          for (int y = f.y0; y <= f.y1; ++y) {
-            const std::size_t row = b.At(f.x0, y);
-            for (int x = 0; x <= f.x1 - f.x0; ++x) {
-              const std::size_t p = row + static_cast<std::size_t>(x);
-              if (f.depth < b.depth[p]) {
-                b.depth[p] = f.depth;
-                b.id[p] = id;
+        auto& ch = changed[static_cast<std::size_t>(vi)];
+        // Footprints of the voxels that became surface voxels since the last render.
+        auto& fp = footprints_[static_cast<std::size_t>(vi)];
+        for (std::size_t k = fp.size(); k < slot_voxel_.size(); ++k) {
+          const Eigen::Vector3i c = g_.Coord(slot_voxel_[k]);
+          const PackedFootprint f = Pack(FootprintOf(v, b.roi, g_.Centre(c.x(), c.y(), c.z()).cast<float>(), half));
+          fp.push_back(f);
+          if (!f.ok()) continue;
+          for (int ty = (f.y0 - b.roi.y) / kTile; ty <= (f.y1 - b.roi.y) / kTile; ++ty)
+            for (int tx = (f.x0 - b.roi.x) / kTile; tx <= (f.x1 - b.roi.x) / kTile; ++tx)
+              b.tile_slots[static_cast<std::size_t>(ty) * static_cast<std::size_t>(b.tiles_x) + static_cast<std::size_t>(tx)]
+                  .push_back(static_cast<uint32_t>(k));
+        }
+        if (!b.rendered) {
+          b.rendered = true;
+          b.id.swap(b.prev);
+          std::fill(b.id.begin(), b.id.end(), kNone);
+          std::fill(b.depth.begin(), b.depth.end(), std::numeric_limits<float>::infinity());
+          for (std::size_t k = 0; k < fp.size(); ++k) {
+            const PackedFootprint f = fp[k];
+            if (!slot_alive_[k] || !f.ok()) continue;
+            const uint32_t id = slot_voxel_[k];
+            for (int y = f.y0; y <= f.y1; ++y) {
+              const std::size_t row = b.At(f.x0, y);
+              for (int x = 0; x <= f.x1 - f.x0; ++x) {
+                const std::size_t p = row + static_cast<std::size_t>(x);
+                if (f.depth < b.depth[p]) {
+                  b.depth[p] = f.depth;
+                  b.id[p] = id;
+                }
               }
             }
           }
+          for (std::size_t p = 0; p < b.id.size(); ++p)
+            if (b.id[p] != b.prev[p]) {
+              if (b.id[p] != kNone) ch.push_back(b.id[p]);
+              if (b.prev[p] != kNone) ch.push_back(b.prev[p]);
+            }
+          return;
         }
-        auto& ch = changed[static_cast<std::size_t>(vi)];
-        for (std::size_t p = 0; p < b.id.size(); ++p)
-          if (b.id[p] != b.prev[p]) {
-            if (b.id[p] != kNone) ch.push_back(b.id[p]);
-            if (b.prev[p] != kNone) ch.push_back(b.prev[p]);
+        // The tiles the voxels carved since the last render covered.
+        bool any = false;
+        for (const uint32_t id : carved_) {
+          const PackedFootprint f = fp[slot_[id]];
+          if (!f.ok()) continue;
+          for (int ty = (f.y0 - b.roi.y) / kTile; ty <= (f.y1 - b.roi.y) / kTile; ++ty)
+            for (int tx = (f.x0 - b.roi.x) / kTile; tx <= (f.x1 - b.roi.x) / kTile; ++tx)
+              b.tile_dirty[static_cast<std::size_t>(ty) * static_cast<std::size_t>(b.tiles_x) + static_cast<std::size_t>(tx)] = 1;
+          any = true;
+        }
+        if (!any) return;
+        auto tile_rows = [&](std::size_t t, auto&& fn) {
+          const int tx = static_cast<int>(t % static_cast<std::size_t>(b.tiles_x));
+          const int ty = static_cast<int>(t / static_cast<std::size_t>(b.tiles_x));
+          const int x0 = b.roi.x + tx * kTile, y0 = b.roi.y + ty * kTile;
+          const int x1 = std::min(x0 + kTile, b.roi.x + b.roi.width), y1 = std::min(y0 + kTile, b.roi.y + b.roi.height);
+          for (int y = y0; y < y1; ++y) fn(b.At(x0, y), b.At(x1 - 1, y) + 1);
+        };
+        for (std::size_t t = 0; t < b.tile_dirty.size(); ++t) {
+          if (!b.tile_dirty[t]) continue;
+          tile_rows(t, [&](std::size_t p0, std::size_t p1) {
+            std::copy(b.id.begin() + static_cast<long>(p0), b.id.begin() + static_cast<long>(p1), b.prev.begin() + static_cast<long>(p0));
+            std::fill(b.id.begin() + static_cast<long>(p0), b.id.begin() + static_cast<long>(p1), kNone);
+            std::fill(b.depth.begin() + static_cast<long>(p0), b.depth.begin() + static_cast<long>(p1),
+                      std::numeric_limits<float>::infinity());
+          });
+        }
+        // Every live voxel whose footprint touches a dirty tile, drawn into that tile.
+        for (std::size_t t = 0; t < b.tile_dirty.size(); ++t) {
+          if (!b.tile_dirty[t]) continue;
+          const int tx = static_cast<int>(t % static_cast<std::size_t>(b.tiles_x));
+          const int ty = static_cast<int>(t / static_cast<std::size_t>(b.tiles_x));
+          const int X0 = b.roi.x + tx * kTile, Y0 = b.roi.y + ty * kTile;
+          const int X1 = std::min(X0 + kTile, b.roi.x + b.roi.width) - 1, Y1 = std::min(Y0 + kTile, b.roi.y + b.roi.height) - 1;
+          auto& list = b.tile_slots[t];
+          std::size_t keep = 0;
+          for (const uint32_t k : list) {
+            if (!slot_alive_[k]) continue;  // carved: dropped from the list
+            list[keep++] = k;
+            const PackedFootprint f = fp[k];
+            const uint32_t id = slot_voxel_[k];
+            const int x0 = std::max<int>(f.x0, X0), x1 = std::min<int>(f.x1, X1);
+            const int y0 = std::max<int>(f.y0, Y0), y1 = std::min<int>(f.y1, Y1);
+            for (int y = y0; y <= y1; ++y) {
+              const std::size_t row = b.At(x0, y);
+              for (int x = 0; x <= x1 - x0; ++x) {
+                const std::size_t p = row + static_cast<std::size_t>(x);
+                if (f.depth < b.depth[p]) {
+                  b.depth[p] = f.depth;
+                  b.id[p] = id;
+                }
+              }
+            }
           }
+          list.resize(keep);
+        }
+        for (std::size_t t = 0; t < b.tile_dirty.size(); ++t) {
+          if (!b.tile_dirty[t]) continue;
+          b.tile_dirty[t] = 0;
+          tile_rows(t, [&](std::size_t p0, std::size_t p1) {
+            for (std::size_t p = p0; p < p1; ++p)
+              if (b.id[p] != b.prev[p]) {
+                if (b.id[p] != kNone) ch.push_back(b.id[p]);
+                if (b.prev[p] != kNone) ch.push_back(b.prev[p]);
+              }
+          });
+        }
       });
     });
+    carved_.clear();
     for (const auto& ch : changed)
       for (const uint32_t i : ch)
         if (surface_flag_[i]) dirty_[i] = 1;
@@ -279,8 +401,8 @@ class Colouring {
       Moments& m = pv[vi];
       m = Moments{};
       const auto& b = buffers_[vi];
-      const Footprint f = FootprintOf(v, b.roi, centre, half_[vi]);
-      if (!f.ok) continue;
+      const PackedFootprint f = footprints_[vi][slot_[id]];
+      if (!f.ok()) continue;
       for (int y = f.y0; y <= f.y1; ++y) {
         const std::size_t row = b.At(f.x0, y);
         const auto* px = v.image.ptr<cv::Vec3b>(y);
@@ -412,7 +534,9 @@ class Colouring {
 
   // Removes the voxels, exposes their solid 6-neighbours.
   void Carve(const std::vector<uint32_t>& ids) {
+    carved_.insert(carved_.end(), ids.begin(), ids.end());
     for (const uint32_t i : ids) {
+      if (slot_[i] != kNone) slot_alive_[slot_[i]] = 0;
       g_.occupied[i] = 0;
       g_.colour[i] = 0;
       surface_flag_[i] = 0;
@@ -431,6 +555,7 @@ class Colouring {
         if (g_.occupied[j] && !surface_flag_[j]) {
           surface_flag_[j] = 1;
           dirty_[j] = 1;
+          AddSlot(static_cast<uint32_t>(j));
           next.push_back(static_cast<uint32_t>(j));
         }
       }
@@ -470,6 +595,18 @@ class Colouring {
   std::vector<ItemBuffer> buffers_;
   std::vector<float> half_;
   std::vector<uint32_t> surface_;
+  std::vector<uint32_t> carved_;      // carved since the item buffers were last rendered
+  // Every voxel that has been on the surface has a slot; footprints_[view][slot] is its footprint.
+  std::vector<uint32_t> slot_;        // grid index -> slot (kNone: never on the surface)
+  std::vector<uint32_t> slot_voxel_;  // slot -> grid index
+  std::vector<uint8_t> slot_alive_;   // slot -> still a surface voxel
+  std::vector<std::vector<PackedFootprint>> footprints_;
+  void AddSlot(uint32_t id) {
+    if (slot_[id] != kNone) return;
+    slot_[id] = static_cast<uint32_t>(slot_voxel_.size());
+    slot_voxel_.push_back(id);
+    slot_alive_.push_back(1);
+  }
   std::vector<uint8_t> surface_flag_;
   std::vector<uint8_t> depth_limit_;  // empty: no limit
   std::vector<uint8_t> dirty_;        // surface voxels to (re)test: new, or their pixels changed

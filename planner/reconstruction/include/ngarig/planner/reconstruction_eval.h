@@ -18,11 +18,16 @@ struct EvaluationOptions {
 };
 
 struct Evaluation {
+  bool against_mesh = false;  // the figures below were measured (EvaluateAgainstTruth)
   double accuracy_p50_m = 0, accuracy_p90_m = 0, accuracy_max_m = 0;  // reconstruction -> truth
   double completeness = 0;                                           // fraction of truth points within tolerance
   double completeness_p90_m = 0;                                     // 90th pct truth -> reconstruction
   double volume_iou = 0;
   double volume_m3 = 0, truth_volume_m3 = 0;
+  // The silhouettes against true masks (a simulated session's ground_truth/masks), when measured:
+  // IoU over the views (negative = not measured).
+  double silhouette_iou_mean = -1, silhouette_iou_min = -1;
+  int silhouette_views = 0;
 };
 
 // Both meshes closed and in the same frame. Throws InputError for an empty mesh.

@@ -1,0 +1,133 @@
+// The calibrate stage: session IO around calib::CalibrateTurntableFrames.
+#include "calibrate_stage.h"
+
+#include <spdlog/spdlog.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "ngarig/acquisition/errors.h"
+#include "ngarig/calib/calib_output.h"
+
+namespace ngarig::app {
+
+namespace fs = std::filesystem;
+
+calib::BoardLayout SessionBoardLayout(const fs::path& dir, const acq::Session& session, std::string& source) {
+  for (const char* name : {"boards.json", "boards.yaml", "boards.yml"})
+    if (fs::is_regular_file(dir / name)) {
+      source = (dir / name).string();
+      return calib::LoadBoardLayout(dir / name);
+    }
+  if (const auto it = session.extensions.find("x_sim"); it != session.extensions.end()) {
+    const auto j = nlohmann::json::parse(it->second, nullptr, false);
+    if (j.is_object() && j.contains("rig") && j["rig"].is_object() && j["rig"].contains("boards") && j["rig"]["boards"].is_object()) {
+      source = "session.json x_sim.rig.boards";
+      return calib::BoardLayoutFromJsonText(j["rig"]["boards"].dump(), source);
+    }
+  }
+  source = "default (the session names no layout: put boards.json in the session or give --layout)";
+  spdlog::warn("calibrate: {}", source);
+  return calib::DefaultRigLayout();
+}
+
+namespace {
+
+acq::Pose ToPose(const Eigen::Isometry3d& T) {
+  acq::Pose p;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.R[r * 3 + c] = T.linear()(r, c);
+  for (int i = 0; i < 3; ++i) p.t[i] = T.translation()(i);
+  return p;
+}
+
+}  // namespace
+
+CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageOptions& o) {
+  acq::Session session = acq::LoadSession(dir);
+  CalibrateStageResult out;
+  const calib::BoardLayout layout = o.layout.empty() ? SessionBoardLayout(dir, session, out.layout_source)
+                                                     : calib::LoadBoardLayout(o.layout);
+  if (!o.layout.empty()) out.layout_source = o.layout;
+  std::vector<calib::TurntableFrame> frames;
+  for (const auto& v : session.views) {
+    if (v.status != acq::ViewStatus::kOk) {
+      spdlog::warn("calibrate: view {} failed during the scan ({}): not used", v.index, v.error);
+      continue;
+    }
+    calib::TurntableFrame f;
+    f.index = v.index;
+    f.commanded_deg = v.commanded_deg ? *v.commanded_deg : v.index * session.rig.step_deg;
+    const fs::path file = acq::ConfinedPath(dir, v.file, "views[" + std::to_string(v.index) + "].file");
+    f.image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+    if (f.image.empty()) throw acq::InputError("calibrate: cannot read " + file.string());
+    frames.push_back(std::move(f));
+  }
+  out.result = calib::CalibrateTurntableFrames(frames, layout, o.detector, o.calibration, o.border_px);
+  const calib::TurntableCalibration& c = out.result.calibration;
+
+  out.out_dir = o.out.empty() ? dir / "calibration" : fs::path(o.out);
+  fs::create_directories(out.out_dir);
+  std::vector<double> per_view;
+  for (const auto& v : c.views)
+    if (v.used) per_view.push_back(v.rms_px);
+  calib::WriteOpenCvCameraYaml(out.out_dir / "camera.yaml", c.camera, c.rms_px, per_view, o.calibration.fix_aspect);
+  calib::WriteRosCameraInfo(out.out_dir / "camera_info.yaml", c.camera);
+  {
+    std::ofstream f(out.out_dir / "calibration.json");
+    f << calib::TurntableCalibrationJson(c);
+    if (!f) throw acq::InputError("calibrate: cannot write " + (out.out_dir / "calibration.json").string());
+  }
+  if (o.pictures) {
+    const fs::path pics = out.out_dir / "pictures";
+    fs::create_directories(pics);
+    std::vector<std::string> labels;
+    std::vector<double> rms, mx, ae;
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      const auto& v = c.views[i];
+      if (!v.used) continue;
+      const std::string cap = fmt::format("view {} ({:.2f} deg, commanded {:.2f})", v.index, v.angle_deg, v.commanded_deg);
+      cv::imwrite((pics / fmt::format("reprojection_{:03d}.png", v.index)).string(),
+                  calib::DrawReprojection(frames[i].image, v.residuals, cap));
+      labels.push_back(std::to_string(v.index));
+      rms.push_back(v.rms_px);
+      mx.push_back(v.max_px);
+      ae.push_back(v.angle_error_deg);
+    }
+    cv::imwrite((pics / "errors.png").string(), calib::DrawErrorPlot(labels, rms, mx, ae));
+    cv::imwrite((pics / "camera_ring.png").string(), calib::DrawCameraRing(c, layout));
+  }
+  if (o.write_session) {
+    // every used view gets its calibrated camera; a view excluded from the calibration (no boards) gets the
+    // camera placed by its commanded angle (table_from_camera = Rz(-commanded) * world_from_camera)
+    std::map<int, const calib::TurntableViewResult*> by_index;
+    for (const auto& v : c.views) by_index[v.index] = &v;
+    for (auto& r : session.views) {
+      if (r.status != acq::ViewStatus::kOk) continue;
+      const auto it = by_index.find(r.index);
+      if (it == by_index.end()) continue;
+      acq::ViewCamera cam;
+      cam.K = {c.camera.fx_px, 0, c.camera.cx_px, 0, c.camera.fy_px, c.camera.cy_px, 0, 0, 1};
+      cam.distortion = {c.camera.k1, c.camera.k2, c.camera.p1, c.camera.p2, c.camera.k3};
+      Eigen::Isometry3d T = it->second->table_from_camera;
+      if (!it->second->used) {
+        Eigen::Isometry3d rz = Eigen::Isometry3d::Identity();
+        rz.linear() = Eigen::AngleAxisd(-it->second->commanded_deg * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+        T = rz * c.world_from_camera;
+        spdlog::warn("calibrate: view {} ({}): its camera is placed by the commanded angle", r.index, it->second->excluded);
+      }
+      cam.table_from_camera = ToPose(T);
+      r.camera = cam;
+    }
+    const fs::path rel = fs::relative(out.out_dir, dir);
+    if (!rel.empty() && rel.native()[0] != '.') {
+      session.products["calibration"] = (rel / "calibration.json").generic_string();
+      session.products["camera_yaml"] = (rel / "camera.yaml").generic_string();
+    }
+    acq::SaveSession(session, dir);
+  }
+  return out;
+}
+
+}  // namespace ngarig::app

@@ -1,0 +1,39 @@
+#pragma once
+// The calibrate stage on a session folder (docs/calibration.md): reads session.json and the frames,
+// calibrates from the AprilTag boards (calib::CalibrateTurntableFrames), writes SESSION/calibration/
+// {camera.yaml, camera_info.yaml, calibration.json, pictures/} and every view's camera (K, distortion,
+// table_from_camera) into session.json (atomically), which `ngarig reconstruct` reads. Shared by
+// `ngarig calibrate` and `ngarig run`.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "ngarig/acquisition/session.h"
+#include "ngarig/calib/calibrate_frames.h"
+
+namespace ngarig::app {
+
+struct CalibrateStageOptions {
+  std::string layout;                  // layout file; empty: the session's (see SessionBoardLayout)
+  calib::DetectorOptions detector;
+  calib::CalibrationOptions calibration;
+  double border_px = 3.0;              // tags with a corner nearer the image border are dropped, px
+  bool pictures = true;                // write calibration/pictures/*.png
+  bool write_session = true;           // write the cameras into session.json
+  std::string out;                     // output folder; empty: SESSION/calibration
+};
+
+struct CalibrateStageResult {
+  calib::FramesCalibration result;
+  std::filesystem::path out_dir;
+  std::string layout_source;           // where the layout came from
+};
+
+// The session's board layout: SESSION/boards.{json,yaml,yml} if present, else the simulated rig's boards
+// (session.json x_sim.rig.boards), else the default rig layout (with a warning). `source` says which.
+calib::BoardLayout SessionBoardLayout(const std::filesystem::path& dir, const acq::Session& session, std::string& source);
+
+// Throws InputError (bad session, too few usable views).
+CalibrateStageResult CalibrateSession(const std::filesystem::path& dir, const CalibrateStageOptions& options);
+
+}  // namespace ngarig::app

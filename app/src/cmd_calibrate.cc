@@ -1,0 +1,197 @@
+// ngarig calibrate: camera intrinsics, the rotation axis and every view's pose from the AprilTag boards in
+// a session's frames (docs/calibration.md).
+//
+//   ngarig calibrate SESSION [--layout FILE] [--out DIR] [detector / solver options]
+//   ngarig calibrate intrinsics IMAGES... (--layout FILE | --chessboard 9x6 --square-mm 25) --out DIR
+#include <spdlog/spdlog.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "calibrate_stage.h"
+#include "command.h"
+#include "ngarig/app/cli.h"
+#include "ngarig/calib/calib_output.h"
+
+namespace ngarig::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CalibrateArgs {
+  std::string session;
+  CalibrateStageOptions stage;
+  bool no_pictures = false;
+  // intrinsics
+  std::vector<std::string> images;
+  std::string layout;
+  std::string chessboard;  // "9x6"
+  double square_mm = 25;
+  std::string out;
+};
+
+void AddCommonOptions(CLI::App* cmd, CalibrateArgs& a) {
+  auto& d = a.stage.detector;
+  auto& c = a.stage.calibration;
+  cmd->add_option("--decimation", d.decimation, "apriltag quad_decimate, 1..8")->capture_default_str();
+  cmd->add_option("--sigma-px", d.sigma_px, "apriltag quad_sigma, px")->capture_default_str();
+  cmd->add_option("--detector-threads", d.threads, "apriltag threads")->capture_default_str();
+  cmd->add_option("--max-hamming", d.max_hamming, "bit errors corrected, 0..2")->capture_default_str();
+  cmd->add_flag("!--no-refine-edges", d.refine_edges, "apriltag refine_edges off");
+  cmd->add_flag("!--no-linearise", d.linearise_srgb, "detect on the raw frame (not the sRGB-linearised one)");
+  cmd->add_flag("--subpix", d.subpix, "cv::cornerSubPix on the tag corners");
+  cmd->add_flag("--fix-aspect", c.fix_aspect, "fx = fy");
+  cmd->add_flag("!--free-k3", c.fix_k3, "estimate k3 too (default: k3 = 0)");
+  cmd->add_flag("--fix-tangential", c.fix_tangential, "p1 = p2 = 0");
+  cmd->add_option("--huber-px", c.huber_px, "Huber loss scale, px (0: plain least squares)")->capture_default_str();
+  cmd->add_option("--min-views", c.min_views, "fewer usable views is an error")->capture_default_str();
+  cmd->add_option("--missed-step-deg", c.missed_step_deg, "flag a step off the commanded one by more, deg")->capture_default_str();
+  cmd->add_flag("--no-pictures", a.no_pictures, "skip the pictures");
+}
+
+void PrintSummary(const calib::CameraIntrinsics& K, const calib::IntrinsicsSigma& s, double rms, int views,
+                  const calib::CrossValidation& cv, const std::vector<std::string>& warnings) {
+  std::cout << fmt::format("fx {:.2f} +- {:.2f}  fy {:.2f} +- {:.2f}  cx {:.2f} +- {:.2f}  cy {:.2f} +- {:.2f} px\n",
+                           K.fx_px, s.fx_px, K.fy_px, s.fy_px, K.cx_px, s.cx_px, K.cy_px, s.cy_px)
+            << fmt::format("k1 {:.5f} k2 {:.5f} p1 {:.6f} p2 {:.6f} k3 {:.5f}\n", K.k1, K.k2, K.p1, K.p2, K.k3)
+            << fmt::format("RMS {:.3f} px over {} views", rms, views);
+  if (cv.done) std::cout << fmt::format("; cross-validation (two halves) {:.3f} px RMS, {:.3f} px max", cv.rms_px, cv.max_px);
+  std::cout << "\n";
+  for (const auto& w : warnings) std::cout << "warning: " << w << "\n";
+}
+
+int RunCalibrateSession(CalibrateArgs& a) {
+  if (a.session.empty()) throw std::invalid_argument("ngarig calibrate: give SESSION (or 'calibrate intrinsics IMAGES...')");
+  a.stage.pictures = !a.no_pictures;
+  if (!a.layout.empty()) a.stage.layout = a.layout;
+  if (!a.out.empty()) a.stage.out = a.out;
+  const CalibrateStageResult r = CalibrateSession(a.session, a.stage);
+  const auto& c = r.result.calibration;
+  std::cout << "layout: " << r.layout_source << "\n";
+  PrintSummary(c.camera, c.sigma, c.rms_px, c.views_used, c.cross_validation, c.warnings);
+  std::cout << fmt::format("axis {:.4f} deg from the layout's z (+- {:.4f} deg)\n",
+                           std::acos(std::min(1.0, c.axis_in_layout.z())) * 180 / M_PI, c.axis_sigma_deg);
+  std::cout << "view  commanded  estimated   error    step err  rms px\n";
+  for (const auto& v : c.views) {
+    if (!v.used) {
+      std::cout << fmt::format("{:4d}  {:9.3f}  excluded: {}\n", v.index, v.commanded_deg, v.excluded);
+      continue;
+    }
+    std::cout << fmt::format("{:4d}  {:9.3f}  {:9.3f}  {:+7.3f}  {:+8.3f}  {:6.3f}{}\n", v.index, v.commanded_deg,
+                             v.angle_deg, v.angle_error_deg, v.step_error_deg, v.rms_px, v.missed_step ? "  MISSED STEP?" : "");
+  }
+  std::cout << fmt::format("detection {:.3f} s, calibration {:.3f} s; wrote {}\n", r.result.detect_s, r.result.solve_s,
+                           r.out_dir.string());
+  return kExitOk;
+}
+
+int RunCalibrateIntrinsics(CalibrateArgs& a) {
+  if (a.images.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give the images");
+  if (a.layout.empty() == a.chessboard.empty())
+    throw std::invalid_argument("ngarig calibrate intrinsics: give either --layout FILE or --chessboard COLSxROWS");
+  if (a.out.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give --out DIR");
+  std::vector<calib::IntrinsicsView> views;
+  std::vector<std::vector<calib::Correspondence>> board_pts;
+  std::vector<cv::Mat> images;
+  int w = 0, h = 0;
+  std::optional<calib::BoardLayout> layout;
+  std::optional<calib::TagDetector> det;
+  calib::ChessboardTarget target;
+  if (!a.layout.empty()) {
+    layout = calib::LoadBoardLayout(a.layout);
+    a.stage.detector.family = layout->family;
+    det.emplace(a.stage.detector);
+  } else {
+    int cols = 0, rows = 0;
+    if (std::sscanf(a.chessboard.c_str(), "%dx%d", &cols, &rows) != 2)
+      throw std::invalid_argument("--chessboard must be COLSxROWS (inner corners), e.g. 9x6");
+    target.cols = cols;
+    target.rows = rows;
+    target.square_m = a.square_mm / 1000;
+    target.Check();
+  }
+  for (const auto& file : a.images) {
+    cv::Mat img = cv::imread(file, cv::IMREAD_UNCHANGED);
+    if (img.empty()) throw std::invalid_argument("cannot read image " + file);
+    if (w == 0) {
+      w = img.cols;
+      h = img.rows;
+    } else if (img.cols != w || img.rows != h) {
+      throw std::invalid_argument(file + " is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
+                                  ", the first image is " + std::to_string(w) + "x" + std::to_string(h));
+    }
+    calib::IntrinsicsView v;
+    v.name = fs::path(file).filename().string();
+    if (layout) {
+      const calib::FrameTags ft = calib::FilterForLayout(det->Detect(img), *layout, w, h, a.stage.border_px);
+      for (const auto& m : ft.warnings) spdlog::warn("{}: {}", v.name, m);
+      v.points = calib::TagCorrespondences(ft, *layout, false);
+      board_pts.push_back(calib::TagCorrespondences(ft, *layout, true));
+    } else if (auto pts = calib::DetectChessboard(img, target)) {
+      v.points = *pts;
+      board_pts.emplace_back();
+    } else {
+      board_pts.emplace_back();
+    }
+    views.push_back(v);
+    images.push_back(img);
+  }
+  const calib::IntrinsicsCalibration c = calib::CalibrateIntrinsics(w, h, views, a.stage.calibration, board_pts);
+  const fs::path out = a.out;
+  fs::create_directories(out);
+  std::vector<double> per_view;
+  for (const auto& v : c.views)
+    if (v.used) per_view.push_back(v.rms_px);
+  calib::WriteOpenCvCameraYaml(out / "camera.yaml", c.camera, c.rms_px, per_view, a.stage.calibration.fix_aspect);
+  calib::WriteRosCameraInfo(out / "camera_info.yaml", c.camera);
+  std::ofstream(out / "calibration.json") << calib::IntrinsicsCalibrationJson(c);
+  if (!a.no_pictures) {
+    fs::create_directories(out / "pictures");
+    std::vector<std::string> labels;
+    std::vector<double> rms, mx;
+    for (std::size_t i = 0; i < views.size(); ++i) {
+      const auto& v = c.views[i];
+      if (!v.used) continue;
+      cv::imwrite((out / "pictures" / ("reprojection_" + fs::path(v.name).stem().string() + ".png")).string(),
+                  calib::DrawReprojection(images[i], v.residuals, v.name));
+      labels.push_back(fs::path(v.name).stem().string());
+      rms.push_back(v.rms_px);
+      mx.push_back(v.max_px);
+    }
+    cv::imwrite((out / "pictures" / "errors.png").string(), calib::DrawErrorPlot(labels, rms, mx));
+  }
+  PrintSummary(c.camera, c.sigma, c.rms_px, c.views_used, c.cross_validation, c.warnings);
+  for (const auto& v : c.views)
+    std::cout << fmt::format("  {:20s} {}\n", v.name, v.used ? fmt::format("{} corners, RMS {:.3f} px", v.corners, v.rms_px)
+                                                              : "excluded: " + v.excluded);
+  std::cout << "wrote " << out.string() << "\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
+  auto a = std::make_shared<CalibrateArgs>();
+  auto* cmd = app.add_subcommand("calibrate", "Calibrate from the AprilTag boards in a session's frames (docs/calibration.md)");
+  cmd->add_option("SESSION", a->session, "session folder");
+  cmd->add_option("--layout", a->layout, "board layout file (default: the session's)");
+  cmd->add_option("--out", a->out, "output folder (default SESSION/calibration)");
+  AddCommonOptions(cmd, *a);
+  cmd->add_flag("!--no-session-update", a->stage.write_session, "do not write the cameras into session.json");
+  auto* intr = cmd->add_subcommand("intrinsics", "Intrinsics from a hand-held sequence of a board layout or a chessboard");
+  intr->add_option("IMAGES", a->images, "the images")->required();
+  intr->add_option("--layout", a->layout, "board layout file (AprilTag boards)");
+  intr->add_option("--chessboard", a->chessboard, "a chessboard target instead: inner corners COLSxROWS, e.g. 9x6");
+  intr->add_option("--square-mm", a->square_mm, "chessboard square, millimetres")->capture_default_str();
+  intr->add_option("--out", a->out, "output folder")->required();
+  AddCommonOptions(intr, *a);
+  intr->callback([&action, a] { action = [a] { return RunCalibrateIntrinsics(*a); }; });
+  cmd->callback([&action, a, intr] {
+    if (intr->parsed()) return;
+    action = [a] { return RunCalibrateSession(*a); };
+  });
+}
+
+}  // namespace ngarig::app

@@ -1,0 +1,119 @@
+// ngarig export AXES.json (--can IFACE [--node N] | --jsonl FILE|-)
+// Sends the panel of an axes.json to the gripper controller as CAN frames (layout:
+// firmware_iface/gripper.dbc; protocol: docs/gripper-export.md), and/or writes it as JSON lines
+// for controllers that take files.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+#include "axes_records.h"
+#include "command.h"
+#include "ngarig/app/cli.h"
+#include "ngarig/firmware_iface/clock.h"
+#include "ngarig/firmware_iface/gripper_export.h"
+#include "ngarig/firmware_iface/socketcan_bus.h"
+
+namespace ngarig::app {
+namespace {
+
+struct ExportArgs {
+  std::string axes, can, jsonl, frame = "robot";
+  int node = 1;
+  int max_axes = 0;
+  int retransmit_ms = 50;
+  int max_tries = 20;
+  double timeout_s = 10;
+};
+
+void WriteJsonLines(const std::string& path, const std::string& text) {
+  if (path == "-") {
+    std::cout << text << std::flush;
+    return;
+  }
+  const std::filesystem::path p = path;
+  if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
+  std::ofstream f(p, std::ios::binary);
+  if (!f) throw std::runtime_error("cannot write " + path + ": check the folder exists and is writable");
+  f << text;
+  if (!f) throw std::runtime_error("writing " + path + " failed (disk full?)");
+}
+
+int RunExport(const ExportArgs& a) {
+  if (a.can.empty() && a.jsonl.empty())
+    throw std::invalid_argument("ngarig export: give --can IFACE (send to the gripper controller) and/or --jsonl FILE|-");
+  AxesRecordOptions ro;
+  ro.frame = a.frame == "table" ? fw::PanelFrame::kTable : fw::PanelFrame::kRobot;
+  ro.max_axes = a.max_axes;
+  const fw::GripperPanel panel = ReadAxesJson(a.axes, ro);
+  fw::CheckPanel(panel);  // out-of-range values: exit 2, before anything is sent or written
+
+  fw::GripperExportOptions o;
+  o.node = a.node;
+  o.retransmit_timeout = std::chrono::milliseconds(a.retransmit_ms);
+  o.max_tries = a.max_tries;
+  o.timeout = std::chrono::milliseconds(static_cast<int64_t>(a.timeout_s * 1000));
+  o.Check();
+
+  // With the panel on stdout, the summary goes to the log (stderr) so stdout stays JSON lines.
+  const bool quiet_stdout = a.jsonl == "-";
+  if (!a.jsonl.empty()) {
+    WriteJsonLines(a.jsonl, fw::PanelToJsonLines(panel));
+    if (!quiet_stdout) std::cout << "wrote " << panel.axes.size() << " axes to " << a.jsonl << "\n";
+  }
+  if (a.can.empty()) return kExitOk;
+
+  fw::SocketCanOptions so;
+  so.interface = a.can;
+  fw::SocketCanBus bus(so);  // CanInitError (exit 3) without the interface or CAN support
+  bus.SetFilters({fw::CanFilter{fw::gripper::CanId(fw::gripper::Msg::kPanelAck, a.node), fw::CanFrame::kMaxStandardId,
+                                false}});
+  fw::SteadyClock clock;
+  const auto t0 = std::chrono::steady_clock::now();
+  const fw::GripperExportStats s = fw::ExportPanel(bus, clock, panel, o);
+  const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const std::string line = fmt::format(
+      "exported {} axes ({} frame) to gripper node {} on {}: {} frames ({} retransmitted), {} acks, {} attempt(s), "
+      "{:.1f} ms",
+      panel.axes.size(), fw::ToString(panel.frame), a.node, bus.Name(), s.frames_sent, s.retransmissions,
+      s.acks_received, s.attempts, wall_ms);
+  if (quiet_stdout)
+    spdlog::info("{}", line);
+  else
+    std::cout << line << "\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterExportCommand(CLI::App& app, CommandAction& action) {
+  auto args = std::make_shared<ExportArgs>();
+  auto* cmd = app.add_subcommand(
+      "export", "Send axes.json to the gripper controller over CAN (firmware_iface/gripper.dbc) or as JSON lines");
+  cmd->add_option("axes", args->axes, "axes.json written by `ngarig plan`")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--can", args->can, "CAN interface of the gripper controller (e.g. can0, vcan0)");
+  cmd->add_option("--node", args->node, "gripper controller node")->check(CLI::Range(1, 8))->capture_default_str();
+  cmd->add_option("--jsonl", args->jsonl, "also write the panel as JSON lines to FILE, or - for stdout");
+  cmd->add_option("--frame", args->frame, "grasp frame to send: robot (through robot_from_table) or table")
+      ->check(CLI::IsMember({"robot", "table"}))
+      ->capture_default_str();
+  cmd->add_option("--max-axes", args->max_axes, "send at most this many axes, best ranks first (0 = all)")
+      ->check(CLI::Range(0, 100))
+      ->capture_default_str();
+  cmd->add_option("--retransmit-ms", args->retransmit_ms, "resend an unacknowledged frame after this long, ms")
+      ->check(CLI::Range(1, 10000))
+      ->capture_default_str();
+  cmd->add_option("--max-tries", args->max_tries, "sends of one frame before giving up (exit 3)")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  cmd->add_option("--timeout-s", args->timeout_s, "give up on the whole transfer after this long, s (exit 3)")
+      ->check(CLI::Range(0.001, 600.0))
+      ->capture_default_str();
+  cmd->callback([&action, args] { action = [args] { return RunExport(*args); }; });
+}
+
+}  // namespace ngarig::app

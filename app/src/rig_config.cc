@@ -1,0 +1,352 @@
+#include "ngarig/app/rig_config.h"
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/scan_config.h"
+#include "ngarig/planner/nga_options.h"
+#include "ngarig/planner/reconstruction_options.h"
+
+namespace ngarig::app {
+namespace {
+
+using acq::InputError;
+
+std::string Where(const std::string& source, const std::string& section, const std::string& key) {
+  return fmt::format("{}: {}.{}", source, section, key);
+}
+
+template <class T>
+T As(const YAML::Node& n, const std::string& where, const char* type) {
+  if (!n.IsScalar()) throw InputError(fmt::format("{}: expected {}", where, type));
+  try {
+    return n.as<T>();
+  } catch (const YAML::Exception&) {
+    throw InputError(fmt::format("{}: expected {}, got '{}'", where, type, n.Scalar()));
+  }
+}
+
+std::string Number(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+
+using Handler = std::function<void(const YAML::Node&, const std::string& where)>;
+using OtherHandler = std::function<void(const std::pair<YAML::Node, YAML::Node>& key_value, const std::string& where)>;
+
+void Section(const YAML::Node& root, const char* name, const std::string& source,
+             const std::map<std::string, Handler>& keys, const OtherHandler& other = {}) {
+  const YAML::Node s = root[name];
+  if (!s || s.IsNull()) return;
+  if (!s.IsMap()) throw InputError(fmt::format("{}: {}: expected a mapping of keys", source, name));
+  for (const auto& kv : s) {
+    const std::string key = kv.first.as<std::string>();
+    const std::string where = Where(source, name, key);
+    if (auto it = keys.find(key); it != keys.end()) {
+      it->second(kv.second, where);
+    } else if (other) {
+      other(kv, where);
+    } else {
+      std::string known;
+      for (const auto& [k, f] : keys) known += (known.empty() ? "" : ", ") + k;
+      throw InputError(fmt::format("{}: unknown key (known: {})", where, known));
+    }
+  }
+}
+
+void ParseReconstruction(const YAML::Node& root, const std::string& source, RigConfig& c) {
+  planner::ReconstructionOptions o;
+  auto& args = c.reconstruct_args;
+  auto number = [&](const char* flag, double& field) -> Handler {
+    return [&, flag](const YAML::Node& n, const std::string& w) {
+      field = As<double>(n, w, "a number");
+      args.insert(args.end(), {flag, Number(field)});
+    };
+  };
+  auto integer = [&](const char* flag, int& field) -> Handler {
+    return [&, flag](const YAML::Node& n, const std::string& w) {
+      field = As<int>(n, w, "an integer");
+      args.insert(args.end(), {flag, std::to_string(field)});
+    };
+  };
+  auto flag = [&](const char* name, std::function<void(bool)> set) -> Handler {
+    return [&args, name, set](const YAML::Node& n, const std::string& w) {
+      const bool on = As<bool>(n, w, "true or false");
+      set(on);
+      if (on) args.emplace_back(name);
+    };
+  };
+  auto name = [&](const char* flagname, std::function<void(const std::string&)> set) -> Handler {
+    return [&args, flagname, set](const YAML::Node& n, const std::string& w) {
+      const std::string v = As<std::string>(n, w, "a name");
+      try {
+        set(v);
+      } catch (const std::invalid_argument& e) {
+        throw InputError(fmt::format("{}: {}", w, e.what()));
+      }
+      args.insert(args.end(), {flagname, v});
+    };
+  };
+  Section(root, "reconstruction", source,
+          {{"voxel_mm", number("--voxel-mm", o.voxel_mm)},
+           {"threshold", number("--threshold", o.threshold)},
+           {"adaptive", flag("--adaptive", [&](bool b) { o.adaptive_threshold = b; })},
+           {"adaptive_gain", number("--adaptive-gain", o.adaptive_gain)},
+           {"measure", name("--measure", [&](const std::string& v) { o.measure = planner::ConsistencyMeasureFromName(v); })},
+           {"min_support", number("--min-support", o.min_support)},
+           {"hull_only", flag("--hull-only", [&](bool b) { o.colouring = !b; })},
+           {"raw_shading", flag("--raw-shading", [&](bool b) { o.normalise_shading = !b; })},
+           {"surface", name("--surface", [&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
+           {"silhouette",
+            name("--silhouette", [&](const std::string& v) { o.silhouette.method = planner::SilhouetteMethodFromName(v); })},
+           {"coarse_levels", integer("--coarse-levels", o.coarse_levels)},
+           {"min_views", integer("--min-views", o.min_views)},
+           {"threads", integer("--threads", o.threads)}});
+  try {
+    o.Check();
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: reconstruction: {}", source, e.what()));
+  }
+}
+
+void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) {
+  planner::NgaOptions o;
+  auto& args = c.plan_args;
+  Section(
+      root, "plan", source,
+      {{"max_opening_mm",
+        [&](const YAML::Node& n, const std::string& w) {
+          const double v = As<double>(n, w, "a number (mm)");
+          if (!(v >= 1 && v <= 2000)) throw InputError(fmt::format("{}: {} is outside [1, 2000] mm", w, v));
+          o.max_opening_m = v / 1000;
+          args.insert(args.end(), {"--max-opening-mm", Number(v)});
+        }},
+       {"friction",
+        [&](const YAML::Node& n, const std::string& w) {
+          const double v = As<double>(n, w, "a number");
+          if (!(v >= 0.01 && v <= 2)) throw InputError(fmt::format("{}: {} is outside [0.01, 2]", w, v));
+          o.friction = v;
+          args.insert(args.end(), {"--friction", Number(v)});
+        }},
+       {"axes",
+        [&](const YAML::Node& n, const std::string& w) {
+          const int v = As<int>(n, w, "an integer");
+          if (v < 1 || v > 100) throw InputError(fmt::format("{}: {} is outside [1, 100]", w, v));
+          o.axes = v;
+          args.insert(args.end(), {"--axes", std::to_string(v)});
+        }},
+       {"robot_from_table",
+        [&](const YAML::Node& n, const std::string& w) {
+          if (!n.IsMap() || !n["R"] || !n["t"] || !n["R"].IsSequence() || !n["t"].IsSequence() ||
+              n["R"].size() != 9 || n["t"].size() != 3 || n.size() != 2)
+            throw InputError(fmt::format("{}: expected {{R: [9 numbers, row-major], t: [3 numbers, metres]}}", w));
+          nlohmann::json j;
+          Eigen::Matrix3d R;
+          for (int k = 0; k < 9; ++k) {
+            const double v = As<double>(n["R"][k], fmt::format("{}.R[{}]", w, k), "a number");
+            j["R"].push_back(v);
+            R(k / 3, k % 3) = v;
+          }
+          for (int k = 0; k < 3; ++k) j["t"].push_back(As<double>(n["t"][k], fmt::format("{}.t[{}]", w, k), "a number (m)"));
+          if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0)
+            throw InputError(fmt::format("{}.R is not a rotation (orthonormal, determinant +1)", w));
+          c.robot_from_table_json = j.dump();
+        }}},
+      // Any other key: an NgaOptions field by name (docs/nga.md), SI units.
+      [&](const std::pair<YAML::Node, YAML::Node>& kv, const std::string& w) {
+        const std::string key = kv.first.as<std::string>();
+        const double v = As<double>(kv.second, w, "a number");
+        try {
+          planner::SetNgaOption(o, key, v);
+        } catch (const std::invalid_argument& e) {
+          throw InputError(fmt::format("{}: {}", w, e.what()));
+        }
+        args.insert(args.end(), {"--option", key + "=" + Number(v)});
+      });
+  try {
+    o.Check();
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: plan: {}", source, e.what()));
+  }
+}
+
+Handler String(std::string& field) {
+  return [&field](const YAML::Node& n, const std::string& w) { field = As<std::string>(n, w, "a string"); };
+}
+Handler Node(int& field) {
+  return [&field](const YAML::Node& n, const std::string& w) {
+    field = As<int>(n, w, "an integer");
+    if (field < 0 || field > 8)
+      throw InputError(fmt::format("{}: node {} is outside 0..8 (the gripper id block's nodes 1..8; 0: the default)", w, field));
+  };
+}
+
+}  // namespace
+
+RigConfig ParseRigConfig(const std::string& text, const std::string& source) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(fmt::format("{}: not valid YAML: {}", source, e.what()));
+  }
+  RigConfig c;
+  c.source = source;
+  if (!root || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  if (!root.IsMap()) throw InputError(fmt::format("{}: expected a mapping of sections", source));
+  static const std::set<std::string> kSections = {"scan",        "checks",         "camera", "drive",  "rig",
+                                                  "calibration", "reconstruction", "plan",   "export", "serve"};
+  YAML::Node scan_part(YAML::NodeType::Map);
+  for (const auto& kv : root) {
+    const std::string s = kv.first.as<std::string>();
+    if (!kSections.count(s)) {
+      std::string known;
+      for (const auto& k : kSections) known += (known.empty() ? "" : ", ") + k;
+      throw InputError(fmt::format("{}: {}: unknown section (known: {})", source, s, known));
+    }
+    if (s == "scan" || s == "checks" || s == "camera" || s == "drive") scan_part[s] = kv.second;
+  }
+  c.background_pass_given = scan_part["scan"] && scan_part["scan"].IsMap() && scan_part["scan"]["background_pass"];
+  c.scan_yaml = YAML::Dump(scan_part);
+  (void)acq::ParseScanConfig(c.scan_yaml, source);  // checks the scan's sections (throws InputError)
+
+  Section(root, "rig", source,
+          {{"can_interface", String(c.can_interface)},
+           {"camera_device", String(c.camera_device)},
+           {"sim_rig", String(c.sim_rig)}});
+  Section(root, "calibration", source, {{"layout", String(c.layout)}});
+  ParseReconstruction(root, source, c);
+  ParsePlan(root, source, c);
+  Section(root, "export", source,
+          {{"target",
+            [&](const YAML::Node& n, const std::string& w) {
+              c.export_target = As<std::string>(n, w, "none, jsonl or can");
+              if (c.export_target != "none" && c.export_target != "jsonl" && c.export_target != "can")
+                throw InputError(fmt::format("{}: '{}' is not one of none, jsonl, can", w, c.export_target));
+            }},
+           {"interface", String(c.export_interface)},
+           {"node", Node(c.export_node)},
+           {"file", String(c.export_file)}});
+  if (c.export_file.empty() || std::filesystem::path(c.export_file).is_absolute() ||
+      c.export_file.find("..") != std::string::npos)
+    throw InputError(fmt::format("{}: export.file must be a relative path inside the session folder", source));
+  Section(root, "serve", source, {{"interface", String(c.serve_interface)}, {"node", Node(c.serve_node)}});
+  return c;
+}
+
+RigConfig LoadRigConfig(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("cannot read the rig configuration {}", path.string()));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ParseRigConfig(ss.str(), path.string());
+}
+
+std::string DefaultRigConfigYaml() {
+  return R"(# ngarig rig configuration (`ngarig config init > rig.yaml`; docs/rig-config.md).
+# Every key is optional: a missing one takes the default shown. Unknown keys and out-of-range
+# values are rejected, naming the key, before any motor moves. Units are in the key names.
+
+rig:
+  can_interface: can0        # the turntable drive's SocketCAN interface (--can overrides)
+  camera_device: /dev/video0 # V4L2 device (--camera overrides)
+  sim_rig: ""                # `--sim` only: a simulated rig file (docs/sim-rig.md); "" = the built-in rig
+
+drive:                       # the CiA 402 drive of the turntable (docs/drive.md)
+  node_id: 1
+  motor_counts_per_rev: 4096 # encoder counts per motor revolution
+  gear_ratio: 50             # motor revolutions per turntable revolution
+  profile_velocity_deg_s: 90 # turntable degrees per second
+  profile_acceleration_deg_s2: 180
+  profile_deceleration_deg_s2: 180
+  position_window_deg: 0.01  # "target reached" = within this for window_time_ms (0x6067/0x6068)
+  window_time_ms: 10
+  settle_timeout_ms: 10000
+  homing_method: 37          # CiA 402 homing method (37/35: the current position is home)
+  homing_timeout_ms: 30000
+  heartbeat_period_ms: 100   # written to the drive's 0x1017
+  heartbeat_consumer_factor: 1.5
+  sdo_timeout_ms: 300
+  boot_timeout_ms: 5000
+  use_pdo: true              # false: SDO only, for drives whose PDOs cannot be remapped
+
+scan:                        # the scan (docs/acquisition.md)
+  steps: 20                  # views
+  step_deg: 18
+  extra_settle_ms: 200       # after "target reached"
+  flush_frames: 4            # stale camera frames dropped after each move
+  capture_retries: 3
+  background_pass: false     # scan the empty turntable first (for silhouettes)
+  move_timeout_s: 30
+  homing: home               # home | current (take the current position as 0)
+  return_to_zero: true
+  position_tolerance_deg: 0.5
+  poll_interval_ms: 20
+
+checks:                      # frame checks before a frame is accepted
+  enabled: true
+  black_mean_max: 8
+  black_p99_max: 24
+  saturated_level: 250
+  saturated_fraction_max: 0.5
+  frozen: true
+  blur_ratio_min: 0.3        # variance of the Laplacian against the session's median
+  blur_min_history: 3
+
+camera:                      # the webcam (V4L2)
+  width_px: 1280
+  height_px: 720
+  fourcc: MJPG               # MJPG | YUYV
+  exposure: 150              # device units; locked where the device allows
+  gain: 0
+  white_balance_k: 4600
+  buffer_size: 1
+  require_locked: false      # true: a setting that does not stick is an error, not a warning
+
+calibration:
+  layout: ""                 # board layout file (docs/calibration.md); "" = the session's own
+
+reconstruction:              # docs/reconstruction.md
+  voxel_mm: 2                # finest voxel edge
+  threshold: 15              # colour consistency, eq. (4): dR + dG + dB in 8-bit levels
+  adaptive: false            # adaptive threshold (the footprint's own texture raises it)
+  surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
+  silhouette: auto           # auto | background | colour-model | dark | given
+
+plan:                        # the Natural Grasping Axis planner (docs/nga.md); SI units unless named
+  max_opening_mm: 250        # the gripper's maximum opening d_max
+  friction: 0.5              # Coulomb friction mu of the finger pads
+  axes: 6                    # size of the ranked panel
+  finger_width_m: 0.02       # hand model: box fingers (width along the axis)
+  finger_thickness_m: 0.01
+  finger_length_m: 0.05
+  parallelism_deg: 15        # mega-surfaces: max normal deviation
+  pad_area_m2: 0.0004        # mega-surfaces: one finger pad (20 mm x 20 mm)
+  robot_from_table:          # x_robot = R x_table + t (metres)
+    R: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+    t: [0, 0, 0]
+
+export:                      # where the axes go (docs/gripper-export.md)
+  target: jsonl              # none | jsonl (a file in the session) | can (the gripper controller)
+  interface: ""              # can: the gripper controller's bus; "" = rig.can_interface
+  node: 0                    # can: the controller's node; 0 = the protocol's default
+  file: axes.jsonl           # jsonl: JSON lines, one axis per line, in the session folder
+
+serve:                       # appliance mode (`ngarig serve`)
+  interface: ""              # the panel button's bus; "" = rig.can_interface
+  node: 0                    # 0 = the protocol's default
+)";
+}
+
+}  // namespace ngarig::app

@@ -1,0 +1,271 @@
+// AprilTag (apriltag 3.3, RAII) and chessboard detection in OpenCV's pixel convention.
+#include "ngarig/calib/detect.h"
+
+#include <apriltag/apriltag.h>
+#include <apriltag/tag16h5.h>
+#include <apriltag/tag25h9.h>
+#include <apriltag/tag36h10.h>
+#include <apriltag/tag36h11.h>
+#include <apriltag/tagCircle21h7.h>
+#include <apriltag/tagCircle49h12.h>
+#include <apriltag/tagCustom48h12.h>
+#include <apriltag/tagStandard41h12.h>
+#include <apriltag/tagStandard52h13.h>
+#include <spdlog/spdlog.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+#include <stdexcept>
+
+namespace ngarig::calib {
+
+void DetectorOptions::Check() const {
+  auto bad = [](const std::string& f, const std::string& range) {
+    throw InputError("DetectorOptions." + f + " must be " + range);
+  };
+  if (!(decimation >= 1 && decimation <= 8)) bad("decimation", "in 1..8");
+  if (!(sigma_px >= 0 && sigma_px <= 5)) bad("sigma_px", "in 0..5 px");
+  if (threads < 1 || threads > 64) bad("threads", "in 1..64");
+  if (!(decode_sharpening >= 0 && decode_sharpening <= 1)) bad("decode_sharpening", "in 0..1");
+  if (max_hamming < 0 || max_hamming > 2) bad("max_hamming", "in 0..2");
+  if (subpix_window_px < 1 || subpix_window_px > 10) bad("subpix_window_px", "in 1..10");
+}
+
+void ChessboardTarget::Check() const {
+  if (cols < 2 || cols > 100 || rows < 2 || rows > 100)
+    throw InputError("ChessboardTarget: cols and rows (inner corners) must be in 2..100");
+  if (!(square_m > 0 && square_m < 10)) throw InputError("ChessboardTarget.square_m must be in (0, 10) m");
+}
+
+namespace {
+
+struct FamilyFns {
+  apriltag_family_t* (*create)();
+  void (*destroy)(apriltag_family_t*);
+};
+
+FamilyFns Fns(TagFamily f) {
+  switch (f) {
+    case TagFamily::kTag36h11: return {tag36h11_create, tag36h11_destroy};
+    case TagFamily::kTag36h10: return {tag36h10_create, tag36h10_destroy};
+    case TagFamily::kTag25h9: return {tag25h9_create, tag25h9_destroy};
+    case TagFamily::kTag16h5: return {tag16h5_create, tag16h5_destroy};
+    case TagFamily::kTagStandard41h12: return {tagStandard41h12_create, tagStandard41h12_destroy};
+    case TagFamily::kTagStandard52h13: return {tagStandard52h13_create, tagStandard52h13_destroy};
+    case TagFamily::kTagCircle21h7: return {tagCircle21h7_create, tagCircle21h7_destroy};
+    case TagFamily::kTagCircle49h12: return {tagCircle49h12_create, tagCircle49h12_destroy};
+    case TagFamily::kTagCustom48h12: return {tagCustom48h12_create, tagCustom48h12_destroy};
+  }
+  throw InputError("unknown tag family");
+}
+
+cv::Mat ToGray(const cv::Mat& image) {
+  if (image.empty()) throw InputError("tag detection: the image is empty");
+  if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3))
+    throw InputError("tag detection: the image must be 8-bit with 1 or 3 channels (got type " +
+                     std::to_string(image.type()) + ")");
+  cv::Mat g;
+  if (image.channels() == 3)
+    cv::cvtColor(image, g, cv::COLOR_BGR2GRAY);
+  else
+    g = image;
+  return g;
+}
+
+const cv::Mat& SrgbToLinearLut() {
+  static const cv::Mat lut = [] {
+    cv::Mat l(1, 256, CV_8U);
+    for (int i = 0; i < 256; ++i) {
+      const double v = i / 255.0;
+      const double lin = v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4);
+      l.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(255.0 * lin + 0.5);
+    }
+    return l;
+  }();
+  return lut;
+}
+
+}  // namespace
+
+struct TagDetector::Impl {
+  FamilyFns fns{};
+  apriltag_family_t* family = nullptr;
+  apriltag_detector_t* td = nullptr;
+  ~Impl() {
+    if (td) apriltag_detector_destroy(td);
+    if (family) fns.destroy(family);
+  }
+};
+
+TagDetector::TagDetector(const DetectorOptions& options) : impl_(std::make_unique<Impl>()), options_(options) {
+  options_.Check();
+  impl_->fns = Fns(options_.family);
+  errno = 0;
+  impl_->family = impl_->fns.create();
+  if (!impl_->family) throw std::runtime_error("apriltag: could not create the tag family " + FamilyInfo(options_.family).name);
+  impl_->td = apriltag_detector_create();
+  if (!impl_->td) throw std::runtime_error("apriltag: apriltag_detector_create failed");
+  errno = 0;
+  apriltag_detector_add_family_bits(impl_->td, impl_->family, options_.max_hamming);
+  if (errno != 0)  // apriltag sets ENOMEM when the decode table cannot be allocated
+    throw std::runtime_error("apriltag: adding family " + FamilyInfo(options_.family).name + " with max_hamming " +
+                             std::to_string(options_.max_hamming) + " failed: " + std::strerror(errno) +
+                             " (lower DetectorOptions.max_hamming)");
+  if (zarray_size(impl_->td->tag_families) != 1)
+    throw std::runtime_error("apriltag: the family was not added (lower DetectorOptions.max_hamming)");
+  impl_->td->quad_decimate = static_cast<float>(options_.decimation);
+  impl_->td->quad_sigma = static_cast<float>(options_.sigma_px);
+  impl_->td->nthreads = options_.threads;
+  impl_->td->refine_edges = options_.refine_edges;
+  impl_->td->decode_sharpening = options_.decode_sharpening;
+}
+
+TagDetector::~TagDetector() = default;
+
+Eigen::Vector2d TagDetector::ConventionOffset(double decimation) {
+  // apriltag 3.3 puts pixel (0, 0)'s centre at (0.5, 0.5) at quad_decimate 1 (measured: +0.50 +- 0.01 px on
+  // the sim). With decimation it scales the quad found on the decimated image as (p - 0.5) * d + 0.5 for
+  // d != 1.5 and p * d for d == 1.5; the decoded quad is then refined on the full image (refine_edges) which
+  // pulls the corners back to within ~0.05 px of the d = 1 convention (tests/calib/detect_test.cc measures
+  // each). The fixed -0.5 holds at d = 1, 2 and 3 within the test's tolerance.
+  (void)decimation;
+  return Eigen::Vector2d(-0.5, -0.5);
+}
+
+std::vector<TagDetection> TagDetector::DetectRaw(const cv::Mat& gray_in) const {
+  const cv::Mat& gray = gray_in;  // image_u8_t carries the stride
+  if (gray.empty() || gray.type() != CV_8UC1) throw InputError("apriltag: DetectRaw needs an 8-bit grey image");
+  image_u8_t im{gray.cols, gray.rows, static_cast<int32_t>(gray.step), gray.data};
+  errno = 0;
+  zarray_t* dets = apriltag_detector_detect(impl_->td, &im);
+  const int err = errno;
+  if (!dets) throw std::runtime_error("apriltag: apriltag_detector_detect returned nothing");
+  std::vector<TagDetection> out;
+  for (int i = 0; i < zarray_size(dets); ++i) {
+    apriltag_detection_t* d = nullptr;
+    zarray_get(dets, i, &d);
+    TagDetection t;
+    t.id = d->id;
+    t.hamming = d->hamming;
+    t.decision_margin = d->decision_margin;
+    for (int k = 0; k < 4; ++k) t.corners_px[k] = Eigen::Vector2d(d->p[k][0], d->p[k][1]);
+    out.push_back(t);
+  }
+  apriltag_detections_destroy(dets);
+  // apriltag 3.3 sets errno (e.g. EAGAIN when the worker pool could not start, ENOMEM) and may return
+  // an empty list; say so instead of returning "no tags".
+  if (err != 0 && err != ENOENT && out.empty())
+    throw std::runtime_error(std::string("apriltag: detection failed: ") + std::strerror(err) +
+                             " (check DetectorOptions.threads and the memory available)");
+  return out;
+}
+
+std::vector<TagDetection> TagDetector::Detect(const cv::Mat& image) const {
+  cv::Mat gray = ToGray(image);
+  if (options_.linearise_srgb) {
+    cv::Mat lin;
+    cv::LUT(gray, SrgbToLinearLut(), lin);
+    gray = lin;
+  }
+  if (!gray.isContinuous()) gray = gray.clone();
+  std::vector<TagDetection> tags = DetectRaw(gray);
+  const Eigen::Vector2d off = ConventionOffset(options_.decimation);
+  for (auto& t : tags)
+    for (auto& c : t.corners_px) c += off;
+  if (options_.subpix && !tags.empty()) {
+    std::vector<cv::Point2f> pts;
+    for (const auto& t : tags)
+      for (const auto& c : t.corners_px) pts.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
+    const int w = options_.subpix_window_px;
+    cv::cornerSubPix(gray, pts, cv::Size(w, w), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 40, 0.001));
+    std::size_t i = 0;
+    for (auto& t : tags)
+      for (auto& c : t.corners_px) {
+        const Eigen::Vector2d p(pts[i].x, pts[i].y);
+        ++i;
+        if ((p - c).norm() < w) c = p;  // a corner that ran away keeps apriltag's position
+      }
+  }
+  return tags;
+}
+
+FrameTags FilterForLayout(const std::vector<TagDetection>& found, const BoardLayout& layout, int width_px,
+                          int height_px, double border_px) {
+  FrameTags out;
+  std::map<int, int> count;
+  for (const auto& t : found) ++count[t.id];
+  std::set<int> known;
+  for (const auto& t : layout.AllTags()) known.insert(t.id);
+  for (const auto& t : found) {
+    if (!known.count(t.id)) {
+      out.warnings.push_back("tag " + std::to_string(t.id) + " is on no board of the layout: dropped");
+      continue;
+    }
+    if (count[t.id] > 1) {
+      out.warnings.push_back("tag " + std::to_string(t.id) + " seen " + std::to_string(count[t.id]) +
+                             " times in one frame: all dropped");
+      count[t.id] = -1000;  // warn once
+      continue;
+    }
+    if (count[t.id] < 0) continue;
+    bool near = false;
+    for (const auto& c : t.corners_px)
+      near |= c.x() < border_px - 0.5 || c.y() < border_px - 0.5 || c.x() > width_px - 0.5 - border_px ||
+              c.y() > height_px - 0.5 - border_px;
+    if (near) {
+      out.warnings.push_back(fmt::format("tag {} has a corner within {} px of the image border: dropped", t.id, border_px));
+      continue;
+    }
+    out.tags.push_back(t);
+  }
+  return out;
+}
+
+std::vector<Correspondence> TagCorrespondences(const FrameTags& frame, const BoardLayout& layout, bool in_board_frame) {
+  std::map<int, LayoutTag> by_id;
+  for (const auto& t : layout.AllTags()) by_id[t.id] = t;
+  std::vector<Correspondence> out;
+  for (const auto& d : frame.tags) {
+    const auto it = by_id.find(d.id);
+    if (it == by_id.end()) continue;
+    for (int k = 0; k < 4; ++k) {
+      Correspondence c;
+      c.point_m = in_board_frame ? it->second.tag.corners[k] : it->second.corners_table[k];
+      c.pixel = d.corners_px[k];
+      c.board = it->second.board;
+      c.tag = d.id;
+      out.push_back(c);
+    }
+  }
+  return out;
+}
+
+std::optional<std::vector<Correspondence>> DetectChessboard(const cv::Mat& image, const ChessboardTarget& target) {
+  target.Check();
+  const cv::Mat gray = ToGray(image);
+  std::vector<cv::Point2f> pts;
+  const cv::Size size(target.cols, target.rows);
+  if (!cv::findChessboardCorners(gray, size, pts,
+                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK))
+    return std::nullopt;
+  cv::cornerSubPix(gray, pts, cv::Size(11, 11), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.0001));
+  std::vector<Correspondence> out;
+  for (int r = 0; r < target.rows; ++r)
+    for (int c = 0; c < target.cols; ++c) {
+      Correspondence k;
+      k.point_m = Eigen::Vector3d(c * target.square_m, r * target.square_m, 0);
+      const auto& p = pts[static_cast<std::size_t>(r * target.cols + c)];
+      k.pixel = Eigen::Vector2d(p.x, p.y);  // OpenCV's own convention: nothing to convert
+      out.push_back(k);
+    }
+  return out;
+}
+
+}  // namespace ngarig::calib
