@@ -219,6 +219,16 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
     rec.exit_code = RunCli(args);
     rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     rec.status = rec.exit_code == kExitOk ? "ok" : "failed";
+    if (stage == "scan" && fs::is_directory(dir)) {
+      // Keep the scan's effective configuration in the session, so the recorded command re-runs.
+      std::error_code ec;
+      const fs::path kept = dir / "scan-config.yaml";
+      fs::copy_file(scan_cfg.path(), kept, fs::copy_options::overwrite_existing, ec);
+      if (!ec) {
+        const std::string tmp = scan_cfg.path().string();
+        if (auto at = rec.command.find(tmp); at != std::string::npos) rec.command.replace(at, tmp.size(), kept.string());
+      }
+    }
     std::cout << fmt::format("[{}/{}] {} {} in {:.2f} s\n", k, stages.size(), stage,
                              rec.exit_code == kExitOk ? "done" : fmt::format("FAILED (exit {})", rec.exit_code),
                              rec.seconds)

@@ -229,7 +229,9 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
   if (auto c = ReadJson(dir / "calibration" / "calibration.json")) {
     h << "<table>";
     for (const char* key : {"rms_px", "reprojection_rms_px", "views_used", "views_excluded", "axis_direction"})
-      if (c->contains(key)) h << "<tr><th class=\"l\">" << key << "</th><td>" << Escape((*c)[key].dump()) << "</td></tr>";
+      if (c->contains(key))
+        h << "<tr><th class=\"l\">" << key << "</th><td>"
+          << ((*c)[key].is_number() ? Num((*c)[key], 3) : Escape((*c)[key].dump())) << "</td></tr>";
     h << "</table>";
   } else {
     h << "<p>no calibration in this session</p>";

@@ -112,7 +112,7 @@ TEST_F(ScanVcan, ADriveFaultMidScanExitsThreeAndResumeOnARebootedDriveCompletes)
   const fs::path out = dir_ / "s";
   {
     sim::SimDriveFaults faults;
-    faults.fault_at_position_counts = 35840;  // 63 deg: during the move to view 4 (72 deg)
+    faults.fault_at_position_counts = 35840;  // 63 deg: during the move to view 4 (72 deg); views 0-3 are kept
     faults.fault_error_code = 0x2310;         // continuous over-current
     DriveProcess drive(dir_.path(), faults);
     auto args = ScanArgs();
@@ -122,7 +122,7 @@ TEST_F(ScanVcan, ADriveFaultMidScanExitsThreeAndResumeOnARebootedDriveCompletes)
   const acq::Session broken = acq::LoadSession(out);
   EXPECT_EQ(broken.status, acq::SessionStatus::kIncomplete);
   EXPECT_NE(broken.incomplete_reason.find("0x2310"), std::string::npos) << broken.incomplete_reason;
-  EXPECT_EQ(broken.GoodViews(acq::Pass::kObject), 3);
+  EXPECT_EQ(broken.GoodViews(acq::Pass::kObject), 4);  // views 0, 18, 36 and 54 deg
   // A fresh drive process has lost its position: the resume re-homes and finishes the scan.
   DriveProcess drive(dir_.path(), {});
   auto args = ScanArgs();
