@@ -16,13 +16,14 @@ ngarig_module(ngarig_acquisition
     ngarig_firmware_iface
     ngarig_calib
     opencv_core
+    yaml-cpp  # ngarig/acquisition/yaml_config.h exposes it (and fmt)
+    fmt::fmt
   PRIVATE_LINKS
     spdlog::spdlog
     nlohmann_json::nlohmann_json
     opencv_imgproc
     opencv_imgcodecs
-    opencv_videoio
-    yaml-cpp)
+    opencv_videoio)
 
 # Google Benchmark programs (scan wall time on the simulated rig).
 if(NGARIG_BUILD_BENCHMARKS)

@@ -9,41 +9,15 @@
 #include <sstream>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/yaml_config.h"
 
 namespace ngarig::acq {
 
 namespace {
 
-using Setter = std::function<void(const YAML::Node&)>;
 
-template <class T>
-T As(const YAML::Node& n, const std::string& where, const char* type) {
-  if (!n.IsScalar()) throw InputError(fmt::format("{}: expected {}", where, type));
-  try {
-    return n.as<T>();
-  } catch (const YAML::Exception&) {
-    throw InputError(fmt::format("{}: expected {}, got '{}'", where, type, n.Scalar()));
-  }
-}
-
-// Applies `section` of the file with one setter per allowed key.
-void Section(const YAML::Node& root, const char* name, const std::string& source,
-             const std::map<std::string, std::function<void(const YAML::Node&, const std::string&)>>& keys) {
-  const YAML::Node s = root[name];
-  if (!s || s.IsNull()) return;
-  if (!s.IsMap()) throw InputError(fmt::format("{}: {}: expected a mapping of keys", source, name));
-  for (const auto& kv : s) {
-    const std::string key = kv.first.as<std::string>();
-    const std::string where = fmt::format("{}: {}.{}", source, name, key);
-    auto it = keys.find(key);
-    if (it == keys.end()) {
-      std::string known;
-      for (const auto& [k, f] : keys) known += (known.empty() ? "" : ", ") + k;
-      throw InputError(fmt::format("{}: unknown key (known: {})", where, known));
-    }
-    it->second(kv.second, where);
-  }
-}
+using yaml::As;
+using yaml::Section;
 
 #define NG_INT(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<int>(n, w, "an integer"); }}
 #define NG_DBL(field) {#field, [&](const YAML::Node& n, const std::string& w) { o.field = As<double>(n, w, "a number"); }}
@@ -55,12 +29,7 @@ void Section(const YAML::Node& root, const char* name, const std::string& source
 }  // namespace
 
 ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw InputError(fmt::format("{}: not valid YAML: {}", source, e.what()));
-  }
+  const YAML::Node root = yaml::Load(text, source);
   ScanConfig c;
   if (!root || root.IsNull()) return c;
   if (!root.IsMap()) throw InputError(source + ": expected a mapping with sections scan, checks, camera, drive");

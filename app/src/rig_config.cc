@@ -13,6 +13,7 @@
 
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/scan_config.h"
+#include "ngarig/acquisition/yaml_config.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_options.h"
 
@@ -21,48 +22,15 @@ namespace {
 
 using acq::InputError;
 
-std::string Where(const std::string& source, const std::string& section, const std::string& key) {
-  return fmt::format("{}: {}.{}", source, section, key);
-}
-
-template <class T>
-T As(const YAML::Node& n, const std::string& where, const char* type) {
-  if (!n.IsScalar()) throw InputError(fmt::format("{}: expected {}", where, type));
-  try {
-    return n.as<T>();
-  } catch (const YAML::Exception&) {
-    throw InputError(fmt::format("{}: expected {}, got '{}'", where, type, n.Scalar()));
-  }
-}
+using acq::yaml::As;
+using acq::yaml::Section;
+using Handler = acq::yaml::KeyHandler;
 
 std::string Number(double v) {
   std::ostringstream s;
   s.precision(17);
   s << v;
   return s.str();
-}
-
-using Handler = std::function<void(const YAML::Node&, const std::string& where)>;
-using OtherHandler = std::function<void(const std::pair<YAML::Node, YAML::Node>& key_value, const std::string& where)>;
-
-void Section(const YAML::Node& root, const char* name, const std::string& source,
-             const std::map<std::string, Handler>& keys, const OtherHandler& other = {}) {
-  const YAML::Node s = root[name];
-  if (!s || s.IsNull()) return;
-  if (!s.IsMap()) throw InputError(fmt::format("{}: {}: expected a mapping of keys", source, name));
-  for (const auto& kv : s) {
-    const std::string key = kv.first.as<std::string>();
-    const std::string where = Where(source, name, key);
-    if (auto it = keys.find(key); it != keys.end()) {
-      it->second(kv.second, where);
-    } else if (other) {
-      other(kv, where);
-    } else {
-      std::string known;
-      for (const auto& [k, f] : keys) known += (known.empty() ? "" : ", ") + k;
-      throw InputError(fmt::format("{}: unknown key (known: {})", where, known));
-    }
-  }
 }
 
 void ParseReconstruction(const YAML::Node& root, const std::string& source, RigConfig& c) {
@@ -195,12 +163,7 @@ Handler Node(int& field) {
 }  // namespace
 
 RigConfig ParseRigConfig(const std::string& text, const std::string& source) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw InputError(fmt::format("{}: not valid YAML: {}", source, e.what()));
-  }
+  YAML::Node root = acq::yaml::Load(text, source);
   RigConfig c;
   c.source = source;
   if (!root || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
