@@ -95,6 +95,59 @@ std::string ErrorOf(F f) {
   return "";
 }
 
+// Taubin smoothing (planner/mesh.h) on a sphere with radial noise: the noise drops, the radius and
+// the volume stay (no Laplacian shrinkage), the topology is untouched.
+TEST(MeshSmoothing, TaubinRemovesNoiseWithoutShrinking) {
+  const double r = 0.05;
+  TriangleMesh m = shapes::Sphere(r, 4);
+  auto rng = test::Rng(7);
+  std::normal_distribution<double> noise(0.0, 0.0008);  // 0.8 mm, a voxel staircase's order
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // (the shape rests on the table: z = r)
+  for (const auto& v : m.vertices) centre += v / static_cast<double>(m.vertices.size());
+  for (auto& v : m.vertices) v = centre + (v - centre) * (1.0 + noise(rng) / r);
+  auto radial_rms = [&](const TriangleMesh& x) {
+    double s = 0;
+    for (const auto& v : x.vertices) s += ((v - centre).norm() - r) * ((v - centre).norm() - r);
+    return std::sqrt(s / static_cast<double>(x.vertices.size()));
+  };
+  const double before = radial_rms(m);
+  const double volume = SignedVolume(m);
+  const auto topo = AnalyzeTopology(m);
+  TaubinSmooth(m, 20);
+  EXPECT_LT(radial_rms(m), 0.35 * before) << "before " << before << " after " << radial_rms(m);
+  EXPECT_NEAR(SignedVolume(m) / volume, 1.0, 0.02);
+  const auto after = AnalyzeTopology(m);
+  EXPECT_EQ(after.faces, topo.faces);
+  EXPECT_EQ(after.genus, topo.genus);
+  EXPECT_TRUE(after.closed);
+  TriangleMesh same = shapes::Sphere(r, 4);
+  TaubinSmooth(same, 0);  // zero iterations change nothing
+  EXPECT_EQ(SignedVolume(same), SignedVolume(shapes::Sphere(r, 4)));
+  EXPECT_THROW(TaubinSmooth(m, -1), std::invalid_argument);
+  EXPECT_THROW(TaubinSmooth(m, 1, 0.5, -0.4), std::invalid_argument);  // |mu| must exceed lambda
+}
+
+// The planner's surface_smoothing applies it before the mega-surfaces: a noisy cylinder's panel
+// still starts with its axis, and the regions are larger than without it.
+TEST(NgaPrepare, SurfaceSmoothingMergesANoisySurfaceIntoFewerRegions) {
+  TriangleMesh m = shapes::Cylinder(0.035, 0.15);
+  auto rng = test::Rng(11);
+  std::normal_distribution<double> noise(0.0, 0.0005);
+  for (auto& v : m.vertices) v += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+  NgaOptions raw;
+  raw.max_opening_m = 0.11;
+  NgaOptions smooth = raw;
+  smooth.surface_smoothing = 10;
+  const NgaResult a = NgaPlanner(raw).Plan(m);
+  const NgaResult b = NgaPlanner(smooth).Plan(m);
+  EXPECT_LT(b.surfaces.size(), a.surfaces.size());
+  ASSERT_FALSE(b.axes.empty());
+  EXPECT_GT(std::abs(b.axes[0].direction.z()), std::cos(3.0 * std::numbers::pi / 180.0));
+  NgaOptions bad = raw;
+  bad.surface_smoothing = 201;
+  EXPECT_THROW(bad.Check(), NgaInputError);
+}
+
 TEST(NgaPrepare, RejectsAnEmptyMesh) {
   TriangleMesh m;
   m.vertices = {{0, 0, 0}, {1, 0, 0}};

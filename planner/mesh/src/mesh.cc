@@ -4,7 +4,9 @@
 #include <cmath>
 #include <cstdint>
 #include <numeric>
+#include <string>
 #include <unordered_map>
+#include <vector>
 
 namespace ngarig::planner {
 namespace {
@@ -324,5 +326,60 @@ MeshTopology AnalyzeTopology(const TriangleMesh& m) {
 long EulerCharacteristic(const TriangleMesh& m) { return AnalyzeTopology(m).euler; }
 bool IsClosed(const TriangleMesh& m) { return AnalyzeTopology(m).closed; }
 bool IsManifold(const TriangleMesh& m) { return AnalyzeTopology(m).manifold; }
+
+void TaubinSmooth(TriangleMesh& m, int iterations, double lambda, double mu) {
+  if (iterations < 0) throw std::invalid_argument("TaubinSmooth: iterations must be >= 0");
+  if (!(lambda > 0 && -mu > lambda))
+    throw std::invalid_argument("TaubinSmooth: need 0 < lambda < -mu (got lambda " + std::to_string(lambda) +
+                                ", mu " + std::to_string(mu) + ")");
+  if (iterations == 0 || m.faces.empty()) return;
+  const int nv = static_cast<int>(m.vertices.size());
+  // Undirected edges, each once; an edge used by one face only marks its ends as boundary.
+  std::unordered_map<uint64_t, int> uses;
+  uses.reserve(3 * m.faces.size());
+  for (const auto& f : m.faces)
+    for (int k = 0; k < 3; ++k) {
+      const auto a = static_cast<uint32_t>(std::min(f[k], f[(k + 1) % 3]));
+      const auto b = static_cast<uint32_t>(std::max(f[k], f[(k + 1) % 3]));
+      ++uses[(uint64_t{a} << 32) | b];
+    }
+  std::vector<int> start(nv + 1, 0);
+  std::vector<char> fixed(nv, 0);
+  for (const auto& [key, n] : uses) {
+    const int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+    ++start[a + 1];
+    ++start[b + 1];
+    if (n == 1) fixed[a] = fixed[b] = 1;
+  }
+  for (int v = 0; v < nv; ++v) start[v + 1] += start[v];
+  std::vector<int> nbr(start[nv]);
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (const auto& [key, n] : uses) {
+      const int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+      nbr[fill[a]++] = b;
+      nbr[fill[b]++] = a;
+    }
+  }
+  std::vector<Eigen::Vector3d> next(m.vertices.size());
+  auto step = [&](double factor) {
+    for (int v = 0; v < nv; ++v) {
+      const int n = start[v + 1] - start[v];
+      if (n == 0 || fixed[v]) {
+        next[v] = m.vertices[v];
+        continue;
+      }
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (int i = start[v]; i < start[v + 1]; ++i) mean += m.vertices[nbr[i]];
+      mean /= n;
+      next[v] = m.vertices[v] + factor * (mean - m.vertices[v]);
+    }
+    m.vertices.swap(next);
+  };
+  for (int it = 0; it < iterations; ++it) {
+    step(lambda);
+    step(mu);
+  }
+}
 
 }  // namespace ngarig::planner

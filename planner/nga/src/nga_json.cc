@@ -38,6 +38,7 @@ json Options(const NgaOptions& o) {
           {"min_object_extent_m", o.min_object_extent_m},
           {"max_edge_m", o.max_edge_m},
           {"parallelism_deg", o.parallelism_deg},
+          {"surface_smoothing", o.surface_smoothing},
           {"normal_smoothing", o.normal_smoothing},
           {"pad_area_m2", o.pad_area_m2},
           {"max_patch_radius_m", o.max_patch_radius_m > 0 ? o.max_patch_radius_m

@@ -35,6 +35,8 @@ void NgaOptions::Check() const {
   range("min_object_extent_m", min_object_extent_m, 0, max_object_extent_m, false, true);
   range("max_edge_m", max_edge_m, 0, 1, false, false);
   range("parallelism_deg", parallelism_deg, 0, 90, true, true);
+  if (surface_smoothing < 0 || surface_smoothing > 200)
+    bad("surface_smoothing must be in 0..200, got " + std::to_string(surface_smoothing));
   if (normal_smoothing < 0 || normal_smoothing > 10)
     bad("normal_smoothing must be in 0..10, got " + std::to_string(normal_smoothing));
   range("pad_area_m2", pad_area_m2, 0, 1, true, true, " m^2");
@@ -111,6 +113,7 @@ constexpr DoubleField kDoubles[] = {
     {"plate_clearance_m", &NgaOptions::plate_clearance_m},
 };
 constexpr IntField kInts[] = {
+    {"surface_smoothing", &NgaOptions::surface_smoothing},
     {"normal_smoothing", &NgaOptions::normal_smoothing}, {"axes", &NgaOptions::axes},
     {"max_iterations", &NgaOptions::max_iterations},     {"closing_samples", &NgaOptions::closing_samples},
     {"position_samples", &NgaOptions::position_samples},

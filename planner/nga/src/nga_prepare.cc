@@ -207,6 +207,7 @@ PreparedMesh PrepareMesh(const TriangleMesh& input, const NgaOptions& o) {
   RemoveUnreferencedVertices(m);
   if (m.faces.empty())
     throw NgaInputError("every triangle of the mesh is degenerate (zero area): nothing to grasp");
+  TaubinSmooth(m, o.surface_smoothing);
 
   EdgeAnalysis e = AnalyzeEdges(m);
   p.stats.boundary_edges = e.boundary;

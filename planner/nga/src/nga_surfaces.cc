@@ -5,6 +5,8 @@
 #include <numeric>
 #include <queue>
 
+#include <spdlog/spdlog.h>
+
 #include "nga_internal.h"
 #include "ngarig/planner/nga.h"
 
@@ -158,6 +160,14 @@ std::vector<MegaSurface> BuildMegaSurfaces(const PreparedMesh& p, const NgaOptio
     std::sort(reg.faces.begin(), reg.faces.end());
     s.faces = std::move(reg.faces);
     out.push_back(std::move(s));
+  }
+  if (spdlog::should_log(spdlog::level::debug) && !out.empty()) {
+    std::vector<double> a;
+    for (const auto& m : out) a.push_back(m.area_m2 / cap);
+    std::sort(a.begin(), a.end());
+    const auto q = [&](double f) { return a[static_cast<std::size_t>(f * static_cast<double>(a.size() - 1))]; };
+    spdlog::debug("mega-surfaces: {} from {} faces; area / pad: p10 {:.2f} p50 {:.2f} p90 {:.2f}", out.size(), nf, q(0.1),
+                  q(0.5), q(0.9));
   }
   return out;
 }

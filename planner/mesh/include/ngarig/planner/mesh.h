@@ -68,6 +68,17 @@ std::size_t RemoveDegenerateFaces(TriangleMesh& m, double area_eps = 0.0);
 // Drops vertices no face uses. Returns the number dropped.
 std::size_t RemoveUnreferencedVertices(TriangleMesh& m);
 
+// ---- smoothing ------------------------------------------------------------------------------
+
+// Taubin's lambda|mu smoothing (G. Taubin, "A signal processing approach to fair surface design",
+// SIGGRAPH 1995): `iterations` pairs of umbrella-operator steps, x += lambda * L(x) then
+// x += mu * L(x), with uniform weights over each vertex's edge neighbours. It removes the
+// voxel staircase of a marching-cubes mesh without the shrinkage of plain Laplacian smoothing, and
+// keeps the topology (only positions move). Defaults: lambda 0.5, mu -0.53 (pass band k_PB ~ 0.1).
+// Boundary vertices (of an open mesh) stay fixed. Throws std::invalid_argument unless
+// 0 < lambda < -mu and iterations >= 0.
+void TaubinSmooth(TriangleMesh& m, int iterations, double lambda = 0.5, double mu = -0.53);
+
 // ---- topology -------------------------------------------------------------------------------
 
 // The undirected edges used by exactly one face, as (a, b) in that face's orientation.

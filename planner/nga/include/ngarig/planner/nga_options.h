@@ -22,6 +22,11 @@ struct NgaOptions {
   // Edges longer than this are split (conforming bisection) before the mega-surfaces are grown, so
   // large flat triangles (a 12-triangle box) become finger-sized pieces. 0 disables. Default 10 mm.
   double max_edge_m = 0.01;
+  // Taubin lambda|mu smoothing passes (planner/mesh.h TaubinSmooth) applied to the vertex positions
+  // before anything else, so that a reconstructed (marching-cubes) mesh's voxel staircase does not
+  // break smooth surfaces into slivers of scattered normals. Harmless on smooth CAD meshes (a few
+  // tenths of a millimetre of change on the teapot). 0 disables; 0..200.
+  int surface_smoothing = 0;
 
   // ---- step 1: mega-surfaces ----------------------------------------------------------------
   double parallelism_deg = 15.0;     // max angle of a triangle's normal to the region's mean normal
