@@ -24,6 +24,9 @@ struct SimRenderArgs {
   int threads = -1;             // -1: the rig's
   bool noise_free = false;
   std::string write_rig;
+  std::string image_format = "png";
+  int jpeg_quality = 90;
+  bool no_ground_truth = false;
 };
 
 int RunSimRender(const SimRenderArgs& a) {
@@ -49,14 +52,17 @@ int RunSimRender(const SimRenderArgs& a) {
   o.seed = rig.seed;
   o.background = a.background;
   o.truth_cameras = a.truth_cameras;
+  o.image_format = a.image_format;
+  o.jpeg_quality = a.jpeg_quality;
+  o.ground_truth = !a.no_ground_truth;
   o.producer = VersionString() + " sim render";
   o.Check();
   spdlog::info("sim render: building the scene ({})", rig.object.mesh);
   auto scene = std::make_shared<const sim::Scene>(rig);
   const sim::Renderer renderer(scene);
   const auto r = sim::WriteSimSession(renderer, a.out, o, [](int k, int n) { spdlog::info("sim render: view {}/{}", k, n); });
-  std::cout << "wrote " << r.views << " views to " << a.out << " (" << r.session_json.string() << ", "
-            << r.ground_truth_json.string() << ")\n";
+  std::cout << "wrote " << r.views << " views to " << a.out << " (" << r.session_json.string()
+            << (r.ground_truth_json.empty() ? std::string() : ", " + r.ground_truth_json.string()) << ")\n";
   return kExitOk;
 }
 
@@ -76,6 +82,15 @@ void RegisterSimRenderSubcommand(CLI::App& sim, CommandAction& action) {
                 "put the true K, distortion and table_from_camera into each view record of session.json");
   cmd->add_flag("--noise-free", args->noise_free, "no sensor noise");
   cmd->add_option("--threads", args->threads, "render threads (0: all cores; default: the rig's, 1)")->check(CLI::Range(0, 256));
+  cmd->add_option("--image-format", args->image_format,
+                  "frame files: png (lossless) or jpg (a webcam's MJPEG; ~10x smaller)")
+      ->check(CLI::IsMember({"png", "jpg"}))
+      ->capture_default_str();
+  cmd->add_option("--jpeg-quality", args->jpeg_quality, "JPEG quality for --image-format jpg")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
+  cmd->add_flag("--no-ground-truth", args->no_ground_truth,
+                "write the session only, as a recorded scan would be (no ground_truth.json, masks, object mesh)");
   cmd->add_option("--write-rig", args->write_rig, "also write the effective rig as JSON to this file");
   cmd->callback([&action, args] { action = [args] { return RunSimRender(*args); }; });
 }

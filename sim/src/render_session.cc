@@ -4,6 +4,7 @@
 #include <cmath>
 #include <ctime>
 #include <fstream>
+#include <vector>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -71,9 +72,9 @@ std::string UtcNow() {
   return b;
 }
 
-void WritePng(const fs::path& path, const cv::Mat& image) {
+void WriteImage(const fs::path& path, const cv::Mat& image, const std::vector<int>& params = {}) {
   fs::create_directories(path.parent_path());
-  if (!cv::imwrite(path.string(), image))
+  if (!cv::imwrite(path.string(), image, params))
     throw std::runtime_error("sim render: cannot write " + path.string() + " (disk full? permissions?)");
 }
 
@@ -84,6 +85,10 @@ void SimSessionOptions::Check() const {
   if (!std::isfinite(step_deg) || std::abs(step_deg) * views > 360.0 + 1e-9)
     throw std::invalid_argument("sim render: views x step_deg must not exceed 360 deg (got " + std::to_string(views) +
                                 " x " + std::to_string(step_deg) + ")");
+  if (image_format != "png" && image_format != "jpg")
+    throw std::invalid_argument("sim render: image format must be png or jpg, got '" + image_format + "'");
+  if (jpeg_quality < 1 || jpeg_quality > 100)
+    throw std::invalid_argument("sim render: jpeg quality must be in 1..100, got " + std::to_string(jpeg_quality));
 }
 
 std::string ViewTruthToJsonText(const ViewTruth& truth, const calib::BoardLayout& layout) {
@@ -126,19 +131,27 @@ SimSessionResult WriteSimSession(const Renderer& renderer, const fs::path& out, 
   gt["object_mesh"] = "ground_truth/object.ply";
   gt["rig"] = json::parse(RigToJsonText(rig));
   gt["views"] = json::array();
-  if (!scene.object().faces.empty()) {
+  if (o.ground_truth && !scene.object().faces.empty()) {
     fs::create_directories(out / "ground_truth");
     planner::SaveMesh(scene.object(), out / "ground_truth" / "object.ply");
   }
 
+  const bool jpg = o.image_format == "jpg";
+  const std::vector<int> frame_params =
+      jpg ? std::vector<int>{cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality} : std::vector<int>{};
+  const auto frame_name = [jpg](acq::Pass pass, int k) {
+    std::string f = acq::ViewFileName(pass, k);
+    if (jpg) f = fs::path(f).replace_extension(".jpg").string();
+    return f;
+  };
   for (int k = 0; k < o.views; ++k) {
     const double angle = k * o.step_deg;
     const LinearFrame f = renderer.RenderLinear(angle);
-    const std::string file = acq::ViewFileName(acq::Pass::kObject, k);
-    WritePng(out / file, renderer.Expose(f.radiance, o.seed + static_cast<uint64_t>(k)));
+    const std::string file = frame_name(acq::Pass::kObject, k);
+    WriteImage(out / file, renderer.Expose(f.radiance, o.seed + static_cast<uint64_t>(k)), frame_params);
     char mask_name[64];
     std::snprintf(mask_name, sizeof mask_name, "ground_truth/masks/view_%03d.png", k);
-    WritePng(out / mask_name, Renderer::Mask(f.coverage));
+    if (o.ground_truth) WriteImage(out / mask_name, Renderer::Mask(f.coverage));
     const ViewTruth vt = renderer.Truth(angle);
     json jv = TruthJson(vt, rig.boards);
     jv["index"] = k;
@@ -170,8 +183,9 @@ SimSessionResult WriteSimSession(const Renderer& renderer, const fs::path& out, 
     session.views.push_back(rec);
 
     if (o.background) {
-      const std::string bfile = acq::ViewFileName(acq::Pass::kBackground, k);
-      WritePng(out / bfile, renderer.Expose(renderer.RenderBackground(angle).radiance, o.seed + 100000u + static_cast<uint64_t>(k)));
+      const std::string bfile = frame_name(acq::Pass::kBackground, k);
+      WriteImage(out / bfile, renderer.Expose(renderer.RenderBackground(angle).radiance, o.seed + 100000u + static_cast<uint64_t>(k)),
+                 frame_params);
       acq::ViewRecord b = rec;
       b.pass = acq::Pass::kBackground;
       b.file = bfile;
@@ -179,6 +193,11 @@ SimSessionResult WriteSimSession(const Renderer& renderer, const fs::path& out, 
       session.background.push_back(b);
     }
     if (progress) progress(k + 1, o.views);
+  }
+  if (!o.ground_truth) {
+    session.extensions["x_sim"] = json{{"rig", gt["rig"]}}.dump();
+    acq::SaveSession(session, out);
+    return {out / acq::kSessionFileName, {}, o.views};
   }
   session.extensions["x_sim"] = json{{"ground_truth", "ground_truth.json"}, {"rig", gt["rig"]}}.dump();
 

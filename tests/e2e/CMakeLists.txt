@@ -9,3 +9,7 @@ ngarig_add_gtest(e2e_vcan_run_test MODULE vcan LABELS vcan e2e TIMEOUT 900
   LINKS ngarig_app ngarig_acquisition ngarig_firmware_iface nlohmann_json::nlohmann_json)
 target_compile_definitions(e2e_vcan_run_test PRIVATE NGARIG_BIN="$<TARGET_FILE:ngarig>")
 add_dependencies(e2e_vcan_run_test ngarig)
+# Recorded frames: the committed session in tests/data/recorded_teapot replayed by `ngarig run --from`.
+ngarig_add_gtest(e2e_recorded_run_test MODULE e2e LABELS e2e TIMEOUT 600
+  SOURCES recorded_run_test.cc
+  LINKS ngarig_app nlohmann_json::nlohmann_json)

@@ -621,5 +621,47 @@ TEST(SimSession, WritesALoadableSessionWithGroundTruth) {
   EXPECT_TRUE(std::filesystem::exists(dir / "ground_truth" / "object.ply"));
 }
 
+// JPEG frames without ground truth: what the committed recorded session is made of.
+TEST(SimSession, WritesJpegFramesAndCanLeaveTheTruthOut) {
+  RigConfig rig;
+  rig.camera.width_px = 160;
+  rig.camera.height_px = 120;
+  rig.camera.fx_px /= 4;
+  rig.camera.fy_px /= 4;
+  rig.camera.cx_px = (rig.camera.cx_px + 0.5) / 4 - 0.5;
+  rig.camera.cy_px = (rig.camera.cy_px + 0.5) / 4 - 0.5;
+  const Renderer r(std::make_shared<const Scene>(rig));
+  test::TempDir dir;
+  SimSessionOptions o;
+  o.views = 2;
+  o.step_deg = 90;
+  o.background = true;
+  o.image_format = "jpg";
+  o.jpeg_quality = 90;
+  o.ground_truth = false;
+  const SimSessionResult res = WriteSimSession(r, dir.path(), o);
+  EXPECT_TRUE(res.ground_truth_json.empty());
+  EXPECT_FALSE(std::filesystem::exists(dir / "ground_truth.json"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "ground_truth"));
+  acq::SessionLoadOptions lo;
+  lo.decode_images = true;
+  const acq::Session s = acq::LoadSession(dir.path(), lo);
+  ASSERT_EQ(s.views.size(), 2u);
+  EXPECT_EQ(s.views[1].file, "frames/view_001.jpg");
+  EXPECT_EQ(s.background[0].file, "background/view_000.jpg");
+  EXPECT_EQ(nlohmann::json::parse(s.extensions.at("x_sim")).count("ground_truth"), 0u);
+  // The JPEG is the PNG's image within compression error.
+  const cv::Mat jpg = cv::imread((dir / s.views[0].file).string(), cv::IMREAD_COLOR);
+  const cv::Mat png = r.Expose(r.RenderLinear(0.0).radiance, o.seed);
+  ASSERT_EQ(jpg.size(), png.size());
+  EXPECT_LT(cv::norm(jpg, png, cv::NORM_L1) / static_cast<double>(png.total() * 3), 4.0);
+  SimSessionOptions bad;
+  bad.image_format = "gif";
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+  bad.image_format = "jpg";
+  bad.jpeg_quality = 0;
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ngarig::sim

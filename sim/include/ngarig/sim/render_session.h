@@ -27,13 +27,21 @@ struct SimSessionOptions {
   // want known cameras). Default false: the session is what a real scan would write.
   bool truth_cameras = false;
   std::string producer = "ngarig sim render";
+  // Frame files: "png" (lossless, ~550 KB a 640x480 frame) or "jpg" (what a
+  // webcam's MJPEG stream gives; ~10x smaller, used for the committed recorded
+  // session in tests/data). Masks stay PNG.
+  std::string image_format = "png";
+  int jpeg_quality = 90;  // 1..100, for image_format "jpg"
+  // false: the session only, as a recorded scan would be (no ground_truth.json, masks or object
+  // mesh; session.json's x_sim keeps the rig). The committed recorded session is made so.
+  bool ground_truth = true;
 
   void Check() const;  // throws std::invalid_argument naming the field
 };
 
 struct SimSessionResult {
   std::filesystem::path session_json;
-  std::filesystem::path ground_truth_json;
+  std::filesystem::path ground_truth_json;  // empty when options.ground_truth is false
   int views = 0;
 };
 

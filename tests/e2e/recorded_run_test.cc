@@ -1,0 +1,183 @@
+// End to end on recorded frames (label e2e): the session committed in tests/data/recorded_teapot
+// (20 JPEG views of the sim rig's Utah teapot plus the background pass, no ground truth; made once
+// by scripts/make-recorded-session) is replayed by `ngarig run --from` — calibrate, reconstruct,
+// plan, export — and must give the committed expected output: the same panel of axes (directions,
+// positions, scores, grasp checks) within tolerance, and the same calibration and mesh figures.
+//
+// Tolerances: the run is deterministic on one build (checked by running twice in
+// ReplayIsDeterministic), but another compiler or CPU may round differently, and a voxel carved
+// or kept shifts the mesh slightly; so directions of well-defined axes within 2 deg, axis points
+// within 5 mm, scores within 5 %, RMS within 0.02 px. An ill-defined axis (eigen-gap below the
+// threshold) has no stable direction by definition: only its position, score and flag are compared.
+//
+// NGARIG_UPDATE_GOLDEN=1 writes expected/ from this run instead of comparing (used by
+// scripts/make-recorded-session).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "ngarig/app/cli.h"
+#include "ngarig/test/support.h"
+
+namespace ngarig::test {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+fs::path Golden() { return DataDir() / "recorded_teapot"; }
+
+int Ngarig(std::vector<std::string> args) {
+  args.insert(args.begin(), "ngarig");
+  return app::RunCli(args);
+}
+
+json ReadJson(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw std::runtime_error("cannot read " + p.string());
+  return json::parse(in);
+}
+
+// axes.jsonl: a header line, then one object per axis.
+std::vector<json> ReadPanel(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) throw std::runtime_error("cannot read " + p.string());
+  std::vector<json> axes;
+  std::string line;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    json j = json::parse(line);
+    if (header) {
+      EXPECT_EQ(j.value("format", ""), "ngarig-gripper-panel") << p;
+      header = false;
+      continue;
+    }
+    axes.push_back(std::move(j));
+  }
+  return axes;
+}
+
+json Summary(const fs::path& run) {
+  const json c = ReadJson(run / "calibration" / "calibration.json");
+  const json q = ReadJson(run / "reconstruction" / "quality.json");
+  return {{"rms_px", c["rms_px"]},
+          {"views_used", c["views_used"]},
+          {"final_voxels", q["voxels"]["final_voxels"]},
+          {"mesh_faces", q["mesh"]["faces"]},
+          {"mesh_genus", q["mesh"]["genus"]},
+          {"mesh_components", q["mesh"]["components"]},
+          {"reprojection_iou_mean", q["reprojection_iou"]["mean"]}};
+}
+
+double Vec(const json& a, int k) { return a[k].get<double>(); }
+double AngleDeg(const json& a, const json& b) {  // between lines (sign-free)
+  double d = 0, na = 0, nb = 0;
+  for (int k = 0; k < 3; ++k) {
+    d += Vec(a, k) * Vec(b, k);
+    na += Vec(a, k) * Vec(a, k);
+    nb += Vec(b, k) * Vec(b, k);
+  }
+  return std::acos(std::min(1.0, std::abs(d) / std::sqrt(na * nb))) * 180.0 / std::numbers::pi;
+}
+double DistanceMm(const json& a, const json& b) {
+  double s = 0;
+  for (int k = 0; k < 3; ++k) s += (Vec(a, k) - Vec(b, k)) * (Vec(a, k) - Vec(b, k));
+  return 1e3 * std::sqrt(s);
+}
+
+class RecordedRun : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    ASSERT_TRUE(fs::exists(Golden() / "session" / "session.json"))
+        << "the recorded session is missing: " << Golden() << " (scripts/make-recorded-session)";
+    dir_ = new TempDir("recorded_run");
+    exit_ = Ngarig({"run", "--from", (Golden() / "session").string(), "--out", (dir_->path() / "run").string(),
+                    "--export", "jsonl"});
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static fs::path Run() { return dir_->path() / "run"; }
+  static TempDir* dir_;
+  static int exit_;
+};
+TempDir* RecordedRun::dir_ = nullptr;
+int RecordedRun::exit_ = -1;
+
+TEST_F(RecordedRun, ReplaysToTheExpectedPanel) {
+  ASSERT_EQ(exit_, 0);
+  const json run = ReadJson(Run() / "run.json");
+  EXPECT_TRUE(run["complete"].get<bool>());
+  for (const auto& s : run["stages"]) EXPECT_EQ(s["status"], "ok") << s.dump();
+  // The source session is read, never written (a recorded session may be read-only).
+  EXPECT_FALSE(fs::exists(Golden() / "session" / "axes.json"));
+
+  const auto got = ReadPanel(Run() / "axes.jsonl");
+  if (std::getenv("NGARIG_UPDATE_GOLDEN")) {
+    fs::create_directories(Golden() / "expected");
+    fs::copy_file(Run() / "axes.jsonl", Golden() / "expected" / "axes.jsonl", fs::copy_options::overwrite_existing);
+    std::ofstream(Golden() / "expected" / "summary.json") << Summary(Run()).dump(1) << "\n";
+    GTEST_SKIP() << "NGARIG_UPDATE_GOLDEN: wrote " << Golden() / "expected" << " (nothing compared)";
+  }
+  const auto want = ReadPanel(Golden() / "expected" / "axes.jsonl");
+  ASSERT_EQ(got.size(), want.size());
+  ASSERT_FALSE(want.empty());
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    const json& g = got[i];
+    const json& w = want[i];
+    SCOPED_TRACE("rank " + std::to_string(i + 1) + ": got " + g.dump() + "\n want " + w.dump());
+    EXPECT_EQ(g["rank"], w["rank"]);
+    EXPECT_EQ(g["ill_defined"], w["ill_defined"]);
+    EXPECT_EQ(g["passed"], w["passed"]);
+    EXPECT_EQ(g["force_closure"], w["force_closure"]);
+    if (!w["ill_defined"].get<bool>()) {
+      EXPECT_LT(AngleDeg(g["axis"], w["axis"]), 2.0);
+    }
+    EXPECT_LT(DistanceMm(g["position_m"], w["position_m"]), 5.0);
+    EXPECT_NEAR(g["score_m2"].get<double>(), w["score_m2"].get<double>(), 0.05 * w["score_m2"].get<double>());
+    EXPECT_NEAR(g["width_m"].get<double>(), w["width_m"].get<double>(), 0.005);
+  }
+}
+
+TEST_F(RecordedRun, CalibrationAndMeshMatchTheRecording) {
+  ASSERT_EQ(exit_, 0);
+  if (std::getenv("NGARIG_UPDATE_GOLDEN")) GTEST_SKIP() << "NGARIG_UPDATE_GOLDEN: nothing compared";
+  const json got = Summary(Run());
+  const json want = ReadJson(Golden() / "expected" / "summary.json");
+  EXPECT_NEAR(got["rms_px"].get<double>(), want["rms_px"].get<double>(), 0.02);
+  EXPECT_EQ(got["views_used"], want["views_used"]);
+  EXPECT_EQ(got["mesh_genus"], want["mesh_genus"]);  // the handle's hole stays open
+  EXPECT_EQ(got["mesh_components"], want["mesh_components"]);
+  EXPECT_NEAR(got["final_voxels"].get<double>(), want["final_voxels"].get<double>(), 0.01 * want["final_voxels"].get<double>());
+  EXPECT_NEAR(got["mesh_faces"].get<double>(), want["mesh_faces"].get<double>(), 0.02 * want["mesh_faces"].get<double>());
+  EXPECT_NEAR(got["reprojection_iou_mean"].get<double>(), want["reprojection_iou_mean"].get<double>(), 0.005);
+}
+
+// Replaying the same recording twice on one build gives identical axes (no hidden randomness, no
+// thread-order dependence).
+TEST_F(RecordedRun, ReplayIsDeterministic) {
+  ASSERT_EQ(exit_, 0);
+  const fs::path again = dir_->path() / "again";
+  ASSERT_EQ(Ngarig({"run", "--from", Run().string(), "--out", again.string(), "--stages", "plan,export", "--export",
+                    "jsonl"}),
+            0);
+  std::ifstream a(Run() / "axes.jsonl"), b(again / "axes.jsonl");
+  std::stringstream sa, sb;
+  sa << a.rdbuf();
+  sb << b.rdbuf();
+  EXPECT_FALSE(sa.str().empty());
+  EXPECT_EQ(sa.str(), sb.str());
+}
+
+}  // namespace
+}  // namespace ngarig::test
