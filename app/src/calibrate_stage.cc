@@ -3,6 +3,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -51,20 +52,48 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
                                                      : calib::LoadBoardLayout(o.layout);
   if (!o.layout.empty()) out.layout_source = o.layout;
   std::vector<calib::TurntableFrame> frames;
-  for (const auto& v : session.views) {
-    if (v.status != acq::ViewStatus::kOk) {
-      spdlog::warn("calibrate: view {} failed during the scan ({}): not used", v.index, v.error);
-      continue;
+  auto add_pass = [&](const std::vector<acq::ViewRecord>& records, bool background) {
+    const char* pass = background ? "background" : "views";
+    for (const auto& v : records) {
+      if (v.status != acq::ViewStatus::kOk) {
+        spdlog::warn("calibrate: {} view {} failed during the scan ({}): not used", background ? "background" : "object",
+                     v.index, v.error);
+        continue;
+      }
+      calib::TurntableFrame f;
+      f.index = v.index;
+      f.background = background;
+      f.commanded_deg = v.commanded_deg ? *v.commanded_deg : v.index * session.rig.step_deg;
+      const fs::path file = acq::ConfinedPath(dir, v.file, fmt::format("{}[{}].file", pass, v.index));
+      f.image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+      if (f.image.empty()) throw acq::InputError("calibrate: cannot read " + file.string());
+      frames.push_back(std::move(f));
     }
-    calib::TurntableFrame f;
-    f.index = v.index;
-    f.commanded_deg = v.commanded_deg ? *v.commanded_deg : v.index * session.rig.step_deg;
-    const fs::path file = acq::ConfinedPath(dir, v.file, "views[" + std::to_string(v.index) + "].file");
-    f.image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
-    if (f.image.empty()) throw acq::InputError("calibrate: cannot read " + file.string());
-    frames.push_back(std::move(f));
-  }
+  };
+  add_pass(session.views, false);
+  const std::size_t object_frames = frames.size();
+  if (o.background_views) add_pass(session.background, true);
+  if (frames.size() > object_frames)
+    spdlog::info("calibrate: {} object views and {} background-pass views", object_frames, frames.size() - object_frames);
   out.result = calib::CalibrateTurntableFrames(frames, layout, o.detector, o.calibration, o.border_px);
+  {
+    // A camera bumped while the object was taken off shows as background views that fit worse.
+    std::vector<double> obj, bg;
+    for (const auto& v : out.result.calibration.views)
+      if (v.used) (v.background ? bg : obj).push_back(v.rms_px);
+    auto median = [](std::vector<double> x) {
+      std::nth_element(x.begin(), x.begin() + static_cast<long>(x.size() / 2), x.end());
+      return x[x.size() / 2];
+    };
+    if (!obj.empty() && !bg.empty() && median(bg) > 2 * median(obj) + 0.1) {
+      const std::string w = fmt::format(
+          "the background-pass views fit worse than the object views (median RMS {:.3f} px against {:.3f} px): did the "
+          "camera move between the passes? Re-run with --object-views-only to calibrate from the object pass alone",
+          median(bg), median(obj));
+      spdlog::warn("calibrate: {}", w);
+      out.result.calibration.warnings.push_back(w);
+    }
+  }
   const calib::TurntableCalibration& c = out.result.calibration;
 
   out.out_dir = o.out.empty() ? dir / "calibration" : fs::path(o.out);
@@ -87,6 +116,13 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
     for (std::size_t i = 0; i < frames.size(); ++i) {
       const auto& v = c.views[i];
       if (!v.used) continue;
+      if (v.background) {  // in the error plot, not drawn one by one (they look like the object pass's)
+        labels.push_back("b" + std::to_string(v.index));
+        rms.push_back(v.rms_px);
+        mx.push_back(v.max_px);
+        ae.push_back(v.angle_error_deg);
+        continue;
+      }
       const std::string cap = fmt::format("view {} ({:.2f} deg, commanded {:.2f})", v.index, v.angle_deg, v.commanded_deg);
       cv::imwrite((pics / fmt::format("reprojection_{:03d}.png", v.index)).string(),
                   calib::DrawReprojection(frames[i].image, v.residuals, cap));
@@ -101,12 +137,12 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
   if (o.write_session) {
     // every used view gets its calibrated camera; a view excluded from the calibration (no boards) gets the
     // camera placed by its commanded angle (table_from_camera = Rz(-commanded) * world_from_camera)
-    std::map<int, const calib::TurntableViewResult*> by_index;
-    for (const auto& v : c.views) by_index[v.index] = &v;
-    for (auto& r : session.views) {
-      if (r.status != acq::ViewStatus::kOk) continue;
-      const auto it = by_index.find(r.index);
-      if (it == by_index.end()) continue;
+    std::map<std::pair<bool, int>, const calib::TurntableViewResult*> by_index;  // (background, index)
+    for (const auto& v : c.views) by_index[{v.background, v.index}] = &v;
+    auto place = [&](acq::ViewRecord& r, bool background) {
+      if (r.status != acq::ViewStatus::kOk) return;
+      const auto it = by_index.find({background, r.index});
+      if (it == by_index.end()) return;
       acq::ViewCamera cam;
       cam.K = {c.camera.fx_px, 0, c.camera.cx_px, 0, c.camera.fy_px, c.camera.cy_px, 0, 0, 1};
       cam.distortion = {c.camera.k1, c.camera.k2, c.camera.p1, c.camera.p2, c.camera.k3};
@@ -115,11 +151,14 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
         Eigen::Isometry3d rz = Eigen::Isometry3d::Identity();
         rz.linear() = Eigen::AngleAxisd(-it->second->commanded_deg * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
         T = rz * c.world_from_camera;
-        spdlog::warn("calibrate: view {} ({}): its camera is placed by the commanded angle", r.index, it->second->excluded);
+        spdlog::warn("calibrate: {}view {} ({}): its camera is placed by the commanded angle", background ? "background " : "",
+                     r.index, it->second->excluded);
       }
       cam.table_from_camera = ToPose(T);
       r.camera = cam;
-    }
+    };
+    for (auto& r : session.views) place(r, false);
+    for (auto& r : session.background) place(r, true);
     const fs::path rel = fs::relative(out.out_dir, dir);
     if (!rel.empty() && rel.native()[0] != '.') {
       session.products["calibration"] = (rel / "calibration.json").generic_string();

@@ -20,6 +20,10 @@ struct CalibrateStageOptions {
   double border_px = 3.0;              // tags with a corner nearer the image border are dropped, px
   bool pictures = true;                // write calibration/pictures/*.png
   bool write_session = true;           // write the cameras into session.json
+  // Calibrate from the background pass's frames too (when the session has one): the boards seen
+  // again by the same camera, with fresh noise; twice the corners (the distortion's effect at the
+  // image's corners drops from 0.24 to 0.18 px on the wide and tele test rigs, docs/calibration.md).
+  bool background_views = true;
   std::string out;                     // output folder; empty: SESSION/calibration
 };
 

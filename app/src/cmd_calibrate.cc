@@ -180,6 +180,8 @@ void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--out", a->out, "output folder (default SESSION/calibration)");
   AddCommonOptions(cmd, *a);
   cmd->add_flag("!--no-session-update", a->stage.write_session, "do not write the cameras into session.json");
+  cmd->add_flag("!--object-views-only", a->stage.background_views,
+                "calibrate from the object pass only (default: the background pass's frames too, when the session has one)");
   auto* intr = cmd->add_subcommand("intrinsics", "Intrinsics from a hand-held sequence of a board layout or a chessboard");
   intr->add_option("IMAGES", a->images, "the images")->required();
   intr->add_option("--layout", a->layout, "board layout file (AprilTag boards)");

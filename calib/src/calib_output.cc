@@ -148,7 +148,7 @@ std::string TurntableCalibrationJson(const TurntableCalibration& c) {
   j["cross_validation"] = CrossValidationJson(c.cross_validation);
   json views = json::array();
   for (const auto& v : c.views) {
-    json o = {{"index", v.index}, {"used", v.used}, {"commanded_deg", v.commanded_deg}, {"tags", v.tags}};
+    json o = {{"index", v.index}, {"pass", v.background ? "background" : "object"}, {"used", v.used}, {"commanded_deg", v.commanded_deg}, {"tags", v.tags}};
     if (!v.used) {
       o["excluded"] = v.excluded;
     } else {
@@ -295,6 +295,10 @@ cv::Mat DrawCameraRing(const TurntableCalibration& c, const BoardLayout& layout)
     const Eigen::Vector3d o = v.table_from_camera.translation();
     const Eigen::Vector3d z = v.table_from_camera.linear().col(2);
     const cv::Scalar col = v.missed_step ? cv::Scalar(0, 0, 255) : cv::Scalar(200, 90, 20);
+    if (v.background) {  // the background pass: a ring around the object pass's camera at the same angle
+      cv::circle(img, P(o), 8, col, 1, cv::LINE_AA);
+      continue;
+    }
     cv::circle(img, P(o), 5, col, cv::FILLED, cv::LINE_AA);
     cv::arrowedLine(img, P(o), P(o + 0.12 * R * z / std::max(1e-9, z.head<2>().norm())), col, 1, cv::LINE_AA);
     cv::putText(img, std::to_string(v.index), P(o) + cv::Point(6, -6), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1,
@@ -302,7 +306,7 @@ cv::Mat DrawCameraRing(const TurntableCalibration& c, const BoardLayout& layout)
   }
   cv::putText(img, fmt::format("camera ring, table frame from above ({:.2f} m across)", 2 * R), cv::Point(8, 16),
               cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  cv::putText(img, "x red, y green; cameras blue, red = missed step", cv::Point(8, 34), cv::FONT_HERSHEY_SIMPLEX, 0.42,
+  cv::putText(img, "x red, y green; cameras blue (rings: background pass), red = missed step", cv::Point(8, 34), cv::FONT_HERSHEY_SIMPLEX, 0.42,
               cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   return img;
 }

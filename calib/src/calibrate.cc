@@ -32,6 +32,11 @@ void CalibrationOptions::Check() const {
 
 namespace {
 
+// "view 3", or "background view 3" for the background pass.
+std::string ViewName(const TurntableViewResult& r) {
+  return fmt::format("{}view {}", r.background ? "background " : "", r.index);
+}
+
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 // intr = fx fy cx cy k1 k2 p1 p2 k3
@@ -507,6 +512,7 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   for (std::size_t v = 0; v < views.size(); ++v) {
     auto& r = out.views[v];
     r.index = views[v].index;
+    r.background = views[v].background;
     r.commanded_deg = views[v].commanded_deg;
     FrameTags ft;
     ft.tags = views[v].tags;
@@ -529,8 +535,8 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   }
   for (const auto& r : out.views)
     if (!r.excluded.empty()) {
-      out.warnings.push_back(fmt::format("view {} excluded: {}", r.index, r.excluded));
-      spdlog::warn("calibrate: view {} excluded: {}", r.index, r.excluded);
+      out.warnings.push_back(fmt::format("{} excluded: {}", ViewName(r), r.excluded));
+      spdlog::warn("calibrate: {} excluded: {}", ViewName(r), r.excluded);
     }
   if (static_cast<int>(usable.size()) < o.min_views)
     throw InputError(fmt::format("calibration needs at least {} usable views (each with {}+ board tags); found {} of {}",
@@ -558,7 +564,7 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     auto pose = SolvePose(table_pts[v], K0);
     if (!pose) {
       out.views[v].excluded = "solvePnP failed";
-      out.warnings.push_back(fmt::format("view {} excluded: solvePnP failed", out.views[v].index));
+      out.warnings.push_back(fmt::format("{} excluded: solvePnP failed", ViewName(out.views[v])));
       continue;
     }
     // drop the corners of tags seen too obliquely
@@ -601,9 +607,9 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
       for (const auto& p : vd[i].pts)
         if (!bad.count(p.tag)) kept.push_back(p);
       for (int t : bad)
-        out.warnings.push_back(fmt::format("view {}: tag {} dropped as an outlier (a corner > {:.2f} px from the model: "
+        out.warnings.push_back(fmt::format("{}: tag {} dropped as an outlier (a corner > {:.2f} px from the model: "
                                            "partly hidden?)",
-                                           out.views[vd[i].input].index, t, limit));
+                                           ViewName(out.views[vd[i].input]), t, limit));
       out.outlier_tags += static_cast<int>(bad.size());
       if (kept.size() >= 8) vd[i].pts = kept;
     }
@@ -619,25 +625,28 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   out.iterations = core.iterations;
   out.views_used = static_cast<int>(vd.size());
   const Eigen::Isometry3d table_from_layout = core.layout_from_table.inverse();
-  double prev_a = 0, prev_c = 0;
+  double prev_a[2] = {0, 0}, prev_c[2] = {0, 0};  // per pass: object, background
+  bool have_prev[2] = {false, false};
   for (std::size_t i = 0; i < vd.size(); ++i) {
     auto& r = out.views[vd[i].input];
+    const int pass = r.background ? 1 : 0;
     r.used = true;
     r.corners = static_cast<int>(vd[i].pts.size());
     out.corners += r.corners;
     r.angle_deg = core.angle_rad[i] / kDeg;
     r.angle_sigma_deg = core.angle_sigma_rad[i] / kDeg;
     r.angle_error_deg = r.angle_deg - r.commanded_deg;
-    if (i > 0) {
-      r.step_error_deg = (r.angle_deg - prev_a) - (r.commanded_deg - prev_c);
+    if (have_prev[pass]) {
+      r.step_error_deg = (r.angle_deg - prev_a[pass]) - (r.commanded_deg - prev_c[pass]);
       r.missed_step = std::abs(r.step_error_deg) > o.missed_step_deg;
       if (r.missed_step)
-        out.warnings.push_back(fmt::format("view {}: the step from the previous view is {:.3f} deg off the commanded "
+        out.warnings.push_back(fmt::format("{}: the step from the previous view is {:.3f} deg off the commanded "
                                            "one (> {} deg): a missed step?",
-                                           r.index, r.step_error_deg, o.missed_step_deg));
+                                           ViewName(r), r.step_error_deg, o.missed_step_deg));
     }
-    prev_a = r.angle_deg;
-    prev_c = r.commanded_deg;
+    have_prev[pass] = true;
+    prev_a[pass] = r.angle_deg;
+    prev_c[pass] = r.commanded_deg;
     r.table_from_camera = Rz(-core.angle_rad[i]) * core.world_from_camera;
     r.position_sigma_m = core.pos_sigma[i];
     const Eigen::Isometry3d camera_from_layout = r.table_from_camera.inverse() * table_from_layout;

@@ -24,7 +24,7 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
                        std::to_string(size.height));
     FrameTags ft = FilterForLayout(det.Detect(f.image), layout, size.width, size.height, border_px);
     for (const auto& w : ft.warnings) spdlog::warn("calibrate: view {}: {}", f.index, w);
-    views.push_back({f.index, f.commanded_deg, ft.tags});
+    views.push_back({f.index, f.commanded_deg, f.background, ft.tags});
     out.detections.push_back(std::move(ft));
   }
   const auto t1 = std::chrono::steady_clock::now();

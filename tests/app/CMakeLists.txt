@@ -27,3 +27,8 @@ ngarig_add_gtest(app_export_test MODULE app LABELS unit
   SOURCES export_test.cc
   LINKS ngarig_app nlohmann_json::nlohmann_json)
 target_include_directories(app_export_test PRIVATE ${PROJECT_SOURCE_DIR}/app/src)
+
+# The calibrate stage on a rendered session with a background pass (both passes calibrated together).
+ngarig_add_gtest(app_calibrate_stage_test MODULE app LABELS integration TIMEOUT 300
+  SOURCES calibrate_stage_test.cc
+  LINKS ngarig_app nlohmann_json::nlohmann_json)

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <numbers>
@@ -65,6 +66,7 @@ struct Sweep {
   sim::RigConfig rig;
   std::vector<cv::Mat> frames;
   std::vector<sim::ViewTruth> truth;
+  std::vector<cv::Mat> background;  // the background pass (empty turntable), same angles, fresh noise
 };
 
 // 20 views, 18 deg apart, realistic sensor noise (the rig's default sensor), rendered once per rig.
@@ -80,18 +82,26 @@ const Sweep& RenderSweep(const std::string& name) {
     s.frames.push_back(r.Render(k * 18.0, s.rig.seed + k));
     s.truth.push_back(r.Truth(k * 18.0));
   }
+  for (int k = 0; k < 20; ++k)  // seeds as sim::WriteSimSession's background pass
+    s.background.push_back(r.Expose(r.RenderBackground(k * 18.0).radiance, s.rig.seed + 100000 + k));
   return cache.emplace(name, std::move(s)).first->second;
 }
 
-std::vector<TurntableView> DetectSweep(const Sweep& s, const DetectorOptions& o = {}) {
+// The object pass's views; with `background`, the background pass's after them (as the calibrate
+// stage gives them when the session has one).
+std::vector<TurntableView> DetectSweep(const Sweep& s, const DetectorOptions& o = {}, bool background = false) {
   const TagDetector det(o);
   std::vector<TurntableView> views;
-  for (std::size_t k = 0; k < s.frames.size(); ++k) {
-    TurntableView v;
-    v.index = static_cast<int>(k);
-    v.commanded_deg = s.truth[k].turntable_deg;
-    v.tags = FilterForLayout(det.Detect(s.frames[k]), s.rig.boards, s.rig.camera.width_px, s.rig.camera.height_px).tags;
-    views.push_back(v);
+  for (int pass = 0; pass < (background ? 2 : 1); ++pass) {
+    const auto& frames = pass == 0 ? s.frames : s.background;
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      TurntableView v;
+      v.index = static_cast<int>(k);
+      v.background = pass == 1;
+      v.commanded_deg = s.truth[k].turntable_deg;
+      v.tags = FilterForLayout(det.Detect(frames[k]), s.rig.boards, s.rig.camera.width_px, s.rig.camera.height_px).tags;
+      views.push_back(v);
+    }
   }
   return views;
 }
@@ -274,9 +284,11 @@ TEST(TagDetector, FilterDropsUnknownRepeatedAndBorderTags) {
 
 // ------------------------------------------------------------------------------------ turntable
 
-void CheckTargets(const std::string& name) {
+// `background`: calibrate from both passes (40 frames), as `ngarig calibrate` does when the scan had
+// its background pass (the default of `ngarig run --sim`); otherwise from the 20 object frames.
+void CheckTargets(const std::string& name, bool background) {
   const Sweep& s = RenderSweep(name);
-  const auto views = DetectSweep(s);
+  const auto views = DetectSweep(s, {}, background);
   const TurntableCalibration c = CalibrateTurntable(s.rig.boards, s.rig.camera.width_px, s.rig.camera.height_px, views);
   const CameraIntrinsics& T = s.rig.camera;
   const CameraIntrinsics& E = c.camera;
@@ -284,9 +296,11 @@ void CheckTargets(const std::string& name) {
   for (std::size_t k = 0; k < views.size(); ++k) {
     const auto& v = c.views[k];
     ASSERT_TRUE(v.used) << name << " view " << k << ": " << v.excluded;
-    pos = std::max(pos, (v.table_from_camera.translation() - s.truth[k].table_from_camera.translation()).norm());
-    rot = std::max(rot, RotationDeg(v.table_from_camera.linear(), s.truth[k].table_from_camera.linear()));
-    ang = std::max(ang, std::abs(v.angle_deg - s.truth[k].turntable_deg));
+    const sim::ViewTruth& t = s.truth[k % s.truth.size()];
+    EXPECT_EQ(v.background, k >= s.truth.size());
+    pos = std::max(pos, (v.table_from_camera.translation() - t.table_from_camera.translation()).norm());
+    rot = std::max(rot, RotationDeg(v.table_from_camera.linear(), t.table_from_camera.linear()));
+    ang = std::max(ang, std::abs(v.angle_deg - t.turntable_deg));
     EXPECT_FALSE(v.missed_step) << name << " view " << k;
   }
   const double axis = std::acos(std::min(1.0, c.axis_in_layout.z())) * 180 / kPi;
@@ -307,10 +321,11 @@ void CheckTargets(const std::string& name) {
         const auto q = e.Project(T.Unproject(Eigen::Vector2d(x, y)));
         if (q) dist_seen = std::max(dist_seen, (*q - Eigen::Vector2d(x, y)).norm());
       }
-    std::cout << "[calib " << name << "] observed area: " << 100.0 * cv::countNonZero(seen) / seen.total()
+    std::cout << "[calib " << name << (background ? " +background" : " object-only") << "] observed area: " << 100.0 * cv::countNonZero(seen) / seen.total()
               << " % of the image; distortion effect there " << dist_seen << " px\n";
   }
-  std::cout << "[calib " << name << "] fx " << E.fx_px << " (true " << T.fx_px << ", " << 100 * (E.fx_px / T.fx_px - 1)
+  const std::string label = name + (background ? " +background" : " object-only");
+  std::cout << "[calib " << label << "] fx " << E.fx_px << " (true " << T.fx_px << ", " << 100 * (E.fx_px / T.fx_px - 1)
             << " %, sigma " << c.sigma.fx_px << "), sigma cx " << c.sigma.cx_px << " cy " << c.sigma.cy_px << ", fy " << E.fy_px << " (" << 100 * (E.fy_px / T.fy_px - 1) << " %), cx "
             << E.cx_px - T.cx_px << " px, cy " << E.cy_px - T.cy_px << " px off; distortion effect " << dist
             << " px; axis " << axis << " deg (sigma " << c.axis_sigma_deg << "); camera position " << pos * 1e3
@@ -322,12 +337,19 @@ void CheckTargets(const std::string& name) {
   EXPECT_LT(std::abs(E.fy_px / T.fy_px - 1), 0.003) << name;
   EXPECT_LT(std::abs(E.cx_px - T.cx_px), 1.0) << name;
   EXPECT_LT(std::abs(E.cy_px - T.cy_px), 1.0) << name;
-  // The target is 0.2 px. Measured (seeds fixed): where the boards were seen 0.084 / 0.064 / 0.219 px
-  // (default / wide_low / tele_high: tele_high MISSES it by 0.02 px), over the whole image, corners included,
-  // 0.105 / 0.236 / 0.240 px (two rigs miss it there). Asserted at the measured level so a regression shows;
-  // docs/calibration.md reports the miss.
-  EXPECT_LT(dist_seen, name == "tele_high" ? 0.23 : 0.2) << name;
-  EXPECT_LT(dist, 0.25) << name;
+  // The target is 0.2 px over the image. Measured (seeds fixed), default / wide_low / tele_high:
+  //  - both passes (40 frames): over the whole image 0.090 / 0.105 / 0.177 px, where the boards were seen
+  //    0.064 / 0.059 / 0.167 px: the target, asserted;
+  //  - the object pass alone (20 frames): over the whole image 0.105 / 0.236 / 0.240 px, where seen 0.084 /
+  //    0.064 / 0.219 px: two rigs miss it (the image's corners are extrapolated), asserted at the measured
+  //    level so a regression shows; docs/calibration.md reports both.
+  if (background) {
+    EXPECT_LT(dist_seen, 0.2) << label;
+    EXPECT_LT(dist, 0.2) << label;
+  } else {
+    EXPECT_LT(dist_seen, name == "tele_high" ? 0.23 : 0.2) << label;
+    EXPECT_LT(dist, 0.25) << label;
+  }
   EXPECT_LT(axis, 0.05) << name;
   EXPECT_LT(pos, 0.5e-3) << name;
   EXPECT_LT(ang, 0.03) << name;
@@ -338,9 +360,12 @@ void CheckTargets(const std::string& name) {
   EXPECT_LT(std::abs(E.fx_px - T.fx_px), 6 * c.sigma.fx_px + 0.2) << name;
 }
 
-TEST(TurntableCalibration, MeetsTheTargetsOnTheDefaultRig) { CheckTargets("default"); }
-TEST(TurntableCalibration, MeetsTheTargetsOnAWideLowRig) { CheckTargets("wide_low"); }
-TEST(TurntableCalibration, MeetsTheTargetsOnATeleHighRig) { CheckTargets("tele_high"); }
+TEST(TurntableCalibration, MeetsTheTargetsOnTheDefaultRig) { CheckTargets("default", true); }
+TEST(TurntableCalibration, MeetsTheTargetsOnAWideLowRig) { CheckTargets("wide_low", true); }
+TEST(TurntableCalibration, MeetsTheTargetsOnATeleHighRig) { CheckTargets("tele_high", true); }
+TEST(TurntableCalibration, ObjectPassAloneOnTheDefaultRig) { CheckTargets("default", false); }
+TEST(TurntableCalibration, ObjectPassAloneOnAWideLowRig) { CheckTargets("wide_low", false); }
+TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_high", false); }
 
 TEST(TurntableCalibration, WritesItsOutputsAndPictures) {
   const Sweep& s = RenderSweep("default");

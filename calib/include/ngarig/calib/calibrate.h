@@ -70,13 +70,18 @@ struct CrossValidation {
 };
 
 struct TurntableView {
-  int index = 0;                  // the view's index in the session
+  int index = 0;                  // the view's index in the session (within its pass)
   double commanded_deg = 0;
+  // A view of the background pass (the empty turntable, swept again with the same camera): the boards
+  // are seen again with fresh noise, so these views add corners to the same camera and axis. Steps are
+  // checked within each pass.
+  bool background = false;
   std::vector<TagDetection> tags; // filtered (FilterForLayout)
 };
 
 struct TurntableViewResult {
   int index = 0;
+  bool background = false;        // of the background pass (TurntableView::background)
   bool used = false;
   std::string excluded;           // why a view was not used
   int tags = 0, corners = 0;

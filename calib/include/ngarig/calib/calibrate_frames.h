@@ -13,6 +13,7 @@ namespace ngarig::calib {
 struct TurntableFrame {
   int index = 0;               // the view's index in the session
   double commanded_deg = 0;    // the turntable angle commanded for it
+  bool background = false;     // a frame of the background pass (the empty turntable), same camera
   cv::Mat image;               // 8-bit, 1 or 3 channels
 };
 
