@@ -722,7 +722,9 @@ TEST(NgaJson, AxesFileMatchesItsSchema) {
     EXPECT_EQ(j["source"]["mesh_unit"], "mm");
     for (std::size_t k = 0; k < r.axes.size(); ++k) {
       EXPECT_EQ(j["axes"][k]["rank"], r.axes[k].rank);
-      EXPECT_EQ(j["axes"][k]["couples"]["ids"].size(), r.axes[k].couples.size());
+      EXPECT_EQ(j["axes"][k]["couples"]["count"], r.axes[k].couples.size());
+      EXPECT_EQ(j["axes"][k]["couples"]["ids"].size(), std::min<std::size_t>(r.axes[k].couples.size(), 256));
+      EXPECT_EQ(j["axes"][k]["couples"]["listed"], j["axes"][k]["couples"]["ids"].size());
       EXPECT_NEAR(j["axes"][k]["direction"][2].get<double>(), r.axes[k].direction.z(), 1e-9);
     }
   }

@@ -1,10 +1,12 @@
 #include "ngarig/planner/nga_json.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <vector>
 
 #include "nga_internal.h"
 
@@ -12,6 +14,11 @@ namespace ngarig::planner {
 namespace {
 
 using nlohmann::json;
+
+// Couples listed per axis in axes.json: the largest by area. A scanned mesh's axis has tens of
+// thousands (a 116 k-triangle reconstruction made a 33 MB file listing them all); the count and
+// the total area are always complete.
+constexpr std::size_t kListedCouples = 256;
 
 // Rounded to 1e-9 (a nanometre, a square nanometre...) so the file stays readable.
 double R(double v, double q = 1e-9) { return std::round(v / q) * q; }
@@ -117,8 +124,16 @@ std::string AxesToJson(const NgaResult& r, const NgaOptions& o, const AxesJsonCo
   j["axes"] = json::array();
   for (const auto& a : r.axes) {
     const GraspChecks& c = a.checks;
+    std::vector<int> listed(a.couples.begin(), a.couples.end());
+    const std::size_t n_listed = std::min(listed.size(), kListedCouples);
+    std::partial_sort(listed.begin(), listed.begin() + static_cast<std::ptrdiff_t>(n_listed), listed.end(), [&](int x, int y) {
+      return r.couples[x].area_m2 > r.couples[y].area_m2 || (r.couples[x].area_m2 == r.couples[y].area_m2 && x < y);
+    });
+    listed.resize(n_listed);
+    double couples_area = 0;
+    for (int id : a.couples) couples_area += r.couples[id].area_m2;
     json ids = json::array(), areas = json::array();
-    for (int id : a.couples) {
+    for (int id : listed) {
       ids.push_back(id);
       areas.push_back(R(r.couples[id].area_m2, 1e-10));
     }
@@ -148,7 +163,12 @@ std::string AxesToJson(const NgaResult& r, const NgaOptions& o, const AxesJsonCo
                   json::array({{{"point", V(c.contact_a)}, {"normal", V(c.normal_a)}},
                                {{"point", V(c.contact_b)}, {"normal", V(c.normal_b)}}})}}},
                {"grasp", {{"table", Frame(a.table)}, {"robot", Frame(a.robot)}}},
-               {"couples", {{"count", a.couples.size()}, {"ids", ids}, {"areas_m2", areas}}},
+               {"couples",
+                {{"count", a.couples.size()},
+                 {"area_m2", R(couples_area, 1e-10)},
+                 {"listed", n_listed},
+                 {"ids", ids},
+                 {"areas_m2", areas}}},
                {"warnings", a.warnings}};
     j["axes"].push_back(std::move(ja));
   }
