@@ -6,6 +6,9 @@
 #include <numbers>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "ngarig/planner/mesh_io.h"
 #include "render_impl.h"
@@ -15,49 +18,89 @@ namespace {
 
 float SrgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
-// Hashed value noise in [0, 1] with smooth interpolation.
-inline uint32_t Hash3(int x, int y, int z) {
-  uint32_t h = static_cast<uint32_t>(x) * 0x8da6b343u ^ static_cast<uint32_t>(y) * 0xd8163841u ^
-               static_cast<uint32_t>(z) * 0xcb1ab31fu;
+// Hashed value noise in [0, 1] with smooth interpolation. The lattice value at (x, y, z) is
+// Finish(x A ^ y B ^ z C) & 0xffffff (uint32 arithmetic); a cell's eight corners share the products
+// ((x + 1) A = x A + A), and the interpolated result is scaled to [0, 1] once.
+constexpr uint32_t kHashA = 0x8da6b343u, kHashB = 0xd8163841u, kHashC = 0xcb1ab31fu;
+inline uint32_t Finish(uint32_t h) {
   h ^= h >> 13;
   h *= 0x5bd1e995u;
   h ^= h >> 15;
   return h;
 }
-inline float Lattice(int x, int y, int z) { return static_cast<float>(Hash3(x, y, z) & 0xffffff) / 16777215.0f; }
-float ValueNoise(const Eigen::Vector3d& p) {
+constexpr float kLatticeScale = 1.0f / 16777215.0f;
+[[maybe_unused]] float ValueNoise(const Eigen::Vector3d& p) {  // (the scalar form of ValueNoise4)
   const double fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
   const int x = static_cast<int>(fx), y = static_cast<int>(fy), z = static_cast<int>(fz);
   auto s = [](double t) { return static_cast<float>(t * t * (3 - 2 * t)); };
   const float u = s(p.x() - fx), v = s(p.y() - fy), w = s(p.z() - fz);
+  const uint32_t X0 = static_cast<uint32_t>(x) * kHashA, X1 = X0 + kHashA;
+  const uint32_t Y0 = static_cast<uint32_t>(y) * kHashB, Y1 = Y0 + kHashB;
+  const uint32_t Z0 = static_cast<uint32_t>(z) * kHashC, Z1 = Z0 + kHashC;
+  const uint32_t h[8] = {X0 ^ Y0 ^ Z0, X1 ^ Y0 ^ Z0, X0 ^ Y1 ^ Z0, X1 ^ Y1 ^ Z0,
+                         X0 ^ Y0 ^ Z1, X1 ^ Y0 ^ Z1, X0 ^ Y1 ^ Z1, X1 ^ Y1 ^ Z1};
+  float L[8];
+  for (int k = 0; k < 8; ++k) L[k] = static_cast<float>(Finish(h[k]) & 0xffffffu);
   auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-  const float c00 = lerp(Lattice(x, y, z), Lattice(x + 1, y, z), u);
-  const float c10 = lerp(Lattice(x, y + 1, z), Lattice(x + 1, y + 1, z), u);
-  const float c01 = lerp(Lattice(x, y, z + 1), Lattice(x + 1, y, z + 1), u);
-  const float c11 = lerp(Lattice(x, y + 1, z + 1), Lattice(x + 1, y + 1, z + 1), u);
-  return lerp(lerp(c00, c10, v), lerp(c01, c11, v), w);
+  const float c00 = lerp(L[0], L[1], u), c10 = lerp(L[2], L[3], u), c01 = lerp(L[4], L[5], u), c11 = lerp(L[6], L[7], u);
+  return lerp(lerp(c00, c10, v), lerp(c01, c11, v), w) * kLatticeScale;
 }
 float ValueNoise2(double px, double py, int layer) {
   const double fx = std::floor(px), fy = std::floor(py);
   const int x = static_cast<int>(fx), y = static_cast<int>(fy);
   auto s = [](double t) { return static_cast<float>(t * t * (3 - 2 * t)); };
   const float u = s(px - fx), v = s(py - fy);
-  const float a = Lattice(x, y, layer), b = Lattice(x + 1, y, layer), c = Lattice(x, y + 1, layer), d = Lattice(x + 1, y + 1, layer);
-  return (a + (b - a) * u) + ((c + (d - c) * u) - (a + (b - a) * u)) * v;
+  const uint32_t X0 = static_cast<uint32_t>(x) * kHashA, X1 = X0 + kHashA;
+  const uint32_t Y0 = static_cast<uint32_t>(y) * kHashB, Y1 = Y0 + kHashB;
+  const uint32_t Z = static_cast<uint32_t>(layer) * kHashC;
+  const float a = static_cast<float>(Finish(X0 ^ Y0 ^ Z) & 0xffffffu), b = static_cast<float>(Finish(X1 ^ Y0 ^ Z) & 0xffffffu),
+              c = static_cast<float>(Finish(X0 ^ Y1 ^ Z) & 0xffffffu), d = static_cast<float>(Finish(X1 ^ Y1 ^ Z) & 0xffffffu);
+  return ((a + (b - a) * u) + ((c + (d - c) * u) - (a + (b - a) * u)) * v) * kLatticeScale;
 }
-// atan2 to ~1e-5 rad (a minimax polynomial on [0, 1] and octant folding)
-double FastAtan2(double y, double x) {
-  const double ax = std::abs(x), ay = std::abs(y);
-  const double mx = std::max(ax, ay), mn = std::min(ax, ay);
-  if (mx == 0) return 0;
-  const double a = mn / mx, s = a * a;
-  double r = a * (0.99997726 + s * (-0.33262347 + s * (0.19354346 + s * (-0.11643287 + s * (0.05265332 + s * -0.01172120)))));
-  if (ay > ax) r = std::numbers::pi / 2 - r;
-  if (x < 0) r = std::numbers::pi - r;
-  return y < 0 ? -r : r;
+// Four ValueNoise at once (the glaze's octaves): the same values, the hashing and the interpolation
+// four lanes wide where SSE2 is there.
+void ValueNoise4(const Eigen::Vector3d (&p)[4], float out[4]) {
+#if defined(__SSE2__)
+  alignas(16) int32_t ix[4], iy[4], iz[4];
+  alignas(16) float u[4], v[4], w[4];
+  auto s = [](double t) { return static_cast<float>(t * t * (3 - 2 * t)); };
+  for (int k = 0; k < 4; ++k) {
+    const double fx = std::floor(p[k].x()), fy = std::floor(p[k].y()), fz = std::floor(p[k].z());
+    ix[k] = static_cast<int>(fx), iy[k] = static_cast<int>(fy), iz[k] = static_cast<int>(fz);
+    u[k] = s(p[k].x() - fx), v[k] = s(p[k].y() - fy), w[k] = s(p[k].z() - fz);
+  }
+  // the low 32 bits of the lanes' products
+  auto mul = [](__m128i a, __m128i b) {
+    const __m128i even = _mm_mul_epu32(a, b);
+    const __m128i odd = _mm_mul_epu32(_mm_srli_epi64(a, 32), _mm_srli_epi64(b, 32));
+    return _mm_unpacklo_epi32(_mm_shuffle_epi32(even, _MM_SHUFFLE(0, 0, 2, 0)), _mm_shuffle_epi32(odd, _MM_SHUFFLE(0, 0, 2, 0)));
+  };
+  const __m128i A = _mm_set1_epi32(static_cast<int32_t>(kHashA)), B = _mm_set1_epi32(static_cast<int32_t>(kHashB)),
+                C = _mm_set1_epi32(static_cast<int32_t>(kHashC)), M = _mm_set1_epi32(0x5bd1e995);
+  const __m128i X0 = mul(_mm_load_si128(reinterpret_cast<const __m128i*>(ix)), A), X1 = _mm_add_epi32(X0, A);
+  const __m128i Y0 = mul(_mm_load_si128(reinterpret_cast<const __m128i*>(iy)), B), Y1 = _mm_add_epi32(Y0, B);
+  const __m128i Z0 = mul(_mm_load_si128(reinterpret_cast<const __m128i*>(iz)), C), Z1 = _mm_add_epi32(Z0, C);
+  const __m128i mask = _mm_set1_epi32(0xffffff);
+  auto lattice = [&](__m128i x, __m128i y, __m128i z) {
+    __m128i h = _mm_xor_si128(_mm_xor_si128(x, y), z);
+    h = _mm_xor_si128(h, _mm_srli_epi32(h, 13));
+    h = mul(h, M);
+    h = _mm_xor_si128(h, _mm_srli_epi32(h, 15));
+    return _mm_cvtepi32_ps(_mm_and_si128(h, mask));
+  };
+  const __m128 U = _mm_load_ps(u), V = _mm_load_ps(v), W = _mm_load_ps(w);
+  auto lerp = [](__m128 a, __m128 b, __m128 t) { return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), t)); };
+  const __m128 c00 = lerp(lattice(X0, Y0, Z0), lattice(X1, Y0, Z0), U);
+  const __m128 c10 = lerp(lattice(X0, Y1, Z0), lattice(X1, Y1, Z0), U);
+  const __m128 c01 = lerp(lattice(X0, Y0, Z1), lattice(X1, Y0, Z1), U);
+  const __m128 c11 = lerp(lattice(X0, Y1, Z1), lattice(X1, Y1, Z1), U);
+  _mm_storeu_ps(out, _mm_mul_ps(lerp(lerp(c00, c10, V), lerp(c01, c11, V), W), _mm_set1_ps(kLatticeScale)));
+#else
+  for (int k = 0; k < 4; ++k) out[k] = ValueNoise(p[k]);
+#endif
 }
 float Smoothstep(float a, float b, float x) {
-  const float t = std::clamp((x - a) / (b - a), 0.0f, 1.0f);
+  const float t = std::clamp((x - a) * (1.0f / (b - a)), 0.0f, 1.0f);  // (inlined: the reciprocal folds)
   return t * t * (3 - 2 * t);
 }
 
@@ -67,46 +110,29 @@ Rgb CeramicAlbedo(const Eigen::Vector3d& p) {
   // A glazed stoneware look: cream and terracotta mottling on a ~2 cm scale, finer variation at
   // ~7 mm, dark iron speckles of ~3 mm, and thin painted bands around the body. Colours avoid the
   // backdrop's blue so silhouettes stay separable.
-  const Eigen::Vector3d q = p / 0.018;
-  const float n1 = 0.55f * ValueNoise(q) + 0.30f * ValueNoise(q * 2.7 + Eigen::Vector3d(5.1, 1.3, 7.7)) +
-                   0.15f * ValueNoise(q * 7.3 + Eigen::Vector3d(2.2, 9.4, 3.1));
+  // (the scales as multiplications: divisions are slow and this runs for every ray that hits the object)
+  constexpr double kInvMottle = 1 / 0.018, kInvSpeckle = 1 / 0.0032, kBand = 2 * std::numbers::pi / 0.028;
+  const Eigen::Vector3d q = p * kInvMottle;
+  const Eigen::Vector3d at[4] = {q, q * 2.7 + Eigen::Vector3d(5.1, 1.3, 7.7), q * 7.3 + Eigen::Vector3d(2.2, 9.4, 3.1),
+                                 p * kInvSpeckle + Eigen::Vector3d(11.0, 3.0, 17.0)};
+  float noise[4];
+  ValueNoise4(at, noise);
+  const float n1 = 0.55f * noise[0] + 0.30f * noise[1] + 0.15f * noise[2];
   const Rgb cream(0.80f, 0.60f, 0.34f), terracotta(0.52f, 0.15f, 0.06f), ochre(0.62f, 0.38f, 0.07f),
       iron(0.11f, 0.05f, 0.025f);
   Rgb c = cream + (terracotta - cream) * Smoothstep(0.40f, 0.60f, n1);
-  const float band = std::sin(static_cast<float>(p.z() * 2 * std::numbers::pi / 0.028));
+  const float band = std::sin(static_cast<float>(p.z() * kBand));
   c = c + (ochre - c) * (0.65f * Smoothstep(0.86f, 0.93f, band));
-  const float n2 = ValueNoise(p / 0.0032 + Eigen::Vector3d(11.0, 3.0, 17.0));
+  const float n2 = noise[3];
   c = c + (iron - c) * Smoothstep(0.74f, 0.80f, n2);
   return c;
 }
 
 float FloorPattern(const Eigen::Vector3d& p) {
   // grain along world x, slow blotches
-  const float grain = ValueNoise2(p.x() / 0.08, p.y() / 0.004, 1);
-  const float blotch = ValueNoise2(p.x() / 0.25, p.y() / 0.25, 2);
+  const float grain = ValueNoise2(p.x() * (1 / 0.08), p.y() * (1 / 0.004), 1);
+  const float blotch = ValueNoise2(p.x() * 4.0, p.y() * 4.0, 2);
   return 0.82f + 0.18f * grain + 0.15f * (blotch - 0.5f);
-}
-
-int BoardPrim::NearestTag(const Eigen::Vector2d& p) const {
-  if (tags.empty()) return -1;
-  if (!ring) {
-    const int c = std::clamp(static_cast<int>(std::floor((p.x() + grid_w / 2 + (pitch - board.tag_size_m) / 2) / pitch)), 0,
-                             board.cols - 1);
-    const int r = std::clamp(
-        static_cast<int>(std::floor((board.margin_m + grid_h - p.y() + (pitch - board.tag_size_m) / 2) / pitch)), 0,
-        board.rows - 1);
-    return r * board.cols + c;
-  }
-  const double step = 2 * std::numbers::pi / board.count;
-  const double a = FastAtan2(p.y(), p.x()) - board.start_deg * std::numbers::pi / 180;
-  int i = static_cast<int>(std::lround(a / step)) % board.count;
-  return i < 0 ? i + board.count : i;
-}
-
-bool BoardPrim::OnSheet(const Eigen::Vector2d& p) const {
-  if (!ring) return sheet.contains(p);
-  const double d2 = p.squaredNorm();
-  return d2 >= ring_radii.x() * ring_radii.x() && d2 <= ring_radii.y() * ring_radii.y();
 }
 
 Rgb SceneImpl::BoardAlbedo(const BoardPrim& b, const Eigen::Vector2d& p, BoardInk& ink, int& region) const {
@@ -347,6 +373,7 @@ void SceneImpl::Build(const RigConfig& r, planner::TriangleMesh object) {
       bp.sphere_r2 = 0.25 * bp.sheet.sizes().squaredNorm() * 1.0001;
     }
     bp.pitch = bp.board.tag_size_m + bp.board.spacing_m;
+    bp.inv_pitch = 1 / bp.pitch;
     {
       // white beyond a tag image before a neighbour's print: the gap between tag squares minus both
       // tags' rings outside their squares, plus the neighbour's own white ring (classic families)

@@ -2,8 +2,11 @@
 // The renderer's scene, private to ngarig_sim (render.cc builds it, render_trace.cc traces it).
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
+#include <numbers>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -58,6 +61,7 @@ struct BoardPrim {
   Eigen::Vector2d ring_radii{0, 0};     // ring sheet radii
   bool ring = false;
   double pitch = 0;                     // grid: tag_size + spacing
+  double inv_pitch = 0;                 // and its reciprocal
   double grid_w = 0, grid_h = 0;        // grid: tag area size
 
   Eigen::Vector2d ToBoard(const Eigen::Vector3d& p_table) const {
@@ -65,9 +69,45 @@ struct BoardPrim {
     return {ex.dot(d), ey.dot(d)};
   }
   // The tag nearest to board point p (its image may or may not contain p); -1 if the board has none.
-  int NearestTag(const Eigen::Vector2d& p) const;
-  bool OnSheet(const Eigen::Vector2d& p) const;
+  inline int NearestTag(const Eigen::Vector2d& p) const;
+  bool OnSheet(const Eigen::Vector2d& p) const {
+    if (!ring) return sheet.contains(p);
+    const double d2 = p.squaredNorm();
+    return d2 >= ring_radii.x() * ring_radii.x() && d2 <= ring_radii.y() * ring_radii.y();
+  }
 };
+
+// atan2 to ~1e-5 rad (a minimax polynomial on [0, 1] and octant folding)
+inline double FastAtan2(double y, double x) {
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double mx = std::max(ax, ay), mn = std::min(ax, ay);
+  if (mx == 0) return 0;
+  const double a = mn / mx, s = a * a;
+  double r = a * (0.99997726 + s * (-0.33262347 + s * (0.19354346 + s * (-0.11643287 + s * (0.05265332 + s * -0.01172120)))));
+  if (ay > ax) r = std::numbers::pi / 2 - r;
+  if (x < 0) r = std::numbers::pi - r;
+  return y < 0 ? -r : r;
+}
+
+// (inline: called for every camera ray that reaches a board)
+inline int BoardPrim::NearestTag(const Eigen::Vector2d& p) const {
+  if (tags.empty()) return -1;
+  if (!ring) {
+    const int c = std::clamp(static_cast<int>(std::floor((p.x() + grid_w / 2 + (pitch - board.tag_size_m) / 2) * inv_pitch)), 0,
+                             board.cols - 1);
+    const int r = std::clamp(
+        static_cast<int>(std::floor((board.margin_m + grid_h - p.y() + (pitch - board.tag_size_m) / 2) * inv_pitch)), 0,
+        board.rows - 1);
+    return r * board.cols + c;
+  }
+  const double step = 2 * std::numbers::pi / board.count;
+  const double a = (FastAtan2(p.y(), p.x()) - board.start_deg * std::numbers::pi / 180) / step;
+  // std::lround (half away from zero) without the library call
+  int i = static_cast<int>(a + (a >= 0 ? 0.5 : -0.5));
+  while (i < 0) i += board.count;  // (a is within about one turn: no integer division)
+  while (i >= board.count) i -= board.count;
+  return i;
+}
 
 // Which part of a board a point lies on, for the adaptive sampler's "same surface" test.
 enum class BoardInk : uint8_t { kPaper, kInk, kLabel };

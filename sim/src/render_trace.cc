@@ -204,9 +204,50 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
   v.with_object = with_object && !s.bvh.Empty();
   v.c_t = v.R_tw * v.c_w;
   v.R_tc = v.R_tw * v.R_wc;
+  const Eigen::Matrix3d R_ct = v.R_tc.transpose();
   for (const BoardPrim& b : s.boards) {
     v.board_oc.push_back(b.sphere_c - v.c_t);
     v.board_num.push_back(b.normal.dot(b.t_tb - v.c_t));
+    // the sheet's outline (a ring: its outer circle's bounding square), board frame
+    double bx0, by0, bx1, by1;
+    if (b.ring) {
+      bx0 = by0 = -b.ring_radii.y();
+      bx1 = by1 = b.ring_radii.y();
+    } else {
+      bx0 = b.sheet.min().x(), by0 = b.sheet.min().y(), bx1 = b.sheet.max().x(), by1 = b.sheet.max().y();
+    }
+    std::array<double, 4> box = {1e300, 1e300, -1e300, -1e300};
+    bool in_front = true;
+    for (const Eigen::Vector2d& q : {Eigen::Vector2d(bx0, by0), Eigen::Vector2d(bx1, by0), Eigen::Vector2d(bx1, by1),
+                                     Eigen::Vector2d(bx0, by1)}) {
+      const Eigen::Vector3d pc = R_ct * (b.t_tb + b.R_tb * Eigen::Vector3d(q.x(), q.y(), 0) - v.c_t);
+      if (!(pc.z() > 1e-6)) {
+        in_front = false;
+        break;
+      }
+      const double x = pc.x() / pc.z(), y = pc.y() / pc.z();
+      box = {std::min(box[0], x), std::min(box[1], y), std::max(box[2], x), std::max(box[3], y)};
+    }
+    // the projection of a convex plane polygon in front of the camera is the convex hull of its
+    // projected corners; grown far beyond the round-off
+    constexpr double kGrowBox = 1e-6;
+    if (in_front) v.board_box.push_back({box[0] - kGrowBox, box[1] - kGrowBox, box[2] + kGrowBox, box[3] + kGrowBox});
+    else v.board_box.push_back({-1e300, -1e300, 1e300, 1e300});
+  }
+  {
+    const auto& pl = s.rig.plate;
+    const double r = std::max(pl.radius_m, pl.base_radius_m);
+    const Eigen::Matrix3d R_cw = v.R_wc.transpose();
+    std::array<double, 4> box = {1e300, 1e300, -1e300, -1e300};
+    bool in_front = true;
+    for (int k = 0; k < 8 && in_front; ++k) {
+      const Eigen::Vector3d pc = R_cw * (Eigen::Vector3d(k & 1 ? r : -r, k & 2 ? r : -r, k & 4 ? 0.0 : s.floor_z) - v.c_w);
+      in_front = pc.z() > 1e-6;
+      const double x = pc.x() / pc.z(), y = pc.y() / pc.z();
+      box = {std::min(box[0], x), std::min(box[1], y), std::max(box[2], x), std::max(box[3], y)};
+    }
+    constexpr double kGrowBox = 1e-6;
+    if (in_front) v.plate_box = {box[0] - kGrowBox, box[1] - kGrowBox, box[2] + kGrowBox, box[3] + kGrowBox};
   }
   thread_local std::shared_ptr<ViewGeom::Buffers> pool;
   if (!pool || pool.use_count() > 1) pool = std::make_shared<ViewGeom::Buffers>();  // the last one is still in use
@@ -222,6 +263,17 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
     thread_local std::vector<std::array<Eigen::Vector2d, 2>> tri_boxes;  // the object's triangles: (lo, hi) in (u, w)
     tri_boxes.clear();
     std::vector<std::array<Eigen::Vector2d, 4>> board_outlines;  // the standing boards' sheets, in (u, w)
+    g.standing.clear();  // their board indices
+    std::vector<std::array<Eigen::Vector2d, 4>> low_outlines;    // the flat grid boards' sheets, in (u, w)
+    struct Capsule {
+      Eigen::Vector2d a, b;  // segment, (u, w)
+      double r;
+    };
+    // the plate and its base (round about the z axis, z in [floor, 0]: every point of its projection lies
+    // within its radius of the projected axis) and the flat rings
+    std::vector<Capsule> low_capsules;
+    low_capsules.push_back({project(Eigen::Vector3d(0, 0, s.floor_z)), project(Eigen::Vector3d::Zero()),
+                            std::max(s.rig.plate.radius_m, s.rig.plate.base_radius_m)});
     if (v.with_object)
       for (const auto& f : s.mesh.faces) {
         const Eigen::Vector2d a = project(s.mesh.vertices[f[0]]), b = project(s.mesh.vertices[f[1]]),
@@ -230,22 +282,34 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
       }
     bool ok = true;
     for (const BoardPrim& b : s.boards) {
+      // lying on the plate: cannot shadow anything at or above it (kLow)
       const bool flat = b.normal.z() > 1 - 1e-9 && std::abs(b.t_tb.z()) < 1e-9;
-      if (flat) continue;  // lying on the plate: cannot shadow anything at or above it
       if (b.ring) {
-        ok = false;  // a tilted ring: not expected, do without the grid
-        break;
+        if (!flat) {
+          ok = false;  // a tilted ring: not expected, do without the grid
+          break;
+        }
+        low_capsules.push_back({project(b.t_tb), project(b.t_tb), b.ring_radii.y()});
+        continue;
       }
       const auto& sh = b.sheet;
       auto P = [&](double x, double y) { return project(b.R_tb * Eigen::Vector3d(x, y, 0) + b.t_tb); };
-      board_outlines.push_back({P(sh.min().x(), sh.min().y()), P(sh.max().x(), sh.min().y()), P(sh.max().x(), sh.max().y()),
-                                P(sh.min().x(), sh.max().y())});
+      if (!flat) g.standing.push_back(b.index);
+      (flat ? low_outlines : board_outlines)
+          .push_back({P(sh.min().x(), sh.min().y()), P(sh.max().x(), sh.min().y()), P(sh.max().x(), sh.max().y()),
+                      P(sh.min().x(), sh.max().y())});
     }
-    if (ok && (!tri_boxes.empty() || !board_outlines.empty())) {
+    if (ok) {
       Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
       for (const auto& bx : tri_boxes) lo = lo.cwiseMin(bx[0]), hi = hi.cwiseMax(bx[1]);
-      for (const auto& q : board_outlines)
-        for (const auto& p : q) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+      for (const auto* outlines : {&board_outlines, &low_outlines})
+        for (const auto& q : *outlines)
+          for (const auto& p : q) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+      for (const Capsule& c : low_capsules) {
+        const Eigen::Vector2d r(c.r, c.r);
+        lo = lo.cwiseMin(c.a - r).cwiseMin(c.b - r);
+        hi = hi.cwiseMax(c.a + r).cwiseMax(c.b + r);
+      }
       const double cell = std::max(0.002, std::max(hi.x() - lo.x(), hi.y() - lo.y()) / 1024);
       g.inv_cell = 1 / cell;
       g.u0 = lo.x() - 2 * cell;
@@ -267,7 +331,7 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
       }
       // a board's outline is a parallelogram: mark the cells within one cell (plus the half diagonal) of it
       const double reach = cell * (1 + std::sqrt(0.5)) * (1 + 1e-9);
-      for (const auto& q : board_outlines) {
+      auto mark_outline = [&](const std::array<Eigen::Vector2d, 4>& q, uint8_t bit) {
         Eigen::Vector2d blo = q[0], bhi = q[0];
         for (const auto& p : q) blo = blo.cwiseMin(p), bhi = bhi.cwiseMax(p);
         double area2 = 0;
@@ -287,8 +351,54 @@ ViewGeom MakeView(const SceneImpl& s, double turntable_deg, bool with_object) {
             const Eigen::Vector2d centre(g.u0 + (i + 0.5) * cell, g.w0 + (j + 0.5) * cell);
             bool near = true;
             for (int k = 0; k < 4 && near; ++k) near = n[k].dot(centre) + c[k] >= -reach;
-            if (near) g.occ[static_cast<std::size_t>(j) * g.nu + i] |= ShadowGrid::kBoards;
+            if (near) g.occ[static_cast<std::size_t>(j) * g.nu + i] |= bit;
           }
+      };
+      if (g.standing.size() > static_cast<std::size_t>(ShadowGrid::kMaxStanding) || s.boards.size() > 32) g.standing.clear();
+      for (std::size_t k = 0; k < board_outlines.size(); ++k)
+        mark_outline(board_outlines[k], static_cast<uint8_t>(ShadowGrid::kBoards |
+                                                             (g.standing.empty() ? 0 : ShadowGrid::kFirstStanding << k)));
+      for (const auto& q : low_outlines) mark_outline(q, ShadowGrid::kLow);
+      // capsules: the cells whose centre lies within r + one cell (plus the half diagonal) of the segment
+      // (row by row: a capsule is convex, its row is one interval, the union of those of its end discs
+      // and of its middle strip; widened by a cell each side against round-off)
+      for (const Capsule& c : low_capsules) {
+        const Eigen::Vector2d r(c.r, c.r);
+        cell_range(c.a.cwiseMin(c.b) - r, c.a.cwiseMax(c.b) + r, i0, i1, j0, j1);
+        const Eigen::Vector2d ab = c.b - c.a;
+        const double ab_len = ab.norm(), lim = c.r + reach;
+        // the values k0 + k1 u within [lo, hi]: intersect [a, b] with them
+        auto clip = [](double k0, double k1, double vlo, double vhi, double& a, double& b) {
+          if (std::abs(k1) < 1e-12) {
+            if (k0 < vlo || k0 > vhi) a = 1e300, b = -1e300;
+            return;
+          }
+          double x = (vlo - k0) / k1, y = (vhi - k0) / k1;
+          if (x > y) std::swap(x, y);
+          a = std::max(a, x), b = std::min(b, y);
+        };
+        for (int j = j0; j <= j1; ++j) {
+          const double wrow = g.w0 + (j + 0.5) * cell;
+          double ulo = 1e300, uhi = -1e300;
+          for (const Eigen::Vector2d& e : {c.a, c.b}) {
+            const double dy = wrow - e.y();
+            if (dy * dy <= lim * lim) {
+              const double h = std::sqrt(lim * lim - dy * dy);
+              ulo = std::min(ulo, e.x() - h), uhi = std::max(uhi, e.x() + h);
+            }
+          }
+          if (ab_len > 0) {
+            const Eigen::Vector2d t = ab / ab_len, n(-t.y(), t.x());
+            double a = -1e300, b = 1e300;
+            clip(n.y() * (wrow - c.a.y()) - n.x() * c.a.x(), n.x(), -lim, lim, a, b);
+            clip(t.y() * (wrow - c.a.y()) - t.x() * c.a.x(), t.x(), 0.0, ab_len, a, b);
+            if (a <= b) ulo = std::min(ulo, a), uhi = std::max(uhi, b);
+          }
+          if (ulo > uhi) continue;
+          const int a0 = std::max(i0, static_cast<int>(std::floor((ulo - g.u0) * g.inv_cell - 0.5)) - 1);
+          const int a1 = std::min(i1, static_cast<int>(std::floor((uhi - g.u0) * g.inv_cell - 0.5)) + 2);
+          for (int i = a0; i <= a1; ++i) g.occ[static_cast<std::size_t>(j) * g.nu + i] |= ShadowGrid::kLow;
+        }
       }
       g.valid = true;
     }
@@ -331,6 +441,7 @@ inline bool Cylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double 
 inline bool Disc(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double z0, double r, double tmin, double tmax,
                  double& t_out) {
   if (std::abs(d.z()) < 1e-18) return false;
+  if ((z0 - o.z()) * d.z() <= 0) return false;  // behind the origin (saves the division)
   const double t = (z0 - o.z()) / d.z();
   if (t <= tmin || t >= tmax) return false;
   const double x = o.x() + t * d.x(), y = o.y() + t * d.y();
@@ -356,7 +467,7 @@ inline bool BoardHit(const BoardPrim& b, const Eigen::Vector3d& o_t, const Eigen
 }  // namespace
 
 SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmin, double tmax, bool from_camera,
-                 int hint, bool maybe_object, int sure) {
+                 int hint, bool maybe_object, int sure, const double* cam_xy) {
   SurfaceHit best;
   best.t = tmax;
   const Eigen::Vector3d &o_w = r.o_w, &d_w = r.d_w, &o_t = r.o_t, &d_t = r.d_t;
@@ -394,6 +505,10 @@ SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmi
     const double d2 = d_t.squaredNorm();
     for (std::size_t i = 0; i < s.boards.size(); ++i) {
       const BoardPrim& b = s.boards[i];
+      if (cam_xy) {
+        const auto& bb = v.board_box[i];
+        if (cam_xy[0] < bb[0] || cam_xy[0] > bb[2] || cam_xy[1] < bb[1] || cam_xy[1] > bb[3]) continue;
+      }
       if (v.board_oc[i].cross(d_t).squaredNorm() > b.sphere_r2 * d2) continue;
       const double dn = b.normal.dot(d_t);
       if (std::abs(dn) < 1e-15) continue;
@@ -407,15 +522,22 @@ SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmi
       if (BoardHit(b, o_t, d_t, tmin, best.t, t)) best = {HitKind::kBoard, b.index, t, 0, 0};
   }
   const auto& pl = s.rig.plate;
+  // a camera ray outside the plate's screen box misses the plate and its base
+  const bool plate_possible = !(from_camera && cam_xy && (cam_xy[0] < v.plate_box[0] || cam_xy[0] > v.plate_box[2] ||
+                                                         cam_xy[1] < v.plate_box[1] || cam_xy[1] > v.plate_box[3]));
   // the plate's top loses against a board lying on it (coplanar): it must be strictly nearer
-  if (Disc(o_w, d_w, 0.0, pl.radius_m, tmin, best.t * (1 - 1e-7) - 1e-9, t)) best = {HitKind::kPlateTop, 0, t, 0, 0};
+  if (plate_possible && Disc(o_w, d_w, 0.0, pl.radius_m, tmin, best.t * (1 - 1e-7) - 1e-9, t))
+    best = {HitKind::kPlateTop, 0, t, 0, 0};
   // everything below is under the plate's top (z < 0): a ray from above that found something before
   // crossing z = 0 cannot reach it
-  const bool below_possible = !(o_w.z() > 0 && d_w.z() < 0 && best.kind != HitKind::kNone && best.t <= -o_w.z() / d_w.z());
+  // (best.t <= -o_w.z() / d_w.z() as a product: d_w.z() < 0)
+  const bool below_possible = !(o_w.z() > 0 && d_w.z() < 0 && best.kind != HitKind::kNone && best.t * -d_w.z() <= o_w.z());
   if (below_possible) {
-    if (Cylinder(o_w, d_w, pl.radius_m, -pl.thickness_m, 0.0, tmin, best.t, t)) best = {HitKind::kPlateSide, 0, t, 0, 0};
-    if (Disc(o_w, d_w, -pl.thickness_m, pl.radius_m, tmin, best.t, t)) best = {HitKind::kPlateSide, 1, t, 0, 0};
-    if (Cylinder(o_w, d_w, pl.base_radius_m, s.floor_z, -pl.thickness_m, tmin, best.t, t)) best = {HitKind::kBase, 0, t, 0, 0};
+    if (plate_possible) {
+      if (Cylinder(o_w, d_w, pl.radius_m, -pl.thickness_m, 0.0, tmin, best.t, t)) best = {HitKind::kPlateSide, 0, t, 0, 0};
+      if (Disc(o_w, d_w, -pl.thickness_m, pl.radius_m, tmin, best.t, t)) best = {HitKind::kPlateSide, 1, t, 0, 0};
+      if (Cylinder(o_w, d_w, pl.base_radius_m, s.floor_z, -pl.thickness_m, tmin, best.t, t)) best = {HitKind::kBase, 0, t, 0, 0};
+    }
     if (std::abs(d_w.z()) > 1e-15) {
       t = (s.floor_z - o_w.z()) / d_w.z();
       if (t > tmin && t < best.t) best = {HitKind::kFloor, 0, t, 0, 0};
@@ -430,7 +552,8 @@ SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmi
   return best;
 }
 
-bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, bool object, bool boards) {
+bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, bool object, bool boards, bool plate,
+              uint32_t board_mask) {
   const Eigen::Vector3d &o_w = r.o_w, &d_w = r.d_w, &o_t = r.o_t, &d_t = r.d_t;
   constexpr double tmin = 0;
   if (object && v.with_object) {
@@ -442,10 +565,10 @@ bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, 
   }
   double t;
   if (boards)
-    for (const BoardPrim& b : s.boards)
-      if (BoardHit(b, o_t, d_t, tmin, tmax, t)) return true;
+    for (std::size_t i = 0; i < s.boards.size(); ++i)
+      if ((i >= 32 || (board_mask >> i & 1u)) && BoardHit(s.boards[i], o_t, d_t, tmin, tmax, t)) return true;
   // the plate and its base lie below z = 0: a point above it with a ray going up cannot be blocked by them
-  if (o_w.z() >= 0 && d_w.z() >= 0) return false;
+  if (!plate || (o_w.z() >= 0 && d_w.z() >= 0)) return false;
   const auto& pl = s.rig.plate;
   if (Disc(o_w, d_w, 0.0, pl.radius_m, tmin, tmax, t)) return true;
   if (Cylinder(o_w, d_w, pl.radius_m, -pl.thickness_m, 0.0, tmin, tmax, t)) return true;
@@ -474,7 +597,10 @@ Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam
              int sure) {
   const Eigen::Vector3d d_w = v.R_wc * d_cam;
   const Eigen::Vector3d d_t = v.R_tc * d_cam;
-  const SurfaceHit h = Trace(s, v, Ray{v.c_w, d_w, v.c_t, d_t}, 1e-6, 1e6, true, hint, maybe_object, sure);
+  const double iz = d_cam.z() == 1.0 ? 1.0 : 1 / d_cam.z();  // z = 1 for the sampler's rays
+  const double cam_xy[2] = {d_cam.x() * iz, d_cam.y() * iz};
+  const SurfaceHit h = Trace(s, v, Ray{v.c_w, d_w, v.c_t, d_t}, 1e-6, 1e6, true, hint, maybe_object, sure,
+                             d_cam.z() > 0 ? cam_xy : nullptr);
   Sample out;
   out.t = static_cast<float>(h.t);
   const auto& L = s.rig.light;
@@ -559,11 +685,13 @@ Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam
     const Eigen::Vector3d o_t = v.R_tw * o;
     // The shadow grid says which casters standing above the plate can shadow it. Below the plate's top
     // the plate, its base and the boards lying on it can too (they are not on the grid).
+    // Below it, the plate, its base and the boards lying on it can too, where the grid's kLow bit says so.
     const uint8_t casters = v.shadow_grid().Casters(o_t);
-    const bool below = o_t.z() < -1e-7;
-    if (below || casters != 0)
+    const bool below_low = o_t.z() < -1e-7 && (casters & ShadowGrid::kLow) != 0;
+    if (below_low || (casters & (ShadowGrid::kObject | ShadowGrid::kBoards)) != 0)
       lit = !Occluded(s, v, Ray{o, v.l_w, o_t, v.l_t}, 1e3, (casters & ShadowGrid::kObject) != 0,
-                      below || (casters & ShadowGrid::kBoards) != 0);
+                      below_low || (casters & ShadowGrid::kBoards) != 0, (casters & ShadowGrid::kLow) != 0,
+                      below_low ? ~0u : v.shadow_grid().BoardMask(casters));
   }
   if (!lit) key |= kKeyShadow;
   float diffuse = static_cast<float>(L.ambient);
@@ -573,10 +701,13 @@ Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam
     if (spec > 0) {
       // n . h with h the unit half vector between the light and the viewer (one division, one sqrt each)
       const Eigen::Vector3d hv = v.l_w - d_w * (1 / d_w.norm());
-      const double nh = n_w.dot(hv) / hv.norm();
-      // below this the highlight is < 1e-4 of the light: skip the pow
+      const double nhv = n_w.dot(hv), hv2 = hv.squaredNorm();
+      // below this the highlight is < 1e-4 of the light: skip the pow (and the square root: compared squared)
       const double cutoff = h.kind == HitKind::kObject ? s.spec_cutoff : 0.63;  // plate: 0.63^20 = 1e-4
-      if (nh > cutoff) highlight = static_cast<float>(spec * L.intensity) * PowF(static_cast<float>(nh), shin);
+      if (nhv > 0 && nhv * nhv > cutoff * cutoff * hv2) {
+        const double nh = nhv / std::sqrt(hv2);
+        if (nh > cutoff) highlight = static_cast<float>(spec * L.intensity) * PowF(static_cast<float>(nh), shin);
+      }
     }
   }
   out.light = diffuse;
@@ -759,19 +890,26 @@ void RasteriseObject(const SceneImpl& s, const ViewGeom& v, const calib::CameraI
   thread_local std::vector<float> z1, z2, zn;
   thread_local std::vector<int32_t> id1;
   thread_local std::vector<uint8_t> near;
-  z1.assign(n, kInf);
-  z2.assign(n, kInf);
-  zn.assign(n, kInf);
-  id1.assign(n, -1);
-  near.assign(n, 0);
   constexpr double kGrow = 1.5, kInside = 0.02, kNear = 0.05;
+  // first the triangles' screen boxes (edges sampled for the distortion's curvature): the scratch
+  // buffers below are initialised, and the result decided, only inside their union
+  struct TriBox {
+    Eigen::Vector2d lo, hi;
+    double bend;  // how far the distortion bends the triangle's edges away from the straight ones
+    int i0, i1, j0, j1;
+  };
+  thread_local std::vector<TriBox> tri_box;
+  tri_box.resize(s.mesh.faces.size());
+  int gi0 = W + 1, gi1 = -1, gj0 = H + 1, gj1 = -1;  // the union, lattice points
   for (int ti = 0; ti < static_cast<int>(s.mesh.faces.size()); ++ti) {
     const auto& f = s.mesh.faces[ti];
+    TriBox& tb = tri_box[static_cast<std::size_t>(ti)];
+    tb.i0 = -1;
     // a closed, outward-oriented mesh: faces turned away from the camera are never the nearest surface
     if (s.mesh_closed && (pc[f[1]] - pc[f[0]]).cross(pc[f[2]] - pc[f[0]]).dot(pc[f[0]]) > 0) continue;
     const Eigen::Vector2d a = px[f[0]], b = px[f[1]], c = px[f[2]];
     Eigen::Vector2d lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
-    double bend = 0;  // how far the distortion bends this triangle's edges away from the straight ones
+    double bend = 0;
     for (int e = 0; e < 3; ++e) {
       const int ia = f[e], ib = f[(e + 1) % 3];
       const int m = static_cast<int>((px[ia] - px[ib]).norm() / 6.0);
@@ -784,10 +922,37 @@ void RasteriseObject(const SceneImpl& s, const ViewGeom& v, const calib::CameraI
       }
     }
     // lattice point (i, j) is at image position (i - 0.5, j - 0.5)
-    const int i0 = std::max(0, static_cast<int>(std::floor(lo.x() - kGrow + 0.5)));
-    const int i1 = std::min(W, static_cast<int>(std::ceil(hi.x() + kGrow + 0.5)));
-    const int j0 = std::max(0, static_cast<int>(std::floor(lo.y() - kGrow + 0.5)));
-    const int j1 = std::min(H, static_cast<int>(std::ceil(hi.y() + kGrow + 0.5)));
+    tb.lo = lo;
+    tb.hi = hi;
+    tb.bend = bend;
+    tb.i0 = std::max(0, static_cast<int>(std::floor(lo.x() - kGrow + 0.5)));
+    tb.i1 = std::min(W, static_cast<int>(std::ceil(hi.x() + kGrow + 0.5)));
+    tb.j0 = std::max(0, static_cast<int>(std::floor(lo.y() - kGrow + 0.5)));
+    tb.j1 = std::min(H, static_cast<int>(std::ceil(hi.y() + kGrow + 0.5)));
+    if (tb.i0 > tb.i1 || tb.j0 > tb.j1) continue;
+    gi0 = std::min(gi0, tb.i0), gi1 = std::max(gi1, tb.i1), gj0 = std::min(gj0, tb.j0), gj1 = std::max(gj1, tb.j1);
+  }
+  z1.resize(n);
+  z2.resize(n);
+  zn.resize(n);
+  id1.resize(n);
+  near.resize(n);
+  for (int j = gj0; j <= gj1; ++j) {
+    const std::size_t r0 = static_cast<std::size_t>(j) * (W + 1) + gi0, r1 = static_cast<std::size_t>(j) * (W + 1) + gi1 + 1;
+    std::fill(z1.begin() + r0, z1.begin() + r1, kInf);
+    std::fill(z2.begin() + r0, z2.begin() + r1, kInf);
+    std::fill(zn.begin() + r0, zn.begin() + r1, kInf);
+    std::fill(id1.begin() + r0, id1.begin() + r1, -1);
+    std::fill(near.begin() + r0, near.begin() + r1, 0);
+  }
+  for (int ti = 0; ti < static_cast<int>(s.mesh.faces.size()); ++ti) {
+    const TriBox& tb = tri_box[static_cast<std::size_t>(ti)];
+    if (tb.i0 < 0 || tb.i0 > tb.i1 || tb.j0 > tb.j1) continue;
+    const auto& f = s.mesh.faces[ti];
+    const Eigen::Vector2d a = px[f[0]], b = px[f[1]], c = px[f[2]];
+    const Eigen::Vector2d lo = tb.lo, hi = tb.hi;
+    const double bend = tb.bend;
+    const int i0 = tb.i0, i1 = tb.i1, j0 = tb.j0, j1 = tb.j1;
     for (int j = j0; j <= j1; ++j) {
       uint8_t* row = out.maybe.data() + static_cast<std::size_t>(j) * (W + 1);
       for (int i = i0; i <= i1; ++i) row[i] = 1;
@@ -847,15 +1012,17 @@ void RasteriseObject(const SceneImpl& s, const ViewGeom& v, const calib::CameraI
       }
     }
   }
-  out.sure.assign(n, -1);
-  for (std::size_t li = 0; li < n; ++li) {
-    if (id1[li] >= 0) {
-      const bool clear = z2[li] >= z1[li] * 1.005f && !(near[li] && zn[li] < z1[li] * 1.005f);
-      out.sure[li] = clear ? id1[li] : -1;
-    } else {
-      out.sure[li] = near[li] ? -1 : -2;
+  out.sure.assign(n, -2);  // no triangle's box reaches beyond the union
+  for (int j = gj0; j <= gj1; ++j)
+    for (int i = gi0; i <= gi1; ++i) {
+      const std::size_t li = static_cast<std::size_t>(j) * (W + 1) + i;
+      if (id1[li] >= 0) {
+        const bool clear = z2[li] >= z1[li] * 1.005f && !(near[li] && zn[li] < z1[li] * 1.005f);
+        out.sure[li] = clear ? id1[li] : -1;
+      } else {
+        out.sure[li] = near[li] ? -1 : -2;
+      }
     }
-  }
 }
 
 // ------------------------------------------------------------------------------------ table

@@ -18,16 +18,33 @@ namespace ngarig::sim {
 // shadow, so its shadow ray need not test it (and a point at or above the plate's top on an empty cell
 // needs no shadow ray at all). Cells are marked conservatively: the object's triangles by their bounding
 // boxes, the standing boards by their projected outlines, both grown by one cell.
+//
+// kLow marks where the casters at or below the plate's top project (the plate and its base, by a capsule
+// around their axis, and the boards lying flat on the plate): a point below the plate's top whose cell
+// lacks it needs no test against them.
+//
+// With up to kMaxStanding standing boards, each also has its own bit (kFirstStanding << k for the board
+// standing[k]), so that a shadow ray tests only the boards it may meet.
 struct ShadowGrid {
-  static constexpr uint8_t kObject = 1, kBoards = 2;
+  static constexpr uint8_t kObject = 1, kBoards = 2, kLow = 4, kFirstStanding = 8;
+  static constexpr int kMaxStanding = 5;
   bool valid = false;
+  std::vector<int> standing;  // board indices of the per-board bits; empty: no per-board bits
+  // The boards (bit i: board i) that casters (a Casters() value with kBoards) says may shadow a point.
+  uint32_t BoardMask(uint8_t casters) const {
+    if (!valid || standing.empty()) return ~0u;
+    uint32_t m = 0;
+    for (std::size_t k = 0; k < standing.size(); ++k)
+      if (casters & (kFirstStanding << k)) m |= 1u << standing[k];
+    return m;
+  }
   Eigen::Vector3d u, w;  // unit axes of the plane (perpendicular to the light), table frame
   double u0 = 0, w0 = 0, inv_cell = 1;
   int nu = 0, nw = 0;
   std::vector<uint8_t> occ;
-  // The casters (kObject | kBoards bits) that may shadow table point p_t; both when the grid is not valid.
+  // The casters (kObject | kBoards | kLow bits) that may shadow table point p_t; all when the grid is not valid.
   uint8_t Casters(const Eigen::Vector3d& p_t) const {
-    if (!valid) return kObject | kBoards;
+    if (!valid) return kObject | kBoards | kLow;
     const int i = static_cast<int>(std::floor((u.dot(p_t) - u0) * inv_cell));
     const int j = static_cast<int>(std::floor((w.dot(p_t) - w0) * inv_cell));
     if (i < 0 || j < 0 || i >= nu || j >= nw) return 0;
@@ -97,6 +114,12 @@ struct ViewGeom {
   // per board, for rays from the camera centre: sphere centre - camera and normal . (origin - camera)
   std::vector<Eigen::Vector3d> board_oc;
   std::vector<double> board_num;
+  // per board, a box (x0, y0, x1, y1) in normalised camera coordinates (x / z, y / z) holding the
+  // projection of its sheet (conservative, by its outline's corners); infinite when some corner lies
+  // at or behind the camera. A camera ray outside it cannot hit the board.
+  std::vector<std::array<double, 4>> board_box;
+  // the same for the plate and its base (by their bounding box)
+  std::array<double, 4> plate_box{-1e300, -1e300, 1e300, 1e300};
   // The shadow grid and the object's tiles, never null. Their buffers are reused by the thread's next
   // view once no view holds them any more (fresh pages cost more than building them).
   struct Buffers {
@@ -161,11 +184,16 @@ struct UndistortTable {
 // hint: an object triangle a nearby ray hit (tried first to tighten the search), or -1.
 // sure: the object's front triangle along this ray according to the rasterised depth buffer (-1: none);
 // if the ray really hits it, that is taken as the object's hit without searching the BVH.
+// cam_xy: for a camera ray (from_camera), its direction's normalised camera coordinates (x / z, y / z)
+// when known (z > 0), used to skip the boards whose screen box it misses; nullptr: unknown.
 SurfaceHit Trace(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmin, double tmax, bool from_camera,
-                 int hint = -1, bool maybe_object = true, int sure = -1);
+                 int hint = -1, bool maybe_object = true, int sure = -1, const double* cam_xy = nullptr);
 // Whether anything that casts shadows (object, boards, plate, base) blocks o + t d for t in (0, tmax).
-// object / boards = false: the caller knows that the object / the boards cannot block it (ShadowGrid).
-bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, bool object = true, bool boards = true);
+// object / boards / plate = false: the caller knows that the object / the boards / the plate and its base
+// cannot block it (ShadowGrid).
+// board_mask: of the boards, test only those with their bit set (bit i: board i; boards from 32 on always).
+bool Occluded(const SceneImpl& s, const ViewGeom& v, const Ray& r, double tmax, bool object = true, bool boards = true,
+              bool plate = true, uint32_t board_mask = ~0u);
 // Radiance along the camera ray d_cam (camera frame, z = 1).
 // maybe_object = false: the ray is known to miss the object (ObjectScreenMask), skip it.
 Sample Shade(const SceneImpl& s, const ViewGeom& v, const Eigen::Vector3d& d_cam, int hint = -1, bool maybe_object = true,
