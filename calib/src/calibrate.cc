@@ -1,6 +1,8 @@
 // Turntable and hand-held calibration: initialisation with OpenCV, joint refinement with Ceres.
 #include "ngarig/calib/calibrate.h"
 
+#include <future>
+#include <thread>
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 #include <spdlog/spdlog.h>
@@ -28,6 +30,7 @@ void CalibrationOptions::Check() const {
   if (!(missed_step_deg > 0 && missed_step_deg < 90)) bad("missed_step_deg", "in (0, 90) deg");
   if (!(warn_sigma_f_rel > 0)) bad("warn_sigma_f_rel", "> 0");
   if (!(warn_sigma_c_px > 0)) bad("warn_sigma_c_px", "> 0 px");
+  if (threads < 0 || threads > 64) bad("threads", "in 0..64 (0: one per core)");
 }
 
 namespace {
@@ -672,8 +675,12 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     cv.views_a = static_cast<int>(a.size());
     cv.views_b = static_cast<int>(b.size());
     if (a.size() >= 3 && b.size() >= 3) {
+      // Two independent problems: solved side by side when there is a second core.
+      const bool parallel = o.threads != 1 && std::thread::hardware_concurrency() > 1;
+      std::future<TTCore> fb;
+      if (parallel) fb = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, b, cb, K0, o, false); });
       const TTCore ra = SolveTurntable(layout, w, h, a, ca, K0, o, false);
-      const TTCore rb = SolveTurntable(layout, w, h, b, cb, K0, o, false);
+      const TTCore rb = parallel ? fb.get() : SolveTurntable(layout, w, h, b, cb, K0, o, false);
       std::tie(cv.max_px, cv.rms_px) = ProjectionDifference(ra.K, rb.K);
       cv.done = true;
     } else {

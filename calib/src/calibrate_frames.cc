@@ -3,7 +3,11 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
+#include <future>
+#include <thread>
+#include <vector>
 
 namespace ngarig::calib {
 
@@ -15,17 +19,36 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
   const cv::Size size = frames[0].image.size();
   FramesCalibration out;
   const auto t0 = std::chrono::steady_clock::now();
-  const TagDetector det(detector);
-  std::vector<TurntableView> views;
-  for (const auto& f : frames) {
+  for (const auto& f : frames)
     if (f.image.size() != size)
       throw InputError("calibration: frame " + std::to_string(f.index) + " is " + std::to_string(f.image.cols) + "x" +
                        std::to_string(f.image.rows) + ", the first is " + std::to_string(size.width) + "x" +
                        std::to_string(size.height));
-    FrameTags ft = FilterForLayout(det.Detect(f.image), layout, size.width, size.height, border_px);
-    for (const auto& w : ft.warnings) spdlog::warn("calibrate: view {}: {}", f.index, w);
-    views.push_back({f.index, f.commanded_deg, f.background, ft.tags});
-    out.detections.push_back(std::move(ft));
+  // The frames are independent: one detector per worker (an apriltag detector is not re-entrant), frame
+  // k to worker k mod n; results in frame order, so the outcome does not depend on the worker count.
+  std::vector<FrameTags> found(frames.size());
+  const std::size_t workers =
+      std::clamp<std::size_t>(options.threads > 0 ? static_cast<std::size_t>(options.threads)
+                                                            : std::max(1u, std::thread::hardware_concurrency()),
+                              1, std::min<std::size_t>(8, frames.size()));
+  auto work = [&](std::size_t w) {
+    const TagDetector det(detector);
+    for (std::size_t k = w; k < frames.size(); k += workers)
+      found[k] = FilterForLayout(det.Detect(frames[k].image), layout, size.width, size.height, border_px);
+  };
+  {
+    std::vector<std::future<void>> jobs;
+    for (std::size_t w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, work, w));
+    work(0);
+    for (auto& j : jobs) j.get();  // rethrows a worker's exception
+  }
+  std::vector<TurntableView> views;
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const auto& f = frames[k];
+    for (const auto& w : found[k].warnings)
+      spdlog::warn("calibrate: {}view {}: {}", f.background ? "background " : "", f.index, w);
+    views.push_back({f.index, f.commanded_deg, f.background, found[k].tags});
+    out.detections.push_back(std::move(found[k]));
   }
   const auto t1 = std::chrono::steady_clock::now();
   out.calibration = CalibrateTurntable(layout, size.width, size.height, views, options);

@@ -41,6 +41,9 @@ struct CalibrationOptions {
   int min_tags_per_view = 2;      // a view with fewer usable tags is excluded, 1..1000
   double missed_step_deg = 0.2;   // a step (view k - view k-1) off the commanded one by more is flagged, deg
   bool cross_validate = true;     // also calibrate each half of the views (even / odd) and compare
+  // Threads for the per-frame tag detection (CalibrateTurntableFrames) and the cross-validation's two
+  // solves; 0: one per core. The results do not depend on it. 0..64.
+  int threads = 0;
   // Warn (degenerate geometry) when fx's standard deviation exceeds this fraction of fx, or cx/cy's
   // exceeds `warn_sigma_c_px`.
   double warn_sigma_f_rel = 0.002;
