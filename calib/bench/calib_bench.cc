@@ -16,7 +16,7 @@ const std::vector<calib::TurntableFrame>& Frames() {
     sim::RigConfig rig;
     const sim::Renderer r(std::make_shared<const sim::Scene>(rig));
     std::vector<calib::TurntableFrame> f;
-    for (int k = 0; k < 20; ++k) f.push_back({k, k * 18.0, r.Render(k * 18.0, 1 + k)});
+    for (int k = 0; k < 20; ++k) f.push_back({k, k * 18.0, false, r.Render(k * 18.0, 1 + k)});
     return f;
   }();
   return frames;
@@ -47,7 +47,7 @@ void BM_CalibrateTurntableOnly(benchmark::State& state) {
   const calib::TagDetector det;
   std::vector<calib::TurntableView> views;
   for (const auto& f : frames)
-    views.push_back({f.index, f.commanded_deg, calib::FilterForLayout(det.Detect(f.image), layout, 640, 480).tags});
+    views.push_back({f.index, f.commanded_deg, false, calib::FilterForLayout(det.Detect(f.image), layout, 640, 480).tags});
   calib::CalibrationOptions o;
   o.cross_validate = state.range(0) != 0;
   for (auto _ : state) benchmark::DoNotOptimize(calib::CalibrateTurntable(layout, 640, 480, views, o).rms_px);
