@@ -43,30 +43,47 @@ std::vector<FacingCouple> FindFacingCouples(const std::vector<MegaSurface>& s, c
     cell[i] = (cen[i] / dmax).array().floor().cast<int>();
     grid[cell[i]].push_back(i);  // indices ascending within a cell
   }
-  std::vector<std::pair<int, int>> pairs;
-  std::vector<int> partners;
-  for (int i = 0; i < n; ++i) {
-    partners.clear();
-    const Eigen::Vector3d ci = cen[i], ni = nrm[i];
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          auto it = grid.find(cell[i] + Eigen::Vector3i(dx, dy, dz));
-          if (it == grid.end()) continue;
-          for (int j : it->second) {
-            if (j <= i || -ni.dot(nrm[j]) < cos_2a - 1e-12) continue;
-            const Eigen::Vector3d pij = cen[j] - ci;
-            const double d2 = pij.squaredNorm();
-            if (d2 >= dmax2 || d2 <= 0) continue;
-            const double ca = -pij.dot(ni);  // |p| cos(alpha_i), alpha_i from p to -n_i
-            if (ca <= 0 || ca * ca < cos_a2 * d2) continue;
-            const double cb = pij.dot(nrm[j]);  // |p| cos(alpha_j), from -p to -n_j
-            if (cb <= 0 || cb * cb < cos_a2 * d2) continue;
-            partners.push_back(j);
+  // Contiguous ranges of i, concatenated in order afterwards: the same pairs in the same order on any
+  // number of workers. (Surface i only looks at j > i, so the early ranges cost more: many ranges.)
+  const int ranges = std::min(n, 64);
+  std::vector<std::vector<std::pair<int, int>>> range_pairs(static_cast<std::size_t>(ranges));
+  detail::ParallelTasks(ranges, [&](int rg) {
+    std::vector<std::pair<int, int>>& pairs = range_pairs[static_cast<std::size_t>(rg)];
+    std::vector<int> partners;
+    const int i_end = static_cast<int>(static_cast<long>(n) * (rg + 1) / ranges);
+    for (int i = static_cast<int>(static_cast<long>(n) * rg / ranges); i < i_end; ++i) {
+      partners.clear();
+      const Eigen::Vector3d ci = cen[i], ni = nrm[i];
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            auto it = grid.find(cell[i] + Eigen::Vector3i(dx, dy, dz));
+            if (it == grid.end()) continue;
+            for (int j : it->second) {
+              if (j <= i || -ni.dot(nrm[j]) < cos_2a - 1e-12) continue;
+              const Eigen::Vector3d pij = cen[j] - ci;
+              const double d2 = pij.squaredNorm();
+              if (d2 >= dmax2 || d2 <= 0) continue;
+              const double ca = -pij.dot(ni);  // |p| cos(alpha_i), alpha_i from p to -n_i
+              if (ca <= 0 || ca * ca < cos_a2 * d2) continue;
+              const double cb = pij.dot(nrm[j]);  // |p| cos(alpha_j), from -p to -n_j
+              if (cb <= 0 || cb * cb < cos_a2 * d2) continue;
+              partners.push_back(j);
+            }
           }
-        }
-    std::sort(partners.begin(), partners.end());
-    for (int j : partners) pairs.emplace_back(i, j);
+      std::sort(partners.begin(), partners.end());
+      for (int j : partners) pairs.emplace_back(i, j);
+    }
+  });
+  std::vector<std::pair<int, int>> pairs;
+  {
+    std::size_t total = 0;
+    for (const auto& v : range_pairs) total += v.size();
+    pairs.reserve(total);
+    for (auto& v : range_pairs) {
+      pairs.insert(pairs.end(), v.begin(), v.end());
+      std::vector<std::pair<int, int>>().swap(v);
+    }
   }
 
   std::vector<int> count(n, 0);  // N_i
@@ -74,26 +91,30 @@ std::vector<FacingCouple> FindFacingCouples(const std::vector<MegaSurface>& s, c
     ++count[i];
     ++count[j];
   }
-  std::vector<FacingCouple> out;
-  out.reserve(pairs.size());
-  for (const auto& [i, j] : pairs) {
-    FacingCouple c;
-    c.id = static_cast<int>(out.size());
-    c.i = i;
-    c.j = j;
-    const Eigen::Vector3d pij = s[j].centroid - s[i].centroid;
-    c.distance_m = pij.norm();
-    const double ai = std::acos(std::clamp(-pij.dot(s[i].normal) / c.distance_m, -1.0, 1.0));
-    const double aj = std::acos(std::clamp(pij.dot(s[j].normal) / c.distance_m, -1.0, 1.0));
-    c.alpha_rad = std::max(ai, aj);
-    const Eigen::Vector3d dn = s[j].normal - s[i].normal;
-    const double len = dn.norm();
-    c.closing = len > 1e-12 ? Eigen::Vector3d(dn / len) : Eigen::Vector3d(pij / c.distance_m);
-    c.midpoint = 0.5 * (s[i].centroid + s[j].centroid);
-    c.area_m2 = s[i].area_m2 + s[j].area_m2;
-    c.weight = s[j].area_m2 / count[i] + s[i].area_m2 / count[j];
-    out.push_back(c);
-  }
+  std::vector<FacingCouple> out(pairs.size());
+  const int blocks = static_cast<int>(std::min<std::size_t>(pairs.size(), 64));
+  detail::ParallelTasks(blocks, [&](int b) {
+    const std::size_t k_end = pairs.size() * static_cast<std::size_t>(b + 1) / static_cast<std::size_t>(blocks);
+    for (std::size_t k = pairs.size() * static_cast<std::size_t>(b) / static_cast<std::size_t>(blocks); k < k_end;
+         ++k) {
+      const auto [i, j] = pairs[k];
+      FacingCouple& c = out[k];
+      c.id = static_cast<int>(k);
+      c.i = i;
+      c.j = j;
+      const Eigen::Vector3d pij = s[j].centroid - s[i].centroid;
+      c.distance_m = pij.norm();
+      const double ai = std::acos(std::clamp(-pij.dot(s[i].normal) / c.distance_m, -1.0, 1.0));
+      const double aj = std::acos(std::clamp(pij.dot(s[j].normal) / c.distance_m, -1.0, 1.0));
+      c.alpha_rad = std::max(ai, aj);
+      const Eigen::Vector3d dn = s[j].normal - s[i].normal;
+      const double len = dn.norm();
+      c.closing = len > 1e-12 ? Eigen::Vector3d(dn / len) : Eigen::Vector3d(pij / c.distance_m);
+      c.midpoint = 0.5 * (s[i].centroid + s[j].centroid);
+      c.area_m2 = s[i].area_m2 + s[j].area_m2;
+      c.weight = s[j].area_m2 / count[i] + s[i].area_m2 / count[j];
+    }
+  });
   return out;
 }
 

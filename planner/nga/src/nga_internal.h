@@ -1,9 +1,13 @@
 #pragma once
 // Helpers shared by the planner's source files (not installed).
 #include <Eigen/Core>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <numbers>
+#include <thread>
+#include <vector>
 
 namespace ngarig::planner::detail {
 
@@ -17,6 +21,21 @@ inline void PlaneBasis(const Eigen::Vector3d& u, Eigen::Vector3d* e1, Eigen::Vec
                                                                       : Eigen::Vector3d::UnitZ());
   *e1 = u.cross(a).normalized();
   *e2 = u.cross(*e1);
+}
+
+// Runs task(k) for k in [0, tasks) on up to one worker per core (at most 8); worker w takes tasks
+// w, w + W, ... Each task must write only its own outputs, so the result does not depend on the
+// worker count. Rethrows the first exception of a worker.
+template <class Task>
+void ParallelTasks(int tasks, Task&& task) {
+  const int workers = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, std::min(8, std::max(1, tasks)));
+  auto run = [&](int w) {
+    for (int k = w; k < tasks; k += workers) task(k);
+  };
+  std::vector<std::future<void>> jobs;
+  for (int w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, run, w));
+  run(0);
+  for (auto& j : jobs) j.get();
 }
 
 class Stopwatch {
