@@ -583,7 +583,8 @@ TEST(SimCamera, MotionDuringTheExposureBlurs) {
 
 // ------------------------------------------------------------------------------------------ session
 
-TEST(SimSession, WritesALoadableSessionWithGroundTruth) {
+// The default rig at 160 x 120 (a quarter of the size, the same field of view): sessions in a blink.
+RigConfig QuarterSizeRig() {
   RigConfig rig;
   rig.camera.width_px = 160;
   rig.camera.height_px = 120;
@@ -591,6 +592,11 @@ TEST(SimSession, WritesALoadableSessionWithGroundTruth) {
   rig.camera.fy_px /= 4;
   rig.camera.cx_px = (rig.camera.cx_px + 0.5) / 4 - 0.5;
   rig.camera.cy_px = (rig.camera.cy_px + 0.5) / 4 - 0.5;
+  return rig;
+}
+
+TEST(SimSession, WritesALoadableSessionWithGroundTruth) {
+  const RigConfig rig = QuarterSizeRig();
   const Renderer r(std::make_shared<const Scene>(rig));
   test::TempDir dir;
   SimSessionOptions o;
@@ -623,13 +629,7 @@ TEST(SimSession, WritesALoadableSessionWithGroundTruth) {
 
 // JPEG frames without ground truth: what the committed recorded session is made of.
 TEST(SimSession, WritesJpegFramesAndCanLeaveTheTruthOut) {
-  RigConfig rig;
-  rig.camera.width_px = 160;
-  rig.camera.height_px = 120;
-  rig.camera.fx_px /= 4;
-  rig.camera.fy_px /= 4;
-  rig.camera.cx_px = (rig.camera.cx_px + 0.5) / 4 - 0.5;
-  rig.camera.cy_px = (rig.camera.cy_px + 0.5) / 4 - 0.5;
+  const RigConfig rig = QuarterSizeRig();
   const Renderer r(std::make_shared<const Scene>(rig));
   test::TempDir dir;
   SimSessionOptions o;
