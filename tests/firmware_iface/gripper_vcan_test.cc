@@ -26,6 +26,7 @@
 #include "ngarig/planner/nga.h"
 #include "ngarig/planner/nga_json.h"
 #include "ngarig/planner/nga_shapes.h"
+#include "ngarig/test/child_process.h"
 #include "ngarig/test/support.h"
 
 extern char** environ;
@@ -34,11 +35,6 @@ namespace ngarig::test {
 namespace {
 
 using namespace std::chrono_literals;
-
-std::string Iface() {
-  const char* e = std::getenv("NGARIG_VCAN_IFACE");
-  return (e && *e) ? e : "vcan0";
-}
 
 std::string Slurp(const std::filesystem::path& p) {
   std::ifstream f(p, std::ios::binary);
@@ -108,7 +104,7 @@ struct ExportRun {
 
 ExportRun Export(const std::filesystem::path& axes, int node, const std::filesystem::path& log,
                  std::vector<std::string> extra = {}) {
-  std::vector<std::string> args = {NGARIG_BIN, "--log-level", "warn", "export", axes.string(), "--can", Iface(),
+  std::vector<std::string> args = {NGARIG_BIN, "--log-level", "warn", "export", axes.string(), "--can", VcanIface(),
                                    "--node", std::to_string(node), "--timeout-s", "120", "--max-tries", "1000"};
   args.insert(args.end(), extra.begin(), extra.end());
   ExportRun r;
@@ -179,16 +175,16 @@ bool WaitForFile(const std::filesystem::path& p, std::chrono::seconds limit) {
 }
 
 TEST(GripperVcan, ExportedPanelIsStoredByTheSimulatedControllerProcess) {
-  if (if_nametoindex(Iface().c_str()) == 0)
-    GTEST_SKIP() << "SKIPPED: no interface " << Iface() << " (run tests/vcan/run-vcan-suite, which makes one)";
+  if (if_nametoindex(VcanIface().c_str()) == 0)
+    GTEST_SKIP() << "SKIPPED: no interface " << VcanIface() << " (run tests/vcan/run-vcan-suite, which makes one)";
   if (access(NGARIG_BIN, X_OK) != 0) GTEST_SKIP() << "SKIPPED: no ngarig binary at " << NGARIG_BIN;
   TempDir dir("ngarig-vcan-gripper");
   const auto axes = dir / "axes.json";
   PlanMug(axes);
   const auto stored1 = dir / "stored1.jsonl", stored2 = dir / "stored2.jsonl";
-  Process g1({NGARIG_BIN, "sim", "gripper", "--can", Iface(), "--node", "1", "--store", stored1.string()},
+  Process g1({NGARIG_BIN, "sim", "gripper", "--can", VcanIface(), "--node", "1", "--store", stored1.string()},
              dir / "gripper1.log");
-  Process g2({NGARIG_BIN, "sim", "gripper", "--can", Iface(), "--node", "2", "--store", stored2.string(),
+  Process g2({NGARIG_BIN, "sim", "gripper", "--can", VcanIface(), "--node", "2", "--store", stored2.string(),
               "--drop-rate", "0.1", "--seed", std::to_string(Seed())},
              dir / "gripper2.log");
 
@@ -220,7 +216,7 @@ TEST(GripperVcan, ExportedPanelIsStoredByTheSimulatedControllerProcess) {
   EXPECT_EQ(Slurp(stored2), sent);
   EXPECT_TRUE(g1.running());
   EXPECT_TRUE(g2.running());
-  std::cout << "[figures] vcan " << Iface() << ": first export (with controller start-up) " << first.frames
+  std::cout << "[figures] vcan " << VcanIface() << ": first export (with controller start-up) " << first.frames
             << " frames, " << first.ms << " ms; warm export " << warm.frames << " frames (" << warm.retransmitted
             << " retransmitted), " << warm.ms << " ms; 10 % drop at the controller: " << lossy.frames << " frames ("
             << lossy.retransmitted << " retransmitted), " << lossy.ms << " ms\n";

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "ngarig/firmware_iface/socketcan_bus.h"
+#include "ngarig/test/child_process.h"
 #include "ngarig/test/support.h"
 #include "sim_faults_for.h"
 #include "turntable_contract.h"
@@ -27,15 +28,10 @@ namespace {
 
 using namespace std::chrono_literals;
 
-std::string Iface() {
-  const char* e = std::getenv("NGARIG_VCAN_IFACE");
-  return (e && *e) ? e : "vcan0";
-}
-
 class ProcessRig final : public TurntableRig {
  public:
   explicit ProcessRig(DriveFault f) {
-    std::vector<std::string> args = {NGARIG_BIN, "--log-level", "warn", "sim", "drive", "--can", Iface(), "--node", "1"};
+    std::vector<std::string> args = {NGARIG_BIN, "--log-level", "warn", "sim", "drive", "--can", VcanIface(), "--node", "1"};
     const auto faults = SimFaultsFor(f, 3000ms);
     if (faults.Any()) {
       const auto path = dir_ / "faults.json";
@@ -51,7 +47,7 @@ class ProcessRig final : public TurntableRig {
       throw std::runtime_error("cannot start " + args[0]);
     }
     fw::SocketCanOptions o;
-    o.interface = Iface();
+    o.interface = VcanIface();
     bus_ = std::make_unique<fw::SocketCanBus>(o);
     // The process may take seconds to start (a large binary, maybe under emulation): wait for
     // its first heartbeat before the turntable's own (5 s) boot timeout starts counting.
@@ -95,8 +91,8 @@ TurntableBackend ProcessBackend() {
   TurntableBackend b;
   b.name = "SimDriveProcessOnVcan";
   b.unavailable = []() -> std::string {
-    if (if_nametoindex(Iface().c_str()) == 0)
-      return "no interface " + Iface() + " (run tests/vcan/run-vcan-suite, which makes one)";
+    if (if_nametoindex(VcanIface().c_str()) == 0)
+      return "no interface " + VcanIface() + " (run tests/vcan/run-vcan-suite, which makes one)";
     if (access(NGARIG_BIN, X_OK) != 0) return std::string("no ngarig binary at ") + NGARIG_BIN;
     return {};
   };

@@ -14,20 +14,16 @@
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
+#include "ngarig/test/child_process.h"
 
 namespace ngarig::fw {
 namespace {
 
 using namespace std::chrono_literals;
 
-std::string IfaceName() {
-  const char* env = std::getenv("NGARIG_VCAN_IFACE");
-  return (env != nullptr && *env != '\0') ? std::string(env) : std::string("vcan0");
-}
-
 SocketCanOptions VcanOptions() {
   SocketCanOptions o;
-  o.interface = IfaceName();
+  o.interface = test::VcanIface();
   o.allow_error_frame_send = true;  // the tests inject controller errors
   return o;
 }
@@ -99,7 +95,7 @@ TEST_F(SocketCanVcan, BusOffErrorFrameBlocksSendAndAVcanCannotBeRestarted) {
     b_->Send(CanFrame::Make(0x602, std::vector<uint8_t>{0x40}));
     FAIL() << "Send while bus-off did not throw";
   } catch (const CanOperationError& err) {
-    EXPECT_NE(std::string(err.what()).find("bus-off on " + IfaceName()), std::string::npos) << err.what();
+    EXPECT_NE(std::string(err.what()).find("bus-off on " + test::VcanIface()), std::string::npos) << err.what();
   }
   // A vcan has no controller state and cannot be restarted: the error says so and what to do.
   EXPECT_FALSE(b_->State().has_value());
@@ -108,8 +104,8 @@ TEST_F(SocketCanVcan, BusOffErrorFrameBlocksSendAndAVcanCannotBeRestarted) {
     FAIL() << "TryRecover succeeded on a vcan";
   } catch (const CanOperationError& err) {
     const std::string what = err.what();
-    EXPECT_NE(what.find("bus-off on " + IfaceName() + ": restart failed"), std::string::npos) << what;
-    EXPECT_NE(err.hint().find("ip link set " + IfaceName() + " type can restart"), std::string::npos) << err.hint();
+    EXPECT_NE(what.find("bus-off on " + test::VcanIface() + ": restart failed"), std::string::npos) << what;
+    EXPECT_NE(err.hint().find("ip link set " + test::VcanIface() + " type can restart"), std::string::npos) << err.hint();
     EXPECT_NE(err.hint().find("wiring/termination/bitrate"), std::string::npos) << err.hint();
   }
   EXPECT_TRUE(b_->bus_off());
@@ -193,7 +189,7 @@ TEST_F(SocketCanVcan, LogReplaysWithCanplayer) {
   for (const auto& f : frames) EXPECT_EQ(Next(*b_), f) << "replayed";
   const auto recs = ReadCandumpLog(path);
   ASSERT_EQ(recs.size(), frames.size());
-  EXPECT_EQ(recs[0].iface, IfaceName());
+  EXPECT_EQ(recs[0].iface, test::VcanIface());
 }
 
 }  // namespace
