@@ -31,6 +31,7 @@ struct PlanArgs {
   double max_opening_mm = 250;
   double friction = 0.5;
   int axes = 6;
+  std::string profile;               // "" = scan for a session, cad for --mesh
   std::vector<std::string> options;  // NAME=VALUE
 };
 
@@ -91,6 +92,9 @@ int RunPlan(const PlanArgs& a) {
   }
 
   planner::NgaOptions o;
+  const planner::NgaProfile profile = planner::NgaProfileFromName(
+      !a.profile.empty() ? a.profile : (a.session.empty() ? std::string("cad") : std::string("scan")));
+  planner::ApplyNgaProfile(o, profile);
   o.max_opening_m = a.max_opening_mm / 1000.0;
   o.friction = a.friction;
   o.axes = a.axes;
@@ -116,8 +120,8 @@ int RunPlan(const PlanArgs& a) {
   planner::MeshLoadOptions load;
   load.scale = a.mesh_unit == "mm" ? 0.001 : 1.0;
   const planner::TriangleMesh mesh = planner::LoadMesh(mesh_path, load);
-  spdlog::info("plan: {} ({} vertices, {} triangles, unit {})", mesh_path.string(), mesh.vertices.size(),
-               mesh.faces.size(), a.mesh_unit);
+  spdlog::info("plan: {} ({} vertices, {} triangles, unit {}), profile {}", mesh_path.string(), mesh.vertices.size(),
+               mesh.faces.size(), a.mesh_unit, planner::NgaProfileName(profile));
   const planner::NgaResult r = planner::NgaPlanner(o).Plan(mesh);
 
   planner::AxesJsonContext ctx;
@@ -181,6 +185,10 @@ void RegisterPlanCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--render", args->render, "also draw the mesh and its axes from three viewpoints to this PNG");
   cmd->add_option("--robot-from-table", args->robot_from_table,
                   "JSON {\"R\": [9], \"t\": [3]} mapping table to robot coordinates (default identity)");
+  cmd->add_option("--profile", args->profile,
+                  "planner profile: scan (a reconstruction: pad-scale normals, area-weighted influences; the default for "
+                  "a SESSION) or cad (the paper as written; the default for --mesh); --option overrides either")
+      ->check(CLI::IsMember({"cad", "scan"}));
   cmd->add_option("--option", args->options,
                   "any planner option by name, NAME=VALUE (docs/nga.md), e.g. --option parallelism_deg=20");
   cmd->callback([&action, args] { action = [args] { return RunPlan(*args); }; });

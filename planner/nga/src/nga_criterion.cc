@@ -91,6 +91,10 @@ std::vector<FacingCouple> FindFacingCouples(const std::vector<MegaSurface>& s, c
     ++count[i];
     ++count[j];
   }
+  // Initial influences zeta_i (influence_area_power: 0 -> 1, the paper; 1 -> S_i / pad).
+  std::vector<double> zeta0(n, 1.0);
+  if (o.influence_area_power > 0)
+    for (int i = 0; i < n; ++i) zeta0[i] = std::pow(s[i].area_m2 / o.pad_area_m2, o.influence_area_power);
   std::vector<FacingCouple> out(pairs.size());
   const int blocks = static_cast<int>(std::min<std::size_t>(pairs.size(), 64));
   detail::ParallelTasks(blocks, [&](int b) {
@@ -112,7 +116,7 @@ std::vector<FacingCouple> FindFacingCouples(const std::vector<MegaSurface>& s, c
       c.closing = len > 1e-12 ? Eigen::Vector3d(dn / len) : Eigen::Vector3d(pij / c.distance_m);
       c.midpoint = 0.5 * (s[i].centroid + s[j].centroid);
       c.area_m2 = s[i].area_m2 + s[j].area_m2;
-      c.weight = s[j].area_m2 / count[i] + s[i].area_m2 / count[j];
+      c.weight = zeta0[i] * s[j].area_m2 / count[i] + zeta0[j] * s[i].area_m2 / count[j];
     }
   });
   return out;

@@ -39,7 +39,9 @@ void NgaOptions::Check() const {
     bad("surface_smoothing must be in 0..200, got " + std::to_string(surface_smoothing));
   if (normal_smoothing < 0 || normal_smoothing > 10)
     bad("normal_smoothing must be in 0..10, got " + std::to_string(normal_smoothing));
+  range("normal_radius_m", normal_radius_m, 0, 0.05, false, false, " m");
   range("pad_area_m2", pad_area_m2, 0, 1, true, true, " m^2");
+  range("influence_area_power", influence_area_power, 0, 1, false, false);
   range("max_patch_radius_m", max_patch_radius_m, 0, 1, false, false);
   range("min_patch_fraction", min_patch_fraction, 0, 1, false, true);
   range("friction", friction, 0, 2, true, false);
@@ -111,6 +113,8 @@ constexpr DoubleField kDoubles[] = {
     {"finger_length_m", &NgaOptions::finger_length_m},
     {"finger_tip_beyond_m", &NgaOptions::finger_tip_beyond_m},
     {"plate_clearance_m", &NgaOptions::plate_clearance_m},
+    {"normal_radius_m", &NgaOptions::normal_radius_m},
+    {"influence_area_power", &NgaOptions::influence_area_power},
 };
 constexpr IntField kInts[] = {
     {"surface_smoothing", &NgaOptions::surface_smoothing},
@@ -120,6 +124,20 @@ constexpr IntField kInts[] = {
 };
 
 }  // namespace
+
+NgaProfile NgaProfileFromName(const std::string& name) {
+  if (name == "cad") return NgaProfile::kCad;
+  if (name == "scan") return NgaProfile::kScan;
+  throw NgaInputError("planner profile '" + name + "': expected cad or scan");
+}
+
+const char* NgaProfileName(NgaProfile p) { return p == NgaProfile::kScan ? "scan" : "cad"; }
+
+void ApplyNgaProfile(NgaOptions& o, NgaProfile p) {
+  const NgaOptions defaults;
+  o.normal_radius_m = p == NgaProfile::kScan ? 0.008 : defaults.normal_radius_m;
+  o.influence_area_power = p == NgaProfile::kScan ? 1.0 : defaults.influence_area_power;
+}
 
 std::vector<std::string> NgaOptionNames() {
   std::vector<std::string> names;

@@ -3,6 +3,7 @@
 #include <numbers>
 #include <cmath>
 #include <numeric>
+#include <cstdint>
 #include <queue>
 
 #include <spdlog/spdlog.h>
@@ -19,6 +20,88 @@ struct Region {
   Eigen::Vector3d sum_c = Eigen::Vector3d::Zero();   // sum of A c
   std::vector<int> faces;
 };
+
+// See BuildMegaSurfaces: the normals averaged over a ball of radius r (same half-space only).
+std::vector<Eigen::Vector3d> PadScaleNormals(const PreparedMesh& p, const std::vector<Eigen::Vector3d>& normals,
+                                             double r) {
+  const int nf = static_cast<int>(normals.size());
+  Eigen::Vector3d lo = p.centroids[0];
+  for (const auto& c : p.centroids) lo = lo.cwiseMin(c);
+  const auto cell_of = [&](const Eigen::Vector3d& c) {
+    return Eigen::Vector3i(static_cast<int>((c.x() - lo.x()) / r), static_cast<int>((c.y() - lo.y()) / r),
+                           static_cast<int>((c.z() - lo.z()) / r));
+  };
+  // Cells are keyed x + X (y + Y z), X and Y one more than the largest index (so x + 1 never wraps).
+  int64_t cx = 1, cy = 1;
+  for (const auto& c : p.centroids) {
+    const Eigen::Vector3i k = cell_of(c);
+    cx = std::max<int64_t>(cx, k.x() + 2);
+    cy = std::max<int64_t>(cy, k.y() + 2);
+  }
+  const auto key = [&](const Eigen::Vector3i& k) { return k.x() + cx * (k.y() + cy * k.z()); };
+  std::vector<std::pair<int64_t, int>> order(nf);
+  for (int f = 0; f < nf; ++f) order[f] = {key(cell_of(p.centroids[f])), f};
+  std::sort(order.begin(), order.end());
+  // Structure of arrays in cell order: position, area-weighted normal, unit normal.
+  struct Item {
+    float x, y, z, ax, ay, az, nx, ny, nz;
+  };
+  std::vector<Item> items(nf);
+  std::vector<int64_t> keys(nf);
+  for (int k = 0; k < nf; ++k) {
+    const int f = order[k].second;
+    const Eigen::Vector3d& c = p.centroids[f];
+    const Eigen::Vector3d an = p.areas[f] * normals[f];
+    items[k] = {static_cast<float>(c.x()),  static_cast<float>(c.y()),  static_cast<float>(c.z()),
+                static_cast<float>(an.x()), static_cast<float>(an.y()), static_cast<float>(an.z()),
+                static_cast<float>(normals[f].x()), static_cast<float>(normals[f].y()), static_cast<float>(normals[f].z())};
+    keys[k] = order[k].first;
+  }
+  const float r2 = static_cast<float>(r * r);
+  std::vector<Eigen::Vector3d> out(nf);
+  const int blocks = std::min(nf, 64);
+  detail::ParallelTasks(blocks, [&](int b) {
+    const int k0 = static_cast<int>(static_cast<int64_t>(nf) * b / blocks);
+    const int k1 = static_cast<int>(static_cast<int64_t>(nf) * (b + 1) / blocks);
+    int64_t last_key = -1;
+    std::pair<int, int> ranges[9];  // per (dy, dz), the items of the cells x-1 .. x+1 (contiguous)
+    for (int k = k0; k < k1; ++k) {
+      if (keys[k] != last_key) {
+        last_key = keys[k];
+        const Eigen::Vector3i c = cell_of(p.centroids[order[k].second]);
+        int n = 0;
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy) {
+            const int64_t first = key(Eigen::Vector3i(std::max(c.x() - 1, 0), c.y() + dy, c.z() + dz));
+            const int64_t final = key(Eigen::Vector3i(c.x() + 1, c.y() + dy, c.z() + dz));
+            if (c.y() + dy < 0 || c.z() + dz < 0) {
+              ranges[n++] = {0, 0};
+              continue;
+            }
+            const auto lo_it = std::lower_bound(keys.begin(), keys.end(), first);
+            const auto hi_it = std::upper_bound(lo_it, keys.end(), final);
+            ranges[n++] = {static_cast<int>(lo_it - keys.begin()), static_cast<int>(hi_it - keys.begin())};
+          }
+      }
+      const Item& q = items[k];
+      float sx = 0, sy = 0, sz = 0;
+      for (const auto& [i0, i1] : ranges)
+        for (int i = i0; i < i1; ++i) {
+          const Item& t = items[i];
+          const float dx = t.x - q.x, dy = t.y - q.y, dz = t.z - q.z;
+          const bool in = dx * dx + dy * dy + dz * dz <= r2 && t.nx * q.nx + t.ny * q.ny + t.nz * q.nz > 0;
+          sx += in ? t.ax : 0.0f;
+          sy += in ? t.ay : 0.0f;
+          sz += in ? t.az : 0.0f;
+        }
+      const int f = order[k].second;
+      const Eigen::Vector3d sum(sx, sy, sz);
+      const double len = sum.norm();
+      out[f] = len > 0 ? Eigen::Vector3d(sum / len) : normals[f];
+    }
+  });
+  return out;
+}
 
 }  // namespace
 
@@ -47,6 +130,13 @@ std::vector<MegaSurface> BuildMegaSurfaces(const PreparedMesh& p, const NgaOptio
     }
     gn = std::move(next);
   }
+  // Growth normals at the finger-pad scale (normal_radius_m > 0): the area-weighted mean normal of
+  // the faces whose centroids lie within the radius and that face the same half-space (so the far
+  // side of a thin part does not cancel), so that a reconstructed surface's millimetre lumps do not
+  // cut a smooth surface into slivers. Faces are binned in cubes of the radius's edge, sorted by
+  // cube, and each face visits the 27 cubes around its own.
+  if (o.normal_radius_m > 0 && nf > 0)
+    gn = PadScaleNormals(p, gn, o.normal_radius_m);
 
   std::vector<int> order;
   order.reserve(nf);

@@ -79,7 +79,9 @@ struct FacingCouple {
   Eigen::Vector3d closing = Eigen::Vector3d::UnitX();  // d_ij = (n_j - n_i) / ||n_j - n_i||
   Eigen::Vector3d midpoint = Eigen::Vector3d::Zero();  // (c_i + c_j) / 2
   double area_m2 = 0;            // S_i + S_j
-  // The couple's weight in eq. (3) with zeta = 1: both ordered terms, S_j / N_i + S_i / N_j.
+  // The couple's weight in eq. (3) before any reduction: both ordered terms,
+  // zeta_i S_j / N_i + zeta_j S_i / N_j, with the initial influences zeta of
+  // NgaOptions::influence_area_power (1 by default, the paper).
   double weight = 0;
 };
 

@@ -33,6 +33,13 @@ struct NgaOptions {
   // Passes of 1-ring normal averaging (across edges sharper than parallelism_deg never) before the
   // growth, so that scanned meshes' noisy normals do not break smooth surfaces into slivers. 0..10.
   int normal_smoothing = 0;
+  // Growth normals at the finger-pad scale: each face's normal replaced, for the growth only, by the
+  // area-weighted mean normal of the faces within this distance of it that face the same half-space
+  // (so a box's 90-degree edges stay sharp and the far side of a thin part never counts). On a
+  // reconstructed mesh the carving leaves millimetre lumps a few centimetres wide that otherwise
+  // cut a smooth surface into thousands of slivers. 0 (default) disables; 0..0.05 m. The scan
+  // profile (`ngarig plan SESSION`, docs/nga.md) uses 0.008.
+  double normal_radius_m = 0.0;
   double pad_area_m2 = 0.02 * 0.02;  // region area cap: one finger pad, about 20 mm x 20 mm
   // Region size cap: triangle centroids within this distance of the seed's, so that on thin curved
   // parts (a handle) regions stay finger-sized instead of growing into long strips. 0 (default):
@@ -41,6 +48,12 @@ struct NgaOptions {
   // Regions smaller than this fraction of pad_area_m2 left between full ones are merged into the
   // most parallel neighbouring region (within parallelism_deg), if any. [0, 1).
   double min_patch_fraction = 0.25;
+
+  // Initial influence of a mega-surface in eq. (3): zeta_i = (S_i / pad_area_m2)^p. 0 (default, the
+  // paper): every mega-surface counts once, so a region cut into many small surfaces weighs more
+  // than the same area in one piece. 1: proportional to its area, so the criterion no longer depends
+  // on how the surface was cut (the scan profile). [0, 1].
+  double influence_area_power = 0.0;
 
   // ---- step 2: facing couples (eq. 2) --------------------------------------------------------
   double friction = 0.5;           // Coulomb friction mu of the finger pads
@@ -107,6 +120,15 @@ struct NgaOptions {
 // whole numbers) without checking it (call Check()); throws NgaInputError naming the known options
 // for an unknown name. robot_from_table is set directly.
 void SetNgaOption(NgaOptions& options, const std::string& name, double value);
+// The planner profiles (docs/nga.md). kCad: the paper as written, for meshes from CAD or a
+// scanner. kScan: for meshes reconstructed by ngarig (voxel colouring + marching cubes), whose
+// carving lumps break the paper's per-face growth: pad-scale growth normals (normal_radius_m
+// 8 mm) and area-proportional influences (influence_area_power 1). `ngarig plan SESSION` uses kScan.
+enum class NgaProfile { kCad, kScan };
+NgaProfile NgaProfileFromName(const std::string& name);  // "cad" | "scan"; throws NgaInputError
+const char* NgaProfileName(NgaProfile p);
+void ApplyNgaProfile(NgaOptions& o, NgaProfile p);
+
 std::vector<std::string> NgaOptionNames();
 
 }  // namespace ngarig::planner
