@@ -73,7 +73,9 @@ TEST(NgaScanProfile, NamesAndValues) {
   ApplyNgaProfile(o, NgaProfile::kScan);
   EXPECT_DOUBLE_EQ(o.normal_radius_m, 0.008);
   EXPECT_DOUBLE_EQ(o.influence_area_power, 1.0);
+  EXPECT_DOUBLE_EQ(o.min_class_fraction, 0.002);
   ApplyNgaProfile(o, NgaProfile::kCad);
+  EXPECT_DOUBLE_EQ(o.min_class_fraction, NgaOptions{}.min_class_fraction);
   EXPECT_DOUBLE_EQ(o.normal_radius_m, NgaOptions{}.normal_radius_m);
   EXPECT_DOUBLE_EQ(o.influence_area_power, NgaOptions{}.influence_area_power);
   NgaOptions bad;
@@ -130,10 +132,12 @@ TEST(NgaScanProfile, ALumpyCylinderKeepsItsAxis) {
   EXPECT_LT(DistanceToZAxis(scan.axes[0].point, scan.axes[0].direction), 0.002);
 }
 
-// The lumpy teapot: the scan profile's panel holds the body's revolution axis (vertical, on the
-// turntable axis) and the horizontal lid/base axis through the body (issue #8's figures for the
-// reconstructed teapot, without the reconstruction).
-TEST(NgaScanProfile, ALumpyTeapotKeepsTheBodyAndLidBaseAxes) {
+// The lumpy teapot: the scan profile's panel holds the paper's four axes (issue #8's teapot panel,
+// here on a lumpy copy of the true mesh rather than a reconstruction): the body's revolution axis
+// (vertical, its segment on the turntable axis), the horizontal lid/base axis through the body, and
+// axes whose two grasp contacts lie on the spout (x > body radius) and on the handle (x < -body
+// radius, within 10 deg of vertical), all passing the grasp checks.
+TEST(NgaScanProfile, ALumpyTeapotKeepsThePapersPanel) {
   const TriangleMesh m = Lumpy(sim::MakeTeapot(), 0.001, 7);
   const NgaResult r = NgaPlanner(Profile(NgaProfile::kScan, 0.25)).Plan(m);
   {
@@ -142,25 +146,36 @@ TEST(NgaScanProfile, ALumpyTeapotKeepsTheBodyAndLidBaseAxes) {
                 cad.surfaces.size(), cad.axes.empty() ? -1.0 : AngleToZDeg(cad.axes[0].direction), r.surfaces.size(),
                 r.axes.empty() ? -1.0 : AngleToZDeg(r.axes[0].direction));
   }
-  const NgaAxis* body = nullptr;
-  const NgaAxis* lid_base = nullptr;
+  const double body_r = 0.11 + 0.005;
+  const NgaAxis *body = nullptr, *lid_base = nullptr, *spout = nullptr, *handle = nullptr;
+  std::string panel;
   for (const auto& a : r.axes) {
-    if (!body && AngleToZDeg(a.direction) < 5 && DistanceToZAxis(a.point, a.direction) < 0.005) body = &a;
     const Eigen::Vector3d mid = 0.5 * (a.segment.a + a.segment.b);
+    panel += "  #" + std::to_string(a.rank) + " " + std::to_string(AngleToZDeg(a.direction)) + " deg from vertical, mid (" +
+             std::to_string(mid.x()) + ", " + std::to_string(mid.y()) + ", " + std::to_string(mid.z()) + ")" +
+             (a.checks.passed ? "" : " fails") + "\n";
+    if (!a.checks.passed) continue;
+    if (!body && AngleToZDeg(a.direction) < 5 && std::hypot(mid.x(), mid.y()) < 0.005) body = &a;
     if (!lid_base && AngleToZDeg(a.direction) > 84 && DistanceToZAxis(a.point, a.direction) < 0.01 && mid.z() > 0.04 &&
         mid.z() < 0.11 && a.segment.length() > 0.18)
       lid_base = &a;
+    for (double sign : {1.0, -1.0}) {
+      const bool on = sign * mid.x() > body_r && sign * a.checks.contact_a.x() > body_r &&
+                      sign * a.checks.contact_b.x() > body_r && std::abs(mid.y()) < 0.01;
+      if (on && sign > 0 && !spout) spout = &a;
+      if (on && sign < 0 && !handle && AngleToZDeg(a.direction) < 10) handle = &a;
+    }
   }
-  std::string panel;
-  for (const auto& a : r.axes)
-    panel += "  #" + std::to_string(a.rank) + " " + std::to_string(AngleToZDeg(a.direction)) + " deg from vertical, " +
-             std::to_string(DistanceToZAxis(a.point, a.direction) * 1e3) + " mm from the turntable axis\n";
-  ASSERT_NE(body, nullptr) << panel;
-  ASSERT_NE(lid_base, nullptr) << panel;
-  EXPECT_LE(body->rank, 3) << panel;
-  EXPECT_LE(lid_base->rank, 3) << panel;
-  EXPECT_TRUE(body->checks.passed);
-  EXPECT_TRUE(lid_base->checks.passed);
+  EXPECT_NE(body, nullptr) << panel;
+  EXPECT_NE(lid_base, nullptr) << panel;
+  EXPECT_NE(spout, nullptr) << panel;
+  EXPECT_NE(handle, nullptr) << panel;
+  if (body) {
+    EXPECT_LE(body->rank, 3) << panel;
+  }
+  if (lid_base) {
+    EXPECT_LE(lid_base->rank, 3) << panel;
+  }
 }
 
 }  // namespace

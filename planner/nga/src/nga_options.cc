@@ -137,6 +137,7 @@ void ApplyNgaProfile(NgaOptions& o, NgaProfile p) {
   const NgaOptions defaults;
   o.normal_radius_m = p == NgaProfile::kScan ? 0.008 : defaults.normal_radius_m;
   o.influence_area_power = p == NgaProfile::kScan ? 1.0 : defaults.influence_area_power;
+  o.min_class_fraction = p == NgaProfile::kScan ? 0.002 : defaults.min_class_fraction;
 }
 
 std::vector<std::string> NgaOptionNames() {

@@ -123,7 +123,9 @@ void SetNgaOption(NgaOptions& options, const std::string& name, double value);
 // The planner profiles (docs/nga.md). kCad: the paper as written, for meshes from CAD or a
 // scanner. kScan: for meshes reconstructed by ngarig (voxel colouring + marching cubes), whose
 // carving lumps break the paper's per-face growth: pad-scale growth normals (normal_radius_m
-// 8 mm) and area-proportional influences (influence_area_power 1). `ngarig plan SESSION` uses kScan.
+// 8 mm), area-proportional influences (influence_area_power 1), and classes kept down to 0.2 % of
+// the influent weight (min_class_fraction 0.002: with area-proportional influences a thin part's
+// class, the teapot's handle, weighs little). `ngarig plan SESSION` uses kScan.
 enum class NgaProfile { kCad, kScan };
 NgaProfile NgaProfileFromName(const std::string& name);  // "cad" | "scan"; throws NgaInputError
 const char* NgaProfileName(NgaProfile p);
