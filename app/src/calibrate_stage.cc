@@ -1,5 +1,6 @@
 // The calibrate stage: session IO around calib::CalibrateTurntableFrames.
 #include "calibrate_stage.h"
+#include "parallel_io.h"
 
 #include <spdlog/spdlog.h>
 
@@ -52,6 +53,7 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
                                                      : calib::LoadBoardLayout(o.layout);
   if (!o.layout.empty()) out.layout_source = o.layout;
   std::vector<calib::TurntableFrame> frames;
+  std::vector<fs::path> files;  // per frame, decoded side by side below
   auto add_pass = [&](const std::vector<acq::ViewRecord>& records, bool background) {
     const char* pass = background ? "background" : "views";
     for (const auto& v : records) {
@@ -64,15 +66,17 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
       f.index = v.index;
       f.background = background;
       f.commanded_deg = v.commanded_deg ? *v.commanded_deg : v.index * session.rig.step_deg;
-      const fs::path file = acq::ConfinedPath(dir, v.file, fmt::format("{}[{}].file", pass, v.index));
-      f.image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
-      if (f.image.empty()) throw acq::InputError("calibrate: cannot read " + file.string());
+      files.push_back(acq::ConfinedPath(dir, v.file, fmt::format("{}[{}].file", pass, v.index)));
       frames.push_back(std::move(f));
     }
   };
   add_pass(session.views, false);
   const std::size_t object_frames = frames.size();
   if (o.background_views) add_pass(session.background, true);
+  ForEachParallel(static_cast<int>(frames.size()), [&](int k) {
+    frames[k].image = cv::imread(files[k].string(), cv::IMREAD_UNCHANGED);
+    if (frames[k].image.empty()) throw acq::InputError("calibrate: cannot read " + files[k].string());
+  });
   if (frames.size() > object_frames)
     spdlog::info("calibrate: {} object views and {} background-pass views", object_frames, frames.size() - object_frames);
   out.result = calib::CalibrateTurntableFrames(frames, layout, o.detector, o.calibration, o.border_px);
@@ -113,6 +117,7 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
     fs::create_directories(pics);
     std::vector<std::string> labels;
     std::vector<double> rms, mx, ae;
+    std::vector<std::size_t> drawn;  // frames whose reprojection is drawn
     for (std::size_t i = 0; i < frames.size(); ++i) {
       const auto& v = c.views[i];
       if (!v.used) continue;
@@ -123,14 +128,18 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
         ae.push_back(v.angle_error_deg);
         continue;
       }
-      const std::string cap = fmt::format("view {} ({:.2f} deg, commanded {:.2f})", v.index, v.angle_deg, v.commanded_deg);
-      cv::imwrite((pics / fmt::format("reprojection_{:03d}.png", v.index)).string(),
-                  calib::DrawReprojection(frames[i].image, v.residuals, cap));
+      drawn.push_back(i);
       labels.push_back(std::to_string(v.index));
       rms.push_back(v.rms_px);
       mx.push_back(v.max_px);
       ae.push_back(v.angle_error_deg);
     }
+    ForEachParallel(static_cast<int>(drawn.size()), [&](int k) {
+      const auto& v = c.views[drawn[k]];
+      const std::string cap = fmt::format("view {} ({:.2f} deg, commanded {:.2f})", v.index, v.angle_deg, v.commanded_deg);
+      cv::imwrite((pics / fmt::format("reprojection_{:03d}.png", v.index)).string(),
+                  calib::DrawReprojection(frames[drawn[k]].image, v.residuals, cap));
+    });
     cv::imwrite((pics / "errors.png").string(), calib::DrawErrorPlot(labels, rms, mx, ae));
     cv::imwrite((pics / "camera_ring.png").string(), calib::DrawCameraRing(c, layout));
   }

@@ -11,6 +11,7 @@
 #include <set>
 
 #include "command.h"
+#include "parallel_io.h"
 #include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/planner/mesh_io.h"
@@ -51,6 +52,11 @@ struct ReconstructArgs {
 std::vector<CalibratedView> SessionViews(const fs::path& dir, acq::Session& session) {
   session = acq::LoadSession(dir);
   std::vector<CalibratedView> views;
+  struct Files {
+    fs::path image, background;  // background empty: none
+    std::string image_error, background_error;
+  };
+  std::vector<Files> files;  // per view, decoded side by side below
   for (const auto& r : session.views) {
     if (r.status != acq::ViewStatus::kOk) {
       spdlog::warn("view {} failed during the scan ({}); reconstructing without it", r.index, r.error);
@@ -85,15 +91,25 @@ std::vector<CalibratedView> SessionViews(const fs::path& dir, acq::Session& sess
     R << p.R[0], p.R[1], p.R[2], p.R[3], p.R[4], p.R[5], p.R[6], p.R[7], p.R[8];
     v.table_from_camera.linear() = R;
     v.table_from_camera.translation() = Eigen::Vector3d(p.t[0], p.t[1], p.t[2]);
-    v.image = cv::imread(acq::ConfinedPath(dir, r.file, field + ".file").string(), cv::IMREAD_COLOR);
-    if (v.image.empty()) throw planner::InputError(field + ": cannot decode " + r.file);
+    Files f;
+    f.image = acq::ConfinedPath(dir, r.file, field + ".file");
+    f.image_error = field + ": cannot decode " + r.file;
     if (const auto* bg = session.Find(acq::Pass::kBackground, r.index); bg && bg->status == acq::ViewStatus::kOk) {
-      v.background = cv::imread(acq::ConfinedPath(dir, bg->file, "background").string(), cv::IMREAD_COLOR);
-      if (v.background.empty()) throw planner::InputError("session.json: background view " + std::to_string(r.index) + ": cannot decode " + bg->file);
+      f.background = acq::ConfinedPath(dir, bg->file, "background");
+      f.background_error = "session.json: background view " + std::to_string(r.index) + ": cannot decode " + bg->file;
     }
+    files.push_back(std::move(f));
     views.push_back(std::move(v));
   }
   if (views.empty()) throw planner::InputError(dir.string() + ": the session has no usable view");
+  ForEachParallel(static_cast<int>(views.size()), [&](int k) {
+    views[k].image = cv::imread(files[k].image.string(), cv::IMREAD_COLOR);
+    if (views[k].image.empty()) throw planner::InputError(files[k].image_error);
+    if (!files[k].background.empty()) {
+      views[k].background = cv::imread(files[k].background.string(), cv::IMREAD_COLOR);
+      if (views[k].background.empty()) throw planner::InputError(files[k].background_error);
+    }
+  });
   return views;
 }
 

@@ -42,19 +42,23 @@ std::vector<Eigen::Vector3d> PadScaleNormals(const PreparedMesh& p, const std::v
   std::vector<std::pair<int64_t, int>> order(nf);
   for (int f = 0; f < nf; ++f) order[f] = {key(cell_of(p.centroids[f])), f};
   std::sort(order.begin(), order.end());
-  // Structure of arrays in cell order: position, area-weighted normal, unit normal.
-  struct Item {
-    float x, y, z, ax, ay, az, nx, ny, nz;
-  };
-  std::vector<Item> items(nf);
+  // Structure of arrays in cell order (so the inner loop vectorises): position, area-weighted
+  // normal, unit normal.
+  std::vector<float> px(nf), py(nf), pz(nf), ax(nf), ay(nf), az(nf), ux(nf), uy(nf), uz(nf);
   std::vector<int64_t> keys(nf);
   for (int k = 0; k < nf; ++k) {
     const int f = order[k].second;
     const Eigen::Vector3d& c = p.centroids[f];
     const Eigen::Vector3d an = p.areas[f] * normals[f];
-    items[k] = {static_cast<float>(c.x()),  static_cast<float>(c.y()),  static_cast<float>(c.z()),
-                static_cast<float>(an.x()), static_cast<float>(an.y()), static_cast<float>(an.z()),
-                static_cast<float>(normals[f].x()), static_cast<float>(normals[f].y()), static_cast<float>(normals[f].z())};
+    px[k] = static_cast<float>(c.x());
+    py[k] = static_cast<float>(c.y());
+    pz[k] = static_cast<float>(c.z());
+    ax[k] = static_cast<float>(an.x());
+    ay[k] = static_cast<float>(an.y());
+    az[k] = static_cast<float>(an.z());
+    ux[k] = static_cast<float>(normals[f].x());
+    uy[k] = static_cast<float>(normals[f].y());
+    uz[k] = static_cast<float>(normals[f].z());
     keys[k] = order[k].first;
   }
   const float r2 = static_cast<float>(r * r);
@@ -72,27 +76,26 @@ std::vector<Eigen::Vector3d> PadScaleNormals(const PreparedMesh& p, const std::v
         int n = 0;
         for (int dz = -1; dz <= 1; ++dz)
           for (int dy = -1; dy <= 1; ++dy) {
-            const int64_t first = key(Eigen::Vector3i(std::max(c.x() - 1, 0), c.y() + dy, c.z() + dz));
-            const int64_t final = key(Eigen::Vector3i(c.x() + 1, c.y() + dy, c.z() + dz));
             if (c.y() + dy < 0 || c.z() + dz < 0) {
               ranges[n++] = {0, 0};
               continue;
             }
+            const int64_t first = key(Eigen::Vector3i(std::max(c.x() - 1, 0), c.y() + dy, c.z() + dz));
+            const int64_t final = key(Eigen::Vector3i(c.x() + 1, c.y() + dy, c.z() + dz));
             const auto lo_it = std::lower_bound(keys.begin(), keys.end(), first);
             const auto hi_it = std::upper_bound(lo_it, keys.end(), final);
             ranges[n++] = {static_cast<int>(lo_it - keys.begin()), static_cast<int>(hi_it - keys.begin())};
           }
       }
-      const Item& q = items[k];
+      const float qx = px[k], qy = py[k], qz = pz[k], nx = ux[k], ny = uy[k], nz = uz[k];
       float sx = 0, sy = 0, sz = 0;
       for (const auto& [i0, i1] : ranges)
         for (int i = i0; i < i1; ++i) {
-          const Item& t = items[i];
-          const float dx = t.x - q.x, dy = t.y - q.y, dz = t.z - q.z;
-          const bool in = dx * dx + dy * dy + dz * dz <= r2 && t.nx * q.nx + t.ny * q.ny + t.nz * q.nz > 0;
-          sx += in ? t.ax : 0.0f;
-          sy += in ? t.ay : 0.0f;
-          sz += in ? t.az : 0.0f;
+          const float dx = px[i] - qx, dy = py[i] - qy, dz = pz[i] - qz;
+          const float w = (dx * dx + dy * dy + dz * dz <= r2) & (ux[i] * nx + uy[i] * ny + uz[i] * nz > 0.0f) ? 1.0f : 0.0f;
+          sx += w * ax[i];
+          sy += w * ay[i];
+          sz += w * az[i];
         }
       const int f = order[k].second;
       const Eigen::Vector3d sum(sx, sy, sz);

@@ -1,6 +1,8 @@
 #include "ngarig/planner/reconstruction_io.h"
 
+#include <algorithm>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -9,6 +11,7 @@
 #include "ngarig/planner/mesh_io.h"
 #include "ngarig/planner/mesh_preview.h"
 #include "ngarig/planner/voxel_surface.h"
+#include "parallel.h"
 
 namespace ngarig::planner {
 namespace {
@@ -106,47 +109,62 @@ void WriteReconstruction(const fs::path& dir, const ReconstructionResult& r, con
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw InputError(dir.string() + ": cannot create the output folder: " + ec.message());
+  // Files and pictures side by side: each task writes only its own file (the PNG encodes and the
+  // mesh renders are a fifth of a recorded session's reconstruction when done one at a time).
+  std::vector<std::function<void()>> tasks;
   if (out.masks) {
     fs::create_directories(dir / "masks");
     for (std::size_t i = 0; i < r.masks.size() && i < views.size(); ++i)
-      WriteImage(dir / "masks" / (views[i].name + ".png"), r.masks[i]);
+      tasks.emplace_back([&, i] { WriteImage(dir / "masks" / (views[i].name + ".png"), r.masks[i]); });
   }
-  if (out.voxels) SaveVoxelsPly(r.voxels, dir / "voxels.ply");
-  SaveMesh(r.mesh, dir / "mesh.ply");
+  if (out.voxels) tasks.emplace_back([&] { SaveVoxelsPly(r.voxels, dir / "voxels.ply"); });
+  tasks.emplace_back([&] { SaveMesh(r.mesh, dir / "mesh.ply"); });
   nlohmann::json quality = nlohmann::json::parse(QualityJson(r, o, ev));
+  nlohmann::json hull_topology;  // written by the convex-hull task only
   if (out.pictures) {
     fs::create_directories(dir / "pictures");
-    WriteImage(dir / "pictures" / "mesh_views.png",
-               RenderThreeViews(r.mesh, 420, std::string("ngarig reconstruction: ") + SurfaceMethodName(o.surface) +
-                                                 ", genus " + std::to_string(r.topology.genus) + ", " +
-                                                 std::to_string(r.topology.components) + " component(s)"));
+    tasks.emplace_back([&] {
+      WriteImage(dir / "pictures" / "mesh_views.png",
+                 RenderThreeViews(r.mesh, 420, std::string("ngarig reconstruction: ") + SurfaceMethodName(o.surface) +
+                                                   ", genus " + std::to_string(r.topology.genus) + ", " +
+                                                   std::to_string(r.topology.components) + " component(s)"));
+    });
     if (o.surface == SurfaceMethod::kMarchingCubes) {
       // The paper's triangulation of the same voxels, for comparison (it fills every hole).
-      try {
-        ReconstructionOptions ho = o;
-        ho.surface = SurfaceMethod::kConvexHull;
-        const TriangleMesh hull = VoxelSurface(r.voxels, ho);
-        const MeshTopology ht = AnalyzeTopology(hull);
-        quality["convex_hull_comparison"] = TopologyJson(ht, hull);
-        WriteImage(dir / "pictures" / "convex_hull_views.png",
-                   RenderThreeViews(hull, 420, "the paper's Delaunay / convex hull of the same voxels: genus " +
-                                                   std::to_string(ht.genus)));
-      } catch (const std::exception& e) {
-        spdlog::warn("convex hull comparison skipped: {}", e.what());
+      tasks.emplace_back([&] {
+        try {
+          ReconstructionOptions ho = o;
+          ho.surface = SurfaceMethod::kConvexHull;
+          const TriangleMesh hull = VoxelSurface(r.voxels, ho);
+          const MeshTopology ht = AnalyzeTopology(hull);
+          hull_topology = TopologyJson(ht, hull);
+          WriteImage(dir / "pictures" / "convex_hull_views.png",
+                     RenderThreeViews(hull, 420, "the paper's Delaunay / convex hull of the same voxels: genus " +
+                                                     std::to_string(ht.genus)));
+        } catch (const std::exception& e) {
+          spdlog::warn("convex hull comparison skipped: {}", e.what());
+        }
+      });
+    }
+    tasks.emplace_back([&] {
+      std::vector<cv::Mat> tiles;
+      const std::size_t n = views.size();
+      const std::size_t want = std::min<std::size_t>(n, 6);
+      for (std::size_t k = 0; k < want; ++k) {
+        const std::size_t i = k * n / want;
+        cv::Mat overlay =
+            MaskOverlay(views[i].image, r.masks[i], RenderMask(r.mesh, views[i].camera, views[i].table_from_camera));
+        cv::putText(overlay, views[i].name + " IoU " + cv::format("%.3f", r.views[i].reprojection_iou), cv::Point(8, 22),
+                    cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+        tiles.push_back(overlay);
       }
-    }
-    std::vector<cv::Mat> tiles;
-    const std::size_t n = views.size();
-    const std::size_t want = std::min<std::size_t>(n, 6);
-    for (std::size_t k = 0; k < want; ++k) {
-      const std::size_t i = k * n / want;
-      cv::Mat overlay = MaskOverlay(views[i].image, r.masks[i], RenderMask(r.mesh, views[i].camera, views[i].table_from_camera));
-      cv::putText(overlay, views[i].name + " IoU " + cv::format("%.3f", r.views[i].reprojection_iou), cv::Point(8, 22),
-                  cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
-      tiles.push_back(overlay);
-    }
-    WriteImage(dir / "pictures" / "masks.png", Montage(tiles, 3, 420));
+      WriteImage(dir / "pictures" / "masks.png", Montage(tiles, 3, 420));
+    });
   }
+  // The long tasks (the renders) are queued last: start them first.
+  std::reverse(tasks.begin(), tasks.end());
+  ParallelFor(o.threads, static_cast<int>(tasks.size()), [&](int k) { tasks[static_cast<std::size_t>(k)](); });
+  if (!hull_topology.is_null()) quality["convex_hull_comparison"] = hull_topology;
   std::ofstream q(dir / "quality.json");
   q << quality.dump(2) << "\n";
   if (!q) throw InputError((dir / "quality.json").string() + ": cannot write the quality report");
