@@ -163,6 +163,52 @@ TEST_F(RecordedRun, CalibrationAndMeshMatchTheRecording) {
   EXPECT_NEAR(got["reprojection_iou_mean"].get<double>(), want["reprojection_iou_mean"].get<double>(), 0.005);
 }
 
+// The paper's teapot panel (Fig. 13) on this reconstruction, in the teapot's frame (the sim rig puts
+// the teapot on the turntable axis, spout towards +x, handle towards -x, z up; body radius 11 cm):
+// the body's revolution axis (within 5 deg of vertical, its segment's middle within 5 mm of the
+// turntable axis), the lid/base axis (within 6 deg of horizontal, passing within 10 mm of the
+// turntable axis, across the body: longer than 18 cm, at mid height), and axes whose two grasp
+// contacts both lie on the spout (x > 11.5 cm) and on the handle (x < -11.5 cm, within 10 deg of
+// vertical), each in the symmetry plane (|y| < 1 cm) and passing the grasp checks. Issue #8; the
+// planner's scan profile (docs/nga.md).
+TEST_F(RecordedRun, PanelHoldsThePapersTeapotAxes) {
+  ASSERT_EQ(exit_, 0);
+  const json axes = ReadJson(Run() / "axes.json")["axes"];
+  const double deg = std::numbers::pi / 180.0, body_r = 0.115;
+  int body = 0, lid_base = 0, spout = 0, handle = 0;
+  std::string panel;
+  for (const auto& a : axes) {
+    const json& d = a["direction"];
+    const double tilt = std::acos(std::min(1.0, std::abs(Vec(d, 2)))) / deg;
+    double mid[3];
+    for (int k = 0; k < 3; ++k) mid[k] = 0.5 * (Vec(a["segment"]["a"], k) + Vec(a["segment"]["b"], k));
+    panel += "  #" + std::to_string(a["rank"].get<int>()) + " tilt " + std::to_string(tilt) +
+             " mid (" + std::to_string(mid[0]) + ", " + std::to_string(mid[1]) + ", " + std::to_string(mid[2]) + ")" +
+             (a["checks"]["passed"].get<bool>() ? "" : " fails") + "\n";
+    if (!a["checks"]["passed"].get<bool>()) continue;
+    const int rank = a["rank"].get<int>();
+    if (!body && tilt < 5 && std::hypot(mid[0], mid[1]) < 0.005) body = rank;
+    // Distance from the turntable axis of a horizontal line: |(g x u) . z| / |u_xy|.
+    const json& g = a["point"];
+    const double uxy = std::hypot(Vec(d, 0), Vec(d, 1));
+    const double off = uxy > 0 ? std::abs(Vec(g, 0) * Vec(d, 1) - Vec(g, 1) * Vec(d, 0)) / uxy : 1.0;
+    if (!lid_base && tilt > 84 && off < 0.01 && a["segment"]["length_m"].get<double>() > 0.18 && mid[2] > 0.04 &&
+        mid[2] < 0.11)
+      lid_base = rank;
+    const json& c = a["checks"]["contacts"];
+    if (c.size() != 2 || std::abs(mid[1]) > 0.01) continue;
+    const double xa = Vec(c[0]["point"], 0), xb = Vec(c[1]["point"], 0);
+    if (!spout && mid[0] > body_r && xa > body_r && xb > body_r) spout = rank;
+    if (!handle && mid[0] < -body_r && xa < -body_r && xb < -body_r && tilt < 10) handle = rank;
+  }
+  std::printf("[figures] recorded teapot panel: body axis rank %d, lid/base %d, spout %d, handle %d\n", body, lid_base,
+              spout, handle);
+  EXPECT_GT(body, 0) << panel;
+  EXPECT_GT(lid_base, 0) << panel;
+  EXPECT_GT(spout, 0) << panel;
+  EXPECT_GT(handle, 0) << panel;
+}
+
 // Replaying the same recording twice on one build gives identical axes (no hidden randomness, no
 // thread-order dependence).
 TEST_F(RecordedRun, ReplayIsDeterministic) {

@@ -5,6 +5,7 @@
 // its normal, like those of a 2 mm-voxel reconstruction of the teapot (issue #8).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -176,6 +177,34 @@ TEST(NgaScanProfile, ALumpyTeapotKeepsThePapersPanel) {
   if (lid_base) {
     EXPECT_LE(lid_base->rank, 3) << panel;
   }
+}
+
+// rank_failed_last (default 1): axes that fail the grasp checks come after every passing one, and K
+// counts passing axes; 0 gives the paper's ranking by score alone with K counting every axis.
+TEST(NgaRanking, AxesFailingTheGraspChecksRankLast) {
+  const TriangleMesh m = sim::MakeTeapot();
+  NgaOptions paper;
+  paper.rank_failed_last = 0;
+  const NgaResult a = NgaPlanner(paper).Plan(m);
+  const NgaResult b = NgaPlanner(NgaOptions{}).Plan(m);
+  const auto passing = [](const NgaResult& r) {
+    return std::count_if(r.axes.begin(), r.axes.end(), [](const NgaAxis& x) { return x.checks.passed; });
+  };
+  // The paper's panel of this teapot holds an axis that fails (a horizontal one across the spout).
+  ASSERT_LT(passing(a), static_cast<long>(a.axes.size()));
+  for (std::size_t k = 1; k < a.axes.size(); ++k) {
+    const auto key = [&](const NgaAxis& x) { return x.score_m2 * (x.ill_defined ? paper.ill_defined_rank_factor : 1.0); };
+    EXPECT_GE(key(a.axes[k - 1]), key(a.axes[k]));
+  }
+  // Failing axes last, and the panel holds at least as many passing axes.
+  ASSERT_EQ(b.axes.size(), static_cast<std::size_t>(NgaOptions{}.axes));
+  for (std::size_t k = 1; k < b.axes.size(); ++k)
+    EXPECT_FALSE(!b.axes[k - 1].checks.passed && b.axes[k].checks.passed) << "rank " << k;
+  EXPECT_GE(passing(b), passing(a));
+  for (std::size_t k = 0; k < b.axes.size(); ++k) EXPECT_EQ(b.axes[k].rank, static_cast<int>(k) + 1);
+  NgaOptions bad;
+  bad.rank_failed_last = 2;
+  EXPECT_THROW(bad.Check(), NgaInputError);
 }
 
 }  // namespace

@@ -67,6 +67,7 @@ json Options(const NgaOptions& o) {
           {"duplicate_angle_deg", o.duplicate_angle_deg},
           {"duplicate_distance_m", o.duplicate_distance_m},
           {"ill_defined_rank_factor", o.ill_defined_rank_factor},
+          {"rank_failed_last", o.rank_failed_last},
           {"finger_width_m", o.finger_width_m},
           {"finger_thickness_m", o.finger_thickness_m},
           {"finger_length_m", o.finger_length_m},

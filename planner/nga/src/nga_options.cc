@@ -62,6 +62,8 @@ void NgaOptions::Check() const {
   range("duplicate_angle_deg", duplicate_angle_deg, 0, 90, false, false);
   range("duplicate_distance_m", duplicate_distance_m, 0, 1, false, false);
   range("ill_defined_rank_factor", ill_defined_rank_factor, 0, 1, false, false);
+  if (rank_failed_last != 0 && rank_failed_last != 1)
+    bad("rank_failed_last must be 0 or 1, got " + std::to_string(rank_failed_last));
   range("finger_width_m", finger_width_m, 0, 0.5, true, false);
   range("finger_thickness_m", finger_thickness_m, 0, 0.5, true, false);
   range("finger_length_m", finger_length_m, 0, 1, true, false);
@@ -120,6 +122,7 @@ constexpr IntField kInts[] = {
     {"surface_smoothing", &NgaOptions::surface_smoothing},
     {"normal_smoothing", &NgaOptions::normal_smoothing}, {"axes", &NgaOptions::axes},
     {"max_iterations", &NgaOptions::max_iterations},     {"closing_samples", &NgaOptions::closing_samples},
+    {"rank_failed_last", &NgaOptions::rank_failed_last},
     {"position_samples", &NgaOptions::position_samples},
 };
 

@@ -137,7 +137,13 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
   std::vector<Eigen::Vector3d> free_planes;
   const double sin_infl = std::sin(o.influent_deg * detail::kDeg);
   const int max_it = o.max_iterations > 0 ? o.max_iterations : 4 * o.axes;
-  for (int it = 0; it < max_it && static_cast<int>(found.size()) < o.axes; ++it) {
+  // The panel is full when it holds K axes (K passing axes with rank_failed_last).
+  auto full = [&] {
+    const auto n = o.rank_failed_last ? std::count_if(found.begin(), found.end(), [](const NgaAxis& a) { return a.checks.passed; })
+                                      : static_cast<std::ptrdiff_t>(found.size());
+    return n >= o.axes;
+  };
+  for (int it = 0; it < max_it && !full(); ++it) {
     NgaIteration rec;
     rec.solution = SolveCriterion(r.couples, r.influence, o);
     if (rec.solution.total_weight <= 0) break;
@@ -219,7 +225,10 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
   }
 
   auto key = [&](const NgaAxis& a) { return a.score_m2 * (a.ill_defined ? o.ill_defined_rank_factor : 1.0); };
-  std::stable_sort(found.begin(), found.end(), [&](const NgaAxis& a, const NgaAxis& b) { return key(a) > key(b); });
+  std::stable_sort(found.begin(), found.end(), [&](const NgaAxis& a, const NgaAxis& b) {
+    if (o.rank_failed_last && a.checks.passed != b.checks.passed) return a.checks.passed;
+    return key(a) > key(b);
+  });
   if (static_cast<int>(found.size()) > o.axes) found.resize(o.axes);
   for (std::size_t k = 0; k < found.size(); ++k) found[k].rank = static_cast<int>(k) + 1;
   r.axes = std::move(found);

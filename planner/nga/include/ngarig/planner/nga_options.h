@@ -93,6 +93,11 @@ struct NgaOptions {
   // by earlier axes), an ill-defined axis's score multiplied by this (its direction is only one
   // choice within a plane). 1: ignore definiteness; 0: ill-defined axes last. [0, 1].
   double ill_defined_rank_factor = 0.5;
+  // 1 (default): axes that fail the grasp checks (step 7) are ranked after every axis that passes,
+  // and the panel's K counts passing axes: the iteration goes on while fewer than K pass, so a panel
+  // of K holds K graspable axes when the object has them (the failing ones fill the remaining places
+  // only). 0: the paper's ranking by score alone, K counting every axis. 0 or 1.
+  int rank_failed_last = 1;
 
   // ---- step 7: grasp checks and frames ------------------------------------------------------
   // Hand model: two box fingers. width along the axis u, thickness along the closing direction,
