@@ -382,7 +382,9 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   SetIntrinsicsManifold(problem, intr.data(), o);
   problem.SetParameterBlockConstant(&ang[0]);
   ceres::Solver::Summary summary;
-  ceres::Solve(SolverOptions(o.max_iterations, false), &problem, &summary);
+  // Dense Schur: the per-view angles (one per residual) are eliminated, leaving a 19 x 19 system;
+  // about half the time of dense QR on the full Jacobian, the same solution.
+  ceres::Solve(SolverOptions(o.max_iterations, true), &problem, &summary);
   out.iterations = static_cast<int>(summary.iterations.size());
 
   FromArray(intr, o.fix_aspect, out.K);
@@ -616,8 +618,26 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
       out.outlier_tags += static_cast<int>(bad.size());
       if (kept.size() >= 8) vd[i].pts = kept;
     }
-    core = SolveTurntable(layout, w, h, vd, cmd, K0, o, true);
   }
+  // Cross-validation: the views split in two halves (alternate views), each solved alone from the same
+  // start; the two cameras' projections compared. Two independent problems, started now so that they
+  // run beside the final solve when there are cores for it (vd and cmd are only read from here on).
+  std::vector<TTViewData> cv_a, cv_b;
+  std::vector<double> cv_ca, cv_cb;
+  std::future<TTCore> cv_fa, cv_fb;
+  const bool cv_run = o.cross_validate && [&] {
+    for (std::size_t i = 0; i < vd.size(); ++i) {
+      (i % 2 ? cv_b : cv_a).push_back(vd[i]);
+      (i % 2 ? cv_cb : cv_ca).push_back(cmd[i]);
+    }
+    return cv_a.size() >= 3 && cv_b.size() >= 3;
+  }();
+  const bool cv_parallel = cv_run && o.threads != 1 && std::thread::hardware_concurrency() > 1;
+  if (cv_parallel) {
+    cv_fa = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_a, cv_ca, K0, o, false); });
+    cv_fb = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_b, cv_cb, K0, o, false); });
+  }
+  if (o.outlier_px > 0) core = SolveTurntable(layout, w, h, vd, cmd, K0, o, true);
   out.camera = core.K;
   out.sigma = core.sigma;
   out.rms_px = core.rms;
@@ -665,22 +685,12 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   DegeneracyWarnings(out.camera, out.sigma, o, out.warnings);
 
   if (o.cross_validate) {
-    std::vector<TTViewData> a, b;
-    std::vector<double> ca, cb;
-    for (std::size_t i = 0; i < vd.size(); ++i) {
-      (i % 2 ? b : a).push_back(vd[i]);
-      (i % 2 ? cb : ca).push_back(cmd[i]);
-    }
     auto& cv = out.cross_validation;
-    cv.views_a = static_cast<int>(a.size());
-    cv.views_b = static_cast<int>(b.size());
-    if (a.size() >= 3 && b.size() >= 3) {
-      // Two independent problems: solved side by side when there is a second core.
-      const bool parallel = o.threads != 1 && std::thread::hardware_concurrency() > 1;
-      std::future<TTCore> fb;
-      if (parallel) fb = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, b, cb, K0, o, false); });
-      const TTCore ra = SolveTurntable(layout, w, h, a, ca, K0, o, false);
-      const TTCore rb = parallel ? fb.get() : SolveTurntable(layout, w, h, b, cb, K0, o, false);
+    cv.views_a = static_cast<int>(cv_a.size());
+    cv.views_b = static_cast<int>(cv_b.size());
+    if (cv_run) {
+      const TTCore ra = cv_parallel ? cv_fa.get() : SolveTurntable(layout, w, h, cv_a, cv_ca, K0, o, false);
+      const TTCore rb = cv_parallel ? cv_fb.get() : SolveTurntable(layout, w, h, cv_b, cv_cb, K0, o, false);
       std::tie(cv.max_px, cv.rms_px) = ProjectionDifference(ra.K, rb.K);
       cv.done = true;
     } else {
