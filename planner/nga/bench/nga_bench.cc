@@ -42,11 +42,13 @@ TriangleMesh SoupCan(int) {
   return m;
 }
 
-template <TriangleMesh (*Make)(int)>
+// Profile: the paper's settings (cad, the default) or the scan profile of `ngarig plan SESSION`.
+template <TriangleMesh (*Make)(int), bool kScanProfile = false>
 void BM_Plan(benchmark::State& state) {
   spdlog::set_level(spdlog::level::err);
   const TriangleMesh mesh = Make(static_cast<int>(state.range(0)));
   NgaOptions o;
+  if (kScanProfile) ngarig::planner::ApplyNgaProfile(o, ngarig::planner::NgaProfile::kScan);
   o.max_edge_m = 0;  // the meshes are fine already; measure the planner, not the splitting
   const NgaPlanner planner(o);
   std::size_t axes = 0;
@@ -101,6 +103,7 @@ BENCHMARK_TEMPLATE(BM_Surfaces, Teapot)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_Index, Sphere)->Arg(1)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_TEMPLATE(BM_Plan, Teapot)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_Plan, Teapot, true)->Name("BM_PlanScanProfile<Teapot>")->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_Plan, Mug)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_Plan, Sphere)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_Plan, SoupCan)->Arg(0)->Unit(benchmark::kMillisecond);
