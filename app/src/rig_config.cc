@@ -107,6 +107,16 @@ void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) 
           o.friction = v;
           args.insert(args.end(), {"--friction", Number(v)});
         }},
+       {"profile",
+        [&](const YAML::Node& n, const std::string& w) {
+          const std::string v = As<std::string>(n, w, "cad or scan");
+          try {
+            planner::ApplyNgaProfile(o, planner::NgaProfileFromName(v));
+          } catch (const std::invalid_argument& e) {
+            throw InputError(fmt::format("{}: {}", w, e.what()));
+          }
+          args.insert(args.end(), {"--profile", v});
+        }},
        {"axes",
         [&](const YAML::Node& n, const std::string& w) {
           const int v = As<int>(n, w, "an integer");
@@ -291,6 +301,7 @@ plan:                        # the Natural Grasping Axis planner (docs/nga.md); 
   max_opening_mm: 250        # the gripper's maximum opening d_max
   friction: 0.5              # Coulomb friction mu of the finger pads
   axes: 6                    # size of the ranked panel
+  profile: scan              # scan (ngarig's reconstructions: pad-scale normals, area-weighted) | cad (the paper as written)
   finger_width_m: 0.02       # hand model: box fingers (width along the axis)
   finger_thickness_m: 0.01
   finger_length_m: 0.05

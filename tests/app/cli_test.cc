@@ -57,7 +57,7 @@ TEST(Cli, ConfigInitWritesADefaultThatChecksClean) {
   ASSERT_EQ(Ngarig({"config", "init"}), kExitOk);
   const std::string yaml = testing::internal::GetCapturedStdout();
   for (const char* key : {"can_interface", "node_id", "motor_counts_per_rev", "profile_velocity_deg_s", "extra_settle_ms",
-                          "camera", "exposure", "layout", "voxel_mm", "threshold", "max_opening_mm", "finger_width_m",
+                          "camera", "exposure", "layout", "voxel_mm", "threshold", "max_opening_mm", "profile", "finger_width_m",
                           "friction", "robot_from_table", "export"})
     EXPECT_NE(yaml.find(key), std::string::npos) << key;
   const auto path = dir.path() / "rig.yaml";
@@ -65,6 +65,14 @@ TEST(Cli, ConfigInitWritesADefaultThatChecksClean) {
   EXPECT_EQ(Ngarig({"config", "check", path.string()}), kExitOk);
   std::ofstream(dir.path() / "typo.yaml") << "drive: {node_idd: 3}\n";
   EXPECT_EQ(Ngarig({"config", "check", (dir.path() / "typo.yaml").string()}), kExitBadInput);
+  // The planner profile (docs/nga.md): cad or scan, anything else named in the message.
+  std::ofstream(dir.path() / "cad.yaml") << "plan: {profile: cad}\n";
+  EXPECT_EQ(Ngarig({"config", "check", (dir.path() / "cad.yaml").string()}), kExitOk);
+  std::ofstream(dir.path() / "lab.yaml") << "plan: {profile: lab}\n";
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(Ngarig({"config", "check", (dir.path() / "lab.yaml").string()}), kExitBadInput);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("plan.profile"), std::string::npos) << err;
 }
 
 }  // namespace
