@@ -92,7 +92,8 @@ std::vector<Eigen::Vector3d> PadScaleNormals(const PreparedMesh& p, const std::v
       for (const auto& [i0, i1] : ranges)
         for (int i = i0; i < i1; ++i) {
           const float dx = px[i] - qx, dy = py[i] - qy, dz = pz[i] - qz;
-          const float w = (dx * dx + dy * dy + dz * dz <= r2) & (ux[i] * nx + uy[i] * ny + uz[i] * nz > 0.0f) ? 1.0f : 0.0f;
+          const bool in = (dx * dx + dy * dy + dz * dz <= r2) & (ux[i] * nx + uy[i] * ny + uz[i] * nz > 0.0f);
+          const float w = in ? 1.0f : 0.0f;
           sx += w * ax[i];
           sy += w * ay[i];
           sz += w * az[i];
