@@ -282,9 +282,11 @@ void DegeneracyWarnings(const CameraIntrinsics& K, const IntrinsicsSigma& s, con
         K.fx_px, s.fx_px, K.fy_px, s.fy_px, K.cx_px, s.cx_px, K.cy_px, s.cy_px));
 }
 
-ceres::Solver::Options SolverOptions(int max_iterations, bool schur) {
+// Dense Schur for both problems: the per-view blocks (a turntable angle, a board pose) are
+// eliminated, leaving the small system of the shared parameters.
+ceres::Solver::Options SolverOptions(int max_iterations) {
   ceres::Solver::Options so;
-  so.linear_solver_type = schur ? ceres::DENSE_SCHUR : ceres::DENSE_QR;
+  so.linear_solver_type = ceres::DENSE_SCHUR;
   so.max_num_iterations = max_iterations;
   so.function_tolerance = 1e-12;
   so.parameter_tolerance = 1e-12;
@@ -382,9 +384,9 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   SetIntrinsicsManifold(problem, intr.data(), o);
   problem.SetParameterBlockConstant(&ang[0]);
   ceres::Solver::Summary summary;
-  // Dense Schur: the per-view angles (one per residual) are eliminated, leaving a 19 x 19 system;
-  // about half the time of dense QR on the full Jacobian, the same solution.
-  ceres::Solve(SolverOptions(o.max_iterations, true), &problem, &summary);
+  // Dense Schur eliminates the per-view angles (one per residual), leaving a 19 x 19 system: about
+  // half the time of dense QR on the full Jacobian, the same solution.
+  ceres::Solve(SolverOptions(o.max_iterations), &problem, &summary);
   out.iterations = static_cast<int>(summary.iterations.size());
 
   FromArray(intr, o.fix_aspect, out.K);
@@ -731,7 +733,7 @@ IntrCore SolveIntrinsics(int w, int h, const std::vector<const std::vector<Corre
     }
   SetIntrinsicsManifold(problem, intr.data(), o);
   ceres::Solver::Summary summary;
-  ceres::Solve(SolverOptions(o.max_iterations, true), &problem, &summary);
+  ceres::Solve(SolverOptions(o.max_iterations), &problem, &summary);
   FromArray(intr, o.fix_aspect, out.K);
   out.K.width_px = w;
   out.K.height_px = h;

@@ -161,8 +161,6 @@ void WriteReconstruction(const fs::path& dir, const ReconstructionResult& r, con
       WriteImage(dir / "pictures" / "masks.png", Montage(tiles, 3, 420));
     });
   }
-  // The long tasks (the renders) are queued last: start them first.
-  std::reverse(tasks.begin(), tasks.end());
   ParallelFor(o.threads, static_cast<int>(tasks.size()), [&](int k) { tasks[static_cast<std::size_t>(k)](); });
   if (!hull_topology.is_null()) quality["convex_hull_comparison"] = hull_topology;
   std::ofstream q(dir / "quality.json");
