@@ -15,6 +15,8 @@
 #include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/planner/mesh_io.h"
+#include "ngarig/planner/mesh_preview.h"
+#include "ngarig/planner/reconstruction_eval.h"
 #include "ngarig/planner/middlebury.h"
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/reconstruction_io.h"
@@ -37,6 +39,8 @@ struct ReconstructArgs {
   double adaptive_gain = planner::ReconstructionOptions{}.adaptive_gain;
   std::string measure = planner::ConsistencyMeasureName(planner::ReconstructionOptions{}.measure);
   double min_support = planner::ReconstructionOptions{}.min_support;
+  double close_mm = planner::ReconstructionOptions{}.close_radius_mm;
+  bool free_topology = false;
   bool hull_only = false;
   bool raw_shading = false;
   std::string surface = "marching-cubes";
@@ -144,6 +148,8 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.adaptive_gain = a.adaptive_gain;
   o.measure = planner::ConsistencyMeasureFromName(a.measure);
   o.min_support = a.min_support;
+  o.close_radius_mm = a.close_mm;
+  o.preserve_topology = !a.free_topology;
   o.colouring = !a.hull_only;
   o.normalise_shading = !a.raw_shading;
   o.surface = planner::SurfaceMethodFromName(a.surface);
@@ -175,10 +181,18 @@ int RunReconstruct(const ReconstructArgs& a) {
   if (truth.empty() && !a.session.empty() && fs::exists(fs::path(a.session) / "ground_truth" / "object.ply"))
     truth = fs::path(a.session) / "ground_truth" / "object.ply";
   std::optional<planner::Evaluation> eval;
+  planner::TriangleMesh truth_mesh;
+  std::vector<planner::ObservingCamera> cameras;
+  for (const auto& v : views) cameras.push_back({v.camera, v.table_from_camera});
   if (!truth.empty()) {
-    eval = planner::EvaluateAgainstTruth(r.mesh, planner::LoadMesh(truth));
+    truth_mesh = planner::LoadMesh(truth);
+    eval = planner::EvaluateAgainstTruth(r.mesh, truth_mesh, cameras);
     spdlog::info("against the truth ({}): accuracy p90 {:.2f} mm, completeness (2 mm) {:.1f} %, volume IoU {:.3f}",
                  truth.string(), eval->accuracy_p90_m * 1e3, eval->completeness * 100, eval->volume_iou);
+    spdlog::info("on the observed surface ({:.1f} % of the truth's area, seen by >= {} views): accuracy p90 {:.2f} mm, "
+                 "completeness (2 mm) {:.1f} %",
+                 eval->observed_fraction * 100, eval->observed_min_views, eval->observed_accuracy_p90_m * 1e3,
+                 eval->observed_completeness * 100);
   }
   if (!a.session.empty()) {
     // Ground-truth masks of a simulated session: how good the silhouettes were.
@@ -206,6 +220,15 @@ int RunReconstruct(const ReconstructArgs& a) {
   planner::OutputOptions oo;
   oo.pictures = !a.no_pictures;
   planner::WriteReconstruction(out, r, views, o, oo, eval ? &*eval : nullptr);
+  if (oo.pictures && !truth_mesh.faces.empty()) {
+    // Where the reconstruction misses the truth: green within 2 mm, yellow to red beyond, dark blue
+    // where no two views see the truth.
+    const cv::Mat map = planner::RenderThreeViews(
+        planner::TruthErrorMap(r.mesh, truth_mesh, cameras), 420,
+        "truth vs reconstruction: green <= 2 mm, yellow 4 mm, red >= 6 mm, blue unobserved");
+    if (!cv::imwrite((out / "pictures" / "truth_error.png").string(), map))
+      throw planner::InputError((out / "pictures" / "truth_error.png").string() + ": cannot write the picture");
+  }
   if (!a.session.empty()) {
     const fs::path rel = fs::relative(out, a.session);
     if (!rel.empty() && rel.native()[0] != '.') {
@@ -222,7 +245,10 @@ int RunReconstruct(const ReconstructArgs& a) {
             << r.min_reprojection_iou << "; " << r.timings.total << " s\n";
   if (eval && eval->against_mesh)
     std::cout << "against the truth: accuracy p90 " << eval->accuracy_p90_m * 1e3 << " mm, completeness "
-              << eval->completeness * 100 << " % within 2 mm, volume IoU " << eval->volume_iou << "\n";
+              << eval->completeness * 100 << " % within 2 mm, volume IoU " << eval->volume_iou << "\n"
+              << "on the observed surface (" << eval->observed_fraction * 100 << " % of the truth, seen by >= "
+              << eval->observed_min_views << " views): accuracy p90 " << eval->observed_accuracy_p90_m * 1e3
+              << " mm, completeness " << eval->observed_completeness * 100 << " % within 2 mm\n";
   return kExitOk;
 }
 
@@ -240,6 +266,9 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--adaptive-gain", a->adaptive_gain, "weight of the texture term of --adaptive")->capture_default_str();
   cmd->add_option("--measure", a->measure, "what eq. (4) is taken over: pixels (the paper), view-means, robust")->capture_default_str();
   cmd->add_option("--min-support", a->min_support, "carve an inconsistent voxel only if this fraction of its neighbours is inconsistent too")->capture_default_str();
+  cmd->add_flag("--no-preserve-topology", a->free_topology,
+                "let carving and closing change the visual hull's topology (the paper: every inconsistent voxel goes)");
+  cmd->add_option("--close-mm", a->close_mm, "after carving, close pits narrower than a ball of this radius, millimetres (0: none)")->capture_default_str();
   cmd->add_flag("--hull-only", a->hull_only, "the visual hull only (no voxel colouring)");
   cmd->add_flag("--raw-shading", a->raw_shading, "compare raw RGB (the paper) instead of brightness-normalised colours");
   cmd->add_option("--surface", a->surface, "marching-cubes (keeps holes) or convex-hull (the paper's Delaunay)")->capture_default_str();

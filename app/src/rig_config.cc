@@ -73,6 +73,12 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
            {"adaptive_gain", number("--adaptive-gain", o.adaptive_gain)},
            {"measure", name("--measure", [&](const std::string& v) { o.measure = planner::ConsistencyMeasureFromName(v); })},
            {"min_support", number("--min-support", o.min_support)},
+           {"close_mm", number("--close-mm", o.close_radius_mm)},
+           {"preserve_topology",
+            [&](const YAML::Node& n, const std::string& w) {
+              o.preserve_topology = As<bool>(n, w, "true or false");
+              if (!o.preserve_topology) args.emplace_back("--no-preserve-topology");
+            }},
            {"hull_only", flag("--hull-only", [&](bool b) { o.colouring = !b; })},
            {"raw_shading", flag("--raw-shading", [&](bool b) { o.normalise_shading = !b; })},
            {"surface", name("--surface", [&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
@@ -294,6 +300,7 @@ reconstruction:              # docs/reconstruction.md
   voxel_mm: 2                # finest voxel edge
   threshold: 15              # colour consistency, eq. (4): dR + dG + dB in 8-bit levels
   adaptive: false            # adaptive threshold (the footprint's own texture raises it)
+  preserve_topology: true    # carving keeps the visual hull's topology (false: the paper, tunnels may open)
   surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
   silhouette: auto           # auto | background | colour-model | dark | given
 

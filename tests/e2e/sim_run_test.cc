@@ -113,6 +113,12 @@ TEST(E2eSim, RunScansCalibratesReconstructsPlansAndExportsTheTeapot) {
   for (const char* f : {"can.log", "calibration/calibration.json", "calibration/camera.yaml", "reconstruction/mesh.ply",
                         "axes.json", "axes.jsonl", "run.json", "report.html"})
     EXPECT_TRUE(fs::exists(out / f)) << f;
+  // The reconstruction keeps the handle's hole and nothing else: carving with calibrated cameras
+  // used to open a second tunnel under the spout (genus 2) before it kept the hull's topology.
+  const json q = ReadJson(out / "reconstruction" / "quality.json");
+  EXPECT_EQ(q["mesh"]["genus"], 1) << q["mesh"].dump();
+  EXPECT_EQ(q["mesh"]["components"], 1);
+  EXPECT_TRUE(q["mesh"]["watertight_2_manifold"].get<bool>());
   CheckTeapotPanel(out / "axes.json");
   // The JSON-lines export carries the same panel.
   std::ifstream jl(out / "axes.jsonl");

@@ -24,3 +24,6 @@ ngarig_add_gtest(planner_reconstruction_eval_test MODULE planner LABELS integrat
 ngarig_add_gtest(planner_nga_scan_profile_test MODULE planner LABELS unit
   SOURCES nga_scan_profile_test.cc
   LINKS ngarig_nga ngarig_sim)
+ngarig_add_gtest(planner_reconstruction_observed_test MODULE planner LABELS unit
+  SOURCES reconstruction_observed_test.cc
+  LINKS ngarig_reconstruction)

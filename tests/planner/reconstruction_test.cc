@@ -222,6 +222,72 @@ TEST(ReconstructionMarchingCubes, VoxelisedTorusIsClosedManifoldGenusOne) {
   }
 }
 
+TEST(ReconstructionTopology, SimpleVoxelsAreTheOnesWhoseRemovalKeepsTheTopology) {
+  VoxelGrid g(Eigen::Vector3d::Zero(), 0.002, Eigen::Vector3i(9, 9, 9));
+  auto set = [&](int x, int y, int z, bool v) { g.occupied[g.Index(x, y, z)] = v ? 1 : 0; };
+  EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));  // empty
+  set(4, 4, 4, true);
+  EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));  // alone: removing it removes a component
+  for (int x = 2; x <= 6; ++x) set(x, 4, 4, true);
+  EXPECT_TRUE(IsSimpleVoxel(g, 6, 4, 4));   // the end of a line
+  EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));  // the middle: removing it splits the line
+  // A ring of 8 around an empty centre (a digital torus): removing the middle of a side opens the
+  // ring; a corner is simple (its two neighbours still touch diagonally: one 26-connected loop).
+  std::fill(g.occupied.begin(), g.occupied.end(), 0);
+  for (int y = 3; y <= 5; ++y)
+    for (int x = 3; x <= 5; ++x)
+      if (x != 4 || y != 4) set(x, y, 4, true);
+  for (int y = 3; y <= 5; ++y)
+    for (int x = 3; x <= 5; ++x) {
+      if (x == 4 && y == 4) continue;
+      EXPECT_EQ(IsSimpleVoxel(g, x, y, 4), x != 4 && y != 4) << x << "," << y;
+    }
+  // A 3x3x3 block: its centre is not simple (a cavity would open), a face centre and a corner are.
+  std::fill(g.occupied.begin(), g.occupied.end(), 0);
+  for (int z = 3; z <= 5; ++z)
+    for (int y = 3; y <= 5; ++y)
+      for (int x = 3; x <= 5; ++x) set(x, y, z, true);
+  EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));
+  EXPECT_TRUE(IsSimpleVoxel(g, 4, 4, 5));
+  EXPECT_TRUE(IsSimpleVoxel(g, 3, 3, 3));
+  // Two voxels touching at a corner only are one component (26-connectivity) joined by that corner.
+  std::fill(g.occupied.begin(), g.occupied.end(), 0);
+  set(3, 3, 3, true);
+  set(4, 4, 4, true);
+  set(5, 5, 5, true);
+  EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));
+  EXPECT_TRUE(IsSimpleVoxel(g, 5, 5, 5));
+}
+
+TEST(ReconstructionTopology, ClosingKeepsAHoleNarrowerThanTheBallWhenAskedTo) {
+  // A flat ring (a torus) whose hole is narrower than the closing ball: the plain closing fills the
+  // hole (genus 1 -> 0); the topology-keeping closing fills only what leaves the genus alone.
+  const double step = 0.002;
+  const Eigen::Vector3i n(40, 40, 16);
+  const Eigen::Vector3d origin(-0.04, -0.04, -0.016);
+  auto ring = [](const Eigen::Vector3d& p) {
+    const double r = std::hypot(p.x(), p.y());
+    return r > 0.004 && r < 0.025 && std::abs(p.z()) < 0.008;
+  };
+  const auto f = Voxelise(n, ring, step, origin);
+  for (const bool keep : {false, true}) {
+    VoxelGrid g(origin, step, n);
+    for (std::size_t i = 0; i < f.size(); ++i) g.occupied[i] = f[i] > 0.5f ? 1 : 0;
+    const std::vector<uint8_t> limit(g.size(), 1);
+    const std::size_t added = CloseWithin(g, limit, 4.0, keep);
+    ReconstructionOptions o;
+    o.smooth = false;  // the voxels' own topology (smoothing closes one-voxel holes by itself)
+    const MeshTopology t = AnalyzeTopology(VoxelSurface(g, o));
+    EXPECT_EQ(t.components, 1);
+    if (keep) {
+      EXPECT_EQ(t.genus, 1) << added << " voxels added";
+    } else {
+      EXPECT_GT(added, 0u);
+      EXPECT_EQ(t.genus, 0);
+    }
+  }
+}
+
 TEST(ReconstructionMarchingCubes, RandomFieldsGiveClosedOrientedManifolds) {
   auto rng = test::Rng(11);
   std::uniform_real_distribution<float> U(0, 1);

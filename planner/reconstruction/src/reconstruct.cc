@@ -52,7 +52,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   if (o.colouring) {
     const std::vector<uint8_t> hull = r.voxels.occupied;
     r.colouring = ColourVoxels(r.voxels, set, o);
-    r.closed_voxels = CloseWithin(r.voxels, hull, o.close_radius_mm / o.voxel_mm);
+    r.closed_voxels = CloseWithin(r.voxels, hull, o.close_radius_mm / o.voxel_mm, o.preserve_topology);
     spdlog::info("voxel colouring: {} passes, {} voxels carved ({} refilled by the closing), {} surface voxels, mean "
                  "deviation {:.1f}, {:.3f} s",
                  r.colouring.iterations, r.colouring.carved, r.closed_voxels, r.colouring.surface_voxels,

@@ -6,6 +6,8 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Simple_cartesian.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -104,7 +106,10 @@ std::vector<uint8_t> VoxeliseMesh(const TriangleMesh& mesh, const Eigen::Vector3
   return ScanConvert(mesh, first_centre - Eigen::Vector3d::Constant(0.5 * step), step, dims);
 }
 
-std::vector<Eigen::Vector3d> SampleSurface(const TriangleMesh& m, int count, uint64_t seed) {
+namespace {
+
+// Points sampled uniformly on the surface and the face each lies on.
+std::vector<Eigen::Vector3d> Sample(const TriangleMesh& m, int count, uint64_t seed, std::vector<std::size_t>* faces) {
   std::vector<double> cdf;
   cdf.reserve(m.faces.size());
   double total = 0;
@@ -129,24 +134,135 @@ std::vector<Eigen::Vector3d> SampleSurface(const TriangleMesh& m, int count, uin
     }
     const auto& a = m.vertices[static_cast<std::size_t>(f[0])];
     out.push_back(a + u * (m.vertices[static_cast<std::size_t>(f[1])] - a) + v * (m.vertices[static_cast<std::size_t>(f[2])] - a));
+    if (faces) faces->push_back(k);
   }
   return out;
 }
 
+}  // namespace
+
+std::vector<Eigen::Vector3d> SampleSurface(const TriangleMesh& m, int count, uint64_t seed) {
+  return Sample(m, count, seed, nullptr);
+}
+
+namespace {
+
+// Counts per point the cameras that see it (see CamerasSeeing), with the truth's tree built once.
+std::vector<int> CountSeeing(const std::vector<Eigen::Vector3d>& pts, const std::vector<Eigen::Vector3d>& normals,
+                             const Tree& tree, const std::vector<ObservingCamera>& cameras) {
+  std::vector<int> seen(pts.size(), 0);
+  // Start each segment a little off the surface so it does not hit the point's own face.
+  constexpr double kOffsetM = 2e-4;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pts.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const Eigen::Vector3d& p = pts[i];
+      const Eigen::Vector3d& n = normals[i];
+      int count = 0;
+      for (const auto& c : cameras) {
+        const Eigen::Vector3d centre = c.table_from_camera.translation();
+        if (n.dot(centre - p) <= 0) continue;
+        const Eigen::Vector3d x_in_camera = c.table_from_camera.inverse() * p;
+        const auto px = c.camera.Project(x_in_camera);
+        if (!px || px->x() < -0.5 || px->y() < -0.5 || px->x() > c.camera.width_px - 0.5 ||
+            px->y() > c.camera.height_px - 0.5)
+          continue;
+        const Eigen::Vector3d a = p + kOffsetM * n;
+        if (tree.do_intersect(K::Segment_3(K::Point_3(a.x(), a.y(), a.z()), K::Point_3(centre.x(), centre.y(), centre.z()))))
+          continue;
+        ++count;
+      }
+      seen[i] = count;
+    }
+  });
+  return seen;
+}
+
+Eigen::Vector3d FaceNormal(const TriangleMesh& m, std::size_t f) {
+  const auto& F = m.faces[f];
+  const Eigen::Vector3d n = (m.vertices[static_cast<std::size_t>(F[1])] - m.vertices[static_cast<std::size_t>(F[0])])
+                                .cross(m.vertices[static_cast<std::size_t>(F[2])] - m.vertices[static_cast<std::size_t>(F[0])]);
+  const double l = n.norm();
+  return l > 0 ? Eigen::Vector3d(n / l) : Eigen::Vector3d::Zero();
+}
+
+Eigen::Vector3d TriangleNormal(const Triangle& t) {
+  const auto n = CGAL::cross_product(t.vertex(1) - t.vertex(0), t.vertex(2) - t.vertex(0));
+  const Eigen::Vector3d e(n.x(), n.y(), n.z());
+  const double l = e.norm();
+  return l > 0 ? Eigen::Vector3d(e / l) : Eigen::Vector3d::Zero();
+}
+
+std::vector<double> Subset(const std::vector<double>& v, const std::vector<int>& seen, int min_views) {
+  std::vector<double> out;
+  for (std::size_t i = 0; i < v.size(); ++i)
+    if (seen[i] >= min_views) out.push_back(v[i]);
+  return out;
+}
+
+}  // namespace
+
+std::vector<int> CamerasSeeing(const std::vector<Eigen::Vector3d>& points, const std::vector<Eigen::Vector3d>& normals,
+                               const TriangleMesh& truth, const std::vector<ObservingCamera>& cameras) {
+  if (points.size() != normals.size()) throw InputError("CamerasSeeing: one normal per point is needed");
+  const auto tris = Triangles(truth);
+  Tree tree(tris.begin(), tris.end());
+  return CountSeeing(points, normals, tree, cameras);
+}
+
 Evaluation EvaluateAgainstTruth(const TriangleMesh& rec, const TriangleMesh& truth, const EvaluationOptions& o) {
+  return EvaluateAgainstTruth(rec, truth, {}, o);
+}
+
+Evaluation EvaluateAgainstTruth(const TriangleMesh& rec, const TriangleMesh& truth,
+                                const std::vector<ObservingCamera>& cameras, const EvaluationOptions& o) {
   if (rec.faces.empty()) throw InputError("evaluation: the reconstruction has no faces");
   if (truth.faces.empty()) throw InputError("evaluation: the truth mesh has no faces");
+  if (o.observed_min_views < 1) throw InputError("evaluation: observed_min_views must be at least 1");
   Evaluation e;
   e.against_mesh = true;
-  const auto d_acc = Distances(SampleSurface(rec, o.samples, o.seed), truth);
-  const auto d_comp = Distances(SampleSurface(truth, o.samples, o.seed + 1), rec);
+  const auto rec_pts = SampleSurface(rec, o.samples, o.seed);
+  const auto d_acc = Distances(rec_pts, truth);
+  std::vector<std::size_t> truth_faces;
+  const auto truth_pts = Sample(truth, o.samples, o.seed + 1, &truth_faces);
+  const auto d_comp = Distances(truth_pts, rec);
   e.accuracy_p50_m = Percentile(d_acc, 0.5);
   e.accuracy_p90_m = Percentile(d_acc, 0.9);
   e.accuracy_max_m = d_acc.empty() ? 0 : *std::max_element(d_acc.begin(), d_acc.end());
   e.completeness_p90_m = Percentile(d_comp, 0.9);
-  std::size_t within = 0;
-  for (const double d : d_comp) within += d <= o.tolerance_m;
-  e.completeness = d_comp.empty() ? 0 : static_cast<double>(within) / static_cast<double>(d_comp.size());
+  auto within = [&](const std::vector<double>& d) {
+    std::size_t k = 0;
+    for (const double x : d) k += x <= o.tolerance_m;
+    return d.empty() ? 0.0 : static_cast<double>(k) / static_cast<double>(d.size());
+  };
+  e.completeness = within(d_comp);
+  if (!cameras.empty()) {
+    const auto tris = Triangles(truth);
+    Tree tree(tris.begin(), tris.end());
+    tree.accelerate_distance_queries();
+    // Truth points and their faces' normals; the reconstruction's points by their nearest truth point.
+    std::vector<Eigen::Vector3d> normals(truth_pts.size());
+    for (std::size_t i = 0; i < truth_pts.size(); ++i) normals[i] = FaceNormal(truth, truth_faces[i]);
+    const auto seen_truth = CountSeeing(truth_pts, normals, tree, cameras);
+    std::vector<Eigen::Vector3d> nearest(rec_pts.size()), nearest_normals(rec_pts.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rec_pts.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) {
+        const auto& p = rec_pts[i];
+        const auto hit = tree.closest_point_and_primitive(K::Point_3(p.x(), p.y(), p.z()));
+        nearest[i] = Eigen::Vector3d(hit.first.x(), hit.first.y(), hit.first.z());
+        nearest_normals[i] = TriangleNormal(*hit.second);
+      }
+    });
+    const auto seen_rec = CountSeeing(nearest, nearest_normals, tree, cameras);
+    const auto comp_obs = Subset(d_comp, seen_truth, o.observed_min_views);
+    const auto acc_obs = Subset(d_acc, seen_rec, o.observed_min_views);
+    e.observed_measured = true;
+    e.observed_min_views = o.observed_min_views;
+    e.observed_fraction = truth_pts.empty() ? 0 : static_cast<double>(comp_obs.size()) / static_cast<double>(truth_pts.size());
+    e.observed_completeness = within(comp_obs);
+    e.observed_completeness_p90_m = Percentile(comp_obs, 0.9);
+    e.observed_accuracy_p50_m = Percentile(acc_obs, 0.5);
+    e.observed_accuracy_p90_m = Percentile(acc_obs, 0.9);
+  }
   Eigen::AlignedBox3d box = BoundingBox(rec);
   box.extend(BoundingBox(truth));
   const double step = o.volume_voxel_m;
@@ -165,6 +281,28 @@ Evaluation EvaluateAgainstTruth(const TriangleMesh& rec, const TriangleMesh& tru
   e.volume_m3 = static_cast<double>(na) * step * step * step;
   e.truth_volume_m3 = static_cast<double>(nb) * step * step * step;
   return e;
+}
+
+TriangleMesh TruthErrorMap(const TriangleMesh& rec, const TriangleMesh& truth, const std::vector<ObservingCamera>& cameras,
+                           const EvaluationOptions& o) {
+  if (rec.faces.empty()) throw InputError("error map: the reconstruction has no faces");
+  TriangleMesh m = truth;
+  const auto d = Distances(truth.vertices, rec);
+  const auto normals = VertexNormals(truth);
+  const auto seen = cameras.empty() ? std::vector<int>(truth.vertices.size(), o.observed_min_views)
+                                    : CamerasSeeing(truth.vertices, normals, truth, cameras);
+  m.colors.resize(truth.vertices.size());
+  for (std::size_t i = 0; i < truth.vertices.size(); ++i) {
+    if (seen[i] < o.observed_min_views) {
+      m.colors[i] = Eigen::Vector3f(0.12f, 0.16f, 0.35f);  // unobserved (linear RGB)
+      continue;
+    }
+    // Green up to the tolerance, then yellow (2x) and red (3x and beyond).
+    const double t = std::clamp((d[i] - o.tolerance_m) / (2 * o.tolerance_m), 0.0, 1.0);
+    m.colors[i] = d[i] <= o.tolerance_m ? Eigen::Vector3f(0.05f, 0.6f, 0.08f)
+                                        : Eigen::Vector3f(1.0f, static_cast<float>(0.85 * (1 - t)), 0.0f);
+  }
+  return m;
 }
 
 }  // namespace ngarig::planner

@@ -57,6 +57,10 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                   {"adaptive_gain", o.adaptive_gain},
                   {"normalise_shading", o.normalise_shading},
                   {"min_views", o.min_views},
+                  {"measure", ConsistencyMeasureName(o.measure)},
+                  {"min_support", o.min_support},
+                  {"close_radius_mm", o.close_radius_mm},
+                  {"preserve_topology", o.preserve_topology},
                   {"ground_plane", o.ground_plane},
                   {"surface", SurfaceMethodName(o.surface)},
                   {"silhouette", SilhouetteMethodName(r.silhouette_method)}};
@@ -64,6 +68,7 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                  {"grid_voxels", r.voxels.size()},
                  {"hull_voxels", r.hull.voxels},
                  {"carved", r.colouring.carved},
+                 {"kept_for_topology", r.colouring.kept_for_topology},
                  {"refilled_by_closing", r.closed_voxels},
                  {"final_voxels", r.voxels.Count()},
                  {"components_26", r.voxel_components},
@@ -96,6 +101,16 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                               {"volume_iou_ge_0_9", ev->volume_iou >= 0.9}};
     if (ev->silhouette_views > 0) targets["silhouette_iou_ge_0_98"] = ev->silhouette_iou_min >= 0.98;
     j["against_truth"]["targets"] = targets;
+    if (ev->observed_measured)
+      j["against_truth"]["observed"] = {
+          {"min_views", ev->observed_min_views},
+          {"fraction_of_truth", ev->observed_fraction},
+          {"accuracy_p50_m", ev->observed_accuracy_p50_m},
+          {"accuracy_p90_m", ev->observed_accuracy_p90_m},
+          {"completeness", ev->observed_completeness},
+          {"completeness_p90_m", ev->observed_completeness_p90_m},
+          {"targets", {{"accuracy_p90_le_2mm", ev->observed_accuracy_p90_m <= 0.002},
+                       {"completeness_2mm_ge_95pct", ev->observed_completeness >= 0.95}}}};
   }
   if (ev && ev->silhouette_views > 0)
     j["silhouettes_against_truth"] = {{"views", ev->silhouette_views},

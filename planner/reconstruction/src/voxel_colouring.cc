@@ -530,6 +530,24 @@ class Colouring {
     return out;
   }
 
+  // Of the voxels to carve, the ones whose removal, one after the other in this order, keeps the
+  // solid's topology; the others stay (coloured) and are tried again after the next pass.
+  std::vector<uint32_t> KeepTopology(const std::vector<uint32_t>& bad) {
+    std::vector<uint32_t> out;
+    out.reserve(bad.size());
+    for (const uint32_t i : bad) {
+      const Eigen::Vector3i c = g_.Coord(i);
+      if (IsSimpleVoxel(g_, c.x(), c.y(), c.z())) {
+        g_.occupied[i] = 0;  // removed now, so the next voxel's test sees it gone
+        out.push_back(i);
+      } else {
+        g_.colour[i] = pending_colour_[i];
+      }
+    }
+    for (const uint32_t i : out) g_.occupied[i] = 1;  // Carve() removes them
+    return out;
+  }
+
   bool Carvable(uint32_t id) const { return depth_limit_.empty() || depth_limit_[id]; }
 
   // Removes the voxels, exposes their solid 6-neighbours.
@@ -630,7 +648,12 @@ ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const Reconstru
   Colouring c(grid, set, o);
   for (int it = 0; it < o.max_iterations; ++it) {
     c.RenderBuffers();
-    const auto bad = c.Pass(true, st.tested);
+    auto bad = c.Pass(true, st.tested);
+    if (o.preserve_topology) {
+      const std::size_t inconsistent = bad.size();
+      bad = c.KeepTopology(bad);
+      st.kept_for_topology += inconsistent - bad.size();
+    }
     st.iterations = it + 1;
     if (bad.empty()) break;
     st.carved += bad.size();

@@ -47,6 +47,47 @@ std::vector<uint32_t> VoxelGrid::SurfaceVoxels() const {
   return out;
 }
 
+bool IsSimpleVoxel(const VoxelGrid& g, int x, int y, int z) {
+  if (!g.At(x, y, z)) return false;
+  // The 3x3x3 neighbourhood, index (dx+1) + 3 (dy+1) + 9 (dz+1); 13 is the voxel itself.
+  bool solid[27];
+  for (int k = 0; k < 27; ++k) solid[k] = k != 13 && g.At(x + k % 3 - 1, y + (k / 3) % 3 - 1, z + k / 9 - 1);
+  auto offsets = [](int k) { return Eigen::Vector3i(k % 3 - 1, (k / 3) % 3 - 1, k / 9 - 1); };
+  auto flood = [&](int seed, bool want_solid, int adjacency, bool in18, int* mark, int label) {
+    int stack[27], top = 0;
+    stack[top++] = seed;
+    mark[seed] = label;
+    while (top) {
+      const int a = stack[--top];
+      const Eigen::Vector3i pa = offsets(a);
+      for (int b = 0; b < 27; ++b) {
+        if (b == 13 || mark[b] || solid[b] != want_solid) continue;
+        const Eigen::Vector3i pb = offsets(b);
+        if (in18 && pb.cwiseAbs().sum() == 3) continue;  // corners are not in the 18-neighbourhood
+        const Eigen::Vector3i d = (pa - pb).cwiseAbs();
+        if (d.maxCoeff() > 1) continue;
+        if (adjacency == 6 && d.sum() != 1) continue;
+        mark[b] = label;
+        stack[top++] = b;
+      }
+    }
+  };
+  // The solid 26-neighbours: exactly one 26-connected set.
+  int mark[27] = {0};
+  int objects = 0;
+  for (int k = 0; k < 27; ++k)
+    if (solid[k] && !mark[k]) flood(k, true, 26, false, mark, ++objects);
+  if (objects != 1) return false;
+  // The empty 18-neighbours: exactly one 6-connected set that touches one of the 6 faces.
+  int bg[27] = {0};
+  int touching = 0;
+  for (const int face : {4, 10, 12, 14, 16, 22})
+    if (!solid[face] && !bg[face]) {
+      flood(face, false, 6, true, bg, ++touching);
+    }
+  return touching == 1;
+}
+
 std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* components) {
   const std::size_t n = g.size();
   std::vector<int32_t> label(n, -1);
@@ -188,7 +229,7 @@ std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, 
   return r;
 }
 
-std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double radius) {
+std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double radius, bool keep_topology) {
   if (radius <= 0) return 0;
   const float r2 = static_cast<float>(radius * radius);
   const auto to_solid = SquaredDistanceTransform(g.occupied, g.dims);
@@ -197,11 +238,32 @@ std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double 
   // Voxels beyond the grid are outside the dilation too: the grid's padding must exceed the radius.
   const auto to_outside = SquaredDistanceTransform(outside_dilated, g.dims);
   std::size_t added = 0;
+  std::vector<uint32_t> fill;
   for (std::size_t i = 0; i < g.size(); ++i)
-    if (!g.occupied[i] && limit[i] && to_outside[i] > r2) {
+    if (!g.occupied[i] && limit[i] && to_outside[i] > r2) fill.push_back(static_cast<uint32_t>(i));
+  if (!keep_topology) {
+    for (const uint32_t i : fill) g.occupied[i] = 1;
+    return fill.size();
+  }
+  // Nearest the solid first; a voxel goes in only if it is simple once in, and the ones refused are
+  // tried again after each sweep (their neighbours may have come in meanwhile).
+  std::stable_sort(fill.begin(), fill.end(), [&](uint32_t a, uint32_t b) { return to_solid[a] < to_solid[b]; });
+  for (bool changed = true; changed && !fill.empty();) {
+    changed = false;
+    std::size_t keep = 0;
+    for (const uint32_t i : fill) {
+      const Eigen::Vector3i c = g.Coord(i);
       g.occupied[i] = 1;
-      ++added;
+      if (IsSimpleVoxel(g, c.x(), c.y(), c.z())) {
+        ++added;
+        changed = true;
+      } else {
+        g.occupied[i] = 0;
+        fill[keep++] = i;
+      }
     }
+    fill.resize(keep);
+  }
   return added;
 }
 

@@ -66,6 +66,8 @@ VoxelGrid VisualHull(const ViewSet& views, const ReconstructionOptions& options,
 struct ColouringStats {
   int iterations = 0;
   std::size_t carved = 0;           // voxels removed by the consistency test
+  std::size_t kept_for_topology = 0;  // inconsistent voxels left because removing them would change the
+                                      // topology (preserve_topology), summed over the passes
   std::size_t tested = 0;           // consistency tests made, all passes
   std::size_t surface_voxels = 0;   // at the end
   std::size_t coloured = 0;         // surface voxels given a colour

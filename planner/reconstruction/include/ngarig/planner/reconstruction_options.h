@@ -116,6 +116,12 @@ struct ReconstructionOptions {
   // the true surface (texture edges seen with parallax, highlights) then stay, and cannot open a hole
   // that carving would deepen pass after pass. Default 0.5.
   double min_support = 0.5;
+  // Carve only voxels whose removal keeps the solid's topology (simple voxels, IsSimpleVoxel), one at
+  // a time: the visual hull's components, tunnels (the handle's hole, which the silhouettes show) and
+  // cavities stay as they are, and voxel colouring refines the shape only. Lone failures of the test
+  // then cannot dig a tunnel through a thin wall or under a spout. A non-simple inconsistent voxel
+  // stays until carving its neighbours makes it simple. false = the paper (every inconsistent voxel goes).
+  bool preserve_topology = true;
   int min_footprint_px = 2;         // fewer visible foreground pixels in all views together: not tested
   int max_iterations = 60;          // carving passes (item buffers rebuilt after each)
   double max_carved_fraction = 0.85;  // carving more of the visual hull than this is an error (threshold too low)

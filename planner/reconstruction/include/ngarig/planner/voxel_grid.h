@@ -45,6 +45,13 @@ struct VoxelGrid {
 // 26-connected components of the solid voxels; drops those smaller than `min_fraction` of the
 // largest. Returns the number of voxels removed; `components` gets the number found (before dropping).
 std::size_t RemoveSmallComponents(VoxelGrid& grid, double min_fraction, int* components = nullptr);
+// Whether removing the solid voxel (x, y, z) keeps the topology of the solid (a simple point, Bertrand
+// & Malandain 1994, object 26-connected, background 6-connected): its solid 26-neighbours form one
+// 26-connected set and its empty 18-neighbours one 6-connected set touching a face. Removing simple
+// voxels one at a time never splits a component, opens a tunnel or a cavity, nor closes one.
+// Voxels beyond the grid count as empty. False for an empty voxel.
+bool IsSimpleVoxel(const VoxelGrid& grid, int x, int y, int z);
+
 // Fills empty regions not 6-connected to the grid's border (internal cavities). Returns voxels filled.
 std::size_t FillCavities(VoxelGrid& grid);
 
@@ -53,7 +60,9 @@ std::size_t FillCavities(VoxelGrid& grid);
 std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, const Eigen::Vector3i& dims);
 // Morphological closing of the solid voxels with a ball of `radius` voxels, kept inside `limit` (same
 // grid, nonzero = allowed): fills pits and tunnels narrower than the ball. Returns voxels added.
-std::size_t CloseWithin(VoxelGrid& grid, const std::vector<uint8_t>& limit, double radius);
+// keep_topology: only voxels that are simple once added (IsSimpleVoxel) go in, so the closing fills
+// pits but never bridges a groove into a tunnel nor closes one.
+std::size_t CloseWithin(VoxelGrid& grid, const std::vector<uint8_t>& limit, double radius, bool keep_topology = false);
 
 // Shrinks the grid to the solid voxels' bounding box plus `pad` empty voxels on every side.
 void CropToSolid(VoxelGrid& grid, int pad);
