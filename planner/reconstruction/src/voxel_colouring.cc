@@ -29,6 +29,21 @@ constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
 // again: elsewhere nothing in front changed.
 constexpr int kTile = 8;
 
+// A footprint as kept per view and per voxel (item buffers are re-rendered from these).
+struct PackedFootprint {
+  int16_t x0 = 0, x1 = -1, y0 = 0, y1 = -1;
+  float depth = 0;
+  bool ok() const { return x0 <= x1 && y0 <= y1; }
+};
+
+// An entry of a tile's list: the footprint and voxel of a slot, kept inline so that re-rendering a
+// tile reads its list front to back (the per-view footprint arrays are large and hit at random).
+struct TileEntry {
+  PackedFootprint f;
+  uint32_t slot;
+  uint32_t voxel;
+};
+
 struct ItemBuffer {
   cv::Rect roi;                // pixels covered (image coordinates)
   std::vector<uint32_t> id;    // roi.width * roi.height, kNone where no voxel
@@ -36,7 +51,7 @@ struct ItemBuffer {
   std::vector<float> depth;
   int tiles_x = 0, tiles_y = 0;
   std::vector<uint8_t> tile_dirty;  // tiles_x * tiles_y
-  std::vector<std::vector<uint32_t>> tile_slots;  // per tile, the slots whose footprints touch it
+  std::vector<std::vector<TileEntry>> tile_slots;  // per tile, the slots whose footprints touch it
   bool rendered = false;            // the first (full) render was made
   std::size_t At(int x, int y) const {
     return static_cast<std::size_t>(y - roi.y) * static_cast<std::size_t>(roi.width) + static_cast<std::size_t>(x - roi.x);
@@ -69,13 +84,6 @@ Footprint FootprintOf(const PreparedView& v, const cv::Rect& roi, const Eigen::V
   f.ok = f.x0 <= f.x1 && f.y0 <= f.y1;
   return f;
 }
-
-// A footprint as kept per view and per voxel (item buffers are re-rendered from these).
-struct PackedFootprint {
-  int16_t x0 = 0, x1 = -1, y0 = 0, y1 = -1;
-  float depth = 0;
-  bool ok() const { return x0 <= x1 && y0 <= y1; }
-};
 
 PackedFootprint Pack(const Footprint& f) {
   PackedFootprint p;
@@ -200,7 +208,7 @@ class Colouring {
           for (int ty = (f.y0 - b.roi.y) / kTile; ty <= (f.y1 - b.roi.y) / kTile; ++ty)
             for (int tx = (f.x0 - b.roi.x) / kTile; tx <= (f.x1 - b.roi.x) / kTile; ++tx)
               b.tile_slots[static_cast<std::size_t>(ty) * static_cast<std::size_t>(b.tiles_x) + static_cast<std::size_t>(tx)]
-                  .push_back(static_cast<uint32_t>(k));
+                  .push_back({f, static_cast<uint32_t>(k), slot_voxel_[k]});
         }
         if (!b.rendered) {
           b.rendered = true;
@@ -265,11 +273,11 @@ class Colouring {
           const int X1 = std::min(X0 + kTile, b.roi.x + b.roi.width) - 1, Y1 = std::min(Y0 + kTile, b.roi.y + b.roi.height) - 1;
           auto& list = b.tile_slots[t];
           std::size_t keep = 0;
-          for (const uint32_t k : list) {
-            if (!slot_alive_[k]) continue;  // carved: dropped from the list
-            list[keep++] = k;
-            const PackedFootprint f = fp[k];
-            const uint32_t id = slot_voxel_[k];
+          for (const TileEntry& e : list) {
+            if (!slot_alive_[e.slot]) continue;  // carved: dropped from the list
+            list[keep++] = e;
+            const PackedFootprint f = e.f;
+            const uint32_t id = e.voxel;
             const int x0 = std::max<int>(f.x0, X0), x1 = std::min<int>(f.x1, X1);
             const int y0 = std::max<int>(f.y0, Y0), y1 = std::min<int>(f.y1, Y1);
             for (int y = y0; y <= y1; ++y) {
