@@ -9,6 +9,7 @@
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
+#include <sstream>
 
 #include "command.h"
 #include "parallel_io.h"
@@ -41,6 +42,8 @@ struct ReconstructArgs {
   double min_support = planner::ReconstructionOptions{}.min_support;
   double close_mm = planner::ReconstructionOptions{}.close_radius_mm;
   bool free_topology = false;
+  std::string region;          // "x0,y0,z0,x1,y1,z1", metres
+  bool ignore_readme_box = false;
   bool hull_only = false;
   bool raw_shading = false;
   std::string surface = "marching-cubes";
@@ -150,6 +153,22 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.min_support = a.min_support;
   o.close_radius_mm = a.close_mm;
   o.preserve_topology = !a.free_topology;
+  if (!a.region.empty()) {
+    std::vector<double> v;
+    std::stringstream in(a.region);
+    for (std::string tok; std::getline(in, tok, ',');) {
+      try {
+        std::size_t used = 0;
+        v.push_back(std::stod(tok, &used));
+        if (used != tok.size()) throw std::invalid_argument(tok);
+      } catch (const std::exception&) {
+        throw std::invalid_argument("--region: '" + tok + "' is not a number (give x0,y0,z0,x1,y1,z1 in metres)");
+      }
+    }
+    if (v.size() != 6 || !(v[3] > v[0] && v[4] > v[1] && v[5] > v[2]))
+      throw std::invalid_argument("--region: give six numbers x0,y0,z0,x1,y1,z1 (metres) with x1 > x0, y1 > y0, z1 > z0");
+    o.region = Eigen::AlignedBox3d(Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector3d(v[3], v[4], v[5]));
+  }
   o.colouring = !a.hull_only;
   o.normalise_shading = !a.raw_shading;
   o.surface = planner::SurfaceMethodFromName(a.surface);
@@ -164,6 +183,15 @@ int RunReconstruct(const ReconstructArgs& a) {
     if (a.out.empty()) throw std::invalid_argument("ngarig reconstruct --middlebury: give --out DIR for the results");
     views = MiddleburyViews(a.middlebury, a.all_views);
     o.ground_plane = false;  // the data set's world frame has no turntable plate
+    if (o.region.isEmpty() && !a.ignore_readme_box) {
+      // The README's tight bounding box, padded: the region searched and the silhouettes' limit.
+      if (const auto box = planner::ReadMiddleburyBoundingBox(a.middlebury)) {
+        constexpr double kPadM = 0.003;
+        o.region = Eigen::AlignedBox3d(box->min() - Eigen::Vector3d::Constant(kPadM),
+                                       box->max() + Eigen::Vector3d::Constant(kPadM));
+        spdlog::info("region: the data set's bounding box (README.txt) padded by {} mm", kPadM * 1e3);
+      }
+    }
     if (o.silhouette.method == planner::SilhouetteMethod::kAuto) o.silhouette.method = planner::SilhouetteMethod::kDarkThreshold;
     out = a.out;
   } else {
@@ -266,6 +294,11 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--adaptive-gain", a->adaptive_gain, "weight of the texture term of --adaptive")->capture_default_str();
   cmd->add_option("--measure", a->measure, "what eq. (4) is taken over: pixels (the paper), view-means, robust")->capture_default_str();
   cmd->add_option("--min-support", a->min_support, "carve an inconsistent voxel only if this fraction of its neighbours is inconsistent too")->capture_default_str();
+  cmd->add_option("--region", a->region,
+                  "the box the object lies in, x0,y0,z0,x1,y1,z1 in metres (views' frame): searched for the hull, and "
+                  "silhouettes are cleared outside its projection (default: found from the cameras; Middlebury: "
+                  "README.txt's bounding box)");
+  cmd->add_flag("--ignore-readme-box", a->ignore_readme_box, "Middlebury: do not use README.txt's bounding box");
   cmd->add_flag("--no-preserve-topology", a->free_topology,
                 "let carving and closing change the visual hull's topology (the paper: every inconsistent voxel goes)");
   cmd->add_option("--close-mm", a->close_mm, "after carving, close pits narrower than a ball of this radius, millimetres (0: none)")->capture_default_str();

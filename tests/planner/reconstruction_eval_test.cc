@@ -21,6 +21,7 @@
 #include <string>
 
 #include "ngarig/planner/mesh.h"
+#include "ngarig/planner/mesh_preview.h"
 #include "ngarig/planner/middlebury.h"
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/reconstruction_eval.h"
@@ -203,13 +204,17 @@ std::vector<CalibratedView> GoodSilhouetteViews(const std::filesystem::path& par
 struct MiddleburyRun {
   std::vector<CalibratedView> views;
   ReconstructionResult result;
-  std::vector<double> iou;  // per view, sorted
+  std::vector<double> iou;      // per view, sorted: against the masks used (recipe, clipped to the box)
+  std::vector<double> raw_iou;  // per view, sorted: against the recipe's masks as they are
 };
 
 // Reconstructs a Middlebury set with the data set's silhouette recipe. The objects are plain (the
 // dino: "untextured, matte") and lit differently in every view, so colour consistency can only carve
 // where it is sure: threshold 30.
-std::optional<MiddleburyRun> RunMiddlebury(const std::string& set, const std::string& prefix, double voxel_mm) {
+// readme_box: the region is README.txt's bounding box (padded 3 mm, as `ngarig reconstruct
+// --middlebury` does), and the recipe's silhouettes are cleared outside its projection.
+std::optional<MiddleburyRun> RunMiddlebury(const std::string& set, const std::string& prefix, double voxel_mm,
+                                           bool readme_box = false) {
   const auto dir = test::SharedDataDir() / ("middlebury_" + set) / set;
   const auto par = dir / (prefix + "_par.txt");
   if (!std::filesystem::exists(par)) return std::nullopt;
@@ -221,9 +226,19 @@ std::optional<MiddleburyRun> RunMiddlebury(const std::string& set, const std::st
   o.silhouette.method = SilhouetteMethod::kDarkThreshold;  // the data set's own recipe
   o.voxel_mm = voxel_mm;   // the objects are ~7 cm (the dino) and ~10 cm (the temple) across
   o.threshold = 30;
+  if (readme_box) {
+    const auto box = ReadMiddleburyBoundingBox(par);
+    EXPECT_TRUE(box.has_value()) << "no bounding box in " << (dir / "README.txt");
+    if (box) o.region = Eigen::AlignedBox3d(box->min().array() - 0.003, box->max().array() + 0.003);
+  }
   m.result = Reconstruct(m.views, o);
-  for (const auto& v : m.result.views) m.iou.push_back(v.reprojection_iou);
+  for (std::size_t i = 0; i < m.views.size(); ++i) {
+    m.iou.push_back(m.result.views[i].reprojection_iou);
+    m.raw_iou.push_back(MaskIoU(RenderMask(m.result.mesh, m.views[i].camera, m.views[i].table_from_camera),
+                                MiddleburySilhouette(m.views[i].image)));
+  }
   std::sort(m.iou.begin(), m.iou.end());
+  std::sort(m.raw_iou.begin(), m.raw_iou.end());
   const auto& t = m.result.topology;
   std::printf("[figures] %s: %zu views, %.2f mm voxels: reprojection IoU vs the recipe's silhouettes mean %.4f, "
               "median %.4f, min %.4f (target >= %.2f); %zu carved; mesh %zu faces, %d component(s), genus %d, %zu "
@@ -231,9 +246,17 @@ std::optional<MiddleburyRun> RunMiddlebury(const std::string& set, const std::st
               set.c_str(), m.views.size(), voxel_mm, m.result.mean_reprojection_iou, m.iou[m.iou.size() / 2],
               m.iou.front(), kMiddleburyIoU, m.result.colouring.carved, t.faces, t.components, t.genus,
               t.boundary_edges, m.result.timings.total);
-  // The masks are the recipe's own silhouettes (threshold 0.19, dilate 10, erode 7).
-  for (std::size_t i = 0; i < m.views.size(); ++i)
-    EXPECT_EQ(MaskIoU(m.result.masks[i], MiddleburySilhouette(m.views[i].image)), 1.0) << m.views[i].name;
+  double raw_mean = 0;
+  for (const double v : m.raw_iou) raw_mean += v / static_cast<double>(m.raw_iou.size());
+  std::printf("[figures] %s: against the recipe's masks as they are (no box): mean %.4f, median %.4f, min %.4f\n",
+              set.c_str(), raw_mean, m.raw_iou[m.raw_iou.size() / 2], m.raw_iou.front());
+  // The masks are the recipe's own silhouettes (threshold 0.19, dilate 10, erode 7), cleared outside
+  // the box's projection when the box is used.
+  for (std::size_t i = 0; i < m.views.size(); ++i) {
+    cv::Mat want = MiddleburySilhouette(m.views[i].image);
+    if (readme_box) cv::bitwise_and(want, RegionMask(m.views[i], o.region), want);
+    EXPECT_EQ(MaskIoU(m.result.masks[i], want), 1.0) << m.views[i].name;
+  }
   EXPECT_TRUE(t.closed && t.manifold && t.oriented);
   EXPECT_EQ(t.boundary_edges, 0u);
   return m;
@@ -248,15 +271,20 @@ TEST(ReconstructionEvalMiddlebury, DinoSparseRingReprojectsOntoItsSilhouettes) {
 }
 
 TEST(ReconstructionEvalMiddlebury, TempleSparseRingReprojectsOntoItsSilhouettes) {
-  const auto m = RunMiddlebury("templeSparseRing", "templeSR", 1.0);
+  const auto m = RunMiddlebury("templeSparseRing", "templeSR", 1.0, /*readme_box=*/true);
   if (!m) GTEST_SKIP() << "NOT RUN: no Middlebury data under " << test::SharedDataDir() << " (set NGARIG_SHARED_DATA)";
   ASSERT_EQ(m->views.size(), 16u);  // the temple has no good-silhouette list: every view
-  // Short of the target: in views 1, 2, 11 and 14 the recipe's silhouettes take in the lit backdrop
-  // at the image's side (joined to the temple in 1, 2 and 11), which no other view confirms, so the
-  // reconstruction cannot follow them there (IoU 0.83 - 0.92). The rest agree to >= 0.94.
-  EXPECT_GE(m->result.mean_reprojection_iou, 0.94);
+  // In views 1, 2, 11 and 14 the recipe's silhouettes take in the lit backdrop at the image's side,
+  // which no other view confirms: against those masks as they are the mean is 0.946 (min 0.83).
+  // README.txt gives the temple's tight bounding box; no pixel outside its projection can show the
+  // temple, and clipped to it the recipe agrees with the reconstruction to a mean of 0.97. The
+  // backdrop still left inside the box's projection next to the temple costs views 1, 2 and 11
+  // (0.94 - 0.95).
+  EXPECT_GE(m->result.mean_reprojection_iou, kMiddleburyIoU);
   EXPECT_GE(m->iou[m->iou.size() / 2], kMiddleburyIoU);  // the median view
-  EXPECT_GE(m->result.min_reprojection_iou, 0.80);
+  EXPECT_GE(m->result.min_reprojection_iou, 0.93);
+  EXPECT_GE(m->iou[1], 0.945);  // all but the worst view
+  EXPECT_LT(m->raw_iou.front(), m->iou.front());  // the clipping is what changed
 }
 
 }  // namespace

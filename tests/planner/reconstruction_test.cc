@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -190,6 +191,71 @@ std::vector<float> Voxelise(const Eigen::Vector3i& n, const std::function<bool(c
       for (int x = 0; x < n.x(); ++x)
         f[static_cast<std::size_t>(x + n.x() * (y + n.y() * z))] = inside(origin + step * Eigen::Vector3d(x, y, z)) ? 1.f : 0.f;
   return f;
+}
+
+TEST(ReconstructionMiddlebury, ReadmeBoundingBoxParses) {
+  // As templeSparseRing/README.txt words it.
+  const std::string text =
+      "The object is a plaster replica\n\nThe (tight) bounding box for the templeSparseRing model is\n"
+      "(-0.073568 0.021728 -0.012445)\n(0.028855 0.181892 0.062736)\n\nCreated by (someone)\n";
+  const auto box = ParseMiddleburyBoundingBox(text);
+  ASSERT_TRUE(box.has_value());
+  EXPECT_DOUBLE_EQ(box->min().x(), -0.073568);
+  EXPECT_DOUBLE_EQ(box->min().z(), -0.012445);
+  EXPECT_DOUBLE_EQ(box->max().y(), 0.181892);
+  EXPECT_DOUBLE_EQ(box->max().z(), 0.062736);
+  EXPECT_FALSE(ParseMiddleburyBoundingBox("no box here").has_value());
+  EXPECT_FALSE(ParseMiddleburyBoundingBox("the bounding box is (1 2 3)").has_value());  // one corner only
+  EXPECT_FALSE(ParseMiddleburyBoundingBox("bounding box (0 0 0) (0 1 1)").has_value());  // flat
+  // The real files, when the shared data is there.
+  const auto par = test::SharedDataDir() / "middlebury_templeSparseRing" / "templeSparseRing" / "templeSR_par.txt";
+  if (std::filesystem::exists(par)) {
+    const auto real = ReadMiddleburyBoundingBox(par);
+    ASSERT_TRUE(real.has_value());
+    EXPECT_NEAR(real->max().y(), 0.181892, 1e-9);
+  }
+  EXPECT_FALSE(ReadMiddleburyBoundingBox("/nonexistent/x_par.txt").has_value());
+}
+
+TEST(ReconstructionSilhouette, RegionMaskIsTheBoxProjectionAndAllWhenBehind) {
+  CalibratedView v;
+  v.camera = SmallCamera();
+  v.image = cv::Mat(240, 320, CV_8UC3, cv::Scalar(0, 0, 0));
+  // The camera 0.5 m above the origin looking down.
+  v.table_from_camera = LookAt(Eigen::Vector3d(0, 0, 0.5), Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY());
+  const Eigen::AlignedBox3d box(Eigen::Vector3d(-0.02, -0.02, 0), Eigen::Vector3d(0.02, 0.02, 0.01));
+  const cv::Mat m = RegionMask(v, box, 0);
+  // The top face (z = 0.01, 0.49 m away) projects to a square of 2 x 330 x 0.02 / 0.49 = 26.9 px.
+  const double side = 2 * 330 * 0.02 / 0.49;
+  EXPECT_NEAR(cv::countNonZero(m), side * side, 2 * 4 * side);
+  EXPECT_EQ(m.at<uint8_t>(120, 160), 255);  // the centre
+  EXPECT_EQ(m.at<uint8_t>(10, 10), 0);      // a corner of the image
+  const cv::Mat wide = RegionMask(v, box, 3);
+  EXPECT_GT(cv::countNonZero(wide), cv::countNonZero(m));
+  // A box reaching behind the camera rules nothing out.
+  const Eigen::AlignedBox3d tall(Eigen::Vector3d(-0.02, -0.02, 0), Eigen::Vector3d(0.02, 0.02, 1.0));
+  EXPECT_EQ(cv::countNonZero(RegionMask(v, tall)), 320 * 240);
+}
+
+TEST(ReconstructionPipeline, SilhouettesAreClearedOutsideAGivenRegion) {
+  // Every view's given mask also covers a blob in the image's corner, far from the objects (a lit
+  // backdrop): with the region given, the blobs go and the reconstruction matches the true masks.
+  auto views = RenderRing(Spheres(), Ring(10));
+  for (auto& v : views) cv::rectangle(v.mask, cv::Rect(0, 0, 40, 40), cv::Scalar(255), cv::FILLED);
+  ReconstructionOptions o = Fast();
+  o.silhouette.method = SilhouetteMethod::kGiven;
+  o.colouring = false;
+  o.region = Eigen::AlignedBox3d(Eigen::Vector3d(-0.06, -0.06, 0), Eigen::Vector3d(0.11, 0.07, 0.1));
+  const ReconstructionResult r = Reconstruct(views, o);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    EXPECT_EQ(cv::countNonZero(r.masks[i](cv::Rect(0, 0, 40, 40))), 0) << views[i].name;
+    EXPECT_GT(r.views[i].reprojection_iou, 0.9) << views[i].name;
+  }
+  // Not clipping keeps the blobs in the masks (the mesh cannot follow them: lower IoU).
+  o.clip_silhouettes_to_region = false;
+  const ReconstructionResult raw = Reconstruct(views, o);
+  EXPECT_EQ(cv::countNonZero(raw.masks[0](cv::Rect(0, 0, 40, 40))), 40 * 40);
+  EXPECT_LT(raw.mean_reprojection_iou, r.mean_reprojection_iou);
 }
 
 TEST(ReconstructionMarchingCubes, VoxelisedTorusIsClosedManifoldGenusOne) {

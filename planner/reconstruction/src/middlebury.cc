@@ -110,4 +110,33 @@ std::vector<CalibratedView> LoadMiddlebury(const std::filesystem::path& par_file
   return views;
 }
 
+std::optional<Eigen::AlignedBox3d> ParseMiddleburyBoundingBox(const std::string& text) {
+  std::size_t pos = text.find("bounding box");
+  if (pos == std::string::npos) return std::nullopt;
+  // The first two parenthesised groups after the phrase that hold three numbers ("(tight)" does not).
+  std::vector<Eigen::Vector3d> corners;
+  while (corners.size() < 2) {
+    const auto open = text.find('(', pos);
+    if (open == std::string::npos) return std::nullopt;
+    const auto close = text.find(')', open);
+    if (close == std::string::npos) return std::nullopt;
+    std::istringstream in(text.substr(open + 1, close - open - 1));
+    double x, y, z;
+    std::string rest;
+    if (in >> x >> y >> z && !(in >> rest)) corners.emplace_back(x, y, z);
+    pos = close + 1;
+  }
+  const Eigen::AlignedBox3d box(corners[0].cwiseMin(corners[1]), corners[0].cwiseMax(corners[1]));
+  if (!box.sizes().allFinite() || !(box.sizes().array() > 0).all()) return std::nullopt;
+  return box;
+}
+
+std::optional<Eigen::AlignedBox3d> ReadMiddleburyBoundingBox(const std::filesystem::path& par_file) {
+  std::ifstream in(par_file.parent_path() / "README.txt");
+  if (!in) return std::nullopt;
+  std::stringstream text;
+  text << in.rdbuf();
+  return ParseMiddleburyBoundingBox(text.str());
+}
+
 }  // namespace ngarig::planner

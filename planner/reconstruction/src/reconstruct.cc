@@ -29,6 +29,16 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   SilhouetteOptions so = o.silhouette;
   so.method = r.silhouette_method;
   r.masks = ComputeSilhouettes(views, so, o.threads);
+  if (!o.region.isEmpty() && o.clip_silhouettes_to_region) {
+    std::size_t cleared = 0;
+    for (std::size_t i = 0; i < views.size(); ++i) {
+      const cv::Mat inside = RegionMask(views[i], o.region);
+      const std::size_t before = static_cast<std::size_t>(cv::countNonZero(r.masks[i]));
+      cv::bitwise_and(r.masks[i], inside, r.masks[i]);
+      cleared += before - static_cast<std::size_t>(cv::countNonZero(r.masks[i]));
+    }
+    spdlog::info("silhouettes: {} pixels outside the region's projection cleared", cleared);
+  }
   r.timings.silhouettes = Since(t);
   spdlog::info("silhouettes ({}): {} views in {:.3f} s", SilhouetteMethodName(r.silhouette_method), views.size(),
                r.timings.silhouettes);

@@ -275,4 +275,37 @@ double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
   return uni == 0 ? 1.0 : static_cast<double>(inter) / static_cast<double>(uni);
 }
 
+cv::Mat RegionMask(const CalibratedView& view, const Eigen::AlignedBox3d& box, int margin_px) {
+  const int w = view.camera.width_px, h = view.camera.height_px;
+  cv::Mat all(h, w, CV_8UC1, cv::Scalar(255));
+  if (box.isEmpty()) return all;
+  const Eigen::Isometry3d camera_from_table = view.table_from_camera.inverse();
+  std::vector<cv::Point2f> pts;
+  constexpr int kPerEdge = 16;  // distortion bends the box's edges: sample them
+  for (int e = 0; e < 12; ++e) {
+    const int axis = e / 4, other = e % 4;
+    for (int k = 0; k <= kPerEdge; ++k) {
+      Eigen::Vector3d p;
+      const double t = static_cast<double>(k) / kPerEdge;
+      const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+      p(axis) = box.min()(axis) + t * box.sizes()(axis);
+      p(a1) = other & 1 ? box.max()(a1) : box.min()(a1);
+      p(a2) = other & 2 ? box.max()(a2) : box.min()(a2);
+      const auto px = view.camera.Project(camera_from_table * p);
+      if (!px) return all;
+      pts.emplace_back(static_cast<float>(px->x()), static_cast<float>(px->y()));
+    }
+  }
+  std::vector<cv::Point2f> hull_f;
+  cv::convexHull(pts, hull_f);
+  // Pixel centres at integer coordinates (OpenCV's convention): fill at 1/16 pixel precision.
+  std::vector<cv::Point> hull;
+  for (const auto& q : hull_f) hull.emplace_back(cvRound(q.x * 16), cvRound(q.y * 16));
+  cv::Mat m(h, w, CV_8UC1, cv::Scalar(0));
+  cv::fillConvexPoly(m, hull, cv::Scalar(255), cv::LINE_8, 4);
+  if (margin_px > 0)
+    cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin_px + 1, 2 * margin_px + 1)));
+  return m;
+}
+
 }  // namespace ngarig::planner

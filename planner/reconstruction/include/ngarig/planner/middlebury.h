@@ -7,7 +7,9 @@
 // turntable frame: reconstruct with ground_plane = false). K must have zero skew.
 // Pixel convention: the data set says "image origin top-left"; ngarig takes K as given in OpenCV's
 // convention ((0, 0) = centre of the top-left pixel); `pixel_offset_px` is added to cx, cy otherwise.
+#include <Eigen/Geometry>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,5 +31,11 @@ std::vector<CalibratedView> ParseMiddleburyPar(const std::string& text, const st
 // Reads a par file and (by default) the images beside it. Throws InputError.
 std::vector<CalibratedView> LoadMiddlebury(const std::filesystem::path& par_file,
                                            const MiddleburyOptions& options = {});
+
+// The object's bounding box the data sets' README.txt gives ("The (tight) bounding box for the ...
+// model is\n(x0 y0 z0)\n(x1 y1 z1)", metres, world frame); nullopt when the text has none.
+std::optional<Eigen::AlignedBox3d> ParseMiddleburyBoundingBox(const std::string& readme_text);
+// The same from README.txt beside the par file; nullopt when there is no such file or box.
+std::optional<Eigen::AlignedBox3d> ReadMiddleburyBoundingBox(const std::filesystem::path& par_file);
 
 }  // namespace ngarig::planner

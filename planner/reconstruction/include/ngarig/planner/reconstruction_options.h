@@ -87,6 +87,9 @@ struct ReconstructionOptions {
   // default): found from the cameras, the cube around the point nearest every optical axis that every
   // view sees, clipped to z >= ground margin when ground_plane is set.
   Eigen::AlignedBox3d region;
+  // With a region given: every silhouette is cleared outside the region's projection (RegionMask),
+  // since no pixel there can show the object (a lit backdrop beside it, a person walking past).
+  bool clip_silhouettes_to_region = true;
   bool ground_plane = true;         // the object stands on the plate: voxels only above z = 0 + margin
   double ground_margin_mm = 0.0;    // height of the first voxel layer's bottom above z = 0, millimetres
   int min_views = 2;                // a voxel must lie in at least this many views' images to be kept, and

@@ -27,6 +27,11 @@ cv::Mat MiddleburySilhouette(const cv::Mat& bgr, double threshold = 0.19, int di
 // Clean-up: opening, closing, small blobs dropped, small holes filled (SilhouetteOptions fields).
 void CleanMask(cv::Mat& mask, const SilhouetteOptions& options);
 
+// The pixels whose rays can meet the box (table/world frame, metres) in this view: the convex hull of
+// the box's edges projected (distortion included), widened by margin_px. CV_8UC1, 255 inside. All
+// pixels when part of the box lies behind the camera (nothing can be ruled out then).
+cv::Mat RegionMask(const CalibratedView& view, const Eigen::AlignedBox3d& box, int margin_px = 3);
+
 // Intersection over union of two masks (nonzero = object); 1 when both are empty.
 double MaskIoU(const cv::Mat& a, const cv::Mat& b);
 
