@@ -44,6 +44,7 @@ struct ReconstructArgs {
   bool free_topology = false;
   std::string region;          // "x0,y0,z0,x1,y1,z1", metres
   bool ignore_readme_box = false;
+  int max_hole_px = planner::SilhouetteOptions{}.max_hole_px;
   bool hull_only = false;
   bool raw_shading = false;
   std::string surface = "marching-cubes";
@@ -153,6 +154,7 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.min_support = a.min_support;
   o.close_radius_mm = a.close_mm;
   o.preserve_topology = !a.free_topology;
+  o.silhouette.max_hole_px = a.max_hole_px;
   if (!a.region.empty()) {
     std::vector<double> v;
     std::stringstream in(a.region);
@@ -298,6 +300,9 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
                   "the box the object lies in, x0,y0,z0,x1,y1,z1 in metres (views' frame): searched for the hull, and "
                   "silhouettes are cleared outside its projection (default: found from the cameras; Middlebury: "
                   "README.txt's bounding box)");
+  cmd->add_option("--max-hole-px", a->max_hole_px,
+                  "silhouettes: holes smaller than this are filled, pixels (the handle's hole is larger)")
+      ->capture_default_str();
   cmd->add_flag("--ignore-readme-box", a->ignore_readme_box, "Middlebury: do not use README.txt's bounding box");
   cmd->add_flag("--no-preserve-topology", a->free_topology,
                 "let carving and closing change the visual hull's topology (the paper: every inconsistent voxel goes)");

@@ -87,6 +87,12 @@ MaskScore ScoreMasks(const std::vector<cv::Mat>& masks, const std::vector<cv::Ma
   return s;
 }
 
+std::vector<ObservingCamera> Cameras(const std::vector<CalibratedView>& views) {
+  std::vector<ObservingCamera> c;
+  for (const auto& v : views) c.push_back({v.camera, v.table_from_camera});
+  return c;
+}
+
 ReconstructionOptions Default2mm() {
   ReconstructionOptions o;  // the defaults: 2 mm voxels, coarse to fine, colouring, marching cubes
   o.threads = 2;
@@ -123,7 +129,7 @@ TEST(ReconstructionEvalSim, TeapotAt2mmAgainstTheTargets) {
   const ReconstructionResult r = Reconstruct(s.views, o);
   EXPECT_EQ(r.silhouette_method, SilhouetteMethod::kBackground);
   const MaskScore sil = ScoreMasks(r.masks, s.truth_masks);
-  const Evaluation e = EvaluateAgainstTruth(r.mesh, s.truth);
+  const Evaluation e = EvaluateAgainstTruth(r.mesh, s.truth, Cameras(s.views));
   const auto& t = r.topology;
   std::printf("[figures] sim teapot, 20 views, %.0f mm voxels: hull %zu voxels, %zu carved in %d passes, final %zu\n"
               "[figures]   accuracy p50 %.2f mm, p90 %.2f mm (target <= %.1f); completeness %.1f %% within 2 mm "
@@ -157,6 +163,17 @@ TEST(ReconstructionEvalSim, TeapotAt2mmAgainstTheTargets) {
   EXPECT_LE(e.accuracy_p90_m, 0.0028);
   EXPECT_GE(e.completeness, 0.85);
   EXPECT_GE(e.volume_iou, kVolumeIoU);
+  // On the observed surface (seen by >= 2 views; the bottom on the plate and the foot under the
+  // bulge are not): measured 76 % of the truth, p90 2.2 - 2.35 mm, completeness 89 %; what is left
+  // is the lid, seen by every camera at 52 deg, where bumps of uniform glaze 3 - 5 mm above it stay
+  // photo-consistent.
+  std::printf("[figures]   observed surface: %.1f %% of the truth; accuracy p90 %.2f mm, completeness %.1f %%\n",
+              e.observed_fraction * 100, e.observed_accuracy_p90_m * 1e3, e.observed_completeness * 100);
+  ASSERT_TRUE(e.observed_measured);
+  EXPECT_GT(e.observed_fraction, 0.7);
+  EXPECT_LT(e.observed_fraction, 0.85);
+  EXPECT_GE(e.observed_completeness, 0.87);
+  EXPECT_LE(e.observed_accuracy_p90_m, 0.0026);
   // quality.json carries the same figures.
   const auto q = nlohmann::json::parse(QualityJson(r, o, &e));
   EXPECT_EQ(q["mesh"]["genus"], 1);
@@ -164,6 +181,31 @@ TEST(ReconstructionEvalSim, TeapotAt2mmAgainstTheTargets) {
   EXPECT_EQ(q["mesh"]["boundary_edges"], 0);
   EXPECT_EQ(q["mesh"]["components"], 1);
   EXPECT_DOUBLE_EQ(q["against_truth"]["accuracy_p90_m"].get<double>(), e.accuracy_p90_m);
+}
+
+TEST(ReconstructionEvalSim, TeapotFromColourModelSilhouettesKeepsOneComponent) {
+  // Without the background pass (the rig config's default): silhouettes from the colour model.
+  // Measured: p90 2.9 mm, completeness 81.5 %, genus 2 - 3 (one or two tunnels more than the
+  // teapot's: the carved voxels keep the hull's (26, 6) topology, but the smoothed marching cubes reads
+  // thin carved walls differently), one component. Before holes up to 200 px were filled in the masks (60 px) a misclassified patch in
+  // one view drilled a tunnel through the hull: genus 5 - 10, p90 4.8 - 5.9 mm.
+  const auto& s = Sweep();
+  std::vector<CalibratedView> views = s.views;
+  for (auto& v : views) v.background.release();
+  const ReconstructionOptions o = Default2mm();
+  const ReconstructionResult r = Reconstruct(views, o);
+  EXPECT_EQ(r.silhouette_method, SilhouetteMethod::kColourModel);
+  const Evaluation e = EvaluateAgainstTruth(r.mesh, s.truth);
+  std::printf("[figures] colour-model silhouettes: accuracy p90 %.2f mm, completeness %.1f %%, volume IoU %.3f, genus %d, "
+              "%d component(s)\n",
+              e.accuracy_p90_m * 1e3, e.completeness * 100, e.volume_iou, r.topology.genus, r.topology.components);
+  EXPECT_TRUE(r.topology.closed && r.topology.manifold && r.topology.oriented);
+  EXPECT_EQ(r.topology.components, 1);
+  EXPECT_GE(r.topology.genus, 1);  // the handle's hole is open
+  EXPECT_LE(r.topology.genus, 3);
+  EXPECT_LE(e.accuracy_p90_m, 0.0032);
+  EXPECT_GE(e.completeness, 0.80);
+  EXPECT_GE(e.volume_iou, kVolumeIoU);
 }
 
 TEST(ReconstructionEvalSim, CoarseToFineHullEqualsThePlainPassAtAFractionOfTheProjections) {

@@ -54,7 +54,11 @@ struct SilhouetteOptions {
   int open_px = 1;
   int close_px = 1;
   int min_blob_px = 150;  // object blobs smaller than this are dropped, pixels
-  int max_hole_px = 60;   // holes smaller than this are filled, pixels; larger ones (the handle's) stay
+  // Holes smaller than this are filled, pixels; larger ones stay. A hole in one view's mask drills a
+  // tunnel through the whole hull, so misclassified patches must go; the handle's hole only has to
+  // stay open in the views that see it widest (~1000 px at 0.72 m), since any one view carves it.
+  // 200 measured on the simulated teapot (colour model: genus 5-10 -> 2, p90 4.8-5.9 -> 2.9 mm).
+  int max_hole_px = 200;
 
   void Check() const;  // throws InputError naming the field
 };
