@@ -178,6 +178,7 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.coarse_levels = a.coarse_levels;
   o.min_views = a.min_views;
   o.threads = a.threads;
+  o.Check();  // bad options are reported before any file is read
   std::vector<CalibratedView> views;
   acq::Session session;
   fs::path out;

@@ -51,6 +51,26 @@ TEST(Cli, RunChecksEverythingBeforeAnyStage) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
+TEST(Cli, ReconstructRejectsABadRegionWithAMessage) {
+  test::TempDir dir;
+  for (const char* region : {"1,2,3", "0,0,0,1,1,x", "0,0,0,-1,1,1", "0,0,0,1,1,1,5"}) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(Ngarig({"reconstruct", dir.path().string(), "--region", region}), kExitBadInput) << region;
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find("--region"), std::string::npos) << region << ": " << err;
+  }
+  // Bad options are named before the session is read (this folder is not one).
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(Ngarig({"reconstruct", dir.path().string(), "--close-mm", "-1"}), kExitBadInput);
+  std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("close_radius_mm"), std::string::npos) << err;
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(Ngarig({"reconstruct", dir.path().string(), "--max-hole-px", "-5"}), kExitBadInput);
+  err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("max_hole_px"), std::string::npos) << err;
+  EXPECT_EQ(Ngarig({"reconstruct", dir.path().string(), "--max-hole-px", "lots"}), kExitBadInput);
+}
+
 TEST(Cli, ConfigInitWritesADefaultThatChecksClean) {
   test::TempDir dir;
   testing::internal::CaptureStdout();
