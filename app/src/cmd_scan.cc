@@ -28,6 +28,7 @@
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/firmware_iface/turntable.h"
+#include "ngarig/planner/mesh_io.h"
 #include "ngarig/sim/render.h"
 #include "ngarig/sim/sim_camera_adapter.h"
 #include "ngarig/sim/sim_drive.h"
@@ -113,6 +114,7 @@ int RunScan(const ScanArgs& a) {
   }
   acq::TestCamera* test_camera = nullptr;
   sim::SimCameraAdapter* sim_camera = nullptr;
+  std::shared_ptr<const sim::Scene> sim_scene;  // the rendered rig's scene: its object is the truth
   std::unique_ptr<acq::Camera> camera;
   if ((a.sim && a.camera.empty()) || a.camera == "sim") {
     // The rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle (--sim), or at the
@@ -120,6 +122,7 @@ int RunScan(const ScanArgs& a) {
     sim::RigConfig rig_config;
     if (!a.sim_rig.empty()) rig_config = sim::LoadRig(a.sim_rig);
     auto scene = std::make_shared<const sim::Scene>(rig_config);
+    sim_scene = scene;
     auto cam = std::make_unique<sim::SimCameraAdapter>(scene, angle, clock);
     sim_camera = cam.get();
     camera = std::move(cam);
@@ -193,6 +196,12 @@ int RunScan(const ScanArgs& a) {
                            resume ? " (resume)" : "");
   try {
     const acq::ScanResult r = resume ? controller.Resume() : controller.Run();
+    // A rendered scan keeps the object's true mesh (table frame), as `ngarig sim render` does:
+    // `ngarig reconstruct` then measures itself against it (quality.json against_truth, truth_error.png).
+    if (sim_scene && !sim_scene->object().faces.empty()) {
+      fs::create_directories(dir / "ground_truth");
+      planner::SaveMesh(sim_scene->object(), dir / "ground_truth" / "object.ply");
+    }
     const double total = std::chrono::duration<double>(r.elapsed).count();
     const double motion = std::chrono::duration<double>(r.home_time + r.move_time + r.settle_time).count();
     std::cout << fmt::format("session {} complete: {} views captured{} in {:.2f} s (homing, moving and settling {:.2f} s)\n",

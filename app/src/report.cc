@@ -250,6 +250,22 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
     if (q->contains("voxels"))
       for (const char* key : {"hull_voxels", "carved", "final_voxels"})
         if ((*q)["voxels"].contains(key)) h << "<tr><th class=\"l\">" << key << "</th><td>" << Num((*q)["voxels"][key], 0) << "</td></tr>";
+    if (q->contains("against_truth")) {
+      // A simulated scan: the reconstruction against the object's true mesh (mm, %).
+      const auto& t = (*q)["against_truth"];
+      auto row = [&](const std::string& label, const json& v, double scale, int digits) {
+        if (v.is_number()) h << "<tr><th class=\"l\">" << label << "</th><td>" << Num(v.get<double>() * scale, digits) << "</td></tr>";
+      };
+      row("accuracy p90 (mm, vs truth)", t.value("accuracy_p90_m", json()), 1e3, 2);
+      row("completeness within 2 mm (%)", t.value("completeness", json()), 100, 1);
+      row("volume IoU", t.value("volume_iou", json()), 1, 3);
+      if (t.contains("observed")) {
+        const auto& o = t["observed"];
+        row("observed surface (% of truth)", o.value("fraction_of_truth", json()), 100, 1);
+        row("observed: accuracy p90 (mm)", o.value("accuracy_p90_m", json()), 1e3, 2);
+        row("observed: completeness (%)", o.value("completeness", json()), 100, 1);
+      }
+    }
     h << "</table>";
   } else {
     h << "<p>no reconstruction in this session</p>";

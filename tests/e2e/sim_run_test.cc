@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <numbers>
 
@@ -119,6 +120,18 @@ TEST(E2eSim, RunScansCalibratesReconstructsPlansAndExportsTheTeapot) {
   EXPECT_EQ(q["mesh"]["genus"], 1) << q["mesh"].dump();
   EXPECT_EQ(q["mesh"]["components"], 1);
   EXPECT_TRUE(q["mesh"]["watertight_2_manifold"].get<bool>());
+  // The rendered scan keeps the true mesh, so the reconstruction measured itself against it.
+  EXPECT_TRUE(fs::exists(out / "ground_truth" / "object.ply"));
+  ASSERT_TRUE(q.contains("against_truth")) << q.dump();
+  EXPECT_GE(q["against_truth"]["volume_iou"].get<double>(), 0.9);
+  ASSERT_TRUE(q["against_truth"].contains("observed"));
+  EXPECT_GT(q["against_truth"]["observed"]["completeness"].get<double>(), 0.85);
+  EXPECT_TRUE(fs::exists(out / "reconstruction" / "pictures" / "truth_error.png"));
+  {
+    std::ifstream report(out / "report.html");
+    const std::string html((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+    EXPECT_NE(html.find("observed: completeness"), std::string::npos);
+  }
   CheckTeapotPanel(out / "axes.json");
   // The JSON-lines export carries the same panel.
   std::ifstream jl(out / "axes.jsonl");
