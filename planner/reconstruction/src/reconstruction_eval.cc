@@ -153,15 +153,18 @@ std::vector<int> CountSeeing(const std::vector<Eigen::Vector3d>& pts, const std:
   std::vector<int> seen(pts.size(), 0);
   // Start each segment a little off the surface so it does not hit the point's own face.
   constexpr double kOffsetM = 2e-4;
+  std::vector<Eigen::Isometry3d> camera_from_table;
+  for (const auto& c : cameras) camera_from_table.push_back(c.table_from_camera.inverse());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pts.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const Eigen::Vector3d& p = pts[i];
       const Eigen::Vector3d& n = normals[i];
       int count = 0;
-      for (const auto& c : cameras) {
+      for (std::size_t k = 0; k < cameras.size(); ++k) {
+        const auto& c = cameras[k];
         const Eigen::Vector3d centre = c.table_from_camera.translation();
         if (n.dot(centre - p) <= 0) continue;
-        const Eigen::Vector3d x_in_camera = c.table_from_camera.inverse() * p;
+        const Eigen::Vector3d x_in_camera = camera_from_table[k] * p;
         const auto px = c.camera.Project(x_in_camera);
         if (!px || px->x() < -0.5 || px->y() < -0.5 || px->x() > c.camera.width_px - 0.5 ||
             px->y() > c.camera.height_px - 0.5)
@@ -221,7 +224,22 @@ Evaluation EvaluateAgainstTruth(const TriangleMesh& rec, const TriangleMesh& tru
   Evaluation e;
   e.against_mesh = true;
   const auto rec_pts = SampleSurface(rec, o.samples, o.seed);
-  const auto d_acc = Distances(rec_pts, truth);
+  // The truth's tree, built once: accuracy and the observed figures both query it.
+  const auto truth_tris = Triangles(truth);
+  Tree tree(truth_tris.begin(), truth_tris.end());
+  tree.accelerate_distance_queries();
+  // Each reconstruction point's nearest truth point (and that face's normal, for visibility).
+  std::vector<Eigen::Vector3d> nearest(rec_pts.size()), nearest_normals(rec_pts.size());
+  std::vector<double> d_acc(rec_pts.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rec_pts.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const auto& p = rec_pts[i];
+      const auto hit = tree.closest_point_and_primitive(K::Point_3(p.x(), p.y(), p.z()));
+      nearest[i] = Eigen::Vector3d(hit.first.x(), hit.first.y(), hit.first.z());
+      nearest_normals[i] = TriangleNormal(*hit.second);
+      d_acc[i] = (p - nearest[i]).norm();
+    }
+  });
   std::vector<std::size_t> truth_faces;
   const auto truth_pts = Sample(truth, o.samples, o.seed + 1, &truth_faces);
   const auto d_comp = Distances(truth_pts, rec);
@@ -236,22 +254,10 @@ Evaluation EvaluateAgainstTruth(const TriangleMesh& rec, const TriangleMesh& tru
   };
   e.completeness = within(d_comp);
   if (!cameras.empty()) {
-    const auto tris = Triangles(truth);
-    Tree tree(tris.begin(), tris.end());
-    tree.accelerate_distance_queries();
     // Truth points and their faces' normals; the reconstruction's points by their nearest truth point.
     std::vector<Eigen::Vector3d> normals(truth_pts.size());
     for (std::size_t i = 0; i < truth_pts.size(); ++i) normals[i] = FaceNormal(truth, truth_faces[i]);
     const auto seen_truth = CountSeeing(truth_pts, normals, tree, cameras);
-    std::vector<Eigen::Vector3d> nearest(rec_pts.size()), nearest_normals(rec_pts.size());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rec_pts.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t i = r.begin(); i < r.end(); ++i) {
-        const auto& p = rec_pts[i];
-        const auto hit = tree.closest_point_and_primitive(K::Point_3(p.x(), p.y(), p.z()));
-        nearest[i] = Eigen::Vector3d(hit.first.x(), hit.first.y(), hit.first.z());
-        nearest_normals[i] = TriangleNormal(*hit.second);
-      }
-    });
     const auto seen_rec = CountSeeing(nearest, nearest_normals, tree, cameras);
     const auto comp_obs = Subset(d_comp, seen_truth, o.observed_min_views);
     const auto acc_obs = Subset(d_acc, seen_rec, o.observed_min_views);
