@@ -7,6 +7,7 @@ ngarig_module(ngarig_sim
   SOURCES
     src/virtual_bus.cc
     src/teapot.cc
+    src/objects.cc
     src/rig.cc
     src/render.cc
     src/render_bvh.cc

@@ -128,6 +128,48 @@ Rgb CeramicAlbedo(const Eigen::Vector3d& p) {
   return c;
 }
 
+// Slowly varying colour (issue #16's suite): tan, blue and dark grey blended over ~10 cm, no fine
+// texture at all, so a voxel's footprints differ between views by shading far more than by colour.
+Rgb SmoothAlbedo(const Eigen::Vector3d& p) {
+  const Eigen::Vector3d at[4] = {p * (1 / 0.10), p * (1 / 0.07) + Eigen::Vector3d(3.7, 8.1, 1.9),
+                                 p * (1 / 0.13) + Eigen::Vector3d(6.3, 2.9, 4.4), p};
+  float n[4];
+  ValueNoise4(at, n);
+  const Rgb tan(0.58f, 0.42f, 0.26f), blue(0.09f, 0.18f, 0.50f), dark(0.07f, 0.07f, 0.08f), green(0.20f, 0.42f, 0.18f);
+  Rgb c = tan + (blue - tan) * Smoothstep(0.30f, 0.70f, n[0]);
+  c = c + (green - c) * (0.6f * Smoothstep(0.45f, 0.75f, n[2]));
+  c = c + (dark - c) * (0.75f * Smoothstep(0.50f, 0.80f, n[1]));
+  return c;
+}
+
+// Large uniform patches (issue #16's suite): the Voronoi cells of a jittered 45 mm lattice, each one
+// flat colour from a palette that includes a blue near the backdrop's, a dark grey near the plate's
+// and a white near the boards' paper. Inside a patch nothing tells two views apart but shading.
+Rgb PatchAlbedo(const Eigen::Vector3d& p) {
+  constexpr double kCell = 0.045;
+  const Eigen::Vector3d q = p * (1 / kCell);
+  const int cx = static_cast<int>(std::floor(q.x())), cy = static_cast<int>(std::floor(q.y())),
+            cz = static_cast<int>(std::floor(q.z()));
+  double best = 1e30;
+  uint32_t best_h = 0;
+  for (int dz = -1; dz <= 1; ++dz)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const uint32_t h = Finish(static_cast<uint32_t>(cx + dx) * kHashA ^ static_cast<uint32_t>(cy + dy) * kHashB ^
+                                  static_cast<uint32_t>(cz + dz) * kHashC);
+        const uint32_t h2 = Finish(h ^ 0x9e3779b9u), h3 = Finish(h2 ^ 0x7f4a7c15u);
+        const Eigen::Vector3d site(cx + dx + 0.15 + 0.7 * static_cast<double>(h & 0xffffu) / 65535.0,
+                                   cy + dy + 0.15 + 0.7 * static_cast<double>(h2 & 0xffffu) / 65535.0,
+                                   cz + dz + 0.15 + 0.7 * static_cast<double>(h3 & 0xffffu) / 65535.0);
+        const double d = (site - q).squaredNorm();
+        if (d < best) best = d, best_h = Finish(h3 ^ 0x632be5abu);
+      }
+  static const Rgb palette[7] = {Rgb(0.74f, 0.73f, 0.70f), Rgb(0.55f, 0.06f, 0.05f), Rgb(0.05f, 0.12f, 0.36f),
+                                 Rgb(0.07f, 0.07f, 0.075f), Rgb(0.70f, 0.52f, 0.08f), Rgb(0.10f, 0.34f, 0.12f),
+                                 Rgb(0.32f, 0.20f, 0.45f)};
+  return palette[(best_h >> 8) % 7];
+}
+
 float FloorPattern(const Eigen::Vector3d& p) {
   // grain along world x, slow blotches
   const float grain = ValueNoise2(p.x() * (1 / 0.08), p.y() * (1 / 0.004), 1);
@@ -269,6 +311,10 @@ Rgb SceneImpl::ObjectAlbedo(const SurfaceHit& h, const Eigen::Vector3d& p) const
     }
     case Material::kUniform:
       return rig.object.color.cast<float>().array();
+    case Material::kSmooth:
+      return SmoothAlbedo(p);
+    case Material::kPatches:
+      return PatchAlbedo(p);
     case Material::kCeramic:
       break;
   }
@@ -306,6 +352,10 @@ void SceneImpl::Build(const RigConfig& r, planner::TriangleMesh object) {
       for (int k = 0; k < 3; ++k) c[k] = SrgbToLinear(std::clamp(c[k], 0.0f, 1.0f));
   } else if (m == "uniform") {
     material = Material::kUniform;
+  } else if (m == "smooth") {
+    material = Material::kSmooth;
+  } else if (m == "patches") {
+    material = Material::kPatches;
   } else {
     material = Material::kCeramic;
   }

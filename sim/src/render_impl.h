@@ -119,7 +119,7 @@ class SceneImpl {
   bool mesh_closed = false;    // closed, manifold, outward-oriented (back faces can be culled)
   detail::Bvh bvh;
   std::vector<std::array<Eigen::Vector3f, 3>> corner_normals;  // per face, crease-aware smooth normals
-  enum class Material { kCeramic, kVertex, kTexture, kUniform } material = Material::kCeramic;
+  enum class Material { kCeramic, kVertex, kTexture, kUniform, kSmooth, kPatches } material = Material::kCeramic;
   cv::Mat texture;  // CV_32FC3 linear RGB, texture images (row 0 = top)
   std::vector<Eigen::Vector3f> vertex_albedo;  // linearised vertex colours (kVertex)
   std::vector<BoardPrim> boards;

@@ -192,8 +192,9 @@ void RigConfig::Check() const {
   if (object.mesh.empty()) Bad("object.mesh", "must be \"teapot\" or a mesh file");
   Range("object.scale", object.scale, 1e-6, 1e6);
   object.teapot.Check();
-  static const std::set<std::string> materials = {"auto", "ceramic", "vertex", "texture", "uniform"};
-  if (!materials.count(object.material)) Bad("object.material", "must be auto, ceramic, vertex, texture or uniform");
+  static const std::set<std::string> materials = {"auto", "ceramic", "vertex", "texture", "uniform", "smooth", "patches"};
+  if (!materials.count(object.material))
+    Bad("object.material", "must be auto, ceramic, vertex, texture, uniform, smooth or patches");
   Color("object.color", object.color);
   Range("object.specular", object.specular, 0, 1);
   Range("object.shininess", object.shininess, 1, 10000);

@@ -18,3 +18,7 @@ ngarig_add_gtest(sim_render_test MODULE sim LABELS unit TIMEOUT 600
 ngarig_add_gtest(sim_gripper_test MODULE sim LABELS unit
   SOURCES sim_gripper_test.cc
   LINKS ngarig_sim)
+# The reconstruction suite's ground-truth objects and materials (issue #16).
+ngarig_add_gtest(sim_objects_test MODULE sim LABELS unit
+  SOURCES objects_test.cc
+  LINKS ngarig_sim opencv_imgproc)

@@ -86,7 +86,8 @@ struct ObjectOptions {
   double scale = 1.0;            // file units to metres (mesh files only)
   TeapotOptions teapot;          // tessellation of the built-in teapot
   // "ceramic": the procedural glaze (a deterministic 3D colour pattern), "vertex": the mesh's per-vertex
-  // colours, "texture": its texture image and uv, "uniform": `color`. "auto": texture if the mesh has
+  // colours, "texture": its texture image and uv, "uniform": `color`, "smooth": slowly varying colour
+  // (tan, blue, green, dark grey over ~10 cm), "patches": large flat-colour patches (~45 mm cells). "auto": texture if the mesh has
   // one, else vertex colours if it has them, else ceramic.
   std::string material = "auto";
   Eigen::Vector3d color{0.7, 0.7, 0.7};  // linear RGB albedo for "uniform"
