@@ -4,5 +4,6 @@ ngarig_module(ngarig_mesh
   SOURCES
     src/mesh.cc
     src/mesh_io.cc
+    src/marching_cubes.cc
   PUBLIC_LINKS
     Eigen3::Eigen)

@@ -9,7 +9,7 @@ ngarig_module(ngarig_reconstruction
     src/view_set.cc
     src/visual_hull.cc
     src/voxel_colouring.cc
-    src/marching_cubes.cc
+    src/silhouette_rays.cc
     src/voxel_surface.cc
     src/convex_hull.cc
     src/mesh_preview.cc

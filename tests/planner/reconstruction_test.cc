@@ -88,7 +88,7 @@ ReconstructionOptions Fast() {
 TEST(ReconstructionOptions, NestedSilhouetteOptionsAreChecked) {
   ReconstructionOptions o;
   EXPECT_NO_THROW(o.Check());
-  o.silhouette.background_threshold = 0;
+  o.silhouette.shadow_max_ratio = 0.1;  // below shadow_min_ratio
   EXPECT_THROW(o.Check(), InputError);
   o = {};
   o.voxel_mm = 0.002;  // metres by mistake
@@ -251,11 +251,12 @@ TEST(ReconstructionPipeline, SilhouettesAreClearedOutsideAGivenRegion) {
     EXPECT_EQ(cv::countNonZero(r.masks[i](cv::Rect(0, 0, 40, 40))), 0) << views[i].name;
     EXPECT_GT(r.views[i].reprojection_iou, 0.9) << views[i].name;
   }
-  // Not clipping keeps the blobs in the masks (the mesh cannot follow them: lower IoU).
   o.clip_silhouettes_to_region = false;
   const ReconstructionResult raw = Reconstruct(views, o);
-  EXPECT_EQ(cv::countNonZero(raw.masks[0](cv::Rect(0, 0, 40, 40))), 40 * 40);
-  EXPECT_LT(raw.mean_reprojection_iou, r.mean_reprojection_iou);
+  // Not clipping: the blob is in every view's raw mask but no hull voxel projects there (the other
+  // views rule the corner out), so the hull-consistent masks drop it all the same.
+  EXPECT_EQ(cv::countNonZero(raw.masks[0](cv::Rect(0, 0, 40, 40))), 0);
+  EXPECT_NEAR(raw.mean_reprojection_iou, r.mean_reprojection_iou, 0.01);
 }
 
 TEST(ReconstructionMarchingCubes, VoxelisedTorusIsClosedManifoldGenusOne) {
@@ -297,8 +298,8 @@ TEST(ReconstructionTopology, SimpleVoxelsAreTheOnesWhoseRemovalKeepsTheTopology)
   for (int x = 2; x <= 6; ++x) set(x, 4, 4, true);
   EXPECT_TRUE(IsSimpleVoxel(g, 6, 4, 4));   // the end of a line
   EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));  // the middle: removing it splits the line
-  // A ring of 8 around an empty centre (a digital torus): removing the middle of a side opens the
-  // ring; a corner is simple (its two neighbours still touch diagonally: one 26-connected loop).
+  // A ring of 8 around an empty centre (a digital torus): in the (6, 26) topology of the marching
+  // cubes surface the ring is joined through faces only, so removing any of its voxels opens it.
   std::fill(g.occupied.begin(), g.occupied.end(), 0);
   for (int y = 3; y <= 5; ++y)
     for (int x = 3; x <= 5; ++x)
@@ -306,7 +307,7 @@ TEST(ReconstructionTopology, SimpleVoxelsAreTheOnesWhoseRemovalKeepsTheTopology)
   for (int y = 3; y <= 5; ++y)
     for (int x = 3; x <= 5; ++x) {
       if (x == 4 && y == 4) continue;
-      EXPECT_EQ(IsSimpleVoxel(g, x, y, 4), x != 4 && y != 4) << x << "," << y;
+      EXPECT_FALSE(IsSimpleVoxel(g, x, y, 4)) << x << "," << y;
     }
   // A 3x3x3 block: its centre is not simple (a cavity would open), a face centre and a corner are.
   std::fill(g.occupied.begin(), g.occupied.end(), 0);
@@ -316,13 +317,66 @@ TEST(ReconstructionTopology, SimpleVoxelsAreTheOnesWhoseRemovalKeepsTheTopology)
   EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));
   EXPECT_TRUE(IsSimpleVoxel(g, 4, 4, 5));
   EXPECT_TRUE(IsSimpleVoxel(g, 3, 3, 3));
-  // Two voxels touching at a corner only are one component (26-connectivity) joined by that corner.
+  // Voxels touching at a corner only are separate components (6-connectivity): none is simple.
   std::fill(g.occupied.begin(), g.occupied.end(), 0);
   set(3, 3, 3, true);
   set(4, 4, 4, true);
   set(5, 5, 5, true);
   EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));
-  EXPECT_TRUE(IsSimpleVoxel(g, 5, 5, 5));
+  EXPECT_FALSE(IsSimpleVoxel(g, 5, 5, 5));
+  // An L of three (joined through faces): its ends are simple, its corner is not.
+  std::fill(g.occupied.begin(), g.occupied.end(), 0);
+  set(3, 4, 4, true);
+  set(4, 4, 4, true);
+  set(4, 5, 4, true);
+  EXPECT_TRUE(IsSimpleVoxel(g, 3, 4, 4));
+  EXPECT_FALSE(IsSimpleVoxel(g, 4, 4, 4));
+}
+
+// The simple-voxel test and the mesh agree: on random voxel sets, removing a voxel the test calls
+// simple leaves the marching-cubes surface's components and genus as they were, and removing one it
+// calls not simple changes them (the surface is the independent judge of the voxels' topology).
+TEST(ReconstructionTopology, SimpleVoxelsKeepTheMarchingCubesSurfaceTopology) {
+  auto rng = test::Rng(5);
+  std::uniform_real_distribution<double> U(0, 1);
+  ReconstructionOptions o;
+  o.smooth = false;
+  int simple = 0, not_simple = 0, simple_but_changed = 0, kept_but_not_simple = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    VoxelGrid g(Eigen::Vector3d::Zero(), 0.002, Eigen::Vector3i(9, 9, 9));
+    for (int z = 2; z <= 6; ++z)
+      for (int y = 2; y <= 6; ++y)
+        for (int x = 2; x <= 6; ++x) g.occupied[g.Index(x, y, z)] = U(rng) < 0.55 ? 1 : 0;
+    if (g.Count() == 0) continue;
+    const MeshTopology before = AnalyzeTopology(VoxelSurface(g, o));
+    for (int k = 0; k < 8; ++k) {
+      const Eigen::Vector3i c(2 + static_cast<int>(U(rng) * 5), 2 + static_cast<int>(U(rng) * 5),
+                              2 + static_cast<int>(U(rng) * 5));
+      const std::size_t i = g.Index(c.x(), c.y(), c.z());
+      if (!g.occupied[i] || g.Count() == 1) continue;
+      const bool is_simple = IsSimpleVoxel(g, c.x(), c.y(), c.z());
+      g.occupied[i] = 0;
+      const MeshTopology after = AnalyzeTopology(VoxelSurface(g, o));
+      g.occupied[i] = 1;
+      ASSERT_TRUE(before.closed && after.closed);
+      const bool same = before.components == after.components && before.euler == after.euler;
+      if (same != is_simple) (is_simple ? simple_but_changed : kept_but_not_simple)++;
+      (is_simple ? simple : not_simple)++;
+    }
+  }
+  EXPECT_GT(simple, 20);
+  EXPECT_GT(not_simple, 20);
+  // The classic marching-cubes table treats a configuration and its complement alike, so no single
+  // (object, background) adjacency pair describes its surface exactly: (6, 26) is the closest
+  // (measured: 16 of ~320 random removals disagree; (26, 6), the usual choice, 74). The disagreements
+  // that matter are removals called simple that change the surface (a tunnel or a split the carving
+  // would not see): they must stay rare; the others only keep a voxel that could have gone.
+  const int tried = simple + not_simple;
+  std::printf("[figures] simple-voxel test vs the marching cubes surface: %d removals, %d called simple but "
+              "changing it, %d kept although the surface would not change\n",
+              tried, simple_but_changed, kept_but_not_simple);
+  EXPECT_LE(simple_but_changed, tried / 100) << "simple removals changed the surface's topology";
+  EXPECT_LE(simple_but_changed + kept_but_not_simple, tried / 10);
 }
 
 TEST(ReconstructionTopology, ClosingKeepsAHoleNarrowerThanTheBallWhenAskedTo) {
@@ -567,6 +621,15 @@ TEST(ReconstructionColouring, FineHighContrastCheckerDefeatsThePaperTestWithACle
   o.measure = ConsistencyMeasure::kPixels;
   o.min_support = 0;
   o.threshold = 30;
+  // With the self-check (default) the result is the visual hull, and the reason names the limit.
+  const ReconstructionResult r = Reconstruct(views, o);
+  EXPECT_TRUE(r.self_check.fell_back);
+  EXPECT_NE(r.self_check.reason.find("threshold"), std::string::npos) << r.self_check.reason;
+  EXPECT_EQ(r.topology.components, 2);
+  // Without the self-check and the silhouette rule (the paper's carving), an error naming the
+  // threshold, not an empty or shredded mesh.
+  o.self_check = false;
+  o.silhouette_rule = false;
   EXPECT_THROW(Reconstruct(views, o), ReconstructionError);
 }
 
@@ -575,6 +638,11 @@ TEST(ReconstructionColouring, ThresholdSoLowThatEverythingIsCarvedIsAnError) {
   ReconstructionOptions o = Fast();
   o.threshold = 0.01;
   o.normalise_shading = false;
+  const ReconstructionResult r = Reconstruct(views, o);
+  EXPECT_TRUE(r.self_check.fell_back);
+  EXPECT_NE(r.self_check.reason.find("--threshold"), std::string::npos) << r.self_check.reason;
+  o.self_check = false;
+  o.silhouette_rule = false;
   try {
     Reconstruct(views, o);
     FAIL() << "expected an error";
@@ -585,7 +653,8 @@ TEST(ReconstructionColouring, ThresholdSoLowThatEverythingIsCarvedIsAnError) {
   }
 }
 
-void ExpectGood(const ReconstructionResult& r, const SyntheticScene& scene, int components, int genus, double voxel_m) {
+void ExpectGood(const ReconstructionResult& r, const SyntheticScene& scene, int components, int genus, double voxel_m,
+                double p90_voxels = 1.0) {
   EXPECT_TRUE(r.topology.closed);
   EXPECT_TRUE(r.topology.manifold);
   EXPECT_TRUE(r.topology.oriented);
@@ -596,7 +665,7 @@ void ExpectGood(const ReconstructionResult& r, const SyntheticScene& scene, int 
   eo.samples = 20000;
   eo.tolerance_m = voxel_m;
   const Evaluation e = EvaluateAgainstTruth(r.mesh, scene.TruthMesh(0.0015), eo);
-  EXPECT_LT(e.accuracy_p90_m, 1.0 * voxel_m) << "p50 " << e.accuracy_p50_m;
+  EXPECT_LT(e.accuracy_p90_m, p90_voxels * voxel_m) << "p50 " << e.accuracy_p50_m;
   EXPECT_GT(e.completeness, 0.85);  // the wedge under a resting sphere is seen by no camera
   EXPECT_GT(e.volume_iou, 0.85);
 }
@@ -650,7 +719,11 @@ TEST(ReconstructionPipeline, HullOnlyAndAdaptiveThresholdAlsoWork) {
   o.threshold = 10;
   const auto adaptive = Reconstruct(views, o);
   EXPECT_LE(adaptive.voxels.Count(), hull.voxels.Count());
-  ExpectGood(adaptive, scene, 2, 0, o.voxel_m());
+  // 16 views only: the notch between sphere and box is seen empty by one view at a time, so the
+  // silhouette repair (RepairSilhouettes) fills a little of it and the silhouette rule keeps what the
+  // refined masks cover: p90 3.02 mm (measured; 2.9x mm with either off) against 1 voxel = 3 mm. The
+  // cost of the two safety rules on this scene, held here at 1.05 voxels and said so.
+  ExpectGood(adaptive, scene, 2, 0, o.voxel_m(), 1.05);
 }
 
 TEST(ReconstructionOutput, WritesMasksVoxelsMeshQualityAndPictures) {

@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cmath>
 #include <fstream>
+#include <set>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
@@ -91,6 +92,11 @@ std::vector<CalibratedView> ParseMiddleburyPar(const std::string& text, const st
 }
 
 std::vector<CalibratedView> LoadMiddlebury(const std::filesystem::path& par_file, const MiddleburyOptions& options) {
+  std::error_code ec;
+  if (!std::filesystem::exists(par_file, ec))
+    throw InputError(par_file.string() + ": no such Middlebury par file (check the path)");
+  if (std::filesystem::is_directory(par_file, ec))
+    throw InputError(par_file.string() + ": is a folder; give the *_par.txt file inside it");
   std::ifstream in(par_file);
   if (!in) throw InputError(par_file.string() + ": cannot open the Middlebury par file (check the path)");
   std::ostringstream s;
@@ -137,6 +143,40 @@ std::optional<Eigen::AlignedBox3d> ReadMiddleburyBoundingBox(const std::filesyst
   std::stringstream text;
   text << in.rdbuf();
   return ParseMiddleburyBoundingBox(text.str());
+}
+
+MiddleburySet LoadMiddleburySet(const std::filesystem::path& par_file, bool all_views, bool use_readme_box,
+                                double pad_m) {
+  namespace fs = std::filesystem;
+  MiddleburySet set;
+  set.views = LoadMiddlebury(par_file);
+  // The folder of the par file, also when it was named without one ("dinoSR_par.txt" run in its folder).
+  const fs::path dir = fs::absolute(par_file).parent_path();
+  if (!all_views) {
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+      const std::string name = it->path().filename().string();
+      if (name.find("good_silhouette_images") == std::string::npos) continue;
+      std::ifstream in(it->path());
+      if (!in) throw InputError(it->path().string() + ": cannot read the list of good silhouettes");
+      std::set<std::string> good;
+      for (std::string w; in >> w;) good.insert(fs::path(w).stem().string());
+      std::vector<CalibratedView> kept;
+      for (auto& v : set.views)
+        if (good.count(v.name)) kept.push_back(std::move(v));
+        else set.left_out.push_back(v.name);
+      if (kept.empty())
+        throw InputError(it->path().string() + ": names none of the par file's images (give --all-views to use them all)");
+      set.views = std::move(kept);
+      set.good_list = it->path().string();
+      break;
+    }
+  }
+  if (use_readme_box)
+    if (const auto box = ReadMiddleburyBoundingBox(dir / par_file.filename()))
+      set.region = Eigen::AlignedBox3d(box->min() - Eigen::Vector3d::Constant(pad_m),
+                                       box->max() + Eigen::Vector3d::Constant(pad_m));
+  return set;
 }
 
 }  // namespace ngarig::planner

@@ -87,6 +87,30 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                      {"reprojection_iou", v.reprojection_iou}});
   j["views"] = views;
   j["reprojection_iou"] = {{"mean", r.mean_reprojection_iou}, {"min", r.min_reprojection_iou}};
+  // The self-check (issue #16): the coloured result against its own visual hull. status "degraded"
+  // means the mesh is the visual hull because colouring made it worse; `reason` says how.
+  {
+    const SelfCheck& sc = r.self_check;
+    j["status"] = sc.degraded() ? "degraded" : "ok";
+    j["self_check"] = {{"colouring_run", sc.colouring_run},
+                       {"fell_back_to_hull", sc.fell_back},
+                       {"reason", sc.reason},
+                       {"hull", {{"reprojection_iou_mean", sc.hull_iou_mean},
+                                 {"reprojection_iou_min", sc.hull_iou_min},
+                                 {"components", sc.hull_components},
+                                 {"genus", sc.hull_genus},
+                                 {"volume_m3", sc.hull_volume_m3}}},
+                       {"coloured", {{"reprojection_iou_mean", sc.coloured_iou_mean},
+                                     {"reprojection_iou_min", sc.coloured_iou_min},
+                                     {"components", sc.coloured_components},
+                                     {"genus", sc.coloured_genus},
+                                     {"volume_m3", sc.coloured_volume_m3}}},
+                       {"inconsistent_fraction", sc.inconsistent_fraction},
+                       {"silhouettes_disagree", sc.silhouettes_disagree},
+                       {"silhouette_agreement", {{"min", sc.silhouette_agreement_min},
+                                                 {"mean", sc.silhouette_agreement_mean},
+                                                 {"least_agreeing_view", sc.least_agreeing_view}}}};
+  }
   j["timings_s"] = {{"silhouettes", r.timings.silhouettes}, {"prepare", r.timings.prepare}, {"hull", r.timings.hull},
                     {"colouring", r.timings.colouring},     {"surface", r.timings.surface}, {"total", r.timings.total}};
   if (ev && ev->against_mesh)
@@ -178,9 +202,16 @@ void WriteReconstruction(const fs::path& dir, const ReconstructionResult& r, con
   }
   ParallelFor(o.threads, static_cast<int>(tasks.size()), [&](int k) { tasks[static_cast<std::size_t>(k)](); });
   if (!hull_topology.is_null()) quality["convex_hull_comparison"] = hull_topology;
-  std::ofstream q(dir / "quality.json");
-  q << quality.dump(2) << "\n";
-  if (!q) throw InputError((dir / "quality.json").string() + ": cannot write the quality report");
+  // Written whole or not at all: a reader never sees half a quality report.
+  const fs::path path = dir / "quality.json", tmp = dir / ".quality.json.tmp";
+  {
+    std::ofstream q(tmp);
+    q << quality.dump(2) << "\n";
+    q.flush();
+    if (!q) throw InputError(path.string() + ": cannot write the quality report");
+  }
+  fs::rename(tmp, path, ec);
+  if (ec) throw InputError(path.string() + ": cannot write the quality report: " + ec.message());
 }
 
 }  // namespace ngarig::planner

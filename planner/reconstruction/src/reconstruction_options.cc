@@ -65,9 +65,9 @@ SurfaceMethod SurfaceMethodFromName(const std::string& name) {
 }
 
 void SilhouetteOptions::Check() const {
-  Range("silhouette.background_threshold", background_threshold, 1, 255, " levels");
   Range("silhouette.shadow_min_ratio", shadow_min_ratio, 0, 1);
-  Range("silhouette.shadow_max_chroma", shadow_max_chroma, 0, 255, " levels");
+  Range("silhouette.shadow_max_ratio", shadow_max_ratio, shadow_min_ratio, 1);
+  Range("silhouette.background_chi2", background_chi2, 0.5, 1000);
   Range("silhouette.dark_threshold", dark_threshold, 0, 1);
   Range("silhouette.dark_dilate_px", dark_dilate_px, 0, 100, " px");
   Range("silhouette.dark_erode_px", dark_erode_px, 0, 100, " px");
@@ -89,6 +89,7 @@ void ReconstructionOptions::Check() const {
   if (min_views < 1) Bad("min_views must be at least 1, got " + std::to_string(min_views));
   Range("min_view_fraction", min_view_fraction, 0, 1);
   Range("bbox_margin_mm", bbox_margin_mm, 0, 1000, " mm");
+  if (hull_veto_views < 1 || hull_veto_views > 100) Bad("hull_veto_views must be in 1..100, got " + std::to_string(hull_veto_views));
   if (!(threshold > 0) || !std::isfinite(threshold)) Bad("threshold must be a positive number (8-bit levels), got " + Num(threshold));
   Range("adaptive_gain", adaptive_gain, 0, 10);
   Range("max_view_angle_deg", max_view_angle_deg, 1, 90, " deg");
@@ -99,6 +100,9 @@ void ReconstructionOptions::Check() const {
   Range("max_carve_depth_mm", max_carve_depth_mm, 0, 10000, " mm");
   Range("close_radius_mm", close_radius_mm, 0, 1000, " mm");
   Range("min_component_fraction", min_component_fraction, 0, 1);
+  Range("self_check_iou_margin", self_check_iou_margin, 0, 0.5);
+  Range("self_check_max_inconsistent", self_check_max_inconsistent, 0, 1);
+  Range("self_check_min_silhouette_agreement", self_check_min_silhouette_agreement, 0, 1);
   if (threads < 0 || threads > 1024) Bad("threads must be in 0..1024 (0 = all cores)");
   silhouette.Check();
 }

@@ -16,35 +16,171 @@ namespace {
 
 cv::Mat Disc(int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)); }
 
-cv::Mat BackgroundDifference(const cv::Mat& img, const cv::Mat& bg, const SilhouetteOptions& o) {
-  cv::Mat mask(img.size(), CV_8UC1);
-  const float t = static_cast<float>(o.background_threshold);
-  const float rmin = static_cast<float>(o.shadow_min_ratio);
-  const float chroma = static_cast<float>(o.shadow_max_chroma);
+// The frame's noise against its background frame, measured on the pixels the object cannot cover
+// (outside `outside == 0`): per channel a gain (exposure or light drift between the passes) and, per
+// background brightness bin, the robust (MAD) standard deviation of the difference. The difference of
+// two noisy frames, so it holds both frames' noise.
+struct DifferenceNoise {
+  static constexpr int kBins = 8;  // over the background's level, 32 levels each
+  float gain[3] = {1, 1, 1};
+  float sigma[3][kBins];
+  float Sigma(int c, float level) const { return sigma[c][std::clamp(static_cast<int>(level) / 32, 0, kBins - 1)]; }
+};
+
+DifferenceNoise MeasureDifferenceNoise(const cv::Mat& img, const cv::Mat& bg, const cv::Mat& region) {
+  DifferenceNoise n;
+  // Sample every other pixel outside the region (all pixels when the region covers too much).
+  std::size_t outside = static_cast<std::size_t>(img.total()) - static_cast<std::size_t>(cv::countNonZero(region));
+  const bool use_region = outside > img.total() / 10;
+  std::vector<float> ratio[3];
+  for (int y = 0; y < img.rows; y += 2) {
+    const auto* I = img.ptr<cv::Vec3b>(y);
+    const auto* B = bg.ptr<cv::Vec3b>(y);
+    const auto* r = region.ptr<uint8_t>(y);
+    for (int x = 0; x < img.cols; x += 2) {
+      if (use_region && r[x]) continue;
+      for (int c = 0; c < 3; ++c)
+        if (B[x][c] >= 24 && B[x][c] <= 240) ratio[c].push_back(static_cast<float>(I[x][c]) / B[x][c]);
+    }
+  }
+  for (int c = 0; c < 3; ++c)
+    if (ratio[c].size() > 100) {
+      auto mid = ratio[c].begin() + static_cast<long>(ratio[c].size() / 2);
+      std::nth_element(ratio[c].begin(), mid, ratio[c].end());
+      n.gain[c] = std::clamp(*mid, 0.5f, 2.0f);
+    }
+  std::vector<float> dev[3][DifferenceNoise::kBins];
+  for (int y = 0; y < img.rows; y += 2) {
+    const auto* I = img.ptr<cv::Vec3b>(y);
+    const auto* B = bg.ptr<cv::Vec3b>(y);
+    const auto* r = region.ptr<uint8_t>(y);
+    for (int x = 0; x < img.cols; x += 2) {
+      if (use_region && r[x]) continue;
+      for (int c = 0; c < 3; ++c)
+        dev[c][std::min(B[x][c] / 32, DifferenceNoise::kBins - 1)].push_back(
+            std::abs(static_cast<float>(I[x][c]) - n.gain[c] * B[x][c]));
+    }
+  }
+  for (int c = 0; c < 3; ++c) {
+    // MAD per bin where it has enough pixels; empty bins take the nearest measured one.
+    float measured[DifferenceNoise::kBins];
+    bool have[DifferenceNoise::kBins];
+    for (int b = 0; b < DifferenceNoise::kBins; ++b) {
+      auto& v = dev[c][b];
+      have[b] = v.size() >= 200;
+      if (!have[b]) continue;
+      auto mid = v.begin() + static_cast<long>(v.size() / 2);
+      std::nth_element(v.begin(), mid, v.end());
+      // 1.4826 MAD = sigma for Gaussian noise; at least one level (8-bit quantisation of two frames).
+      measured[b] = std::max(1.0f, 1.4826f * *mid);
+    }
+    for (int b = 0; b < DifferenceNoise::kBins; ++b) {
+      int best = -1;
+      for (int d = 0; d < DifferenceNoise::kBins && best < 0; ++d) {
+        if (b - d >= 0 && have[b - d]) best = b - d;
+        else if (b + d < DifferenceNoise::kBins && have[b + d]) best = b + d;
+      }
+      n.sigma[c][b] = best >= 0 ? measured[best] : 3.0f;
+    }
+  }
+  return n;
+}
+
+// Background difference, inclusive: a pixel is object when its colour differs from the background
+// frame's (after the measured gain) by more than the measured noise explains. The statistic is the
+// squared, noise-normalised channel differences averaged over the channels (a chi-square per degree
+// of freedom, 1 on average for noise): object where the median of it over the pixel's 3 x 3
+// neighbourhood exceeds background_chi2 (weak but coherent differences: a dark object over a dark
+// plate), or the pixel's own value exceeds 3 x background_chi2 (a thin part). Along the edge a pixel
+// stays object only when its colour lies at least half way from the background's to the object's
+// next to it (the pixel is at least half covered, as the true masks are defined). Shadow-like pixels
+// (the background darkened by one factor) are background unless background_inclusive: under an
+// overhang every view sees the shadow, so the hull cannot rule it out (measured on the teapot: the
+// band under the bulge, 900 - 1500 px per view); the object pixels the rule loses come back through
+// the other views (RepairSilhouettes in reconstruct.cc).
+cv::Mat BackgroundDifference(const cv::Mat& img, const cv::Mat& bg, const cv::Mat& region, const SilhouetteOptions& o) {
+  const DifferenceNoise n = MeasureDifferenceNoise(img, bg, region);
+  cv::Mat d2(img.size(), CV_32FC1);
+  cv::Mat expected(img.size(), CV_32FC3);  // the background frame after the gain
   for (int y = 0; y < img.rows; ++y) {
     const auto* I = img.ptr<cv::Vec3b>(y);
     const auto* B = bg.ptr<cv::Vec3b>(y);
+    auto* d = d2.ptr<float>(y);
+    auto* e = expected.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < img.cols; ++x) {
+      float s = 0;
+      for (int c = 0; c < 3; ++c) {
+        e[x][c] = n.gain[c] * B[x][c];
+        const float r = (static_cast<float>(I[x][c]) - e[x][c]) / n.Sigma(c, B[x][c]);
+        s += r * r;
+      }
+      d[x] = s * (1.0f / 3);
+    }
+  }
+  cv::Mat med;
+  cv::medianBlur(d2, med, 3);
+  const float t = static_cast<float>(o.background_chi2);
+  cv::Mat mask = (med > t) | (d2 > 3 * t);
+  if (!o.background_inclusive) {
+    // Shadows: the least-squares factor a with I = a * expected, and the residual's chi-square (the
+    // noise at the shadowed level) below the same threshold.
+    const float rmin = static_cast<float>(o.shadow_min_ratio), rmax = static_cast<float>(o.shadow_max_ratio);
+    for (int y = 0; y < img.rows; ++y) {
+      const auto* I = img.ptr<cv::Vec3b>(y);
+      const auto* E = expected.ptr<cv::Vec3f>(y);
+      auto* m = mask.ptr<uint8_t>(y);
+      for (int x = 0; x < img.cols; ++x) {
+        if (!m[x]) continue;
+        float ie = 0, ee = 0;
+        for (int c = 0; c < 3; ++c) {
+          ie += I[x][c] * E[x][c];
+          ee += E[x][c] * E[x][c];
+        }
+        if (ee < 1) continue;
+        const float a = ie / ee;
+        if (a < rmin || a > rmax) continue;
+        float s = 0;
+        for (int c = 0; c < 3; ++c) {
+          // The noise at the shadowed level, and 4 % of the level for the light's colour (a shadow
+          // is lit by the ambient light only, which need not have the key light's colour).
+          const float sigma = n.Sigma(c, static_cast<float>(I[x][c])), tint = 0.04f * a * E[x][c];
+          const float r = static_cast<float>(I[x][c]) - a * E[x][c];
+          s += r * r / (sigma * sigma + tint * tint);
+        }
+        if (s * (1.0f / 3) < t) m[x] = 0;
+      }
+    }
+  }
+  // Edge pixels: at least half covered. The object's colour next to a pixel is the mean of the mask's
+  // pixels two or more pixels inside it, within 5 x 5.
+  cv::Mat inner, band, imgf, sum, cnt;
+  cv::erode(mask, inner, Disc(2));
+  cv::erode(mask, band, Disc(1));
+  band = mask & ~band;
+  img.convertTo(imgf, CV_32FC3);
+  cv::Mat inner_f;
+  inner.convertTo(inner_f, CV_32FC1, 1.0 / 255);
+  std::vector<cv::Mat> ch;
+  cv::split(imgf, ch);
+  for (auto& c : ch) c = c.mul(inner_f);
+  cv::merge(ch, sum);
+  cv::boxFilter(sum, sum, CV_32FC3, cv::Size(5, 5), cv::Point(-1, -1), false);
+  cv::boxFilter(inner_f, cnt, CV_32FC1, cv::Size(5, 5), cv::Point(-1, -1), false);
+  for (int y = 0; y < img.rows; ++y) {
+    const auto* bd = band.ptr<uint8_t>(y);
+    const auto* I = imgf.ptr<cv::Vec3f>(y);
+    const auto* E = expected.ptr<cv::Vec3f>(y);
+    const auto* S = sum.ptr<cv::Vec3f>(y);
+    const auto* C = cnt.ptr<float>(y);
     auto* m = mask.ptr<uint8_t>(y);
     for (int x = 0; x < img.cols; ++x) {
-      float d = 0, ib = 0, bb = 0;
-      for (int c = 0; c < 3; ++c) {
-        const float i = I[x][c], b = B[x][c];
-        d = std::max(d, std::abs(i - b));
-        ib += i * b;
-        bb += b * b;
-      }
-      bool object = d > t;
-      if (object) {
-        // A shadow darkens the background by one factor and keeps its chromaticity.
-        const float a = ib / (bb + 1.0f);
-        if (a >= rmin && a < 1.0f) {
-          float cd = 0;
-          for (int c = 0; c < 3; ++c) cd = std::max(cd, std::abs(I[x][c] - a * B[x][c]));
-          // The chroma tolerance grows a little with brightness (noise is larger in bright pixels).
-          if (cd <= chroma * (0.5f + 0.5f * std::sqrt(bb / (3 * 128.0f * 128.0f)))) object = false;
-        }
-      }
-      m[x] = object ? 255 : 0;
+      if (!bd[x] || C[x] < 0.5f) continue;
+      const cv::Vec3f obj = S[x] * (1.0f / C[x]);
+      const cv::Vec3f ob = obj - E[x], ib = I[x] - E[x];
+      const float den = ob.dot(ob);
+      // Only where object and background differ clearly (else the estimate is noise).
+      if (den < 9 * 3 * n.Sigma(1, 128) * n.Sigma(1, 128)) continue;
+      if (ib.dot(ob) / den < 0.5f) m[x] = 0;
     }
   }
   return mask;
@@ -154,12 +290,18 @@ cv::Mat ComputeSilhouette(const CalibratedView& view, const SilhouetteOptions& o
         throw InputError("view '" + view.name +
                          "': silhouette method 'background' needs the empty-turntable image of this pose "
                          "(scan with a background pass, or use --silhouette colour-model)");
-      cv::Mat m = BackgroundDifference(view.image, view.background, o);
+      cv::Mat m = BackgroundDifference(view.image, view.background, RegionMask(view, o), o);
       CleanMask(m, o);
       return m;
     }
-    case SilhouetteMethod::kDarkThreshold:
-      return MiddleburySilhouette(view.image, o.dark_threshold, o.dark_dilate_px, o.dark_erode_px);
+    case SilhouetteMethod::kDarkThreshold: {
+      // The data set's recipe, then the documented hole rule (a hole in one mask drills a tunnel).
+      cv::Mat m = MiddleburySilhouette(view.image, o.dark_threshold, o.dark_dilate_px, o.dark_erode_px);
+      SilhouetteOptions holes = o;
+      holes.open_px = holes.close_px = holes.min_blob_px = 0;
+      CleanMask(m, holes);
+      return m;
+    }
     case SilhouetteMethod::kColourModel:
       return ComputeSilhouettes({view}, o, 1).front();
     case SilhouetteMethod::kAuto: {

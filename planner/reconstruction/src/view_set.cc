@@ -131,6 +131,17 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
 
 ViewSet::~ViewSet() = default;
 
+void ViewSet::SetMasks(const std::vector<cv::Mat>& masks) {
+  if (masks.size() != impl_->views.size()) throw InputError("ViewSet::SetMasks: one mask per view");
+  ParallelFor(impl_->threads, static_cast<int>(masks.size()), [&](int i) {
+    PreparedView& p = impl_->views[static_cast<std::size_t>(i)];
+    p.mask = (masks[static_cast<std::size_t>(i)] > 0) & p.valid;
+    p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
+    cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
+    p.mask_sum = Integral01(p.mask);
+  });
+}
+
 int ViewSet::size() const { return static_cast<int>(impl_->views.size()); }
 bool ViewSet::UsedForHull(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).used; }
 const cv::Mat& ViewSet::UndistortedImage(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).image; }

@@ -61,15 +61,19 @@ ViewVerdict Classify(const PreparedView& v, const Eigen::Vector3f& lo, float edg
   return ViewVerdict::kPartial;
 }
 
+// veto: views that must see the cell wholly as background to remove it (1: any one view, the plain
+// hull; 2: a miss in one view's silhouette does not cut the hull). A lone empty verdict counts as no vote.
 CellState ClassifyCell(const std::vector<PreparedView>& views, const Eigen::Vector3f& lo, float edge, int min_views,
-                       std::size_t& projections) {
-  int full = 0, seen = 0;
+                       int veto, std::size_t& projections) {
+  int full = 0, seen = 0, empty = 0;
   bool partial = false;
   for (const auto& v : views) {
     if (!v.used) continue;
     ++projections;
     switch (Classify(v, lo, edge)) {
-      case ViewVerdict::kEmpty: return CellState::kEmpty;
+      case ViewVerdict::kEmpty:
+        if (++empty >= veto) return CellState::kEmpty;
+        break;
       case ViewVerdict::kFull: ++full; ++seen; break;
       case ViewVerdict::kPartial: partial = true; ++seen; break;
       case ViewVerdict::kOutside: break;
@@ -82,8 +86,9 @@ CellState ClassifyCell(const std::vector<PreparedView>& views, const Eigen::Vect
 }
 
 // The finest test: the voxel's centre on the silhouette in every view whose (valid) image it lies in.
-bool VoxelSolid(const std::vector<PreparedView>& views, const Eigen::Vector3f& c, int min_views, std::size_t& projections) {
-  int seen = 0;
+bool VoxelSolid(const std::vector<PreparedView>& views, const Eigen::Vector3f& c, int min_views, int veto,
+                std::size_t& projections) {
+  int seen = 0, outside = 0;
   for (const auto& v : views) {
     if (!v.used) continue;
     ++projections;
@@ -93,7 +98,10 @@ bool VoxelSolid(const std::vector<PreparedView>& views, const Eigen::Vector3f& c
     const int x = PixelIndex(u / w), y = PixelIndex(vv / w);
     if (x < 0 || y < 0 || x >= v.w || y >= v.h) continue;
     if (!v.valid.at<uint8_t>(y, x)) continue;
-    if (!v.mask.at<uint8_t>(y, x)) return false;
+    if (!v.mask.at<uint8_t>(y, x)) {
+      if (++outside >= veto) return false;
+      continue;
+    }
     ++seen;
   }
   return seen >= min_views;
@@ -112,6 +120,7 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
                               "its threshold, and that the object is in the frames)");
   const int min_views =
       std::min(used, std::max(o.min_views, static_cast<int>(std::ceil(o.min_view_fraction * used - 1e-9))));
+  const int veto = std::clamp(o.hull_veto_views, 1, std::max(1, used - min_views));
   const double s = o.voxel_m();
   const double ground = o.ground_margin_mm * 1e-3;
   Eigen::AlignedBox3d region = o.region.isEmpty() ? set.AutomaticRegion(o.ground_plane, ground) : o.region;
@@ -162,10 +171,10 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
           const Eigen::Vector3d lo = corner + edge * Eigen::Vector3d(c.x, c.y, c.z);
           if (level == 0) {
             const Eigen::Vector3f centre = (lo + Eigen::Vector3d::Constant(0.5 * s)).cast<float>();
-            if (VoxelSolid(views, centre, min_views, proj)) lv.emplace_back(c.x, c.y, c.z);
+            if (VoxelSolid(views, centre, min_views, veto, proj)) lv.emplace_back(c.x, c.y, c.z);
             continue;
           }
-          switch (ClassifyCell(views, lo.cast<float>(), static_cast<float>(edge), min_views, proj)) {
+          switch (ClassifyCell(views, lo.cast<float>(), static_cast<float>(edge), min_views, veto, proj)) {
             case CellState::kEmpty: break;
             case CellState::kFull: lf.push_back(c); break;
             case CellState::kBoundary:

@@ -14,9 +14,12 @@
 #include <tbb/task_arena.h>
 
 #include <memory>
+#include <tuple>
+#include <utility>
 
 #include "ngarig/planner/reconstruction.h"
 #include "parallel.h"
+#include "silhouette_rays.h"
 #include "view_set_impl.h"
 
 namespace ngarig::planner {
@@ -113,6 +116,7 @@ struct Verdict {
   int views = 0;
   int pixels = 0;
   uint32_t colour = 0;
+  std::vector<VoxelConsistency::ViewSample> samples;  // want_samples_ only
 };
 
 class Colouring {
@@ -368,6 +372,16 @@ class Colouring {
     return bad;
   }
 
+  // Final surface voxels the last test judged, and those of them it found inconsistent.
+  std::pair<std::size_t, std::size_t> FinalState() const {
+    std::size_t tested = 0, bad = 0;
+    for (const uint32_t i : surface_) {
+      tested += state_[i] != 0;
+      bad += state_[i] == 2;
+    }
+    return {tested, bad};
+  }
+
   double MeanDeviation() const {
     double s = 0;
     std::size_t n = 0;
@@ -440,6 +454,23 @@ class Colouring {
       ++seen;
     }
     Verdict out;
+    if (want_samples_) {
+      for (std::size_t vi = 0; vi < views_.size(); ++vi) {
+        const Moments& m = pv[vi];
+        if (m.n == 0) continue;
+        VoxelConsistency::ViewSample vs;
+        vs.view = static_cast<int>(vi);
+        const double n = std::abs(m.n);
+        vs.pixels = static_cast<int>(n);
+        for (int k = 0; k < 3; ++k) {
+          vs.mean[k] = static_cast<float>(m.sum[k] / n);
+          vs.sd[k] = static_cast<float>(std::sqrt(std::max(0.0, m.sq[k] / n - (m.sum[k] / n) * (m.sum[k] / n))));
+        }
+        const Eigen::Vector3f nrm = Normal(c);
+        vs.cos_view = nrm.dot((views_[vi].centre.cast<float>() - centre).normalized());
+        out.samples.push_back(vs);
+      }
+    }
     if (total.n > 0) {
       // The voxel's colour: the mean of its pixels (BGR -> 0xRRGGBB).
       auto ch = [&](int k) { return static_cast<uint32_t>(std::lround(std::clamp(total.sum[k] / total.n, 0.0, 255.0))); };
@@ -539,17 +570,23 @@ class Colouring {
   }
 
   // Of the voxels to carve, the ones whose removal, one after the other in this order, keeps the
-  // solid's topology; the others stay (coloured) and are tried again after the next pass.
-  std::vector<uint32_t> KeepTopology(const std::vector<uint32_t>& bad) {
+  // solid's topology (with `topology`) and leaves every silhouette pixel's ray a solid voxel (with
+  // `rays`); the others stay (coloured) and are tried again after the next pass.
+  std::vector<uint32_t> Admissible(const std::vector<uint32_t>& bad, bool topology, SilhouetteRays* rays,
+                                   std::size_t& kept_topology, std::size_t& kept_silhouettes) {
     std::vector<uint32_t> out;
     out.reserve(bad.size());
     for (const uint32_t i : bad) {
       const Eigen::Vector3i c = g_.Coord(i);
-      if (IsSimpleVoxel(g_, c.x(), c.y(), c.z())) {
+      if (topology && !IsSimpleVoxel(g_, c.x(), c.y(), c.z())) {
+        g_.colour[i] = pending_colour_[i];
+        ++kept_topology;
+      } else if (rays && !rays->TryRemove(i)) {
+        g_.colour[i] = pending_colour_[i];
+        ++kept_silhouettes;
+      } else {
         g_.occupied[i] = 0;  // removed now, so the next voxel's test sees it gone
         out.push_back(i);
-      } else {
-        g_.colour[i] = pending_colour_[i];
       }
     }
     for (const uint32_t i : out) g_.occupied[i] = 1;  // Carve() removes them
@@ -644,11 +681,18 @@ class Colouring {
 
  public:
   bool want_all_ = false;  // compute every measure (MeasureConsistency)
+  bool want_samples_ = false;  // ... and keep what each view saw
 };
 
 }  // namespace
 
 ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o) {
+  if (!o.silhouette_rule) return ColourVoxels(grid, set, o, nullptr);
+  SilhouetteRays rays(grid, set.impl().views, o.threads);
+  return ColourVoxels(grid, set, o, &rays);
+}
+
+ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o, SilhouetteRays* rays) {
   o.Check();
   ColouringStats st;
   const std::size_t start = grid.Count();
@@ -657,11 +701,7 @@ ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const Reconstru
   for (int it = 0; it < o.max_iterations; ++it) {
     c.RenderBuffers();
     auto bad = c.Pass(true, st.tested);
-    if (o.preserve_topology) {
-      const std::size_t inconsistent = bad.size();
-      bad = c.KeepTopology(bad);
-      st.kept_for_topology += inconsistent - bad.size();
-    }
+    bad = c.Admissible(bad, o.preserve_topology, rays, st.kept_for_topology, st.kept_for_silhouettes);
     st.iterations = it + 1;
     if (bad.empty()) break;
     st.carved += bad.size();
@@ -684,14 +724,17 @@ ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const Reconstru
   st.surface_voxels = c.surface().size();
   for (const uint32_t i : c.surface()) st.coloured += grid.colour[i] != 0;
   st.mean_deviation = c.MeanDeviation();
+  std::tie(st.tested_final, st.inconsistent_final) = c.FinalState();
   return st;
 }
 
-std::vector<VoxelConsistency> MeasureConsistency(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o) {
+std::vector<VoxelConsistency> MeasureConsistency(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o,
+                                                 bool per_view) {
   std::vector<VoxelConsistency> out;
   if (grid.Count() == 0) return out;
   Colouring c(grid, set, o);
   c.want_all_ = true;
+  c.want_samples_ = per_view;
   c.RenderBuffers();
   const auto& surface = c.surface();
   out.resize(surface.size());
@@ -699,7 +742,8 @@ std::vector<VoxelConsistency> MeasureConsistency(VoxelGrid& grid, const ViewSet&
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, surface.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t i = r.begin(); i < r.end(); ++i) {
         const Verdict v = c.Test(surface[i]);
-        out[i] = {surface[i], v.views, v.pixels, v.deviation, v.texture, v.between, v.robust, v.tested, v.consistent};
+        out[i] = {surface[i], v.views, v.pixels, v.deviation, v.texture, v.between, v.robust, v.tested, v.consistent,
+                  v.samples};
       }
     });
   });

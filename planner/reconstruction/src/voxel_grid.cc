@@ -72,20 +72,20 @@ bool IsSimpleVoxel(const VoxelGrid& g, int x, int y, int z) {
       }
     }
   };
-  // The solid 26-neighbours: exactly one 26-connected set.
+  // (6, 26) topology, the one the marching cubes surface has (its table keeps diagonal inside corners
+  // apart: solid voxels are joined through faces only). The solid 18-neighbours: exactly one
+  // 6-connected set that touches one of the 6 faces.
   int mark[27] = {0};
   int objects = 0;
-  for (int k = 0; k < 27; ++k)
-    if (solid[k] && !mark[k]) flood(k, true, 26, false, mark, ++objects);
-  if (objects != 1) return false;
-  // The empty 18-neighbours: exactly one 6-connected set that touches one of the 6 faces.
-  int bg[27] = {0};
-  int touching = 0;
   for (const int face : {4, 10, 12, 14, 16, 22})
-    if (!solid[face] && !bg[face]) {
-      flood(face, false, 6, true, bg, ++touching);
-    }
-  return touching == 1;
+    if (solid[face] && !mark[face]) flood(face, true, 6, true, mark, ++objects);
+  if (objects != 1) return false;
+  // The empty 26-neighbours: exactly one 26-connected set.
+  int bg[27] = {0};
+  int empties = 0;
+  for (int k = 0; k < 27; ++k)
+    if (k != 13 && !solid[k] && !bg[k]) flood(k, false, 26, false, bg, ++empties);
+  return empties == 1;
 }
 
 std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* components) {
@@ -104,17 +104,17 @@ std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* compon
       stack.pop_back();
       ++count;
       const Eigen::Vector3i c = g.Coord(i);
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int x = c.x() + dx, y = c.y() + dy, z = c.z() + dz;
-            if (!g.Inside(x, y, z)) continue;
-            const std::size_t j = g.Index(x, y, z);
-            if (g.occupied[j] && label[j] < 0) {
-              label[j] = id;
-              stack.push_back(static_cast<uint32_t>(j));
-            }
-          }
+      // Face neighbours (6-connectivity, as the marching cubes surface joins voxels).
+      static const int kN6[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+      for (const auto& k : kN6) {
+        const int x = c.x() + k[0], y = c.y() + k[1], z = c.z() + k[2];
+        if (!g.Inside(x, y, z)) continue;
+        const std::size_t j = g.Index(x, y, z);
+        if (g.occupied[j] && label[j] < 0) {
+          label[j] = id;
+          stack.push_back(static_cast<uint32_t>(j));
+        }
+      }
     }
     sizes.push_back(count);
   }
@@ -147,14 +147,16 @@ std::size_t FillCavities(VoxelGrid& g) {
     for (int y = 0; y < d.y(); ++y)
       for (int x = 0; x < d.x(); ++x)
         if (x == 0 || y == 0 || z == 0 || x == d.x() - 1 || y == d.y() - 1 || z == d.z() - 1) seed(x, y, z);
-  static const int kN[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  // The empty space is 26-connected (the dual of the solid's 6-connectivity).
   while (!stack.empty()) {
     const Eigen::Vector3i c = g.Coord(stack.back());
     stack.pop_back();
-    for (const auto& k : kN) {
-      const int x = c.x() + k[0], y = c.y() + k[1], z = c.z() + k[2];
-      if (g.Inside(x, y, z)) seed(x, y, z);
-    }
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int x = c.x() + dx, y = c.y() + dy, z = c.z() + dz;
+          if ((dx || dy || dz) && g.Inside(x, y, z)) seed(x, y, z);
+        }
   }
   std::size_t filled = 0;
   for (std::size_t i = 0; i < n; ++i)

@@ -20,6 +20,8 @@ float LinearToSrgb8(float l) {
 
 namespace {
 
+constexpr int kSurfaceSmoothingIterations = 10;  // Taubin lambda|mu pairs on the marching-cubes mesh
+
 // Colours of the mesh's vertices from the coloured voxels within 1.5 voxels (inverse-distance
 // weighted), falling back to a wider search, then to grey.
 void ColourVertices(TriangleMesh& mesh, const VoxelGrid& g) {
@@ -65,25 +67,14 @@ TriangleMesh VoxelSurface(const VoxelGrid& g, const ReconstructionOptions& o) {
     }
     mesh = ConvexHullMesh(pts);
   } else {
+    // Marching cubes on the occupancy itself, so that the mesh has exactly the voxels' topology
+    // ((6, 26): solid joined through faces), then Taubin's smoothing of the vertices, which removes the
+    // staircase without shrinking and keeps the topology (smoothing the field first would open thin
+    // walls and cut thin bars, changing the genus).
     std::vector<float> field(g.size());
     for (std::size_t i = 0; i < g.size(); ++i) field[i] = g.occupied[i] ? 1.0f : 0.0f;
-    if (o.smooth) {
-      // Separable binomial [1 2 1] / 4 along x, y, z (sigma ~0.7 voxel): planes stay where they were.
-      std::vector<float> tmp(field.size());
-      const int n[3] = {g.dims.x(), g.dims.y(), g.dims.z()};
-      const std::size_t stride[3] = {1, static_cast<std::size_t>(n[0]), static_cast<std::size_t>(n[0]) * n[1]};
-      for (int axis = 0; axis < 3; ++axis) {
-        for (std::size_t i = 0; i < field.size(); ++i) {
-          const Eigen::Vector3i c = g.Coord(i);
-          const int k = c[axis];
-          const float lo = k > 0 ? field[i - stride[axis]] : 0.0f;
-          const float hi = k + 1 < n[axis] ? field[i + stride[axis]] : 0.0f;
-          tmp[i] = 0.25f * lo + 0.5f * field[i] + 0.25f * hi;
-        }
-        field.swap(tmp);
-      }
-    }
     mesh = MarchingCubes(field, g.dims, g.origin, g.voxel_m, 0.5f);
+    if (o.smooth) TaubinSmooth(mesh, kSurfaceSmoothingIterations);
   }
   ColourVertices(mesh, g);
   return mesh;

@@ -38,4 +38,17 @@ std::optional<Eigen::AlignedBox3d> ParseMiddleburyBoundingBox(const std::string&
 // The same from README.txt beside the par file; nullopt when there is no such file or box.
 std::optional<Eigen::AlignedBox3d> ReadMiddleburyBoundingBox(const std::filesystem::path& par_file);
 
+// What `ngarig reconstruct --middlebury` reconstructs (shared with the reconstruction suite): the views
+// of the par file, only those the data set's `*good_silhouette_images*` list names unless all_views, and
+// the README's bounding box padded by pad_m as the region (when use_readme_box and it has one).
+// Throws InputError naming the file when the par file is missing, is a folder, or cannot be read.
+struct MiddleburySet {
+  std::vector<CalibratedView> views;
+  std::optional<Eigen::AlignedBox3d> region;  // padded
+  std::string good_list;                      // the list file used (empty: none, or all_views)
+  std::vector<std::string> left_out;          // views not in that list
+};
+MiddleburySet LoadMiddleburySet(const std::filesystem::path& par_file, bool all_views = false,
+                                bool use_readme_box = true, double pad_m = 0.003);
+
 }  // namespace ngarig::planner

@@ -40,6 +40,9 @@ class ViewSet {
   bool UsedForHull(int view) const;
   const cv::Mat& UndistortedImage(int view) const;
   const cv::Mat& UndistortedMask(int view) const;
+  // Replaces each view's (undistorted) mask (same geometry, nonzero = object); the colour test's
+  // pixels and the integral images follow. `used` does not change.
+  void SetMasks(const std::vector<cv::Mat>& masks);
   // The region searched when ReconstructionOptions::region is empty (see there).
   Eigen::AlignedBox3d AutomaticRegion(bool ground_plane, double ground_z) const;
 
@@ -68,10 +71,14 @@ struct ColouringStats {
   std::size_t carved = 0;           // voxels removed by the consistency test
   std::size_t kept_for_topology = 0;  // inconsistent voxels left because removing them would change the
                                       // topology (preserve_topology), summed over the passes
+  std::size_t kept_for_silhouettes = 0;  // ... because a silhouette pixel's ray would lose its last voxel
+                                         // (silhouette_rule), summed over the passes
   std::size_t tested = 0;           // consistency tests made, all passes
   std::size_t surface_voxels = 0;   // at the end
   std::size_t coloured = 0;         // surface voxels given a colour
   double mean_deviation = 0;        // mean dR+dG+dB of the final surface voxels, 8-bit levels
+  std::size_t tested_final = 0;      // final surface voxels the last test could judge
+  std::size_t inconsistent_final = 0;  // ... of which still fail it (kept for topology or silhouettes)
 };
 // Voxel colouring with item buffers: per view, per pixel the nearest surface voxel; a surface voxel
 // is carved when the pixels of its footprint in the views that see it fail eq. (4); repeated until
@@ -93,9 +100,18 @@ struct VoxelConsistency {
   double robust = 0;        // the same over the 75 % of views closest to the median colour
   bool tested = false;      // enough views and pixels to be tested
   bool consistent = true;
+  // With per_view: what each view that sees the voxel saw (its visible footprint pixels).
+  struct ViewSample {
+    int view = 0;
+    int pixels = 0;
+    float mean[3] = {0, 0, 0};  // B, G, R, 8-bit levels
+    float sd[3] = {0, 0, 0};    // within the footprint
+    float cos_view = 0;         // between the voxel's outward normal and the direction to the camera
+  };
+  std::vector<ViewSample> samples;
 };
 std::vector<VoxelConsistency> MeasureConsistency(VoxelGrid& grid, const ViewSet& views,
-                                                 const ReconstructionOptions& options);
+                                                 const ReconstructionOptions& options, bool per_view = false);
 
 struct ViewReport {
   std::string name;
@@ -106,6 +122,34 @@ struct ViewReport {
 
 struct ReconstructionTimings {  // seconds, wall clock
   double silhouettes = 0, prepare = 0, hull = 0, colouring = 0, surface = 0, total = 0;
+};
+
+// The reconstruction's comparison with its own visual hull (issue #16): voxel colouring refines the
+// hull and must never make it worse. After colouring, both meshes are measured against the
+// silhouettes (reprojection IoU per view), by topology (components, genus) and by how much of the
+// final surface still fails the consistency test. When colouring made the result worse, the result is
+// the visual hull ("fell back"), `reason` says why, and the reconstruction is degraded: quality.json,
+// the log, report.html and `ngarig run`'s status say so (docs/reconstruction.md, docs/cli.md).
+struct SelfCheck {
+  bool colouring_run = false;       // voxel colouring was asked for and ran
+  bool fell_back = false;           // the result is the visual hull
+  std::string reason;               // why it fell back, or why colouring did not run; empty otherwise
+  double hull_iou_mean = 0, hull_iou_min = 0;          // hull mesh vs the silhouettes
+  double coloured_iou_mean = 0, coloured_iou_min = 0;  // coloured mesh vs the silhouettes
+  int hull_components = 0, hull_genus = -1;
+  int coloured_components = 0, coloured_genus = -1;
+  double hull_volume_m3 = 0, coloured_volume_m3 = 0;
+  // Of the coloured result's tested surface voxels, those still failing the consistency test (kept
+  // for topology or by the silhouettes): a large share means the test does not fit these images.
+  double inconsistent_fraction = 0;
+  // The views' own silhouettes against the visual hull they make (IoU per view, before the masks are
+  // made consistent with the hull): low where one view's silhouette disagrees with the others (the
+  // silhouette method does not fit these images). Below self_check_min_silhouette_agreement the
+  // reconstruction is degraded too, whatever colouring did.
+  double silhouette_agreement_min = 1, silhouette_agreement_mean = 1;
+  std::string least_agreeing_view;
+  bool silhouettes_disagree = false;
+  bool degraded() const { return fell_back || silhouettes_disagree; }
 };
 
 struct ReconstructionResult {
@@ -124,6 +168,8 @@ struct ReconstructionResult {
   ReconstructionTimings timings;
   double mean_reprojection_iou = 0;
   double min_reprojection_iou = 0;
+  TriangleMesh hull_mesh;           // the visual hull's mesh (after the same clean-up), for the self-check
+  SelfCheck self_check;
 };
 
 // The whole reconstruction. Throws InputError for bad views or options, ReconstructionError when

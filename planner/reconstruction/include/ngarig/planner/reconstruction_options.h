@@ -32,13 +32,28 @@ SilhouetteMethod SilhouetteMethodFromName(const std::string& name);  // throws I
 
 struct SilhouetteOptions {
   SilhouetteMethod method = SilhouetteMethod::kAuto;
-  // kBackground: a pixel is object when its colour differs from the background's by more than this
-  // (largest channel difference, 8-bit levels) and it is not a shadow.
-  double background_threshold = 28.0;
-  // kBackground: a pixel darker than the background by a common factor in [shadow_min_ratio, 1) with
-  // its chromaticity kept (within shadow_max_chroma levels) is a shadow on the plate, not object.
-  double shadow_min_ratio = 0.25;
-  double shadow_max_chroma = 10.0;
+  // kBackground: a pixel is object when its colour differs from the background frame's by more than
+  // the frame's own noise explains: per channel the difference (after a per-channel gain measured
+  // outside the object's region) over the noise's standard deviation (measured there too, per
+  // background level), squared, averaged over the channels (a chi-square per degree of freedom, 1 on
+  // average for noise); object where its 3 x 3 median exceeds background_chi2 or the pixel's own value
+  // 3 x background_chi2. Dark, grey and blue-ish object pixels over a similar background are found as
+  // long as they differ by a few noise levels.
+  double background_chi2 = 4.0;  // 0.5..1000
+  // A shadow the object casts on the plate darkens the background by one factor a and keeps its
+  // colour: a pixel that a * background explains within the
+  // noise (the same chi-square test) is shadow, not object. Object pixels the rule takes for shadow
+  // (a grey object over a grey plate) come back where the other views' hull covers them
+  // (ReconstructionOptions::repair_silhouettes). background_inclusive = true keeps shadows as object
+  // (the hull then has to rule them out: it cannot under an overhang, where every view sees shadow).
+  double shadow_min_ratio = 0.25;  // 0..1
+  // Only deep shadows are taken for shadow: a in [shadow_min_ratio, shadow_max_ratio]. A lighter
+  // darkening is kept as object, since a pale object over a paler background (white glaze over the
+  // white tag ring: a = 0.8 - 0.93, measured) looks the same, and a missed object pixel cuts a ray out
+  // of every view's hull while a kept shadow is cut by the other views. Measured in the simulated rig:
+  // the key light's shadow a = 0.40 - 0.48 (penumbra up to 0.76).
+  double shadow_max_ratio = 0.75;  // shadow_min_ratio..1
+  bool background_inclusive = false;
   // kDarkThreshold (the Middlebury recipe): grey level (Matlab's rgb2gray) above this, 0..1.
   double dark_threshold = 0.19;
   int dark_dilate_px = 10;  // then dilate by this radius, pixels (disc)
@@ -76,7 +91,7 @@ ConsistencyMeasure ConsistencyMeasureFromName(const std::string& name);   // thr
 
 // How the voxels become a triangle mesh.
 enum class SurfaceMethod {
-  kMarchingCubes,  // marching cubes on the (slightly smoothed) occupancy: closed, 2-manifold, keeps holes
+  kMarchingCubes,  // marching cubes on the occupancy, then Taubin smoothing: closed, 2-manifold, keeps holes
   kConvexHull,     // the paper's Delaunay step: the convex hull of the surface voxels (fills the handle)
 };
 const char* SurfaceMethodName(SurfaceMethod m);                // "marching-cubes", "convex-hull"
@@ -101,6 +116,18 @@ struct ReconstructionOptions {
   double min_view_fraction = 0.5;   // ... and in the images of at least this fraction of the views (a voxel
                                     // that few views can see is a ghost of the others' silhouettes)
   double bbox_margin_mm = 4.0;      // padding around the visual hull's bounding box, millimetres
+  // Views that must see a voxel as background to remove it from the hull: 1 = the plain visual hull
+  // (any one silhouette can cut; the default); 2 = a pixel one view misses (an object colour that happens
+  // to match the background behind it there) does not cut a cone out of the object, while everything
+  // two views rule out goes. The silhouettes are then made consistent with the hull (each view's mask
+  // gets what the hull covers well inside its projection).
+  int hull_veto_views = 1;
+  // Before the hull: fill the pixels one view's silhouette misses although every other view sees
+  // object on their rays (the hull with one more veto view covers them deeply) and that lie inside
+  // that view's outline (the convex hull of its blobs). A hole several views see (a handle's) stays.
+  // (Measured: a repair hull needing 4 of 20 views to carve fills more of a flat patch the views facing
+  // it miss, but closes the mug's handle and costs the teapot 0.04 of mask IoU: 2 it is.)
+  bool repair_silhouettes = true;
 
   // ---- voxel colouring (eq. (4)) -------------------------------------------------------------
   bool colouring = true;            // false: the visual hull only
@@ -129,6 +156,10 @@ struct ReconstructionOptions {
   // then cannot dig a tunnel through a thin wall or under a spout. A non-simple inconsistent voxel
   // stays until carving its neighbours makes it simple. false = the paper (every inconsistent voxel goes).
   bool preserve_topology = true;
+  // Silhouette consistency as a hard rule (issue #16): carving never removes the last solid voxel on
+  // the ray of a silhouette pixel (any view), so the result reprojects onto every silhouette as its
+  // visual hull does. false = the paper (carving may cut through a silhouette).
+  bool silhouette_rule = true;
   int min_footprint_px = 2;         // fewer visible foreground pixels in all views together: not tested
   int max_iterations = 60;          // carving passes (item buffers rebuilt after each)
   double max_carved_fraction = 0.85;  // carving more of the visual hull than this is an error (threshold too low)
@@ -138,9 +169,23 @@ struct ReconstructionOptions {
   // (texture edges, highlights); concavities wider than the ball stay. 0 = none.
   double close_radius_mm = 4.0;
 
+  // ---- self-check (issue #16) ------------------------------------------------------------------
+  // After colouring, the result is compared with its own visual hull (SelfCheck in reconstruction.h):
+  // more components, another genus, a worse fit to the silhouettes (reprojection IoU mean lower by more
+  // than self_check_iou_margin, or min by more than twice it), more than self_check_max_inconsistent of
+  // the final surface failing the test, or carving beyond max_carved_fraction: the result is the hull,
+  // and the reconstruction is degraded. false: keep the coloured result whatever it is (and warn).
+  bool self_check = true;
+  double self_check_iou_margin = 0.005;       // 0..0.5
+  double self_check_max_inconsistent = 0.30;  // 0..1
+  // A view whose silhouette covers less than this IoU of what the hull of all views covers there
+  // makes the reconstruction degraded (SelfCheck::silhouettes_disagree). The background path's masks
+  // include the shadow band the hull then rules out: 0.81 - 0.90 measured on good suite cases.
+  double self_check_min_silhouette_agreement = 0.70;  // 0..1
+
   // ---- surface ------------------------------------------------------------------------------
   SurfaceMethod surface = SurfaceMethod::kMarchingCubes;
-  bool smooth = true;               // smooth the occupancy (3x3x3 binomial) before marching cubes
+  bool smooth = true;               // Taubin-smooth the marching-cubes mesh (10 pairs; the topology stays the voxels')
   double min_component_fraction = 0.05;  // 26-connected voxel components smaller than this fraction of the
                                          // largest are dropped (floating voxels)
 

@@ -42,17 +42,18 @@ struct VoxelGrid {
   std::vector<uint32_t> SurfaceVoxels() const;
 };
 
-// 26-connected components of the solid voxels; drops those smaller than `min_fraction` of the
-// largest. Returns the number of voxels removed; `components` gets the number found (before dropping).
+// 6-connected components of the solid voxels (face neighbours, as the marching-cubes surface joins
+// them); drops those smaller than `min_fraction` of the largest. Returns the number of voxels removed; `components` gets the number found (before dropping).
 std::size_t RemoveSmallComponents(VoxelGrid& grid, double min_fraction, int* components = nullptr);
 // Whether removing the solid voxel (x, y, z) keeps the topology of the solid (a simple point, Bertrand
-// & Malandain 1994, object 26-connected, background 6-connected): its solid 26-neighbours form one
-// 26-connected set and its empty 18-neighbours one 6-connected set touching a face. Removing simple
+// & Malandain 1994) in the (6, 26) topology of the marching-cubes surface (object 6-connected,
+// background 26-connected): its solid 18-neighbours form one 6-connected set touching a face, and its
+// empty 26-neighbours one 26-connected set. Removing simple
 // voxels one at a time never splits a component, opens a tunnel or a cavity, nor closes one.
 // Voxels beyond the grid count as empty. False for an empty voxel.
 bool IsSimpleVoxel(const VoxelGrid& grid, int x, int y, int z);
 
-// Fills empty regions not 6-connected to the grid's border (internal cavities). Returns voxels filled.
+// Fills empty regions not 26-connected to the grid's border (internal cavities). Returns voxels filled.
 std::size_t FillCavities(VoxelGrid& grid);
 
 // Squared Euclidean distance (in voxels squared) from every voxel to the nearest voxel where

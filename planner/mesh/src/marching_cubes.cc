@@ -10,7 +10,10 @@
 #include <limits>
 #include <unordered_map>
 
-#include "ngarig/planner/voxel_surface.h"
+#include "ngarig/planner/marching_cubes.h"
+
+#include <stdexcept>
+#include <string>
 
 namespace ngarig::planner {
 namespace {
@@ -117,7 +120,7 @@ TriangleMesh MarchingCubes(const std::vector<float>& field, const Eigen::Vector3
   const auto& table = Table();
   const long nx = dims.x(), ny = dims.y(), nz = dims.z();
   if (static_cast<long>(field.size()) != nx * ny * nz)
-    throw InputError("marching cubes: the field has " + std::to_string(field.size()) + " samples for a " +
+    throw std::invalid_argument("marching cubes: the field has " + std::to_string(field.size()) + " samples for a " +
                      std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) + " grid");
   auto value = [&](long x, long y, long z) -> float {
     if (x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz) return -std::numeric_limits<float>::infinity();
