@@ -33,6 +33,7 @@ add_subdirectory(calib)
 add_subdirectory(acquisition)
 add_subdirectory(planner)
 add_subdirectory(sim)
+add_subdirectory(eval)
 add_subdirectory(app)
 
 if(NGARIG_BUILD_TESTS)

@@ -28,6 +28,7 @@ ngarig_module(ngarig_app
     ngarig_reconstruction
     ngarig_nga
     ngarig_sim
+    ngarig_eval
   PRIVATE_LINKS
     CLI11::CLI11
     spdlog::spdlog

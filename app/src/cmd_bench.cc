@@ -3,14 +3,23 @@
 //     The compute of a recorded session -> axes: calibrate, reconstruct and plan on a copy of the
 //     session (default: a 20-view session rendered by `ngarig sim render` first, not timed),
 //     per stage wall time, the total, and the peak memory. Target (issue #9): <= 3 s, <= 1 GiB.
+//   ngarig bench reconstruction [--objects all|a,b] [--materials a,b] [--paths background,colour-model]
+//                               [--ycb DIR] [--middlebury PAR]... [--out DIR] [--json FILE]
+//     The reconstruction suite (issue #16): ground-truth objects x materials x silhouette paths on the
+//     simulated rig at the default options, each against its truth, and the real Middlebury sets;
+//     prints the table (docs/reconstruction.md explains the columns).
 // The module benchmarks (Google Benchmark) are separate programs under build/<preset>/*/bench/.
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include "command.h"
+#include "ngarig/eval/reconstruction_suite.h"
+#include "ngarig/planner/silhouette.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/app/run_pipeline.h"
 
@@ -65,6 +74,73 @@ int RunBenchPipeline(const BenchArgs& a) {
   return kExitOk;
 }
 
+struct SuiteArgs {
+  std::string objects = "all", materials = "glaze,smooth,patches,glossy,texture", paths = "background,colour-model";
+  std::string ycb, out, json;
+  std::vector<std::string> middlebury;
+  double voxel_mm = planner::ReconstructionOptions{}.voxel_mm;
+  int threads = 0;
+};
+
+std::vector<std::string> SplitList(const std::string& text) {
+  std::vector<std::string> v;
+  std::stringstream in(text);
+  for (std::string tok; std::getline(in, tok, ',');)
+    if (!tok.empty()) v.push_back(tok);
+  return v;
+}
+
+int RunBenchReconstruction(const SuiteArgs& a) {
+  eval::SuiteOptions o;
+  o.reconstruction.voxel_mm = a.voxel_mm;
+  o.reconstruction.Check();
+  o.ycb_dir = a.ycb;
+  o.out_dir = a.out;
+  o.threads = a.threads;
+  if (!a.ycb.empty() && !fs::is_directory(a.ycb)) throw std::invalid_argument("--ycb " + a.ycb + ": not a folder");
+  std::vector<std::string> objects = a.objects == "all" ? sim::BuiltInObjectNames() : SplitList(a.objects);
+  if (a.objects == "all")
+    for (const auto& y : sim::YcbObjectNames(o.ycb_dir)) objects.push_back(y);
+  const std::vector<std::string> materials = SplitList(a.materials);
+  for (const auto& m : materials) {
+    sim::ObjectOptions probe;
+    sim::ApplyMaterial(m, probe);  // throws for an unknown name before anything is rendered
+  }
+  std::vector<planner::SilhouetteMethod> paths;
+  for (const auto& p : SplitList(a.paths)) {
+    const auto m = planner::SilhouetteMethodFromName(p);
+    if (m != planner::SilhouetteMethod::kBackground && m != planner::SilhouetteMethod::kColourModel)
+      throw std::invalid_argument("--paths: background and colour-model only, got '" + p + "'");
+    paths.push_back(m);
+  }
+  for (const auto& m : a.middlebury)
+    if (!fs::exists(m)) throw std::invalid_argument("--middlebury " + m + ": no such file");
+  std::cout << "bench reconstruction: " << objects.size() << " objects x " << materials.size() << " materials x "
+            << paths.size() << " silhouette paths, " << a.voxel_mm << " mm voxels, default options\n";
+  const eval::BackgroundPass background(o.rig);
+  std::vector<eval::CaseResult> cases;
+  for (const auto& name : objects) {
+    for (const auto& m : materials) {
+      const sim::SuiteObject probe = sim::MakeSuiteObject(name, o.ycb_dir, 0.004);
+      if (!sim::MaterialApplies(m, probe)) continue;
+      const eval::RenderedCase rc = eval::RenderCase(name, m, o, background);
+      for (const auto p : paths) {
+        cases.push_back(eval::RunCase(rc, p, o));
+        std::cout << eval::FormatSuiteTable({cases.back()}, {}).substr(0) << std::flush;
+      }
+    }
+  }
+  std::vector<eval::RealSetResult> real;
+  for (const auto& m : a.middlebury) real.push_back(eval::RunMiddlebury(m, o));
+  std::cout << "\n" << eval::FormatSuiteTable(cases, real);
+  if (!a.json.empty()) {
+    std::ofstream out(a.json);
+    out << eval::SuiteToJsonText(cases, real) << "\n";
+    if (!out) throw std::runtime_error(a.json + ": cannot write");
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
@@ -76,6 +152,22 @@ void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
   p->add_option("--work", a->work, "keep the runs in this folder (default: a temporary one, removed)");
   p->add_option("--repeat", a->repeat, "runs (the median total is reported)")->check(CLI::Range(1, 100));
   p->callback([&action, a] { action = [a] { return RunBenchPipeline(*a); }; });
+
+  auto r = std::make_shared<SuiteArgs>();
+  auto* rc = cmd->add_subcommand("reconstruction",
+                                 "The reconstruction suite: objects x materials x silhouette paths against their truth");
+  rc->add_option("--objects", r->objects, "all, or a comma list (box,cylinder,sphere,cone,torus,mug,bottle,plate,"
+                                          "bracket,frame,dumbbell,teapot, ycb-* with --ycb)")->capture_default_str();
+  rc->add_option("--materials", r->materials, "comma list of glaze, smooth, patches, glossy, texture, dark")
+      ->capture_default_str();
+  rc->add_option("--paths", r->paths, "silhouette paths: background, colour-model")->capture_default_str();
+  rc->add_option("--ycb", r->ycb, "the YCB objects' folder (e.g. ../shared/data/ycb)");
+  rc->add_option("--middlebury", r->middlebury, "a Middlebury *_par.txt to reconstruct at the defaults (repeatable)");
+  rc->add_option("--voxel-mm", r->voxel_mm, "voxel edge, millimetres")->capture_default_str();
+  rc->add_option("--out", r->out, "write each case's masks, meshes and pictures under this folder");
+  rc->add_option("--json", r->json, "write the figures as JSON to this file");
+  rc->add_option("--threads", r->threads, "worker threads (0: all cores)")->capture_default_str();
+  rc->callback([&action, r] { action = [r] { return RunBenchReconstruction(*r); }; });
 }
 
 }  // namespace ngarig::app

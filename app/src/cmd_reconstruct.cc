@@ -8,7 +8,6 @@
 #include <fstream>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
-#include <set>
 #include <sstream>
 
 #include "command.h"
@@ -42,6 +41,8 @@ struct ReconstructArgs {
   double min_support = planner::ReconstructionOptions{}.min_support;
   double close_mm = planner::ReconstructionOptions{}.close_radius_mm;
   bool free_topology = false;
+  bool no_self_check = false;
+  bool no_silhouette_rule = false;
   std::string region;          // "x0,y0,z0,x1,y1,z1", metres
   bool ignore_readme_box = false;
   int max_hole_px = planner::SilhouetteOptions{}.max_hole_px;
@@ -121,27 +122,6 @@ std::vector<CalibratedView> SessionViews(const fs::path& dir, acq::Session& sess
   return views;
 }
 
-// Middlebury: the views, and (when the data set lists them) only the views its authors found good
-// for silhouettes.
-std::vector<CalibratedView> MiddleburyViews(const fs::path& par, bool all_views) {
-  auto views = planner::LoadMiddlebury(par);
-  if (all_views) return views;
-  for (const auto& entry : fs::directory_iterator(par.parent_path())) {
-    const std::string name = entry.path().filename().string();
-    if (name.find("good_silhouette_images") == std::string::npos) continue;
-    std::ifstream in(entry.path());
-    std::set<std::string> good;
-    std::string s;
-    while (in >> s) good.insert(fs::path(s).stem().string());
-    std::vector<CalibratedView> kept;
-    for (auto& v : views)
-      if (good.count(v.name)) kept.push_back(std::move(v));
-      else spdlog::info("{}: not in {} (the data set's list of good silhouettes): left out", v.name, name);
-    return kept;
-  }
-  return views;
-}
-
 int RunReconstruct(const ReconstructArgs& a) {
   if (a.session.empty() == a.middlebury.empty())
     throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
@@ -154,6 +134,8 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.min_support = a.min_support;
   o.close_radius_mm = a.close_mm;
   o.preserve_topology = !a.free_topology;
+  o.self_check = !a.no_self_check;
+  o.silhouette_rule = !a.no_silhouette_rule;
   o.silhouette.max_hole_px = a.max_hole_px;
   if (!a.region.empty()) {
     std::vector<double> v;
@@ -184,16 +166,16 @@ int RunReconstruct(const ReconstructArgs& a) {
   fs::path out;
   if (!a.middlebury.empty()) {
     if (a.out.empty()) throw std::invalid_argument("ngarig reconstruct --middlebury: give --out DIR for the results");
-    views = MiddleburyViews(a.middlebury, a.all_views);
+    planner::MiddleburySet set = planner::LoadMiddleburySet(a.middlebury, a.all_views, !a.ignore_readme_box);
+    if (!set.good_list.empty())
+      for (const auto& name : set.left_out)
+        spdlog::info("{}: not in {} (the data set's list of good silhouettes): left out", name, set.good_list);
+    views = std::move(set.views);
     o.ground_plane = false;  // the data set's world frame has no turntable plate
-    if (o.region.isEmpty() && !a.ignore_readme_box) {
+    if (o.region.isEmpty() && set.region) {
       // The README's tight bounding box, padded: the region searched and the silhouettes' limit.
-      if (const auto box = planner::ReadMiddleburyBoundingBox(a.middlebury)) {
-        constexpr double kPadM = 0.003;
-        o.region = Eigen::AlignedBox3d(box->min() - Eigen::Vector3d::Constant(kPadM),
-                                       box->max() + Eigen::Vector3d::Constant(kPadM));
-        spdlog::info("region: the data set's bounding box (README.txt) padded by {} mm", kPadM * 1e3);
-      }
+      o.region = *set.region;
+      spdlog::info("region: the data set's bounding box (README.txt) padded by 3 mm");
     }
     if (o.silhouette.method == planner::SilhouetteMethod::kAuto) o.silhouette.method = planner::SilhouetteMethod::kDarkThreshold;
     out = a.out;
@@ -280,6 +262,12 @@ int RunReconstruct(const ReconstructArgs& a) {
               << "on the observed surface (" << eval->observed_fraction * 100 << " % of the truth, seen by >= "
               << eval->observed_min_views << " views): accuracy p90 " << eval->observed_accuracy_p90_m * 1e3
               << " mm, completeness " << eval->observed_completeness * 100 << " % within 2 mm\n";
+  if (r.self_check.degraded()) {
+    std::cout << "DEGRADED: " << r.self_check.reason
+              << (r.self_check.fell_back ? "; mesh.ply is the visual hull" : "")
+              << " (exit 4; quality.json \"status\": \"degraded\")\n";
+    return kExitDegraded;
+  }
   return kExitOk;
 }
 
@@ -307,6 +295,10 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_flag("--ignore-readme-box", a->ignore_readme_box, "Middlebury: do not use README.txt's bounding box");
   cmd->add_flag("--no-preserve-topology", a->free_topology,
                 "let carving and closing change the visual hull's topology (the paper: every inconsistent voxel goes)");
+  cmd->add_flag("--no-self-check", a->no_self_check,
+                "keep the coloured result even where it is worse than its visual hull (the self-check still says so)");
+  cmd->add_flag("--no-silhouette-rule", a->no_silhouette_rule,
+                "let carving remove the last voxel a silhouette pixel's ray crosses (the paper)");
   cmd->add_option("--close-mm", a->close_mm, "after carving, close pits narrower than a ball of this radius, millimetres (0: none)")->capture_default_str();
   cmd->add_flag("--hull-only", a->hull_only, "the visual hull only (no voxel colouring)");
   cmd->add_flag("--raw-shading", a->raw_shading, "compare raw RGB (the paper) instead of brightness-normalised colours");

@@ -218,7 +218,10 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
     const auto t0 = std::chrono::steady_clock::now();
     rec.exit_code = RunCli(args);
     rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    rec.status = rec.exit_code == kExitOk ? "ok" : "failed";
+    // Exit 4 from a stage: it completed with a degraded result (the reconstruction fell back to its
+    // visual hull); the run goes on and ends with exit 4 unless a later stage fails.
+    const bool degraded = rec.exit_code == kExitDegraded;
+    rec.status = rec.exit_code == kExitOk ? "ok" : degraded ? "degraded" : "failed";
     if (stage == "scan" && fs::is_directory(dir)) {
       // Keep the scan's effective configuration in the session, so the recorded command re-runs.
       std::error_code ec;
@@ -230,9 +233,20 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
       }
     }
     std::cout << fmt::format("[{}/{}] {} {} in {:.2f} s\n", k, stages.size(), stage,
-                             rec.exit_code == kExitOk ? "done" : fmt::format("FAILED (exit {})", rec.exit_code),
+                             rec.exit_code == kExitOk ? "done"
+                             : degraded              ? "DEGRADED (exit 4; see the stage's warning above)"
+                                                     : fmt::format("FAILED (exit {})", rec.exit_code),
                              rec.seconds)
               << std::flush;
+    if (degraded) {
+      rec.message = stage == "reconstruct" ? "the reconstruction is degraded (reconstruction/quality.json: "
+                                             "self_check.reason says why)"
+                                           : "completed with a degraded result";
+      run.warnings.push_back(fmt::format("stage {} is degraded: {}", stage, rec.message));
+      if (rc == kExitOk) rc = kExitDegraded;
+      run.stages.push_back(rec);
+      continue;
+    }
     if (rec.exit_code != kExitOk) {
       rec.message = stage == "scan" ? fmt::format("the session is resumable: ngarig run --resume {} {}", d,
                                                   a.sim ? "--sim" : "--can " + can + " --camera " + camera)
@@ -252,7 +266,8 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   j["format"] = "ngarig-run";
   j["version"] = 1;
   j["generator"] = run.version;
-  j["complete"] = rc == kExitOk;
+  j["complete"] = rc == kExitOk || rc == kExitDegraded;
+  j["degraded"] = rc == kExitDegraded;
   j["stages"] = nlohmann::json::array();
   for (const auto& s : run.stages)
     j["stages"].push_back({{"name", s.name}, {"status", s.status}, {"exit", s.exit_code}, {"seconds", s.seconds},
@@ -309,6 +324,8 @@ void PrintRunSummary(const fs::path& dir, const RunRecord& run, std::ostream& ou
     out << fmt::format("  voxels: {}; mesh: {} vertices, {} faces, genus {}, {} component(s)\n",
                        q->contains("voxels") ? (*q)["voxels"].value("final_voxels", 0) : 0, m.value("vertices", 0),
                        m.value("faces", 0), m.value("genus", 0), m.value("components", 0));
+    if (q->value("status", std::string("ok")) == "degraded" && q->contains("self_check"))
+      out << "  reconstruction DEGRADED: " << (*q)["self_check"].value("reason", std::string()) << "\n";
   }
   if (auto ax = read(dir / "axes.json"); ax && ax->contains("axes")) {
     out << fmt::format("  axes: {}\n", (*ax)["axes"].size());

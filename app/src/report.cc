@@ -10,6 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <tuple>
+#include <vector>
 
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/acquisition/session.h"
@@ -243,6 +245,28 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
   // Reconstruction: silhouettes over the frames, and the mesh from three viewpoints.
   h << "<section id=\"reconstruction\"><h2>Reconstruction</h2>";
   if (auto q = ReadJson(dir / "reconstruction" / "quality.json")) {
+    if (q->value("status", std::string("ok")) == "degraded" && q->contains("self_check"))
+      h << "<p class=\"failed\"><b>Degraded:</b> "
+        << ((*q)["self_check"].value("fell_back_to_hull", false)
+                ? "voxel colouring made the reconstruction worse than its visual hull, so the mesh below is the "
+                  "visual hull. "
+                : "")
+        << "Why: " << Escape((*q)["self_check"].value("reason", std::string())) << "</p>";
+    if (q->contains("self_check") && (*q)["self_check"].value("colouring_run", false)) {
+      // The self-check's figures: the coloured result beside its visual hull.
+      const auto& sc = (*q)["self_check"];
+      h << "<table><tr><th class=\"l\">self-check</th><th>visual hull</th><th>coloured</th></tr>";
+      for (const auto& [key, label, digits] :
+           std::vector<std::tuple<const char*, const char*, int>>{{"reprojection_iou_mean", "reprojection IoU mean", 4},
+                                                                 {"reprojection_iou_min", "reprojection IoU min", 4},
+                                                                 {"components", "components", 0},
+                                                                 {"genus", "genus", 0}})
+        h << "<tr><th class=\"l\">" << label << "</th><td>" << Num(sc["hull"].value(key, json()), digits) << "</td><td>"
+          << Num(sc["coloured"].value(key, json()), digits) << "</td></tr>";
+      h << "<tr><th class=\"l\">result</th><td colspan=\"2\">"
+        << (sc.value("fell_back_to_hull", false) ? "the visual hull (fell back)" : "the coloured reconstruction") << "</td></tr>";
+      h << "</table>";
+    }
     h << "<table>";
     if (q->contains("mesh"))
       for (const char* key : {"vertices", "faces", "components", "genus", "euler_characteristic", "boundary_edges", "closed", "manifold"})

@@ -79,6 +79,16 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
               o.preserve_topology = As<bool>(n, w, "true or false");
               if (!o.preserve_topology) args.emplace_back("--no-preserve-topology");
             }},
+           {"self_check",
+            [&](const YAML::Node& n, const std::string& w) {
+              o.self_check = As<bool>(n, w, "true or false");
+              if (!o.self_check) args.emplace_back("--no-self-check");
+            }},
+           {"silhouette_rule",
+            [&](const YAML::Node& n, const std::string& w) {
+              o.silhouette_rule = As<bool>(n, w, "true or false");
+              if (!o.silhouette_rule) args.emplace_back("--no-silhouette-rule");
+            }},
            {"hull_only", flag("--hull-only", [&](bool b) { o.colouring = !b; })},
            {"raw_shading", flag("--raw-shading", [&](bool b) { o.normalise_shading = !b; })},
            {"surface", name("--surface", [&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
@@ -301,6 +311,8 @@ reconstruction:              # docs/reconstruction.md
   threshold: 15              # colour consistency, eq. (4): dR + dG + dB in 8-bit levels
   adaptive: false            # adaptive threshold (the footprint's own texture raises it)
   preserve_topology: true    # carving keeps the visual hull's topology (false: the paper, tunnels may open)
+  silhouette_rule: true      # carving keeps every silhouette pixel's last voxel (false: the paper)
+  self_check: true           # worse than the visual hull -> the hull, exit 4 "degraded" (docs/cli.md)
   surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
   silhouette: auto           # auto | background | colour-model | dark | given
 

@@ -32,3 +32,7 @@ target_include_directories(app_export_test PRIVATE ${PROJECT_SOURCE_DIR}/app/src
 ngarig_add_gtest(app_calibrate_stage_test MODULE app LABELS integration TIMEOUT 300
   SOURCES calibrate_stage_test.cc
   LINKS ngarig_app nlohmann_json::nlohmann_json)
+# The self-check's degraded result end to end: reconstruct and run --from exit 4 (issue #16).
+ngarig_add_gtest(app_degraded_test MODULE app LABELS integration TIMEOUT 300
+  SOURCES degraded_test.cc
+  LINKS ngarig_app nlohmann_json::nlohmann_json)

@@ -1,0 +1,120 @@
+// The reconstruction suite (issue #16), a subset run in CI (label integration): objects of other
+// shapes and materials than the teapot's glaze on the default simulated rig, reconstructed with the
+// default options and measured against their truth by eval::RunCase.
+//
+// What is asserted is what the issue requires of every case and the code now guarantees:
+//  - the result is never worse than its own visual hull on reprojection (IoU against the true masks,
+//    -0.005) nor on observed-surface accuracy (the self-check falls back to the hull otherwise);
+//  - the result fits every silhouette as well as the hull does (reprojection IoU min, -0.005: the
+//    silhouette rule of carving; the issue's absolute 0.97 is printed);
+//  - one component where the truth has one.
+// The issue's other targets (silhouette IoU >= 0.98 against the true masks, topology equal to the
+// truth's, volume 0.9 - 1.15, textured accuracy p90 <= 2 mm / completeness >= 95 %) are printed per
+// case as "[target]" lines with "met" or "NOT MET" — the full table is `ngarig bench reconstruction`,
+// and docs/reconstruction.md and the issue say which are not met. A target not met is printed, never
+// asserted at today's level.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <string>
+#include <tuple>
+
+#include "ngarig/eval/reconstruction_suite.h"
+#include "ngarig/test/support.h"
+
+namespace ngarig::eval {
+namespace {
+
+const BackgroundPass& Background() {
+  static const BackgroundPass b([] {
+    sim::RigConfig rig;
+    rig.quality.threads = 2;
+    return rig;
+  }());
+  return b;
+}
+
+SuiteOptions Options() {
+  SuiteOptions o;
+  o.rig.quality.threads = 2;
+  o.threads = 2;
+  return o;
+}
+
+void PrintTarget(const std::string& name, const std::string& what, bool met) {
+  std::printf("[target] %-22s %-58s %s\n", name.c_str(), what.c_str(), met ? "met" : "NOT MET");
+}
+
+class SuiteCase : public ::testing::TestWithParam<std::tuple<const char*, const char*>> {};
+
+TEST_P(SuiteCase, NeverWorseThanTheHullAndOnEverySilhouette) {
+  const auto [object, material] = GetParam();
+  const SuiteOptions o = Options();
+  const RenderedCase rc = RenderCase(object, material, o, Background());
+  const CaseResult c = RunCase(rc, planner::SilhouetteMethod::kBackground, o);
+  ASSERT_TRUE(c.error.empty()) << c.error;
+  std::printf("%s", FormatSuiteTable({c}, {}).c_str());
+  const std::string name = std::string(object) + "/" + material;
+
+  // Asserted: never worse than the hull, on every silhouette, one piece.
+  EXPECT_GE(c.result.truth_mask_iou_mean, c.hull.truth_mask_iou_mean - 0.005) << name;
+  EXPECT_LE(c.result.accuracy_p90_observed_mm, c.hull.accuracy_p90_observed_mm + 0.05) << name;
+  EXPECT_TRUE(c.not_worse_than_hull) << name;
+  EXPECT_GE(c.result.reprojection_iou_min, c.hull.reprojection_iou_min - 0.005)
+      << name << ": the result fits a silhouette worse than the hull";
+  if (c.truth_components == 1) EXPECT_EQ(c.result.components, 1) << name;
+  if (c.self_check.fell_back) EXPECT_FALSE(c.self_check.reason.empty()) << name << ": a fallback without a reason";
+
+  // Printed: the issue's targets, met or not.
+  PrintTarget(name, "reprojection IoU >= 0.97 in every view (" + std::to_string(c.result.reprojection_iou_min) +
+                        "; hull " + std::to_string(c.hull.reprojection_iou_min) + ")",
+              c.result.reprojection_iou_min >= 0.97);
+  PrintTarget(name, "silhouettes vs true masks: IoU min >= 0.98 (" + std::to_string(c.silhouette_iou_min) + ")",
+              c.silhouette_iou_min >= 0.98);
+  PrintTarget(name,
+              "topology = truth's (genus " + std::to_string(c.result.genus) + " vs " + std::to_string(c.truth_genus) +
+                  ", " + std::to_string(c.result.components) + " piece(s))",
+              c.topology_ok);
+  PrintTarget(name,
+              "volume 0.9-1.15 of truth (" + std::to_string(c.result.volume_ratio) + ", visible " +
+                  std::to_string(c.result.volume_ratio_visible) + ")",
+              c.volume_ok);
+  const bool textured = std::string(material) != "glossy" && std::string(material) != "dark";
+  if (textured) {
+    PrintTarget(name, "observed accuracy p90 <= 2 mm (" + std::to_string(c.result.accuracy_p90_observed_mm) + ")",
+                c.result.accuracy_p90_observed_mm <= 2.0);
+    PrintTarget(name, "observed completeness >= 95 % (" + std::to_string(100 * c.result.completeness_observed) + ")",
+                c.result.completeness_observed >= 0.95);
+  }
+}
+
+// A subset that covers each property the suite measures: a convex shape in fine texture, flat
+// patches with plate- and backdrop-like colours on sharp edges, slowly varying colour on a shape with
+// a handle (genus 1) and an open cavity, and a glossy uniform teapot.
+INSTANTIATE_TEST_SUITE_P(Subset, SuiteCase,
+                         ::testing::Values(std::make_tuple("cylinder", "glaze"), std::make_tuple("box", "patches"),
+                                           std::make_tuple("mug", "smooth"), std::make_tuple("teapot", "glossy")),
+                         [](const auto& info) {
+                           return std::string(std::get<0>(info.param)) + "_" + std::get<1>(info.param);
+                         });
+
+// The self-check on a case where colouring must fail: a threshold no real image meets carves into the
+// object; the self-check sees it and the result is the hull, with a reason.
+TEST(SelfCheck, AThresholdNoImageMeetsFallsBackToTheHull) {
+  SuiteOptions o = Options();
+  o.reconstruction.threshold = 0.5;
+  o.reconstruction.adaptive_threshold = false;
+  const RenderedCase rc = RenderCase("cylinder", "glaze", o, Background());
+  const CaseResult c = RunCase(rc, planner::SilhouetteMethod::kBackground, o);
+  ASSERT_TRUE(c.error.empty()) << c.error;
+  std::printf("%s", FormatSuiteTable({c}, {}).c_str());
+  EXPECT_TRUE(c.self_check.colouring_run);
+  EXPECT_TRUE(c.self_check.fell_back);
+  EXPECT_FALSE(c.self_check.reason.empty());
+  EXPECT_EQ(c.result.components, 1);
+  EXPECT_EQ(c.result.genus, 0);
+  EXPECT_GE(c.result.reprojection_iou_min, c.hull.reprojection_iou_min - 0.005);
+}
+
+}  // namespace
+}  // namespace ngarig::eval
