@@ -29,6 +29,7 @@ struct SimDriveArgs {
   std::string can;
   int node = 1;
   std::string faults;
+  std::string profile = "default";
   int64_t counts_per_rev = sim::SimDriveOptions{}.counts_per_rev;
 };
 
@@ -63,6 +64,7 @@ int RunSimDrive(const SimDriveArgs& a) {
   sim::SimDriveOptions o;
   o.node_id = static_cast<uint8_t>(a.node);  // 1..127, checked by CLI11 and by Check()
   o.counts_per_rev = static_cast<int32_t>(a.counts_per_rev);
+  o.profile = sim::ParseSimDriveProfile(a.profile);  // exit 2 naming the known profiles
   if (!a.faults.empty()) o.faults = sim::SimDriveFaults::FromJsonFile(a.faults);
   o.log_state_changes = true;
   o.Check();  // before anything opens or starts
@@ -73,8 +75,9 @@ int RunSimDrive(const SimDriveArgs& a) {
 
   StopSignals signals;
   sim::SimDriveRunner runner(bus, o);
-  spdlog::info("sim drive: node {} on {}, {} counts/rev{}; SIGINT/SIGTERM stops it", o.node_id, bus.Name(),
-               o.counts_per_rev, o.faults.Any() ? ", faults " + a.faults : std::string());
+  spdlog::info("sim drive: node {} on {}, {} counts/rev, profile {}{}; SIGINT/SIGTERM stops it", o.node_id,
+               bus.Name(), o.counts_per_rev, sim::ToString(o.profile),
+               o.faults.Any() ? ", faults " + a.faults : std::string());
   while (signals.received() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   runner.Stop();
   const sim::SimDriveSnapshot s = runner.Snapshot();
@@ -202,6 +205,10 @@ void RegisterSimCommand(CLI::App& app, CommandAction& action) {
       "drive", "Run the simulated CiA 402 turntable drive on a CAN interface until SIGINT/SIGTERM (docs/sim-drive.md)");
   drive->add_option("--can", args->can, "CAN interface (e.g. vcan0)")->required();
   drive->add_option("--node", args->node, "CANopen node id")->check(CLI::Range(1, 127))->capture_default_str();
+  drive->add_option("--profile", args->profile,
+                    "kind of drive: default | no_optional_pp_objects | no_homing | heartbeat_off | fixed_pdo | "
+                    "no_supervision (docs/sim-drive.md)")
+      ->capture_default_str();
   drive->add_option("--faults", args->faults, "fault injection file (JSON, keys in docs/sim-drive.md)")
       ->check(CLI::ExistingFile);
   drive->add_option("--counts-per-rev", args->counts_per_rev, "position counts per turntable revolution")

@@ -64,6 +64,8 @@ void HeartbeatConsumer::set_options(const HeartbeatOptions& o) {
 
 void HeartbeatConsumer::Arm() {
   arm_pending_ = true;
+  last_alive_.reset();
+  longest_gap_ = std::chrono::nanoseconds{0};
   status_ = Status::kWaitingFirst;
   boot_ups_ = 0;
   heard_ = 0;
@@ -104,13 +106,56 @@ void HeartbeatConsumer::Step(std::chrono::nanoseconds now) {
         status_ = Status::kWaitingFirst;
         deadline_ = now + std::max(options_.first_timeout, options_.consumer_time);
       } else {
+        if (status_ == Status::kAlive && last_alive_) longest_gap_ = std::max(longest_gap_, now - *last_alive_);
         status_ = Status::kAlive;
         deadline_ = now + options_.consumer_time;
+        last_alive_ = now;
       }
     }
     bootup_since_step_ = false;
   }
   if ((status_ == Status::kWaitingFirst || status_ == Status::kAlive) && now >= deadline_) status_ = Status::kTimedOut;
+}
+
+// ---- Heartbeat producer ----
+
+HeartbeatProducer::HeartbeatProducer(uint8_t node, std::chrono::nanoseconds period, SendFn send)
+    : node_(node), period_(period), send_(std::move(send)) {
+  CheckNodeId(node, "heartbeat producer");
+  if (period < std::chrono::milliseconds(1) || period > std::chrono::milliseconds(65535))
+    throw InputError("heartbeat producer: period must be in 1..65535 ms");
+  if (!send_) throw InputError("heartbeat producer: no send function");
+}
+
+void HeartbeatProducer::Start() {
+  if (running_) return;
+  running_ = true;
+  start_pending_ = true;
+}
+
+void HeartbeatProducer::Stop() {
+  running_ = false;
+  start_pending_ = false;
+}
+
+void HeartbeatProducer::Step(std::chrono::nanoseconds now) {
+  if (!running_) return;
+  if (start_pending_) {
+    start_pending_ = false;
+    next_ = now;
+  }
+  if (now < next_) return;
+  const uint8_t d[1] = {static_cast<uint8_t>(state)};
+  try {
+    send_(CanFrame::Make(cob::Heartbeat(node_), d));
+    ++sent_;
+    last_sent_ = now;
+  } catch (const std::exception&) {
+    ++failed_;
+    return;  // tried again at the next Step
+  }
+  next_ += period_;
+  if (next_ <= now) next_ = now + period_;  // missed periods are dropped, not made up
 }
 
 // ---- EMCY ----

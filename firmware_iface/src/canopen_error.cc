@@ -104,12 +104,13 @@ SdoAbortError::SdoAbortError(uint8_t node, uint16_t index, uint8_t subindex, uin
       by_client_(by_client),
       text_(SdoAbortText(code)) {}
 
-SdoTimeoutError::SdoTimeoutError(uint8_t node, uint16_t index, uint8_t subindex, bool download, int64_t timeout_ms)
-    : CanTimeoutError(fmt::format("node {}, object 0x{:04X}:{:02X}: no SDO response to the {} within {} ms "
+SdoTimeoutError::SdoTimeoutError(uint8_t node, uint16_t index, uint8_t subindex, bool download, int64_t timeout_ms,
+                                 int attempts)
+    : CanTimeoutError(fmt::format("node {}, object 0x{:04X}:{:02X}: no SDO response to the {} within {} ms{} "
                                   "(the master sent abort 0x05040000){}",
                                   node, index, subindex, download ? "write" : "read", timeout_ms,
-                                  download ? "; the write was not repeated and may or may not have taken effect"
-                                           : ""),
+                                  attempts > 1 ? fmt::format(", {} attempts", attempts) : std::string(),
+                                  download ? "; whether the write took effect is unknown" : ""),
                       "check that the drive is powered, its node id and bitrate, the bus wiring and termination; "
                       "a slow drive may need a longer SDO timeout (--sdo-timeout-ms)"),
       index_(index),

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <array>
 #include <cstdlib>
 #include <stdexcept>
 #include <utility>
@@ -105,6 +106,10 @@ void Cia402Options::Check() const {
   in(poll_period, nanoseconds{0}, std::chrono::seconds(1), "poll_period");
   if (max_fault_resets < 0 || max_fault_resets > 10)
     throw InputError("CiA 402 options: max_fault_resets must be in 0..10");
+  in(halt_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "halt_timeout");
+  in(quick_stop_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "quick_stop_timeout");
+  in(halt_resend_period, std::chrono::milliseconds(1), std::chrono::seconds(10), "halt_resend_period");
+  in(halt_sdo_probe_after, std::chrono::milliseconds(1), std::chrono::seconds(60), "halt_sdo_probe_after");
 }
 
 // ---- master ----
@@ -115,6 +120,7 @@ Cia402Master::Cia402Master(uint8_t node, SdoClient& sdo, SendFn send, Cia402Opti
   CheckNodeId(node, "CiA 402 master");
   options_.Check();
   if (!send_) throw InputError("CiA 402 master: no send function");
+  UseDefaultLayout();
 }
 
 Cia402Master::~Cia402Master() = default;
@@ -122,6 +128,7 @@ Cia402Master::~Cia402Master() = default;
 void Cia402Master::Reset() {
   sdo_.CancelAll();
   steps_.clear();
+  halt_.reset();
   op_state_ = OpState::kIdle;
   op_name_.clear();
   op_error_ = nullptr;
@@ -130,6 +137,8 @@ void Cia402Master::Reset() {
   pdo_mode_ = false;
   transport_ready_ = false;
   fallback_reason_.clear();
+  UseDefaultLayout();
+  mapping_source_.clear();
   mode_ = 0;
   setpoint_acked_ = false;
   cw_writes_inflight_ = 0;
@@ -161,11 +170,12 @@ void Cia402Master::PublishStatus(uint16_t sw, int32_t pos, uint64_t stamp) {
 }
 
 bool Cia402Master::OnFrame(const CanFrame& f) {
-  if (f.error || f.rtr || f.extended || f.id != cob::Tpdo1(node_)) return false;
-  if (!pdo_mode_) return false;  // not our mapping (yet)
-  if (f.dlc < 2) return true;
-  const uint16_t sw = GetLe16(f.data.data());
-  const int32_t pos = f.dlc >= 6 ? static_cast<int32_t>(GetLe32(f.data.data() + 2)) : status_.position;
+  if (f.error || f.rtr || f.extended || !pdo_mode_ || f.id != tpdo_.can_id()) return false;
+  const int sw_off = tpdo_.Offset(kStatusword, 0), pos_off = tpdo_.Offset(kPositionActual, 0);
+  if (sw_off < 0 || f.dlc < sw_off + 2) return true;  // too short: not processed (CiA 301)
+  const uint16_t sw = GetLe16(f.data.data() + sw_off);
+  const int32_t pos =
+      pos_off >= 0 && f.dlc >= pos_off + 4 ? static_cast<int32_t>(GetLe32(f.data.data() + pos_off)) : status_.position;
   PublishStatus(sw, pos, ++stamp_);
   return true;
 }
@@ -173,10 +183,7 @@ bool Cia402Master::OnFrame(const CanFrame& f) {
 void Cia402Master::SendControlword(uint16_t cw) {
   last_cw_ = cw;
   if (pdo_mode_) {
-    uint8_t d[6];
-    PutLe16(d, cw);
-    PutLe32(d + 2, static_cast<uint32_t>(target_));
-    send_(CanFrame::Make(cob::Rpdo1(node_), d));
+    send_(RpdoFrame(cw));
   } else {
     ++cw_writes_inflight_;
     sdo_.Download(kControlword, 0, SdoBytesU16(cw), [this, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
@@ -187,6 +194,44 @@ void Cia402Master::SendControlword(uint16_t cw) {
   }
   marker_ = stamp_;
   spdlog::trace("node {}: controlword {}", node_, DescribeControlword(cw));
+}
+
+CanFrame Cia402Master::RpdoFrame(uint16_t cw) const {
+  std::array<uint8_t, 8> d{};
+  const int cw_off = rpdo_.Offset(kControlword, 0), t_off = rpdo_.Offset(kTargetPosition, 0);
+  if (cw_off >= 0) PutLe16(d.data() + cw_off, cw);
+  if (t_off >= 0) PutLe32(d.data() + t_off, static_cast<uint32_t>(target_));
+  return CanFrame::Make(rpdo_.can_id(), std::vector<uint8_t>(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(rpdo_.Bytes())));
+}
+
+std::string Cia402PdoLayoutProblem(const PdoLayout& rpdo, const PdoLayout& tpdo) {
+  if (!rpdo.valid()) return "RPDO1 is disabled (" + rpdo.Describe() + ")";
+  if (!tpdo.valid()) return "TPDO1 is disabled (" + tpdo.Describe() + ")";
+  if (rpdo.transmission_type < 254)
+    return fmt::format("RPDO1 is synchronous (type {}): ngarig sends no SYNC", static_cast<int>(rpdo.transmission_type));
+  if (tpdo.transmission_type < 254)
+    return fmt::format("TPDO1 is synchronous (type {}): ngarig sends no SYNC", static_cast<int>(tpdo.transmission_type));
+  if (rpdo.Bytes() > 8 || tpdo.Bytes() > 8) return "a PDO maps more than 64 bits";
+  bool cw = false, target = false;
+  for (const PdoEntry& e : rpdo.entries) {
+    if (e.index == kControlword && e.sub == 0 && e.bits == 16)
+      cw = true;
+    else if (e.index == kTargetPosition && e.sub == 0 && e.bits == 32)
+      target = true;
+    else
+      return fmt::format("RPDO1 maps 0x{:04X}:{:02X}, which ngarig does not write (only the controlword 0x6040 and "
+                         "the target 0x607A)",
+                         e.index, e.sub);
+  }
+  if (!cw || !target) return "RPDO1 does not map both the controlword 0x6040 and the target position 0x607A";
+  if (rpdo.Offset(kControlword, 0) < 0 || rpdo.Offset(kTargetPosition, 0) < 0) return "RPDO1 objects are not byte-aligned";
+  const int sw = tpdo.Offset(kStatusword, 0), pos = tpdo.Offset(kPositionActual, 0);
+  if (sw < 0 || pos < 0) return "TPDO1 does not map the statusword 0x6041 and the position actual 0x6064 (byte-aligned)";
+  for (const PdoEntry& e : tpdo.entries)
+    if ((e.index == kStatusword && e.bits != 16) || (e.index == kPositionActual && e.bits != 32))
+      return "TPDO1 maps the statusword or position with an unexpected length";
+  if (rpdo.can_id() == tpdo.can_id()) return "RPDO1 and TPDO1 have the same CAN id";
+  return {};
 }
 
 void Cia402Master::SendSetPoint(uint16_t cw, int32_t target) {
@@ -239,6 +284,10 @@ void Cia402Master::StartPoll(nanoseconds /*now*/) {
 
 void Cia402Master::Step(nanoseconds now) {
   now_ = now;
+  if (halt_) {  // nothing else runs, and no other error interrupts the halt
+    StepHalt(now);
+    return;
+  }
   if (polling_ && !poll_inflight_ && now >= next_poll_) {
     StartPoll(now);
     next_poll_ = now + options_.poll_period;
@@ -445,6 +494,13 @@ void Cia402Master::CheckMotionHealth(const char* what) const {
 
 // ---- operations ----
 
+void Cia402Master::UseDefaultLayout() {
+  rpdo_ = PdoLayout{DefaultRpdoCobId(1, node_), options_.rpdo_transmission_type,
+                    {{kControlword, 0, 16}, {kTargetPosition, 0, 32}}};
+  tpdo_ = PdoLayout{DefaultTpdoCobId(1, node_), options_.tpdo_transmission_type,
+                    {{kStatusword, 0, 16}, {kPositionActual, 0, 32}}};
+}
+
 void Cia402Master::ConfigurePdo() {
   BeginOp("configure PDOs");
   if (!options_.use_pdo) {
@@ -457,39 +513,97 @@ void Cia402Master::ConfigurePdo() {
     });
     return;
   }
-  auto writes = RpdoMappingWrites(node_, 1, {{kControlword, 0, 16}, {kTargetPosition, 0, 32}},
-                                  options_.rpdo_transmission_type);
-  auto t = TpdoMappingWrites(node_, 1, {{kStatusword, 0, 16}, {kPositionActual, 0, 32}},
-                             options_.tpdo_transmission_type, options_.tpdo_inhibit_100us,
-                             options_.tpdo_event_timer_ms);
-  writes.insert(writes.end(), t.begin(), t.end());
-  auto seq = std::make_shared<SdoWriteSequence>(sdo_, std::move(writes));
-  Push("map RPDO1 (controlword, target) and TPDO1 (statusword, position)", [this, seq](nanoseconds) {
-    if (!seq->started()) seq->Start();
-    if (!seq->done()) return false;
+  struct St {
+    bool read_existing = false;
+    bool remap_touched = false;  // writes of the remap went through before the refusal
+    std::string remap_refusal;
+    std::unique_ptr<PdoMappingReader> rx, tx;
+  };
+  auto st = std::make_shared<St>();
+  auto sdo_only = [this, st](const std::string& reason) {
+    pdo_mode_ = false;
+    polling_ = true;
     transport_ready_ = true;
-    if (!seq->failed()) {
-      pdo_mode_ = true;
-      polling_ = false;
-      fallback_reason_.clear();
-      spdlog::debug("node {}: RPDO1 = 0x6040 + 0x607A, TPDO1 = 0x6041 + 0x6064", node_);
-      return true;
-    }
-    try {
-      std::rethrow_exception(seq->error());
-    } catch (const SdoAbortError& e) {
-      pdo_mode_ = false;
-      polling_ = true;
-      const auto w = seq->failed_write();
-      fallback_reason_ = fmt::format("{} refused: {}", w ? w->what : std::string("PDO mapping"), e.what());
-      spdlog::warn("node {}: the drive refuses the PDO mapping ({}); falling back to SDO-only mode (controlword and "
-                   "target by SDO writes, statusword and position polled every {} ms)",
-                   node_, fallback_reason_, Ms(options_.poll_period));
-      // Best effort: leave both PDOs disabled so stale mappings do not confuse anyone.
+    fallback_reason_ = reason;
+    spdlog::warn("node {}: {}; falling back to SDO-only mode (controlword and target by SDO writes, statusword and "
+                 "position polled every {} ms)",
+                 node_, fallback_reason_, Ms(options_.poll_period));
+    if (st->remap_touched) {
+      // Best effort: leave both PDOs disabled so half-written mappings do not confuse anyone.
       sdo_.Download(0x1400, 1, SdoBytesU32(DefaultRpdoCobId(1, node_) | 0x80000000u), {});
       sdo_.Download(0x1800, 1, SdoBytesU32(DefaultTpdoCobId(1, node_) | 0x80000000u), {});
+    }
+  };
+  if (!options_.use_drive_mapping) {
+    auto writes = RpdoMappingWrites(node_, 1, {{kControlword, 0, 16}, {kTargetPosition, 0, 32}},
+                                    options_.rpdo_transmission_type);
+    auto t = TpdoMappingWrites(node_, 1, {{kStatusword, 0, 16}, {kPositionActual, 0, 32}},
+                               options_.tpdo_transmission_type, options_.tpdo_inhibit_100us,
+                               options_.tpdo_event_timer_ms);
+    writes.insert(writes.end(), t.begin(), t.end());
+    auto seq = std::make_shared<SdoWriteSequence>(sdo_, std::move(writes));
+    Push("map RPDO1 (controlword, target) and TPDO1 (statusword, position)", [this, seq, st](nanoseconds) {
+      if (!seq->started()) seq->Start();
+      if (!seq->done()) return false;
+      if (!seq->failed()) {
+        UseDefaultLayout();
+        pdo_mode_ = true;
+        polling_ = false;
+        transport_ready_ = true;
+        fallback_reason_.clear();
+        mapping_source_ = "remapped by ngarig";
+        spdlog::debug("node {}: RPDO1 = 0x6040 + 0x607A, TPDO1 = 0x6041 + 0x6064", node_);
+        return true;
+      }
+      try {
+        std::rethrow_exception(seq->error());
+      } catch (const SdoAbortError& e) {
+        const auto w = seq->failed_write();
+        st->remap_refusal = fmt::format("{} refused: {}", w ? w->what : std::string("PDO mapping"), e.what());
+        st->remap_touched = seq->completed_writes() > 0;
+        st->read_existing = true;
+        spdlog::warn("node {}: the drive refuses the PDO mapping ({}); reading the mapping it has", node_,
+                     st->remap_refusal);
+        return true;
+      }
+    });
+  } else {
+    st->read_existing = true;
+  }
+  Push("read the drive's RPDO1 / TPDO1", [this, st, sdo_only](nanoseconds) -> bool {
+    if (!st->read_existing) return true;
+    if (!st->rx) {
+      st->rx = std::make_unique<PdoMappingReader>(sdo_, true, 1);
+      st->tx = std::make_unique<PdoMappingReader>(sdo_, false, 1);
+      st->rx->Start();
+      st->tx->Start();
+    }
+    if (!st->rx->done() || !st->tx->done()) return false;
+    const std::string before = st->remap_refusal.empty() ? std::string() : st->remap_refusal + "; ";
+    for (PdoMappingReader* r : {st->rx.get(), st->tx.get()}) {
+      if (!r->failed()) continue;
+      try {
+        std::rethrow_exception(r->error());
+      } catch (const SdoAbortError& e) {
+        sdo_only(before + "the drive's PDO mapping cannot be read (" + e.what() + ")");
+        return true;
+      }  // a timeout propagates: an error, not a fallback
+    }
+    const std::string problem = Cia402PdoLayoutProblem(st->rx->layout(), st->tx->layout());
+    if (!problem.empty()) {
+      sdo_only(before + "the drive's own PDOs do not fit: " + problem);
       return true;
     }
+    rpdo_ = st->rx->layout();
+    tpdo_ = st->tx->layout();
+    pdo_mode_ = true;
+    polling_ = false;
+    transport_ready_ = true;
+    fallback_reason_.clear();
+    mapping_source_ = "the drive's own";
+    spdlog::info("node {}: using the drive's own PDO mapping: RPDO1 {}; TPDO1 {}", node_, rpdo_.Describe(),
+                 tpdo_.Describe());
+    return true;
   });
 }
 
@@ -546,13 +660,42 @@ void Cia402Master::ReadStatus() {
 
 void Cia402Master::ConfigureProfilePosition(const ProfileParams& p) {
   BeginOp("configure profile position mode");
+  warnings_.clear();
+  has_position_window_ = true;
   Push("0x6060 = 1", SdoWriteStep(kModesOfOperation, 0, SdoBytesI8(kModeProfilePosition)));
   Push("confirm 0x6061 = 1", ConfirmModeStep(kModeProfilePosition));
   Push("0x6081 profile velocity", SdoWriteStep(kProfileVelocity, 0, SdoBytesU32(p.velocity)));
   Push("0x6083 profile acceleration", SdoWriteStep(kProfileAcceleration, 0, SdoBytesU32(p.acceleration)));
-  Push("0x6084 profile deceleration", SdoWriteStep(kProfileDeceleration, 0, SdoBytesU32(p.deceleration)));
-  Push("0x6067 position window", SdoWriteStep(kPositionWindow, 0, SdoBytesU32(p.window)));
-  Push("0x6068 position window time", SdoWriteStep(kPositionWindowTime, 0, SdoBytesU16(p.window_time_ms)));
+  // Optional in CiA 402: a drive without them keeps its own deceleration / position window.
+  auto optional = [this](uint16_t index, const char* name, const char* instead) {
+    return [this, index, name, instead](std::exception_ptr e) -> bool {
+      try {
+        std::rethrow_exception(e);
+      } catch (const SdoAbortError& a) {
+        const uint32_t c = a.code();
+        if (c != sdo_abort::kNoObject && c != sdo_abort::kNoSubindex && c != sdo_abort::kUnsupportedAccess &&
+            c != sdo_abort::kReadOnly)
+          return false;
+        warnings_.push_back(fmt::format("no {} (0x{:04X}: {}): {}", name, index, a.text(), instead));
+        spdlog::warn("node {}: the drive has no writable {} (0x{:04X}: {}): {}", node_, name, index, a.text(), instead);
+        if (index == kPositionWindow) has_position_window_ = false;
+        return true;
+      } catch (...) {
+        return false;
+      }
+    };
+  };
+  Push("0x6084 profile deceleration",
+       SdoWriteStep(kProfileDeceleration, 0, SdoBytesU32(p.deceleration),
+                    optional(kProfileDeceleration, "profile deceleration", "the drive brakes with its own deceleration")));
+  Push("0x6067 position window",
+       SdoWriteStep(kPositionWindow, 0, SdoBytesU32(p.window),
+                    optional(kPositionWindow, "position window",
+                             "'target reached' is the drive's own window; ngarig does not check the position "
+                             "against its window_deg")));
+  Push("0x6068 position window time",
+       SdoWriteStep(kPositionWindowTime, 0, SdoBytesU16(p.window_time_ms),
+                    optional(kPositionWindowTime, "position window time", "the drive's own window time applies")));
 }
 
 void Cia402Master::Enable() {
@@ -858,8 +1001,80 @@ void Cia402Master::Home(int8_t method, int8_t fallback_method, nanoseconds timeo
        }));
 }
 
+// ---- the halt sequence ----
+
+namespace {
+bool PowerStageOffState(DriveState s) {
+  return s == DriveState::kSwitchOnDisabled || s == DriveState::kReadyToSwitchOn || s == DriveState::kSwitchedOn ||
+         s == DriveState::kFault || s == DriveState::kNotReadyToSwitchOn;
+}
+}  // namespace
+
+std::string HaltCommandReport::Describe() const {
+  const char* name = controlword == kCwQuickStop ? "quick stop" : "disable voltage";
+  std::string out = fmt::format("{} 0x{:04X}: ", name, controlword);
+  if (attempts == 0) return out + "not attempted";
+  out += fmt::format("{} attempt(s), {} on the bus", attempts, sent);
+  if (sdo_accepted > 0) out += fmt::format(", {} SDO write(s) confirmed", sdo_accepted);
+  if (confirmed && sent == 0)
+    out += fmt::format("; it never reached the drive, which reported standstill anyway (statusword {})",
+                       DescribeStatusword(statusword.value_or(0)));
+  else if (confirmed)
+    out += fmt::format("; confirmed by statusword {}", DescribeStatusword(statusword.value_or(0)));
+  else if (acknowledged)
+    out += fmt::format("; acknowledged (statusword {}) but not completed", DescribeStatusword(statusword.value_or(0)));
+  else if (statusword)
+    out += fmt::format("; not confirmed (statusword after it: {})", DescribeStatusword(*statusword));
+  else
+    out += "; not confirmed (no statusword after it)";
+  if (!confirmed && !last_error.empty()) out += " — last failure: " + last_error;
+  return out;
+}
+
+bool HaltReport::PowerOff() const {
+  for (const HaltCommandReport* c : {&quick_stop, &disable_voltage})
+    if (c->confirmed && c->statusword && PowerStageOffState(DecodeStatusword(*c->statusword))) return true;
+  return false;
+}
+
+bool HaltReport::MotorStopped() const {
+  if (PowerOff()) return true;
+  return quick_stop.confirmed && quick_stop.statusword &&
+         DecodeStatusword(*quick_stop.statusword) == DriveState::kQuickStopActive &&
+         (*quick_stop.statusword & kSwTargetReached);
+}
+
+std::string HaltReport::Summary() const {
+  if (!started) return "no stop was attempted";
+  std::string detail = quick_stop.Describe() + "; " + disable_voltage.Describe();
+  if (!pdo) detail += " (by SDO)";
+  if (!bus_error.empty() && !MotorStopped()) detail += "; bus: " + bus_error;
+  if (MotorStopped()) {
+    if (PowerOff()) return "motor stopped: the drive confirmed it (" + detail + ")";
+    return "motor stopped: the drive confirmed standstill in quick stop, but not the power stage off (" + detail +
+           ")";
+  }
+  return "could not confirm the stop — cut the power (" + detail + ")";
+}
+
+struct Cia402Master::HaltRun {
+  nanoseconds start{0}, qs_deadline{0}, deadline{0};
+  bool started = false;
+  int phase = 0;  // 0 quick stop, 1 disable voltage, 2 done
+  uint16_t cw = 0;
+  nanoseconds cmd_start{0};
+  uint64_t mark = 0;          // status stamp when the command first went out
+  bool mark_set = false;
+  nanoseconds next_rpdo{0};
+  // SDO: one request of the halt in flight at a time.
+  bool sdo_inflight = false;
+  bool sdo_write_next = true;  // alternate: write the controlword, read the statusword
+  nanoseconds next_sdo{0};
+  uint64_t sdo_generation = 0;  // requests of an earlier command are ignored
+};
+
 void Cia402Master::Halt() {
-  const bool was_running = op_state_ == OpState::kRunning;
+  const bool was_running = op_state_ == OpState::kRunning && !halt_;
   const std::string was = op_name_;
   BeginOp("halt", true);
   if (was_running) spdlog::debug("node {}: halt pre-empts '{}'", node_, was);
@@ -867,73 +1082,175 @@ void Cia402Master::Halt() {
   sdo_.CancelAll();
   cw_writes_inflight_ = 0;
   poll_inflight_ = false;
-  next_poll_ = nanoseconds{0};
-  auto unconfirmed = std::make_shared<std::string>();
-  if (!transport_ready_) {
-    // PDOs not configured: best-effort SDO writes, errors ignored.
-    Push("quick stop by SDO", SdoWriteStep(kControlword, 0, SdoBytesU16(kCwQuickStop), [](std::exception_ptr) {
-           return true;
-         }));
-    Push("disable voltage by SDO", SdoWriteStep(kControlword, 0, SdoBytesU16(kCwDisableVoltage),
-                                                [](std::exception_ptr) { return true; }));
-    last_cw_ = kCwDisableVoltage;
+  halt_ = std::make_shared<HaltRun>();
+  halt_report_ = HaltReport{};
+  halt_report_.started = true;
+  halt_report_.pdo = pdo_mode_ && transport_ready_;
+  halt_report_.quick_stop.controlword = kCwQuickStop;
+  halt_report_.disable_voltage.controlword = kCwDisableVoltage;
+}
+
+void Cia402Master::HaltBeginCommand(nanoseconds now, uint16_t cw) {
+  HaltRun& h = *halt_;
+  h.cw = cw;
+  h.cmd_start = now;
+  h.mark_set = false;
+  h.next_rpdo = now;
+  h.next_sdo = now;
+  h.sdo_write_next = true;
+  h.sdo_inflight = false;
+  ++h.sdo_generation;
+  sdo_.CancelAll();  // a request of the previous command must not delay this one
+  last_cw_ = cw;
+}
+
+void Cia402Master::HaltFinish(nanoseconds now) {
+  HaltRun& h = *halt_;
+  h.phase = 2;
+  halt_report_.finished = true;
+  halt_report_.duration = now - h.start;
+  halt_.reset();
+  sdo_.CancelAll();
+  next_poll_ = now;
+  if (halt_report_.MotorStopped()) {
+    op_state_ = OpState::kDone;
+    spdlog::info("node {}: {}", node_, halt_report_.Summary());
+  } else {
+    op_state_ = OpState::kFailed;
+    op_error_ = std::make_exception_ptr(DriveStateError(
+        fmt::format("node {}: halt: {}", node_, halt_report_.Summary()),
+        "the drive did not confirm the stop: cut its power / press the emergency stop if the table still moves",
+        status_.statusword));
+    spdlog::error("node {}: {}", node_, halt_report_.Summary());
+  }
+  steps_.clear();
+}
+
+void Cia402Master::StepHalt(nanoseconds now) {
+  HaltRun& h = *halt_;
+  if (!h.started) {
+    h.started = true;
+    h.start = now;
+    h.deadline = now + options_.halt_timeout;
+    h.qs_deadline = now + std::min(options_.quick_stop_timeout, options_.halt_timeout);
+    HaltBeginCommand(now, kCwQuickStop);
+  }
+  HaltCommandReport& rep = h.phase == 0 ? halt_report_.quick_stop : halt_report_.disable_voltage;
+
+  // 1. What the drive reported since the command went out.
+  const bool fresh = h.mark_set && status_.valid && status_.stamp > h.mark;
+  if (fresh) {
+    const uint16_t sw = status_.statusword;
+    const DriveState s = DecodeStatusword(sw);
+    rep.statusword = sw;
+    halt_report_.last_statusword = sw;
+    if (h.phase == 0) {
+      rep.acknowledged = rep.acknowledged || s == DriveState::kQuickStopActive || PowerStageOffState(s);
+      rep.confirmed = PowerStageOffState(s) || (s == DriveState::kQuickStopActive && (sw & kSwTargetReached));
+    } else {
+      rep.acknowledged = rep.acknowledged || PowerStageOffState(s);
+      rep.confirmed = PowerStageOffState(s);
+    }
+  }
+  // 2. The next command, or the end.
+  if (h.phase == 0 && (rep.confirmed || now >= h.qs_deadline)) {
+    if (!rep.confirmed)
+      spdlog::warn("node {}: quick stop not confirmed within {} ms; disable voltage follows", node_,
+                   Ms(now - h.start));
+    h.phase = 1;
+    HaltBeginCommand(now, kCwDisableVoltage);
+    StepHalt(now);
     return;
   }
-  Push("quick stop", [this](nanoseconds) {
-    SendControlword(kCwQuickStop);
-    return true;
-  });
-  struct St {
-    bool started = false;
-    nanoseconds deadline{0};
-  };
-  auto qs = std::make_shared<St>();
-  Push("wait for the quick stop to end", [this, qs, unconfirmed](nanoseconds now) -> bool {
-    if (!qs->started) {
-      qs->started = true;
-      qs->deadline = now + options_.state_timeout;
+  if (h.phase == 1 && (rep.confirmed || now >= h.deadline)) {
+    HaltFinish(now);
+    return;
+  }
+
+  // 3. Attempts. PDO: the RPDO until the drive shows the command took effect.
+  const bool pdo = pdo_mode_ && transport_ready_;
+  if (pdo && !rep.acknowledged && now >= h.next_rpdo) {
+    h.next_rpdo = now + options_.halt_resend_period;
+    ++rep.attempts;
+    try {
+      if (!h.mark_set) {
+        h.mark = stamp_;
+        h.mark_set = true;
+      }
+      send_(RpdoFrame(h.cw));
+      ++rep.sent;
+    } catch (const std::exception& e) {
+      rep.last_error = e.what();
+      halt_report_.bus_error = e.what();
     }
-    if (cw_writes_inflight_ == 0 && status_.valid) {
-      const DriveState s = status_.state();
-      const bool stopped = (s == DriveState::kQuickStopActive && (status_.statusword & kSwTargetReached)) ||
-                           s == DriveState::kSwitchOnDisabled || s == DriveState::kFault ||
-                           s == DriveState::kNotReadyToSwitchOn || s == DriveState::kReadyToSwitchOn;
-      if (stopped) return true;
+  }
+  // SDO: always in SDO-only mode; in PDO mode when no statusword came for halt_sdo_probe_after.
+  const bool want_sdo = !pdo || (now - h.cmd_start >= options_.halt_sdo_probe_after && !fresh);
+  if (want_sdo && !h.sdo_inflight && now >= h.next_sdo) {
+    h.sdo_inflight = true;
+    const uint64_t gen = h.sdo_generation;
+    std::weak_ptr<HaltRun> weak = halt_;
+    std::weak_ptr<int> alive = alive_;
+    const bool write = h.sdo_write_next && !rep.acknowledged && rep.sdo_accepted == 0;
+    if (write) {
+      ++rep.attempts;
+      if (!h.mark_set) {
+        h.mark = stamp_;
+        h.mark_set = true;
+      }
+      sdo_.Download(kControlword, 0, SdoBytesU16(h.cw), [this, weak, alive, gen](const SdoResult& r) {
+        if (alive.expired()) return;
+        auto hp = weak.lock();
+        if (!hp || hp->sdo_generation != gen) return;
+        hp->sdo_inflight = false;
+        hp->next_sdo = now_;
+        HaltCommandReport& c = hp->phase == 0 ? halt_report_.quick_stop : halt_report_.disable_voltage;
+        if (r.ok()) {
+          ++c.sent;
+          ++c.sdo_accepted;
+        } else {
+          try {
+            std::rethrow_exception(r.error);
+          } catch (const CanOperationError& e) {
+            c.last_error = e.what();
+            halt_report_.bus_error = e.what();
+            hp->next_sdo = now_ + options_.halt_resend_period;  // the bus is down: do not spin
+            return;  // the write never left: write again once the bus takes frames
+          } catch (const std::exception& e) {
+            ++c.sent;  // a timeout or an abort: the request did go out
+            c.last_error = e.what();
+          }
+        }
+        hp->sdo_write_next = false;  // read the statusword next (the write may have taken effect)
+      });
+    } else {
+      const uint64_t stamp = ++stamp_;
+      ++halt_report_.sdo_reads;
+      sdo_.Upload(kStatusword, 0, [this, weak, alive, gen, stamp](const SdoResult& r) {
+        if (alive.expired()) return;
+        auto hp = weak.lock();
+        if (!hp || hp->sdo_generation != gen) return;
+        hp->sdo_inflight = false;
+        hp->next_sdo = now_ + options_.poll_period;
+        hp->sdo_write_next = true;
+        auto v = r.ok() ? SdoValueU32(r.data, 2) : std::nullopt;
+        if (!v) {
+          ++halt_report_.sdo_read_failures;
+          if (!r.ok()) {
+            try {
+              std::rethrow_exception(r.error);
+            } catch (const CanOperationError& e) {
+              halt_report_.bus_error = e.what();
+              hp->next_sdo = now_ + options_.halt_resend_period;
+            } catch (...) {
+            }
+          }
+          return;
+        }
+        PublishStatus(static_cast<uint16_t>(*v), status_.position, stamp);
+      });
     }
-    if (now >= qs->deadline) {
-      *unconfirmed = fmt::format("quick stop not confirmed within {} ms (statusword {})", Ms(options_.state_timeout),
-                                 status_.valid ? DescribeStatusword(status_.statusword) : std::string("unknown"));
-      return true;
-    }
-    return false;
-  });
-  Push("disable voltage", [this](nanoseconds) {
-    SendControlword(kCwDisableVoltage);
-    return true;
-  });
-  auto dv = std::make_shared<St>();
-  Push("wait for Switch on disabled", [this, dv, unconfirmed](nanoseconds now) -> bool {
-    if (!dv->started) {
-      dv->started = true;
-      dv->deadline = now + options_.state_timeout;
-    }
-    if (cw_writes_inflight_ == 0 && status_.valid) {
-      const DriveState s = status_.state();
-      if (s == DriveState::kSwitchOnDisabled || s == DriveState::kFault || s == DriveState::kNotReadyToSwitchOn)
-        return true;
-    }
-    if (now >= dv->deadline) {
-      if (!unconfirmed->empty()) *unconfirmed += "; ";
-      *unconfirmed += fmt::format("disable voltage not confirmed within {} ms (statusword {})",
-                                  Ms(options_.state_timeout),
-                                  status_.valid ? DescribeStatusword(status_.statusword) : std::string("unknown"));
-      throw DriveStateError(fmt::format("node {}: halt: {}", node_, *unconfirmed),
-                            "the drive did not confirm the stop: cut its power / press the emergency stop if the "
-                            "table still moves",
-                            status_.statusword);
-    }
-    return false;
-  });
+  }
 }
 
 }  // namespace ngarig::fw

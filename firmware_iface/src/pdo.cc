@@ -118,4 +118,91 @@ void SdoWriteSequence::Issue() {
   });
 }
 
+int PdoLayout::Offset(uint16_t index, uint8_t sub) const {
+  int bits = 0;
+  for (const PdoEntry& e : entries) {
+    if (e.index == index && e.sub == sub) return bits % 8 == 0 ? bits / 8 : -1;
+    bits += e.bits;
+  }
+  return -1;
+}
+
+size_t PdoLayout::Bytes() const {
+  size_t bits = 0;
+  for (const PdoEntry& e : entries) bits += e.bits;
+  return (bits + 7) / 8;
+}
+
+std::string PdoLayout::Describe() const {
+  std::string out = fmt::format("COB-ID 0x{:08X}{}, type {}:", cob_id, valid() ? "" : " (disabled)",
+                                static_cast<int>(transmission_type));
+  if (entries.empty()) out += " nothing mapped";
+  for (size_t i = 0; i < entries.size(); ++i)
+    out += fmt::format("{} 0x{:04X}:{:02X} ({} bit)", i ? "," : "", entries[i].index, entries[i].sub,
+                       static_cast<int>(entries[i].bits));
+  return out;
+}
+
+PdoMappingReader::PdoMappingReader(SdoClient& sdo, bool receive, int k)
+    : sdo_(sdo),
+      comm_(static_cast<uint16_t>((receive ? 0x1400 : 0x1800) + k - 1)),
+      map_(static_cast<uint16_t>((receive ? 0x1600 : 0x1A00) + k - 1)) {
+  CheckK(k);
+}
+
+void PdoMappingReader::Read(uint16_t index, uint8_t sub, std::function<void(const SdoResult&)> then) {
+  sdo_.Upload(index, sub, [this, alive = std::weak_ptr<int>(alive_), then = std::move(then)](const SdoResult& r) {
+    if (alive.expired()) return;
+    then(r);
+  });
+}
+
+void PdoMappingReader::Start() {
+  if (started_) return;
+  started_ = true;
+  Read(comm_, 1, [this](const SdoResult& r) {
+    auto v = r.ok() ? SdoValueU32(r.data, 4) : std::nullopt;
+    if (!v) {
+      error_ = r.ok() ? std::make_exception_ptr(SdoAbortError(sdo_.node(), comm_, 1, sdo_abort::kTypeLength, true))
+                      : r.error;
+      done_ = true;
+      return;
+    }
+    layout_.cob_id = *v;
+    Read(comm_, 2, [this](const SdoResult& r2) {
+      auto t = r2.ok() ? SdoValueU32(r2.data, 1) : std::nullopt;
+      layout_.transmission_type = t ? static_cast<uint8_t>(*t) : 255;
+      Read(map_, 0, [this](const SdoResult& r3) {
+        auto n = r3.ok() ? SdoValueU32(r3.data, 1) : std::nullopt;
+        if (!n || *n > 64) {
+          error_ = r3.ok() ? std::make_exception_ptr(SdoAbortError(sdo_.node(), map_, 0, sdo_abort::kTypeLength, true))
+                           : r3.error;
+          done_ = true;
+          return;
+        }
+        MapEntry(1, static_cast<uint8_t>(*n));
+      });
+    });
+  });
+}
+
+void PdoMappingReader::MapEntry(uint8_t i, uint8_t n) {
+  if (i > n) {
+    done_ = true;
+    return;
+  }
+  Read(map_, i, [this, i, n](const SdoResult& r) {
+    auto v = r.ok() ? SdoValueU32(r.data, 4) : std::nullopt;
+    if (!v) {
+      error_ = r.ok() ? std::make_exception_ptr(SdoAbortError(sdo_.node(), map_, i, sdo_abort::kTypeLength, true))
+                      : r.error;
+      done_ = true;
+      return;
+    }
+    layout_.entries.push_back(
+        PdoEntry{static_cast<uint16_t>(*v >> 16), static_cast<uint8_t>(*v >> 8), static_cast<uint8_t>(*v)});
+    MapEntry(static_cast<uint8_t>(i + 1), n);
+  });
+}
+
 }  // namespace ngarig::fw

@@ -32,6 +32,7 @@ void SdoOptions::Check() const {
   if (max_upload_bytes < 4 || max_upload_bytes > (1u << 24))
     throw InputError("SDO options: max_upload_bytes must be in 4..16777216");
   if (max_queue < 1) throw InputError("SDO options: max_queue must be at least 1");
+  if (retries < 0 || retries > 10) throw InputError(fmt::format("SDO options: retries must be in 0..10, got {}", retries));
 }
 
 SdoClient::SdoClient(uint8_t node, SendFn send, SdoOptions options)
@@ -79,13 +80,26 @@ void SdoClient::CancelAll(uint32_t code) {
   }
 }
 
-void SdoClient::SendRequestFrame(const uint8_t (&b)[8]) { send_(CanFrame::Make(cob::SdoRx(node_), b)); }
+bool SdoClient::SendRequestFrame(const uint8_t (&b)[8]) {
+  try {
+    send_(CanFrame::Make(cob::SdoRx(node_), b));
+    return true;
+  } catch (const std::exception& e) {
+    spdlog::debug("SDO node {}: request frame not sent: {}", node_, e.what());
+    if (active_) Finish(std::current_exception());
+    return false;
+  }
+}
 
 void SdoClient::SendAbort(uint16_t index, uint8_t sub, uint32_t code) {
   uint8_t b[8] = {static_cast<uint8_t>(kCsAbort << 5), 0, 0, sub, 0, 0, 0, 0};
   PutLe16(b + 1, index);
   PutLe32(b + 4, code);
-  SendRequestFrame(b);
+  try {
+    send_(CanFrame::Make(cob::SdoRx(node_), b));
+  } catch (const std::exception& e) {
+    spdlog::debug("SDO node {}: abort 0x{:08X} not sent: {}", node_, code, e.what());
+  }
 }
 
 void SdoClient::Rearm() { deadline_ = last_now_ + options_.timeout; }
@@ -93,6 +107,10 @@ void SdoClient::Rearm() { deadline_ = last_now_ + options_.timeout; }
 void SdoClient::Start(std::chrono::nanoseconds now) {
   active_ = std::move(queue_.front());
   queue_.pop_front();
+  Initiate(now);
+}
+
+void SdoClient::Initiate(std::chrono::nanoseconds now) {
   phase_ = Phase::kInitiate;
   toggle_ = false;
   offset_ = 0;
@@ -117,6 +135,7 @@ void SdoClient::Start(std::chrono::nanoseconds now) {
 }
 
 void SdoClient::SendDownloadSegment() {
+  if (!active_) return;
   Request& r = *active_;
   const size_t len = std::min<size_t>(7, r.data.size() - offset_);
   const bool last = offset_ + len == r.data.size();
@@ -124,7 +143,7 @@ void SdoClient::SendDownloadSegment() {
   b[0] = static_cast<uint8_t>((kCcsDownloadSegment << 5) | (toggle_ ? 0x10 : 0) | ((7 - len) << 1) | (last ? 1 : 0));
   std::copy_n(r.data.begin() + static_cast<std::ptrdiff_t>(offset_), len, b + 1);
   offset_ += len;
-  SendRequestFrame(b);
+  SendRequestFrame(b);  // on failure the request has finished with the bus's error
 }
 
 void SdoClient::SendUploadSegmentRequest() {
@@ -279,11 +298,20 @@ void SdoClient::Step(std::chrono::nanoseconds now) {
   last_now_ = now;
   have_now_ = true;
   if (active_ && now >= deadline_) {
-    const Request& r = *active_;
+    Request& r = *active_;
     SendAbort(r.index, r.sub, sdo_abort::kTimeout);
-    spdlog::debug("SDO node {} 0x{:04X}:{:02X}: timeout after {} ms, abort sent", node_, r.index, r.sub,
-                  Ms(options_.timeout));
-    Finish(std::make_exception_ptr(SdoTimeoutError(node_, r.index, r.sub, r.download, Ms(options_.timeout))));
+    if (r.attempt < options_.retries) {
+      ++r.attempt;
+      ++retried_;
+      spdlog::debug("SDO node {} 0x{:04X}:{:02X}: no response within {} ms, abort sent; attempt {} of {}", node_,
+                    r.index, r.sub, Ms(options_.timeout), r.attempt + 1, options_.retries + 1);
+      Initiate(now);
+    } else {
+      spdlog::debug("SDO node {} 0x{:04X}:{:02X}: timeout after {} ms ({} attempt(s)), abort sent", node_, r.index,
+                    r.sub, Ms(options_.timeout), r.attempt + 1);
+      Finish(std::make_exception_ptr(
+          SdoTimeoutError(node_, r.index, r.sub, r.download, Ms(options_.timeout), r.attempt + 1)));
+    }
   }
   if (!active_ && !queue_.empty()) Start(now);
 }

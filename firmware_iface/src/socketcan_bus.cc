@@ -381,4 +381,19 @@ void SocketCanBus::TryRecover() {
   spdlog::info("socketcan: {} restarted after bus-off", iface);
 }
 
+bool SocketCanBus::TryRestart(std::string* why) {
+  if (!bus_off_.load()) return true;
+  if (fd_ < 0) {
+    if (why) *why = "socketcan: " + options_.interface + " is closed";
+    return false;
+  }
+  try {
+    TryRecover();
+    return !bus_off_.load();
+  } catch (const std::exception& e) {
+    if (why) *why = e.what();
+    return false;
+  }
+}
+
 }  // namespace ngarig::fw

@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <cerrno>
+#include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <limits>
@@ -27,6 +28,33 @@ std::atomic<int> g_signal{0};
 static_assert(std::atomic<int>::is_always_lock_free);
 
 constexpr size_t kMaxFramesPerPump = 512;
+
+// The abort of a failed transfer (nullptr when it was something else: a timeout, a bus error).
+const SdoAbortError* AbortOf(const SdoResult& r, std::exception_ptr& keep) {
+  keep = r.error;
+  try {
+    std::rethrow_exception(r.error);
+  } catch (const SdoAbortError& e) {
+    return &e;
+  } catch (...) {
+  }
+  return nullptr;
+}
+bool IsAbort(const SdoResult& r) {
+  std::exception_ptr keep;
+  return !r.ok() && AbortOf(r, keep) != nullptr;
+}
+// A failure that is not an abort (timeout, bus error) propagates.
+void ThrowUnlessAbort(const SdoResult& r) {
+  if (r.ok()) return;
+  std::exception_ptr keep;
+  if (!AbortOf(r, keep)) std::rethrow_exception(r.error);
+}
+std::string AbortText(const SdoResult& r) {
+  std::exception_ptr keep;
+  const SdoAbortError* a = AbortOf(r, keep);
+  return a ? fmt::format("0x{:08X} {}", a->code(), a->text()) : std::string("error");
+}
 
 }  // namespace
 
@@ -60,8 +88,23 @@ void TurntableOptions::Check() const {
   ms_in(homing_timeout, milliseconds(1), std::chrono::minutes(10), "homing_timeout");
   ms_in(sdo_timeout, milliseconds(1), std::chrono::seconds(60), "sdo_timeout");
   ms_in(heartbeat_period, milliseconds(1), milliseconds(65535), "heartbeat_period");
-  if (!(heartbeat_consumer_factor >= 1.1 && heartbeat_consumer_factor <= 10))
-    fail("heartbeat_consumer_factor", "in [1.1, 10]", fmt::format("{}", heartbeat_consumer_factor));
+  if (!(heartbeat_consumer_factor >= 1.1 && heartbeat_consumer_factor <= 20))
+    fail("heartbeat_consumer_factor", "in [1.1, 20]", fmt::format("{}", heartbeat_consumer_factor));
+  ms_in(heartbeat_consumer_margin, milliseconds(0), milliseconds(10000), "heartbeat_consumer_margin");
+  if (heartbeat_period * heartbeat_consumer_factor + heartbeat_consumer_margin > std::chrono::seconds(65))
+    fail("heartbeat_period x heartbeat_consumer_factor + heartbeat_consumer_margin", "at most 65 s", "more");
+  if (sdo_retries < 0 || sdo_retries > 10) fail("sdo_retries", "in 0..10", std::to_string(sdo_retries));
+  if (master_node_id < 1 || master_node_id > 127) fail("master_node_id", "in 1..127", std::to_string(master_node_id));
+  if (master_node_id == node_id) fail("master_node_id", "different from node_id", std::to_string(master_node_id));
+  ms_in(master_heartbeat_period, milliseconds(0), milliseconds(65535), "master_heartbeat_period");
+  if (!(drive_consumer_factor >= 1.1 && drive_consumer_factor <= 10))
+    fail("drive_consumer_factor", "in [1.1, 10]", fmt::format("{}", drive_consumer_factor));
+  if (master_heartbeat_period * drive_consumer_factor > milliseconds(65535))
+    fail("master_heartbeat_period x drive_consumer_factor", "at most 65535 ms (0x1016 holds 16-bit ms)",
+         fmt::format("{} ms", static_cast<double>(master_heartbeat_period.count()) * drive_consumer_factor));
+  if (abort_connection_option < 0 || abort_connection_option > 3)
+    fail("abort_connection_option", "0 (no action), 1 (fault), 2 (disable voltage) or 3 (quick stop)",
+         std::to_string(abort_connection_option));
   ms_in(boot_timeout, milliseconds(1), std::chrono::minutes(10), "boot_timeout");
   ms_in(state_timeout, milliseconds(1), std::chrono::seconds(60), "state_timeout");
   ms_in(stop_timeout, milliseconds(1), std::chrono::seconds(60), "stop_timeout");
@@ -101,7 +144,10 @@ std::string ToString(TurntableState s) {
 
 std::string TurntableStatus::Describe() const {
   std::string out;
-  out += fmt::format("turntable: {}\n", ToString(state));
+  if (passive)
+    out += "drive status (passive: SDO reads only; nothing was written, no NMT command sent)\n";
+  else
+    out += fmt::format("turntable: {}\n", ToString(state));
   out += fmt::format("node: {}  NMT: {}  heartbeat: {}\n", node, nmt ? ToString(*nmt) : std::string("unknown"),
                      heartbeat_alive ? "alive" : "not alive");
   if (drive_status_valid)
@@ -117,7 +163,12 @@ std::string TurntableStatus::Describe() const {
   out += fmt::format("homed: {}{}\n", homed ? "yes" : "no", homed ? fmt::format(" (method {})", homing_method) : "");
   if (device_type) out += fmt::format("device type (0x1000): 0x{:08X}\n", *device_type);
   if (last_emcy) out += fmt::format("last EMCY ({} in all): {}\n", emcy_count, last_emcy->Describe());
+  if (!pdo_mapping.empty()) out += fmt::format("PDO mapping: {}\n", pdo_mapping);
+  if (!supervision.empty()) out += fmt::format("supervision of ngarig: {}\n", supervision);
+  for (const auto& w : warnings) out += fmt::format("warning: {}\n", w);
+  for (const auto& [k, v] : objects) out += fmt::format("  {}: {}\n", k, v);
   if (!last_error.empty()) out += fmt::format("last error: {}\n", last_error);
+  if (!last_stop.empty()) out += fmt::format("last stop: {}\n", last_stop);
   return out;
 }
 
@@ -131,22 +182,30 @@ const TurntableOptions& Checked(const TurntableOptions& o) {
 Cia402Options MasterOptions(const TurntableOptions& o) {
   Cia402Options m;
   m.state_timeout = o.state_timeout;
-  m.setpoint_ack_timeout = std::max<nanoseconds>(milliseconds(500), 2 * o.sdo_timeout);
+  m.setpoint_ack_timeout = std::max<nanoseconds>(milliseconds(500), (2 + o.sdo_retries) * o.sdo_timeout);
   m.poll_period = o.sdo_poll_period;
   m.use_pdo = o.use_pdo;
   m.max_fault_resets = o.max_fault_resets;
+  m.use_drive_mapping = o.use_drive_pdo_mapping;
+  m.halt_timeout = o.stop_timeout;
+  m.quick_stop_timeout = std::min(o.state_timeout, o.stop_timeout);
   return m;
 }
 HeartbeatOptions HbOptions(const TurntableOptions& o) {
   HeartbeatOptions h;
   h.first_timeout = o.boot_timeout;
-  h.consumer_time = std::chrono::duration_cast<nanoseconds>(o.heartbeat_period * o.heartbeat_consumer_factor);
+  h.consumer_time = std::chrono::duration_cast<nanoseconds>(o.heartbeat_period * o.heartbeat_consumer_factor) +
+                    nanoseconds(o.heartbeat_consumer_margin);
   return h;
 }
 SdoOptions MakeSdoOptions(const TurntableOptions& o) {
   SdoOptions s;
   s.timeout = o.sdo_timeout;
+  s.retries = o.sdo_retries;
   return s;
+}
+nanoseconds ProducerPeriod(const TurntableOptions& o) {
+  return o.master_heartbeat_period.count() > 0 ? nanoseconds(o.master_heartbeat_period) : nanoseconds(milliseconds(100));
 }
 }  // namespace
 
@@ -161,15 +220,61 @@ Turntable::Turntable(CanBus& bus, const Clock& clock, TurntableOptions opts, std
       hb_(node_, HbOptions(opts_)),
       emcy_(node_),
       sdo_(node_, [this](const CanFrame& f) { Send(f); }, MakeSdoOptions(opts_)),
-      master_(node_, sdo_, [this](const CanFrame& f) { Send(f); }, MasterOptions(opts_), &emcy_) {
+      master_(node_, sdo_, [this](const CanFrame& f) { Send(f); }, MasterOptions(opts_), &emcy_),
+      producer_(static_cast<uint8_t>(opts_.master_node_id), ProducerPeriod(opts_), [this](const CanFrame& f) { Send(f); }) {
   bus_.SetErrorMask(bus_.error_mask() | CanErrorMask::kDefault);
 }
 
 Turntable::~Turntable() {
-  if (may_be_enabled_) Stop();
+  Disconnect();
+  {
+    std::lock_guard lk(producer_mu_);
+    hb_thread_stop_ = true;
+  }
+  hb_cv_.notify_all();
+  if (hb_thread_.joinable()) hb_thread_.join();
 }
 
-void Turntable::Send(const CanFrame& f) { bus_.Send(f); }
+void Turntable::Send(const CanFrame& f) {
+  std::lock_guard lk(send_mu_);
+  bus_.Send(f);
+}
+
+// ---- ngarig's heartbeat ----
+
+void Turntable::StartMasterHeartbeat() {
+  if (opts_.master_heartbeat_period.count() == 0) return;
+  {
+    std::lock_guard lk(producer_mu_);
+    producer_.Start();
+    hb_kick_ = true;
+    silenced_ = false;
+    if (!idle_ && !hb_thread_.joinable()) {
+      hb_thread_stop_ = false;
+      hb_thread_ = std::thread([this] { HeartbeatThread(); });
+    }
+  }
+  hb_cv_.notify_all();
+}
+
+void Turntable::StopMasterHeartbeat() {
+  std::lock_guard lk(producer_mu_);
+  producer_.Stop();
+}
+
+// Real time, at the edge: the heartbeat must go on between the turntable's calls (while the scan
+// captures, for instance), so in real time a thread produces it. It only steps the producer.
+void Turntable::HeartbeatThread() {
+  std::unique_lock lk(producer_mu_);
+  while (!hb_thread_stop_) {
+    producer_.Step(clock_.Now());
+    nanoseconds wait = std::chrono::seconds(1);
+    if (producer_.running())  // at least 100 us: a send that failed (bus-off) is retried, not spun on
+      wait = std::clamp<nanoseconds>(producer_.next_due() - clock_.Now(), std::chrono::microseconds(100), wait);
+    hb_cv_.wait_for(lk, wait, [this] { return hb_thread_stop_ || hb_kick_; });
+    hb_kick_ = false;
+  }
+}
 
 int32_t Turntable::TargetCounts(double deg) const {
   if (!std::isfinite(deg)) throw InputError(fmt::format("turntable: target angle {} deg is not finite", deg));
@@ -180,8 +285,10 @@ int32_t Turntable::TargetCounts(double deg) const {
 }
 
 double Turntable::CountsToDeg(int64_t counts) const { return static_cast<double>(counts) * 360.0 / static_cast<double>(cpr_); }
-double Turntable::PositionDeg() const { return CountsToDeg(master_.status().position); }
-int32_t Turntable::PositionCounts() const { return master_.status().position; }
+double Turntable::PositionDeg() const { return CountsToDeg(PositionCounts()); }
+int32_t Turntable::PositionCounts() const {
+  return static_cast<int32_t>(static_cast<int64_t>(master_.status().position) - zero_counts_);
+}
 
 TurntableStatus Turntable::Status() const {
   TurntableStatus s;
@@ -192,7 +299,7 @@ TurntableStatus Turntable::Status() const {
   s.drive_status_valid = master_.status().valid;
   s.statusword = master_.status().statusword;
   s.drive_state = master_.status().state();
-  s.position_counts = master_.status().position;
+  s.position_counts = PositionCounts();
   s.position_deg = PositionDeg();
   s.target_counts = target_;
   s.pdo_mode = master_.pdo_mode();
@@ -203,7 +310,24 @@ TurntableStatus Turntable::Status() const {
   s.last_emcy = emcy_.last();
   s.emcy_count = emcy_.count();
   s.last_error = last_error_;
+  s.last_stop = last_halt().started || !no_stop_reason_.empty() ? StopOutcome() : std::string();
+  s.pdo_mapping = master_.pdo_mode() ? master_.mapping_source() : std::string();
+  s.supervision = supervision_;
+  s.warnings = master_.warnings();
+  if (!homed_how_.empty()) s.warnings.push_back(homed_how_);
   return s;
+}
+
+std::string Turntable::StopOutcome() const {
+  if (!no_stop_reason_.empty()) return no_stop_reason_;
+  const HaltReport& r = last_halt();
+  if (!r.started) return {};
+  std::string out = r.Summary();
+  if (silenced_ && !r.MotorStopped() && supervised_consumer_)
+    out += fmt::format("; ngarig's heartbeat has been stopped, so the drive's own supervision (consumer {} ms, 0x6007 = "
+                       "{}) should stop the motor",
+                       supervised_consumer_->count(), opts_.abort_connection_option);
+  return out;
 }
 
 // ---- the loop ----
@@ -215,10 +339,16 @@ void Turntable::Dispatch(const CanFrame& f) {
     spdlog::warn("CAN error frame on {}: class 0x{:03X}", bus_.Name(), f.id);
     return;
   }
-  if (hb_.OnFrame(f)) return;
+  if (hb_.OnFrame(f)) {
+    drive_answered_ = true;
+    return;
+  }
   if (emcy_.OnFrame(f)) return;
-  if (sdo_.OnFrame(f)) return;
-  master_.OnFrame(f);
+  if (sdo_.OnFrame(f)) {
+    drive_answered_ = true;
+    return;
+  }
+  if (master_.OnFrame(f)) drive_answered_ = true;
 }
 
 void Turntable::Pump() {
@@ -228,13 +358,22 @@ void Turntable::Pump() {
     held_.reset();
     ++n;
   }
-  while (n < kMaxFramesPerPump) {
-    auto f = bus_.Receive(nanoseconds{0});
-    if (!f) break;
-    Dispatch(*f);
-    ++n;
+  try {
+    while (n < kMaxFramesPerPump) {
+      auto f = bus_.Receive(nanoseconds{0});
+      if (!f) break;
+      Dispatch(*f);
+      ++n;
+    }
+  } catch (const std::exception& e) {
+    if (!stopping_) throw;  // the halt goes on: its sends are retried
+    spdlog::debug("turntable: receive failed while stopping: {}", e.what());
   }
   const nanoseconds now = clock_.Now();
+  if (idle_) {  // simulated time: ngarig's heartbeat is produced by the loop (no thread)
+    std::lock_guard lk(producer_mu_);
+    producer_.Step(now);
+  }
   hb_.Step(now);
   emcy_.Step(now);
   master_.Step(now);  // before the SDO client: requests queued now go out in this iteration
@@ -256,19 +395,25 @@ void Turntable::Idle() {
     return;
   }
   // Real time: wait up to 1 ms for the next frame (it is dispatched by the next Pump).
-  held_ = bus_.Receive(milliseconds(1));
+  try {
+    held_ = bus_.Receive(milliseconds(1));
+  } catch (const std::exception&) {
+    if (!stopping_) throw;
+    std::this_thread::sleep_for(milliseconds(1));
+  }
 }
 
 void Turntable::CheckStopRequest() {
   if (watch_signals_.load() && g_signal.load() != 0) stop_requested_.store(true);
   if (!stop_requested_.load()) return;
   const int sig = g_signal.load();
-  Stop();
-  throw InterruptedError(fmt::format("turntable: interrupted by {}; the motor was stopped (quick stop, then "
-                                     "disable voltage)",
+  const bool moving = may_be_enabled_;
+  if (moving) Stop();
+  throw InterruptedError(fmt::format("turntable: interrupted by {}; {}",
                                      sig == SIGINT    ? "SIGINT (Ctrl-C)"
                                      : sig == SIGTERM ? "SIGTERM"
-                                                      : "a stop request"));
+                                                      : "a stop request",
+                                     moving ? StopOutcome() : std::string("the drive was not enabled")));
 }
 
 void Turntable::CheckHealth() {
@@ -278,6 +423,13 @@ void Turntable::CheckHealth() {
                             "restarts when the bus recovers");
   if (auto e = master_.TakeBackgroundError()) std::rethrow_exception(e);
   if (hb_.timed_out()) {
+    if (hb_.heard() == 0 && drive_answered_)
+      throw HeartbeatTimeoutError(
+          fmt::format("node {}: the drive answers SDO but sent no heartbeat within {} ms (its producer heartbeat "
+                      "time 0x1017 is 0{})",
+                      node_, Ms(opts_.boot_timeout), heartbeat_refused_ ? " and it refuses a new value" : ""),
+          "ngarig supervises the drive by its heartbeat: set the drive's 0x1017 (heartbeat producer time) with its "
+          "configuration tool, or let ngarig reset it (no --no-reset)");
     if (hb_.heard() == 0)
       throw HeartbeatTimeoutError(
           fmt::format("node {}: the drive did not announce itself: no boot-up message and no heartbeat within {} ms",
@@ -321,7 +473,8 @@ void Turntable::RunMasterOp(const std::string& what, nanoseconds timeout) {
 }
 
 nanoseconds Turntable::SdoBudget(int requests) const {
-  return requests * nanoseconds(opts_.sdo_timeout) + opts_.state_timeout + std::chrono::seconds(1);
+  return requests * (1 + opts_.sdo_retries) * nanoseconds(opts_.sdo_timeout) + opts_.state_timeout +
+         std::chrono::seconds(1);
 }
 
 template <class F>
@@ -332,7 +485,7 @@ void Turntable::Guard(const std::string& what, F f) {
     last_error_ = e.what();
     if (state_ != TurntableState::kFault) state_ = TurntableState::kStopped;
     throw;
-  } catch (const std::exception& e) {
+  } catch (std::exception& e) {
     last_error_ = fmt::format("{}: {}", what, e.what());
     spdlog::error("turntable: {} failed: {}; stopping the motor", what, e.what());
     state_ = TurntableState::kFault;
@@ -345,6 +498,7 @@ void Turntable::Guard(const std::string& what, F f) {
     }
     Stop();
     state_ = TurntableState::kFault;
+    if (auto* hw = dynamic_cast<HardwareError*>(&e)) hw->set_stop_outcome(StopOutcome());
     throw;
   }
 }
@@ -370,6 +524,13 @@ void Turntable::Connect(bool enable) {
     watch_boot_ups_ = false;
     expect_operational_ = false;
     bus_off_ = false;
+    drive_answered_ = false;
+    heartbeat_refused_ = false;
+    no_stop_reason_.clear();
+    zero_counts_ = 0;
+    homed_how_.clear();
+    modes_read_ = false;
+    supported_modes_.reset();
     master_.Reset();
     emcy_.Clear();
     hb_.set_options(HbOptions(opts_));
@@ -395,8 +556,26 @@ void Turntable::Connect(bool enable) {
             "(reset_communication_on_connect = false, --no-reset)");
       }
     } else {
-      RunUntil([&] { return hb_.heard() > 0; }, nanoseconds(opts_.boot_timeout) + milliseconds(100),
-               "waiting for a heartbeat");
+      // A heartbeat, or an SDO answer: a drive whose heartbeat is off (0x1017 = 0, a common factory
+      // default) never sends one, but answers SDO; its heartbeat is set below.
+      auto probe = std::make_shared<std::optional<SdoResult>>();
+      auto ask = [this, probe] {
+        probe->reset();
+        sdo_.Upload(0x1017, 0, [probe](const SdoResult& r) { *probe = r; });
+      };
+      ask();
+      RunUntil(
+          [&] {
+            if (hb_.heard() > 0) return true;
+            if (probe->has_value() && !(*probe)->ok()) ask();  // no answer yet: ask again
+            return probe->has_value() && (*probe)->ok();
+          },
+          nanoseconds(opts_.boot_timeout) + milliseconds(100), "waiting for a heartbeat or an SDO answer");
+      sdo_.CancelAll();
+      if (hb_.heard() == 0)
+        spdlog::warn("node {}: no heartbeat, but the drive answers SDO (producer heartbeat time 0x1017 = {} ms); "
+                     "setting it to {} ms",
+                     node_, SdoValueU32((**probe).data).value_or(0), opts_.heartbeat_period.count());
     }
     boot_ups_base_ = hb_.boot_ups();
     watch_boot_ups_ = true;
@@ -430,6 +609,7 @@ void Turntable::Connect(bool enable) {
                       try {
                         std::rethrow_exception(r.error);
                       } catch (const SdoAbortError& e) {
+                        heartbeat_refused_ = true;
                         spdlog::warn("node {}: the drive refuses heartbeat producer time {} ms ({}); relying on its "
                                      "own heartbeat",
                                      node_, opts_.heartbeat_period.count(), e.text());
@@ -437,6 +617,9 @@ void Turntable::Connect(bool enable) {
                     });
       RunUntil([&] { return done; }, SdoBudget(1), "setting the heartbeat producer time (0x1017)");
     }
+    // ngarig's own heartbeat, and the drive's supervision of it (0x1016, 0x6007).
+    StartMasterHeartbeat();
+    ConfigureSupervision();
 
     // 3. Pre-operational, PDO mapping, operational.
     nmt_.EnterPreOperational(node_);
@@ -444,7 +627,7 @@ void Turntable::Connect(bool enable) {
     // was still on its way from before the reset lands before this point.)
     boot_ups_base_ = hb_.boot_ups();
     master_.ConfigurePdo();
-    RunMasterOp("configuring the PDOs", SdoBudget(20));
+    RunMasterOp("configuring the PDOs", SdoBudget(40));
     nmt_.Start(node_);
     try {
       RunUntil(
@@ -493,11 +676,41 @@ void Turntable::Home() {
   RequireReady("home");
   WaitSettled();
   Guard("homing", [&] {
+    // Supported drive modes (0x6502, optional): bit 5 = homing mode.
+    if (!modes_read_) {
+      modes_read_ = true;
+      const SdoResult r = SdoBlocking(false, 0x6502, 0, {}, "reading the supported drive modes (0x6502)");
+      ThrowUnlessAbort(r);
+      if (r.ok()) supported_modes_ = SdoValueU32(r.data);
+    }
+    auto current_is_zero = [&](const std::string& why) {
+      master_.ReadStatus();  // the position now (PDO mode: a fresh SDO read too)
+      RunMasterOp("reading the statusword and position", SdoBudget(2));
+      zero_counts_ = master_.status().position;
+      homed_ = true;
+      homed_how_ = fmt::format("not homed: {}; the current position ({} counts) is zero", why, zero_counts_);
+      target_ = 0;
+      state_ = TurntableState::kReady;
+      spdlog::warn("node {}: {}", node_, homed_how_);
+    };
+    if (supported_modes_ && !(*supported_modes_ & (1u << 5))) {
+      current_is_zero(fmt::format("the drive supports no homing mode (0x6502 = 0x{:08X})", *supported_modes_));
+      return;
+    }
     state_ = TurntableState::kHoming;
     master_.Home(static_cast<int8_t>(opts_.homing_method), static_cast<int8_t>(opts_.homing_fallback_method),
                  opts_.homing_timeout);
-    RunMasterOp("homing", nanoseconds(opts_.homing_timeout) + SdoBudget(10));
+    try {
+      RunMasterOp("homing", nanoseconds(opts_.homing_timeout) + SdoBudget(10));
+    } catch (const SdoAbortError& e) {
+      // No 0x6502 to ask: a drive that refuses the homing mode itself has none.
+      if (supported_modes_ || e.index() != cia402::kModesOfOperation || e.by_client()) throw;
+      current_is_zero(fmt::format("the drive refuses homing mode (0x6060 = 6: {})", e.text()));
+      return;
+    }
+    zero_counts_ = 0;
     homed_ = true;
+    homed_how_.clear();
     target_ = master_.target();
     state_ = TurntableState::kReady;
     spdlog::info("node {}: homed (method {}), position {} counts", node_, master_.homing_method_used(),
@@ -507,14 +720,20 @@ void Turntable::Home() {
 
 void Turntable::MoveToDeg(double deg) {
   const int32_t target = TargetCounts(deg);  // InputError before anything moves
+  const int64_t drive_target = static_cast<int64_t>(target) + zero_counts_;
+  if (drive_target < std::numeric_limits<int32_t>::min() || drive_target > std::numeric_limits<int32_t>::max())
+    throw InputError(fmt::format("turntable: target {} deg is outside the drive's 32-bit position range", deg));
   CheckStopRequest();
   RequireReady("move");
   if (state_ == TurntableState::kMoving) WaitSettled();
   Guard(fmt::format("move to {} deg", deg), [&] {
-    const auto window = static_cast<uint32_t>(
-        std::max<long long>(1, std::llround(opts_.position_window_deg * static_cast<double>(cpr_) / 360.0)));
+    // Without the drive's position window (0x6067) "target reached" is its own: not checked here.
+    const auto window = master_.drive_has_position_window()
+                            ? static_cast<uint32_t>(std::max<long long>(
+                                  1, std::llround(opts_.position_window_deg * static_cast<double>(cpr_) / 360.0)))
+                            : std::numeric_limits<uint32_t>::max();
     target_ = target;
-    master_.Move(target, window, opts_.settle_timeout);
+    master_.Move(static_cast<int32_t>(drive_target), window, opts_.settle_timeout);
     state_ = TurntableState::kMoving;
     RunUntil([&] { return master_.setpoint_acknowledged() || !master_.busy(); },
              MasterOptions(opts_).setpoint_ack_timeout * 3 + SdoBudget(6), "the set-point handshake");
@@ -540,7 +759,7 @@ void Turntable::WaitSettled(nanoseconds timeout) {
       if (clock_.Now() >= deadline)
         throw MotionTimeoutError(
             fmt::format("node {}: target {} counts not reached within {} ms: position actual {} counts, statusword {}",
-                        node_, target_.value_or(0), Ms(timeout), master_.status().position,
+                        node_, target_.value_or(0), Ms(timeout), PositionCounts(),
                         DescribeStatusword(master_.status().statusword)),
             "the table stalled or is obstructed; check it, or raise the settle timeout");
       Idle();
@@ -567,31 +786,165 @@ void Turntable::Refresh() {
   });
 }
 
+TurntableStatus Turntable::Inspect() {
+  CheckStopRequest();
+  TurntableStatus st;
+  st.passive = true;
+  st.node = node_;
+  drive_answered_ = false;
+  hb_.set_options(HbOptions(opts_));
+  hb_.Arm();
+  auto add = [&](const std::string& k, const std::string& v) { st.objects.emplace_back(k, v); };
+  // A read that the drive aborts is reported ("not present"); a timeout ends the inspection.
+  auto read = [&](uint16_t index, uint8_t sub, const std::string& name) -> std::optional<std::vector<uint8_t>> {
+    auto res = std::make_shared<std::optional<SdoResult>>();
+    sdo_.Upload(index, sub, [res](const SdoResult& r) { *res = r; });
+    RunUntil([&] { return res->has_value(); }, SdoBudget(1), "reading " + name, false, true);
+    const SdoResult& r = **res;
+    if (r.ok()) return r.data;
+    ThrowUnlessAbort(r);
+    add(fmt::format("0x{:04X}:{:02X} {}", index, sub, name), "not present (" + AbortText(r) + ")");
+    return std::nullopt;
+  };
+  auto u32 = [](const std::vector<uint8_t>& d) { return SdoValueU32(d).value_or(0); };
+  try {
+    if (auto d = read(0x1000, 0, "device type")) {
+      st.device_type = SdoValueU32(*d, 4);
+      add("0x1000 device type", fmt::format("0x{:08X}{}", u32(*d), (u32(*d) & 0xFFFF) == 402 ? " (CiA 402)" : ""));
+    }
+    if (auto d = read(0x1008, 0, "device name")) add("0x1008 device name", std::string(d->begin(), d->end()));
+    std::optional<uint32_t> hb_ms;
+    if (auto d = read(0x1017, 0, "producer heartbeat time")) {
+      hb_ms = u32(*d);
+      add("0x1017 producer heartbeat time", *hb_ms ? fmt::format("{} ms", *hb_ms) : std::string("0 (off)"));
+    }
+    if (auto d = read(0x6041, 0, "statusword")) {
+      st.drive_status_valid = true;
+      st.statusword = static_cast<uint16_t>(u32(*d));
+      st.drive_state = DecodeStatusword(st.statusword);
+    }
+    if (auto d = read(0x6064, 0, "position actual")) {
+      st.position_counts = static_cast<int32_t>(u32(*d));
+      st.position_deg = CountsToDeg(st.position_counts);
+    }
+    if (auto d = read(0x6061, 0, "modes of operation display"))
+      add("0x6061 mode of operation", std::to_string(static_cast<int8_t>(u32(*d))));
+    if (auto d = read(0x6502, 0, "supported drive modes")) {
+      const uint32_t m = u32(*d);
+      add("0x6502 supported drive modes", fmt::format("0x{:08X} (profile position {}, homing {})", m,
+                                                      (m & 1) ? "yes" : "no", (m & (1u << 5)) ? "yes" : "no"));
+    }
+    if (auto d = read(0x6007, 0, "abort connection option code"))
+      add("0x6007 abort connection option code", std::to_string(static_cast<int16_t>(u32(*d))));
+    if (auto d = read(0x1016, 0, "consumer heartbeat time")) {
+      const uint32_t n = u32(*d);
+      std::string entries;
+      for (uint32_t k = 1; k <= std::min<uint32_t>(n, 16); ++k)
+        if (auto e = read(0x1016, static_cast<uint8_t>(k), "consumer heartbeat time entry")) {
+          const uint32_t v = u32(*e);
+          entries += fmt::format("{}{}: node {} {} ms", entries.empty() ? "" : ", ", k, (v >> 16) & 0xFF, v & 0xFFFF);
+        }
+      add("0x1016 consumer heartbeat time", fmt::format("{} entr{}{}{}", n, n == 1 ? "y" : "ies",
+                                                        entries.empty() ? "" : ": ", entries));
+    }
+    if (auto d = read(0x1029, 1, "error behaviour, communication error")) {
+      const uint32_t v = u32(*d);
+      add("0x1029:01 on a communication error", v == 0   ? "0 (pre-operational)"
+                                                : v == 1 ? "1 (no state change)"
+                                                : v == 2 ? "2 (stopped)"
+                                                         : std::to_string(v));
+    }
+    for (bool rx : {true, false}) {
+      PdoMappingReader r(sdo_, rx, 1);
+      r.Start();
+      RunUntil([&] { return r.done(); }, SdoBudget(12), "reading the PDO mapping", false, true);
+      std::string text;
+      if (!r.failed()) {
+        text = r.layout().Describe();
+      } else {
+        try {
+          std::rethrow_exception(r.error());
+        } catch (const SdoAbortError& e) {
+          text = std::string("cannot be read: ") + e.text();
+        }
+      }
+      add(rx ? "RPDO1" : "TPDO1", text);
+    }
+    // The heartbeat says the NMT state (wait up to 1.5 periods for one, if the drive has one).
+    if (hb_.heard() == 0 && hb_ms && *hb_ms > 0)
+      try {
+        RunUntil([&] { return hb_.heard() > 0; }, milliseconds(std::min<int64_t>(*hb_ms * 3 / 2 + 20, 70000)),
+                 "waiting for a heartbeat", false, true);
+      } catch (const CanTimeoutError&) {
+      }
+  } catch (const InterruptedError&) {
+    sdo_.CancelAll();
+    throw;
+  } catch (...) {
+    sdo_.CancelAll();
+    throw;  // a timeout: no answer; nothing was sent that needs undoing
+  }
+  st.nmt = hb_.state();
+  st.heartbeat_alive = hb_.heard() > 0;
+  hb_.Disarm();
+  st.state = state_;
+  return st;
+}
+
+void Turntable::RunHalt() {
+  // The master's halt ends itself (stop_timeout); this bound only guards against a clock that
+  // does not move.
+  const nanoseconds deadline = clock_.Now() + nanoseconds(opts_.stop_timeout) + milliseconds(500);
+  nanoseconds next_restart{0};
+  bool said = false;
+  while (master_.halting()) {
+    try {
+      Pump();
+    } catch (const std::exception& e) {
+      spdlog::debug("node {}: halt: {}", node_, e.what());
+    }
+    if (!master_.halting()) break;
+    const nanoseconds now = clock_.Now();
+    if ((bus_off_ || bus_.BusOff()) && now >= next_restart) {
+      next_restart = now + milliseconds(100);
+      std::string why;
+      if (bus_.TryRestart(&why)) {
+        bus_off_ = false;
+        spdlog::info("node {}: {} no longer bus-off; the stop goes on", node_, bus_.Name());
+      } else if (!said) {
+        said = true;
+        spdlog::warn("node {}: {} is bus-off ({}); retrying the stop until it recovers, for up to {} ms", node_,
+                     bus_.Name(), why, opts_.stop_timeout.count());
+      }
+    }
+    if (now >= deadline) break;
+    Idle();
+  }
+}
+
 void Turntable::Stop() noexcept {
   if (stopping_) return;
   stopping_ = true;
+  no_stop_reason_.clear();
   try {
-    if (hb_.heard() == 0 && !master_.status().valid) {
-      // The drive never answered: nothing can be stopped over the bus (and waiting for its
-      // answers would only delay the error report).
+    if (!drive_answered_ && !master_.status().valid) {
+      // The drive never answered: nothing on the bus to stop (and waiting for its answers would
+      // only delay the error report).
+      no_stop_reason_ = fmt::format("no stop sent: no drive ever answered on node {}", node_);
       spdlog::warn("node {}: the drive never answered; no stop command sent", node_);
-      throw std::runtime_error("no answer from the drive");
-    }
-    spdlog::info("node {}: stopping the motor (quick stop, then disable voltage)", node_);
-    master_.Halt();
-    RunUntil([&] { return !master_.busy(); }, opts_.stop_timeout, "stopping the motor", false, false);
-    if (master_.op_state() == Cia402Master::OpState::kFailed) {
-      try {
-        std::rethrow_exception(master_.op_error());
-      } catch (const std::exception& e) {
-        spdlog::error("{}", e.what());
+    } else {
+      spdlog::info("node {}: stopping the motor (quick stop, then disable voltage)", node_);
+      master_.Halt();
+      RunHalt();
+      const HaltReport& r = master_.halt_report();
+      if (!r.MotorStopped() && supervised_consumer_ && opts_.master_heartbeat_period.count() > 0) {
+        StopMasterHeartbeat();
+        silenced_ = true;
+        spdlog::error("node {}: {}; ngarig's heartbeat is stopped so that the drive's own supervision (consumer {} ms, "
+                      "0x6007 = {}) stops the motor",
+                      node_, r.Summary(), supervised_consumer_->count(), opts_.abort_connection_option);
       }
     }
-  } catch (const std::runtime_error& e) {
-    if (hb_.heard() != 0 || master_.status().valid)
-      spdlog::error("node {}: stopping the motor: {} — the drive did not confirm the stop; cut its power if the "
-                    "table still moves",
-                    node_, e.what());
   } catch (const std::exception& e) {
     spdlog::error("node {}: stopping the motor: {} — the drive did not confirm the stop; cut its power if the table "
                   "still moves",
@@ -603,6 +956,148 @@ void Turntable::Stop() noexcept {
   expect_operational_ = false;
   if (state_ != TurntableState::kFault) state_ = TurntableState::kStopped;
   stopping_ = false;
+}
+
+// ---- supervision of ngarig by the drive ----
+
+SdoResult Turntable::SdoBlocking(bool write, uint16_t index, uint8_t sub, std::vector<uint8_t> data,
+                                 const std::string& what) {
+  auto res = std::make_shared<std::optional<SdoResult>>();
+  auto done = [res](const SdoResult& r) { *res = r; };
+  if (write)
+    sdo_.Download(index, sub, std::move(data), done);
+  else
+    sdo_.Upload(index, sub, done);
+  RunUntil([&] { return res->has_value(); }, SdoBudget(1), what);
+  return **res;
+}
+
+
+void Turntable::ConfigureSupervision() {
+  supervised_consumer_.reset();
+  if (opts_.master_heartbeat_period.count() == 0) {
+    supervision_ = "none: ngarig produces no heartbeat (master_heartbeat_period_ms = 0)";
+    return;
+  }
+  if (!opts_.drive_supervision) {
+    supervision_ = "not configured (drive_supervision = false): the drive does not notice if ngarig dies";
+    return;
+  }
+  const uint8_t master = static_cast<uint8_t>(opts_.master_node_id);
+  const auto consumer_ms = static_cast<uint32_t>(std::clamp<long long>(
+      std::llround(static_cast<double>(opts_.master_heartbeat_period.count()) * opts_.drive_consumer_factor), 1, 65535));
+  const bool first = restore_.empty();  // keep the originals of the first connect (0x6007 survives a reset)
+
+  const SdoResult n = SdoBlocking(false, 0x1016, 0, {}, "reading the drive's heartbeat consumer (0x1016:00)");
+  ThrowUnlessAbort(n);
+  if (!n.ok()) {
+    supervision_ = "none: the drive has no heartbeat consumer (0x1016: " + AbortText(n) +
+                   "); it does not notice if ngarig dies";
+    spdlog::warn("node {}: {}", node_, supervision_);
+    return;
+  }
+  const uint32_t entries = SdoValueU32(n.data).value_or(0);
+  uint8_t slot = 0, free_slot = 0;
+  uint32_t original = 0;
+  for (uint32_t k = 1; k <= std::min<uint32_t>(entries, 127); ++k) {
+    const SdoResult e = SdoBlocking(false, 0x1016, static_cast<uint8_t>(k), {}, "reading 0x1016 entries");
+    ThrowUnlessAbort(e);
+    if (!e.ok()) continue;
+    const uint32_t v = SdoValueU32(e.data, 4).value_or(0);
+    const uint32_t id = (v >> 16) & 0xFF, t = v & 0xFFFF;
+    if (id == master) {  // left by an earlier ngarig (killed before it restored it): ours to reuse
+      slot = static_cast<uint8_t>(k);
+      original = 0;
+      break;
+    }
+    if (free_slot == 0 && (id == 0 || id > 127 || t == 0)) {
+      free_slot = static_cast<uint8_t>(k);
+      original = v;
+    }
+  }
+  if (slot == 0) slot = free_slot;
+  if (slot == 0) {
+    supervision_ = fmt::format("none: all {} entries of the drive's heartbeat consumer (0x1016) are in use", entries);
+    spdlog::warn("node {}: {}", node_, supervision_);
+    return;
+  }
+  const uint32_t value = (static_cast<uint32_t>(master) << 16) | consumer_ms;
+  const SdoResult w = SdoBlocking(true, 0x1016, slot, SdoBytesU32(value), "configuring the drive's heartbeat consumer");
+  ThrowUnlessAbort(w);
+  if (!w.ok()) {
+    supervision_ = fmt::format("none: the drive refuses 0x1016:{:02X} = 0x{:08X} ({})", slot, value, AbortText(w));
+    spdlog::warn("node {}: {}", node_, supervision_);
+    return;
+  }
+  if (first) restore_.push_back({0x1016, slot, SdoBytesU32(original), fmt::format("0x1016:{:02X}", slot)});
+  supervised_consumer_ = milliseconds(consumer_ms);
+  supervision_ = fmt::format("the drive's heartbeat consumer 0x1016:{:02X} watches ngarig's heartbeat (0x{:03X}, every "
+                             "{} ms) with {} ms",
+                             slot, cob::Heartbeat(master), opts_.master_heartbeat_period.count(), consumer_ms);
+
+  const SdoResult a = SdoBlocking(false, 0x6007, 0, {}, "reading the abort connection option code (0x6007)");
+  ThrowUnlessAbort(a);
+  if (!a.ok()) {
+    supervision_ += "; the drive has no abort connection option code (0x6007: " + AbortText(a) +
+                    "): on losing ngarig it reacts as its maker chose";
+    spdlog::warn("node {}: {}", node_, supervision_);
+    return;
+  }
+  const SdoResult aw = SdoBlocking(true, 0x6007, 0, SdoBytesU16(static_cast<uint16_t>(opts_.abort_connection_option)),
+                                   "setting the abort connection option code (0x6007)");
+  ThrowUnlessAbort(aw);
+  static constexpr const char* kAction[] = {"no action", "fault", "disable voltage", "quick stop"};
+  if (!aw.ok()) {
+    supervision_ += fmt::format("; the drive refuses 0x6007 = {} ({}), it keeps {}", opts_.abort_connection_option,
+                                AbortText(aw), static_cast<int16_t>(SdoValueU32(a.data).value_or(0)));
+    spdlog::warn("node {}: {}", node_, supervision_);
+    return;
+  }
+  if (first) restore_.push_back({0x6007, 0, a.data, "0x6007"});
+  supervision_ += fmt::format("; on a loss its abort connection option 0x6007 = {} ({})", opts_.abort_connection_option,
+                              kAction[opts_.abort_connection_option]);
+  spdlog::info("node {}: supervision: {}", node_, supervision_);
+}
+
+void Turntable::RestoreSupervision() {
+  if (restore_.empty()) return;
+  if (silenced_) {
+    spdlog::warn("node {}: the drive's supervision objects are not restored: the stop was not confirmed, the drive's "
+                 "own supervision is to stop it",
+                 node_);
+    return;
+  }
+  for (const Restore& r : restore_) {
+    auto res = std::make_shared<std::optional<SdoResult>>();
+    sdo_.Download(r.index, r.sub, r.value, [res](const SdoResult& x) { *res = x; });
+    try {
+      RunUntil([&] { return res->has_value(); }, SdoBudget(1), "restoring " + r.what, false, false);
+    } catch (const std::exception& e) {
+      sdo_.CancelAll();
+      spdlog::warn("node {}: restoring {}: {}", node_, r.what, e.what());
+      return;  // the drive does not answer: the rest would fail too
+    }
+    if (!(*res)->ok()) {
+      spdlog::warn("node {}: restoring {} failed: {}", node_, r.what, AbortText(**res));
+      if (!IsAbort(**res)) return;
+    } else {
+      spdlog::debug("node {}: {} restored", node_, r.what);
+    }
+  }
+  restore_.clear();
+  supervised_consumer_.reset();
+}
+
+void Turntable::Disconnect() noexcept {
+  try {
+    if (may_be_enabled_) Stop();
+    if (drive_answered_) RestoreSupervision();
+  } catch (const std::exception& e) {
+    spdlog::warn("node {}: disconnect: {}", node_, e.what());
+  } catch (...) {
+  }
+  if (!silenced_) StopMasterHeartbeat();
+  // After an unconfirmed stop the heartbeat stays off (it is already) so the drive stops itself.
 }
 
 // ---- signals ----

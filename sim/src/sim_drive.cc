@@ -64,7 +64,14 @@ void SimDrive::Impl::Log(const std::string& msg) const {
     spdlog::debug("sim drive {}: {}", node_, msg);
 }
 
-void SimDrive::Impl::Send(const fw::CanFrame& f) { bus_.Send(f); }
+// A controller that cannot transmit (bus-off) loses the frame; the drive goes on, as a real one.
+void SimDrive::Impl::Send(const fw::CanFrame& f) {
+  try {
+    bus_.Send(f);
+  } catch (const fw::CanOperationError& e) {
+    if (send_failures_++ == 0) spdlog::debug("sim drive {}: frame lost: {}", node_, e.what());
+  }
+}
 
 void SimDrive::Impl::SendFrame(uint32_t id, std::initializer_list<uint8_t> bytes) {
   std::vector<uint8_t> v(bytes);
@@ -74,7 +81,7 @@ void SimDrive::Impl::SendFrame(uint32_t id, std::initializer_list<uint8_t> bytes
 void SimDrive::Impl::PowerOn() {
   if (powered_) return;
   powered_ = true;
-  t0_ = sim_ = clock_.Now().count();
+  t0_ = sim_ = now_ = clock_.Now().count();
   Log("power on");
   Reboot("power on");
 }
@@ -105,6 +112,8 @@ void SimDrive::Impl::Reboot(const char* why) {
   sdo_out_.clear();
   tpdo_last_time_ = -1;
   tpdo_force_ = false;
+  for (Consumer& c : consumers_) c = Consumer{};
+  hb_error_ = false;
   nmt_ = SimNmtState::kBooting;
   boot_due_ = sim_ + ToNs(opt_.boot_time);
   if (opt_.boot_time.count() == 0) FinishBoot();
@@ -121,18 +130,22 @@ void SimDrive::Impl::FinishBoot() {
 
 void SimDrive::Impl::Poll(const std::optional<fw::CanFrame>& first) {
   if (!powered_) PowerOn();
-  Advance(clock_.Now().count());
+  now_ = std::max(now_, static_cast<Ns>(clock_.Now().count()));
+  Advance(now_);
   if (first) HandleFrame(*first);
   while (auto f = bus_.Receive(std::chrono::nanoseconds(0))) HandleFrame(*f);
+  CheckConsumers();
   Outputs();
 }
 
+// The motion is stepped in 250 us ticks up to `now`; the outputs (heartbeat, TPDOs, SDO
+// answers) are served once, at `now`, as a drive's timers would after its CAN task was held up:
+// a period missed while this process was stalled is dropped, not sent late in a burst, and the
+// inhibit time is measured on the clock at which the frames really go out.
 void SimDrive::Impl::Advance(Ns now) {
   while (sim_ + kTick <= now) {
     sim_ += kTick;
     Tick();
-    // Timers are served per step so a long step does not bunch them (one heartbeat per period).
-    if (((sim_ - t0_) % 1'000'000) == 0) Outputs();
   }
 }
 
@@ -141,22 +154,95 @@ void SimDrive::Impl::Outputs() {
   SdoOutput();
   // Heartbeat producer.
   const int64_t period_ms = Value(0x1017, 0);
-  if (period_ms > 0 && !hb_stopped_ && sim_ >= hb_next_) {
+  if (period_ms > 0 && !hb_stopped_ && now_ >= hb_next_) {
     const uint8_t st = nmt_ == SimNmtState::kOperational ? 0x05 : nmt_ == SimNmtState::kStopped ? 0x04 : 0x7F;
     SendFrame(0x700u + node_, {st});
     hb_next_ += MsToNs(period_ms);
-    if (hb_next_ <= sim_) hb_next_ = sim_ + MsToNs(period_ms);
+    if (hb_next_ <= now_) hb_next_ = now_ + MsToNs(period_ms);  // missed periods are dropped
   }
   TpdoOutput(false);
 }
 
-void SimDrive::Impl::RestartHeartbeat() { hb_next_ = sim_ + MsToNs(Value(0x1017, 0)); }
+void SimDrive::Impl::RestartHeartbeat() { hb_next_ = now_ + MsToNs(Value(0x1017, 0)); }
+
+int64_t SimDrive::Impl::ValueOr(uint16_t index, uint8_t sub, int64_t fallback) const {
+  const OdEntry* e = Find(index, sub);
+  return e ? EntryValue(*e) : fallback;
+}
+
+// ============================================================================ heartbeat consumer
+
+void SimDrive::Impl::HandleHeartbeatOf(uint8_t node, uint8_t /*state*/) {
+  for (uint8_t k = 1; k <= 4; ++k) {
+    const OdEntry* e = Find(0x1016, k);
+    if (!e) return;
+    const auto v = static_cast<uint32_t>(e->value);
+    if (((v >> 16) & 0xFF) != node || (v & 0xFFFF) == 0) continue;
+    Consumer& c = consumers_[k];
+    if (c.lost) {
+      Log(fmt::format("heartbeat of node {} is back", node));
+      c.lost = false;
+      bool any = false;
+      for (uint8_t j = 1; j <= 4; ++j) any = any || consumers_[j].lost;
+      if (!any && hb_error_) {
+        hb_error_ = false;
+        SendEmcy(emcy_code::kNoError, ErrorRegister());
+      }
+    }
+    c.armed = true;  // CiA 301: monitoring starts with the first heartbeat
+    c.last = now_;
+  }
+}
+
+void SimDrive::Impl::CheckConsumers() {
+  if (nmt_ == SimNmtState::kOff || nmt_ == SimNmtState::kBooting) return;
+  for (uint8_t k = 1; k <= 4; ++k) {
+    const OdEntry* e = Find(0x1016, k);
+    if (!e) return;
+    Consumer& c = consumers_[k];
+    const auto v = static_cast<uint32_t>(e->value);
+    const int64_t ms = v & 0xFFFF;
+    if (!c.armed || ms == 0) continue;
+    if (now_ - c.last >= MsToNs(ms)) {
+      c.armed = false;  // until the next heartbeat
+      c.lost = true;
+      HeartbeatLost(static_cast<uint8_t>((v >> 16) & 0xFF), ms);
+    }
+  }
+}
+
+// The master (or another node this drive consumes) went silent: EMCY 0x8130, the abort connection
+// option (0x6007) on the power drive, then the error behaviour (0x1029:01) on NMT.
+void SimDrive::Impl::HeartbeatLost(uint8_t node, int64_t ms) {
+  ++heartbeat_losses_;
+  last_heartbeat_loss_ = now_;
+  const int64_t option = ValueOr(0x6007, 0, 0);
+  Log(fmt::format("heartbeat of node {} lost (consumer time {} ms); abort connection option {}", node, ms, option));
+  hb_error_ = true;
+  if (option == 1 || option < 0) {  // fault signal (manufacturer-specific codes: the same here)
+    RaiseFault(emcy_code::kHeartbeat, fmt::format("heartbeat of node {} lost", node));
+  } else {
+    SendEmcy(emcy_code::kHeartbeat, ErrorRegister());
+    if (option == 2 && PowerStageOn()) {  // disable voltage command
+      PowerStageOff();
+      SetState(Cia402State::kSwitchOnDisabled);
+    } else if (option == 3 && state_ == Cia402State::kOperationEnabled) {  // quick stop command
+      HandleControlword(static_cast<uint16_t>((cw_ & ~0x0086u) | 0x0002u));
+    }
+  }
+  TpdoOutput(true);  // the new statusword goes out before the NMT reaction ends the PDOs
+  const int64_t behaviour = ValueOr(0x1029, 1, 1);
+  if (behaviour == 0 && nmt_ == SimNmtState::kOperational) SetNmt(SimNmtState::kPreOperational);
+  if (behaviour == 2) SetNmt(SimNmtState::kStopped);
+}
 
 void SimDrive::Impl::HandleFrame(const fw::CanFrame& f) {
   if (nmt_ == SimNmtState::kOff || nmt_ == SimNmtState::kBooting) return;
   if (f.error || f.extended) return;
   if (f.id == 0x000) return HandleNmt(f);
   if (f.id == 0x600u + node_) return HandleSdo(f);
+  if (f.id > 0x700u && f.id <= 0x77Fu && f.id != 0x700u + node_ && f.dlc >= 1 && !f.rtr)
+    return HandleHeartbeatOf(static_cast<uint8_t>(f.id - 0x700u), f.data[0]);
   const uint32_t rpdo_id = static_cast<uint32_t>(Value(0x1400, 1)) & 0x7FF;
   if (f.id == rpdo_id && !f.rtr) return HandleRpdo(f);
 }
@@ -189,6 +275,8 @@ void SimDrive::Impl::ResetCommunication() {
   Log("NMT reset communication");
   BuildDictionary(true);  // 0x1000..0x1FFF back to the defaults
   history_.clear();
+  for (Consumer& c : consumers_) c = Consumer{};
+  hb_error_ = false;
   sdo_ = SdoTransfer{};
   sdo_out_.clear();
   tpdo_last_time_ = -1;
@@ -217,7 +305,9 @@ uint8_t SimDrive::Impl::RegisterBitsFor(uint16_t code) {
   return reg;
 }
 
-uint8_t SimDrive::Impl::ErrorRegister() const { return static_cast<uint8_t>(fault_reg_ | (comm_warning_ ? 0x11 : 0)); }
+uint8_t SimDrive::Impl::ErrorRegister() const {
+  return static_cast<uint8_t>(fault_reg_ | ((comm_warning_ || hb_error_) ? 0x11 : 0));
+}
 
 void SimDrive::Impl::SendEmcy(uint16_t code, uint8_t reg) {
   if (code != 0) {
@@ -266,7 +356,7 @@ void SimDrive::Impl::EnterOperationEnabled() {
   pp_ = Pp{};
   pp_.target = pp_.last_target = std::round(x_);
   pp_.reached = true;
-  pp_.in_window_since = sim_ - ToNs(std::chrono::milliseconds(Value(0x6068, 0)));
+  pp_.in_window_since = sim_ - MsToNs(ValueOr(0x6068, 0, opt_.position_window_time.count()));
   homing_ = Homing::kIdle;
   fe_since_ = -1;
 }
@@ -367,7 +457,8 @@ void SimDrive::Impl::HandleControlword(uint16_t cw) {
     const bool halt = cw & 0x100;
     if (halt && !pp_.halted) {
       pp_.halted = true;
-      StartStop(std::min<double>(static_cast<double>(Value(0x6084, 0)), opt_.max_accel_counts_s2), kHalt);
+      StartStop(std::min<double>(static_cast<double>(ValueOr(0x6084, 0, Value(0x6083, 0))), opt_.max_accel_counts_s2),
+                kHalt);
     } else if (!halt && pp_.halted) {
       pp_.halted = false;
       if (pp_.moving) StartMoveProfile(pp_.target);
@@ -421,7 +512,8 @@ void SimDrive::Impl::SetMode(int8_t mode) {
   mode_ = mode;
   if (state_ == Cia402State::kOperationEnabled) {
     if (profile_active_ && purpose_ != kModeStop)
-      StartStop(std::min<double>(static_cast<double>(Value(0x6084, 0)), opt_.max_accel_counts_s2), kModeStop);
+      StartStop(std::min<double>(static_cast<double>(ValueOr(0x6084, 0, Value(0x6083, 0))), opt_.max_accel_counts_s2),
+                kModeStop);
     const double where = profile_active_ ? profile_.end_position() : pd_;
     pp_ = Pp{};
     pp_.target = pp_.last_target = std::round(where);
@@ -458,7 +550,7 @@ void SimDrive::Impl::AcceptSetpoint(int32_t raw, bool relative, bool immediate) 
 
 void SimDrive::Impl::StartMoveProfile(double target) {
   const double v_set = static_cast<double>(Value(0x6081, 0)), a_set = static_cast<double>(Value(0x6083, 0)),
-               d_set = static_cast<double>(Value(0x6084, 0));
+               d_set = static_cast<double>(ValueOr(0x6084, 0, Value(0x6083, 0)));
   const double v_max = std::min(static_cast<double>(Value(0x607F, 0)), opt_.max_velocity_counts_s);
   const double vmax = std::min(v_set, v_max), acc = std::min(a_set, opt_.max_accel_counts_s2),
                dec = std::min(d_set, opt_.max_accel_counts_s2);
@@ -659,12 +751,12 @@ void SimDrive::Impl::StepMotion() {
 
   if (mode_ == 1) {  // target reached: profile done, |actual - target| <= window for window time
     if (!pp_.moving && !pp_.buffered) {
-      const int64_t window = Value(0x6067, 0);
+      const int64_t window = ValueOr(0x6067, 0, opt_.position_window_counts);
       const double err = std::fabs(std::round(x_) - pp_.target);
       if (window == 0xFFFFFFFFll || err <= static_cast<double>(window)) {
         if (pp_.in_window_since < 0) pp_.in_window_since = sim_;
         const bool was = pp_.reached;
-        pp_.reached = sim_ - pp_.in_window_since >= MsToNs(Value(0x6068, 0));
+        pp_.reached = sim_ - pp_.in_window_since >= MsToNs(ValueOr(0x6068, 0, opt_.position_window_time.count()));
         if (pp_.reached && !was) Log(fmt::format("target {:.0f} reached", pp_.target));
       } else {
         pp_.in_window_since = -1;
@@ -737,11 +829,11 @@ void SimDrive::Impl::TpdoOutput(bool force) {
   const uint16_t sw = Statusword();
   bool due = force || tpdo_force_ || sw != tpdo_last_sw_;
   const int64_t event_ms = Value(0x1800, 5);
-  if (event_ms > 0 && tpdo_last_time_ >= 0 && sim_ - tpdo_last_time_ >= MsToNs(event_ms)) due = true;
+  if (event_ms > 0 && tpdo_last_time_ >= 0 && now_ - tpdo_last_time_ >= MsToNs(event_ms)) due = true;
   if (event_ms > 0 && tpdo_last_time_ < 0) due = true;
   if (!due) return;
   const Ns inhibit = Value(0x1800, 3) * 100'000;
-  if (tpdo_last_time_ >= 0 && sim_ - tpdo_last_time_ < inhibit) return;  // sent when the inhibit time is over
+  if (tpdo_last_time_ >= 0 && now_ - tpdo_last_time_ < inhibit) return;  // sent when the inhibit time is over
   std::vector<uint8_t> data;
   const int n = static_cast<int>(Value(0x1A00, 0));
   for (int i = 1; i <= n; ++i) {
@@ -752,7 +844,7 @@ void SimDrive::Impl::TpdoOutput(bool force) {
   }
   data.resize(std::min<size_t>(data.size(), 8));
   Send(fw::CanFrame::Make(static_cast<uint32_t>(Value(0x1800, 1)) & 0x7FF, data));
-  tpdo_last_time_ = sim_;
+  tpdo_last_time_ = now_;
   tpdo_last_sw_ = sw;
   tpdo_force_ = false;
 }
@@ -796,6 +888,8 @@ SimDriveSnapshot SimDrive::Snapshot() const {
   s.last_error_code = d.last_error_code_;
   s.setpoints_accepted = d.setpoints_;
   s.boot_count = d.boot_count_;
+  s.heartbeat_losses = d.heartbeat_losses_;
+  s.last_heartbeat_loss = std::chrono::nanoseconds(d.last_heartbeat_loss_);
   s.sim_time = std::chrono::nanoseconds(d.sim_);
   return s;
 }

@@ -25,6 +25,8 @@ constexpr uint32_t kReadOnly = 0x06010002;      // attempt to write a read only 
 constexpr uint32_t kNoObject = 0x06020000;      // object does not exist in the object dictionary
 constexpr uint32_t kNotMappable = 0x06040041;   // object cannot be mapped to the PDO
 constexpr uint32_t kPdoLength = 0x06040042;     // number and length of objects would exceed PDO length
+constexpr uint32_t kIncompatible = 0x06040043;  // general parameter incompatibility reason
+constexpr uint32_t kHardware = 0x06060000;      // access failed due to a hardware error
 constexpr uint32_t kLength = 0x06070010;        // data type does not match, length does not match
 constexpr uint32_t kLengthHigh = 0x06070012;    // length of service parameter too high
 constexpr uint32_t kLengthLow = 0x06070013;     // length of service parameter too low
@@ -41,6 +43,7 @@ namespace emcy_code {
 constexpr uint16_t kNoError = 0x0000;
 constexpr uint16_t kFollowingError = 0x8611;
 constexpr uint16_t kPdoLength = 0x8210;  // PDO not processed due to length error
+constexpr uint16_t kHeartbeat = 0x8130;  // life guard error or heartbeat error
 }  // namespace emcy_code
 
 enum class OdType : uint8_t { kU8, kI8, kU16, kI16, kU32, kI32, kString };
@@ -119,6 +122,10 @@ struct SimDrive::Impl {
 
   // ---- NMT, heartbeat, EMCY
   void HandleNmt(const fw::CanFrame& f);
+  void HandleHeartbeatOf(uint8_t node, uint8_t state);
+  void CheckConsumers();
+  void HeartbeatLost(uint8_t node, int64_t ms);
+  int64_t ValueOr(uint16_t index, uint8_t sub, int64_t fallback) const;
   void SetNmt(SimNmtState s);
   void ResetCommunication();
   void RestartHeartbeat();
@@ -188,6 +195,19 @@ struct SimDrive::Impl {
   uint32_t boot_count_ = 0;
   Ns hb_next_ = 0;
   bool hb_stopped_ = false;
+  uint64_t send_failures_ = 0;
+  Ns now_ = 0;  // the clock at the current Poll(): output timers (heartbeat, TPDO, inhibit) use it
+
+  // Heartbeat consumer (0x1016): per entry, monitoring starts with the first heartbeat.
+  struct Consumer {
+    bool armed = false;
+    bool lost = false;  // timed out; waiting for the heartbeat to come back
+    Ns last = 0;
+  };
+  Consumer consumers_[5];  // subs 1..4
+  uint32_t heartbeat_losses_ = 0;
+  Ns last_heartbeat_loss_ = -1;
+  bool hb_error_ = false;  // error register bit 4 while a consumed heartbeat is lost
 
   std::map<uint32_t, OdEntry> od_;  // key: index << 8 | sub
   std::deque<uint32_t> history_;    // 0x1003, newest first
@@ -240,7 +260,7 @@ struct SimDrive::Impl {
        fired_reboot_at_ = false, fired_reboot_sp_ = false;
 
   // PDOs
-  Ns tpdo_last_time_ = -1;
+  Ns tpdo_last_time_ = -1;  // clock time (now_) of the last TPDO
   uint16_t tpdo_last_sw_ = 0;
   bool tpdo_force_ = false;
 

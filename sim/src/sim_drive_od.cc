@@ -99,43 +99,78 @@ void SimDrive::Impl::BuildDictionary(bool comm_only) {
   add_string(0x1009, "sim-1");
   add_string(0x100A, "ngarig-sim 1.0");
   add(0x1014, 0, OdType::kU32, OdAccess::kRo, 0x80 + node_);
-  if (OdEntry* e = add(0x1017, 0, OdType::kU16, OdAccess::kRw, ms(opt_.heartbeat_period)))
+  const SimDriveProfile profile = opt_.profile;
+  const bool supervision = profile != SimDriveProfile::kNoSupervision;
+  const bool fixed_pdo = profile == SimDriveProfile::kFixedPdo;
+  const OdAccess pdo_access = fixed_pdo ? OdAccess::kRo : OdAccess::kRw;
+  if (supervision) {
+    // Consumer heartbeat time (CiA 301): node id in bits 16..23, time in ms in bits 0..15; 0 = unused.
+    add(0x1016, 0, OdType::kU8, OdAccess::kConst, 4);
+    for (uint8_t k = 1; k <= 4; ++k)
+      if (OdEntry* e = add(0x1016, k, OdType::kU32, OdAccess::kRw, 0)) {
+        e->check = [this, k](int64_t v64) -> uint32_t {
+          const auto v = static_cast<uint32_t>(v64);
+          if (v & 0xFF000000u) return abort_code::kValue;  // reserved bits
+          const uint32_t id = (v >> 16) & 0xFF;
+          if (id == 0 || id > 127 || (v & 0xFFFF) == 0) return 0;  // an unused entry
+          for (uint8_t j = 1; j <= 4; ++j) {  // one entry per node (CiA 301)
+            if (j == k) continue;
+            const auto o = static_cast<uint32_t>(Value(0x1016, j));
+            if (((o >> 16) & 0xFF) == id && (o & 0xFFFF) != 0) return abort_code::kIncompatible;
+          }
+          return 0;
+        };
+        e->on_write = [this, k](int64_t) { consumers_[k] = Consumer{}; };
+      }
+  }
+  if (OdEntry* e = add(0x1017, 0, OdType::kU16, OdAccess::kRw,
+                       profile == SimDriveProfile::kHeartbeatOff ? 0 : ms(opt_.heartbeat_period)))
     e->on_write = [this](int64_t) { RestartHeartbeat(); };
   add(0x1018, 0, OdType::kU8, OdAccess::kConst, 4);
   add(0x1018, 1, OdType::kU32, OdAccess::kRo, 0x4E475247);  // vendor id "NGRG" (not a CiA-assigned id)
   add(0x1018, 2, OdType::kU32, OdAccess::kRo, 0x00000402);  // product code
   add(0x1018, 3, OdType::kU32, OdAccess::kRo, 0x00010000);  // revision 1.0
   add(0x1018, 4, OdType::kU32, OdAccess::kRo, 0x00000001);  // serial number
+  if (supervision) {
+    // Error behaviour: sub 1 = communication error (heartbeat loss): 0 pre-operational (from
+    // operational), 1 no state change, 2 stopped.
+    add(0x1029, 0, OdType::kU8, OdAccess::kConst, 1);
+    if (OdEntry* e = add(0x1029, 1, OdType::kU8, OdAccess::kRw, 0))
+      e->check = [](int64_t v) { return v <= 2 ? 0u : abort_code::kValue; };
+  }
 
   // RPDO1 communication + mapping.
   add(0x1400, 0, OdType::kU8, OdAccess::kConst, 2);
-  if (OdEntry* e = add(0x1400, 1, OdType::kU32, OdAccess::kRw, 0x200 + node_))
+  if (OdEntry* e = add(0x1400, 1, OdType::kU32, pdo_access, 0x200 + node_))
     e->check = [this](int64_t v) { return CheckPdoCobId(0x1400, v); };
-  if (OdEntry* e = add(0x1400, 2, OdType::kU8, OdAccess::kRw, 0xFF))
+  if (OdEntry* e = add(0x1400, 2, OdType::kU8, pdo_access, 0xFF))
     e->check = [](int64_t v) { return (v == 0xFE || v == 0xFF) ? 0u : abort_code::kValue; };
-  if (OdEntry* e = add(0x1600, 0, OdType::kU8, OdAccess::kRw, 2))
+  if (OdEntry* e = add(0x1600, 0, OdType::kU8, pdo_access, 2))
     e->check = [this](int64_t v) { return CheckMappingCount(0x1600, v); };
   const uint32_t rx_default[8] = {0x60400010, 0x607A0020, 0, 0, 0, 0, 0, 0};
   for (uint8_t i = 1; i <= 8; ++i)
-    if (OdEntry* e = add(0x1600, i, OdType::kU32, OdAccess::kRw, rx_default[i - 1]))
+    if (OdEntry* e = add(0x1600, i, OdType::kU32, pdo_access, rx_default[i - 1]))
       e->check = [this](int64_t v) { return CheckMappingEntry(0x1600, v); };
 
   // TPDO1 communication + mapping (sub 4 is reserved and does not exist).
   add(0x1800, 0, OdType::kU8, OdAccess::kConst, 5);
-  if (OdEntry* e = add(0x1800, 1, OdType::kU32, OdAccess::kRw, 0x180 + node_)) {
+  if (OdEntry* e = add(0x1800, 1, OdType::kU32, pdo_access, 0x180 + node_)) {
     e->check = [this](int64_t v) { return CheckPdoCobId(0x1800, v); };
     e->on_write = [this](int64_t) { tpdo_last_time_ = -1; };  // a (re)created PDO starts afresh
   }
-  if (OdEntry* e = add(0x1800, 2, OdType::kU8, OdAccess::kRw, 0xFF))
+  if (OdEntry* e = add(0x1800, 2, OdType::kU8, pdo_access, 0xFF))
     e->check = [](int64_t v) { return (v == 0xFE || v == 0xFF) ? 0u : abort_code::kValue; };
-  if (OdEntry* e = add(0x1800, 3, OdType::kU16, OdAccess::kRw, opt_.tpdo_inhibit.count() / 100))
+  if (OdEntry* e = add(0x1800, 3, OdType::kU16, pdo_access, opt_.tpdo_inhibit.count() / 100))
     e->check = [this](int64_t) { return PdoValid(0x1800) ? abort_code::kDeviceState : 0u; };
-  add(0x1800, 5, OdType::kU16, OdAccess::kRw, ms(opt_.tpdo_event_timer));
-  if (OdEntry* e = add(0x1A00, 0, OdType::kU8, OdAccess::kRw, 2))
+  add(0x1800, 5, OdType::kU16, pdo_access, ms(opt_.tpdo_event_timer));
+  // The fixed-PDO profile's TPDO1 carries the mode display between statusword and position (as
+  // some drives ship it): a master must decode by the mapping, not by a fixed layout.
+  const uint32_t tx_default[8] = {0x60410010, fixed_pdo ? 0x60610008u : 0x60640020u, fixed_pdo ? 0x60640020u : 0u,
+                                  0, 0, 0, 0, 0};
+  if (OdEntry* e = add(0x1A00, 0, OdType::kU8, pdo_access, fixed_pdo ? 3 : 2))
     e->check = [this](int64_t v) { return CheckMappingCount(0x1A00, v); };
-  const uint32_t tx_default[8] = {0x60410010, 0x60640020, 0, 0, 0, 0, 0, 0};
   for (uint8_t i = 1; i <= 8; ++i)
-    if (OdEntry* e = add(0x1A00, i, OdType::kU32, OdAccess::kRw, tx_default[i - 1]))
+    if (OdEntry* e = add(0x1A00, i, OdType::kU32, pdo_access, tx_default[i - 1]))
       e->check = [this](int64_t v) { return CheckMappingEntry(0x1A00, v); };
 
   // ---- manufacturer area: simulator controls
@@ -153,9 +188,13 @@ void SimDrive::Impl::BuildDictionary(bool comm_only) {
     e->get = [this] { return static_cast<int64_t>(Statusword()); };
     e->tx_map = true;
   }
+  const bool homing = profile != SimDriveProfile::kNoHoming;
+  if (supervision)  // abort connection option code (CiA 402): 0 none, 1 fault, 2 disable voltage, 3 quick stop
+    if (OdEntry* e = add(0x6007, 0, OdType::kI16, OdAccess::kRw, 1))
+      e->check = [](int64_t v) { return v <= 3 ? 0u : abort_code::kValue; };
   if (OdEntry* e = add(0x6060, 0, OdType::kI8, OdAccess::kRw, 0)) {
     e->rx_map = true;
-    e->check = [](int64_t v) { return (v == 0 || v == 1 || v == 6) ? 0u : abort_code::kValue; };
+    e->check = [homing](int64_t v) { return (v == 0 || v == 1 || (homing && v == 6)) ? 0u : abort_code::kValue; };
     e->on_write = [this](int64_t v) { SetMode(static_cast<int8_t>(v)); };
   }
   if (OdEntry* e = add(0x6061, 0, OdType::kI8, OdAccess::kRo, 0)) {
@@ -172,8 +211,11 @@ void SimDrive::Impl::BuildDictionary(bool comm_only) {
   }
   add(0x6065, 0, OdType::kU32, OdAccess::kRw, std::llround(opt_.following_error_window_counts));
   add(0x6066, 0, OdType::kU16, OdAccess::kRw, ms(opt_.following_error_timeout));
-  add(0x6067, 0, OdType::kU32, OdAccess::kRw, opt_.position_window_counts);
-  add(0x6068, 0, OdType::kU16, OdAccess::kRw, ms(opt_.position_window_time));
+  const bool optional_pp = profile != SimDriveProfile::kNoOptionalPpObjects;
+  if (optional_pp) {
+    add(0x6067, 0, OdType::kU32, OdAccess::kRw, opt_.position_window_counts);
+    add(0x6068, 0, OdType::kU16, OdAccess::kRw, ms(opt_.position_window_time));
+  }
   if (OdEntry* e = add(0x606C, 0, OdType::kI32, OdAccess::kRo, 0)) {
     e->get = [this] { return static_cast<int64_t>(RoundCounts(v_)); };
     e->tx_map = true;
@@ -188,18 +230,21 @@ void SimDrive::Impl::BuildDictionary(bool comm_only) {
                               {0x6083, opt_.profile_accel_counts_s2},
                               {0x6084, opt_.profile_decel_counts_s2},
                               {0x6085, opt_.quick_stop_decel_counts_s2}}) {
+    if (index == 0x6084 && !optional_pp) continue;
     if (OdEntry* e = add(index, 0, OdType::kU32, OdAccess::kRw, value)) {
       e->min = 1;
       e->rx_map = index != 0x6085;
     }
   }
-  if (OdEntry* e = add(0x6098, 0, OdType::kI8, OdAccess::kRw, 35))
-    e->check = [](int64_t v) { return (v == 35 || v == 37) ? 0u : abort_code::kValue; };
+  if (homing)
+    if (OdEntry* e = add(0x6098, 0, OdType::kI8, OdAccess::kRw, 35))
+      e->check = [](int64_t v) { return (v == 35 || v == 37) ? 0u : abort_code::kValue; };
   if (OdEntry* e = add(0x60F4, 0, OdType::kI32, OdAccess::kRo, 0)) {
     e->get = [this] { return static_cast<int64_t>(RoundCounts(pd_ - x_)); };
     e->tx_map = true;
   }
-  add(0x6502, 0, OdType::kU32, OdAccess::kRo, 0x21);  // supported drive modes: pp (bit 0), homing (bit 5)
+  // supported drive modes: pp (bit 0), homing (bit 5)
+  add(0x6502, 0, OdType::kU32, OdAccess::kRo, homing ? 0x21 : 0x01);
 }
 
 OdEntry* SimDrive::Impl::Find(uint16_t index, uint8_t sub) {

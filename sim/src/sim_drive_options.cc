@@ -103,7 +103,7 @@ void SimDriveFaults::Check() const {
 bool SimDriveFaults::Any() const {
   return refuse_enable != RefuseEnable::kNo || fault_at_position_counts || fault_at ||
          overload_max_velocity_counts_s || stall_at_position_counts || stall_at || reboot_at || reboot_at_setpoint ||
-         heartbeat_stops_at || sdo_latency || homing_error;
+         heartbeat_stops_at || sdo_latency || homing_error || sdo_silent_after_setpoint || sdo_abort_index;
 }
 
 SimDriveFaults SimDriveFaults::FromJson(const std::string& json_text) {
@@ -118,7 +118,8 @@ SimDriveFaults SimDriveFaults::FromJson(const std::string& json_text) {
       "refuse_enable",          "refuse_enable_attempts", "refuse_enable_error_code", "fault_at_position_counts",
       "fault_at_ms",            "fault_error_code",       "overload_max_velocity_counts_s", "stall_at_position_counts",
       "stall_at_ms",            "reboot_at_ms",           "reboot_at_setpoint",       "heartbeat_stops_at_ms",
-      "sdo_latency_ms",         "homing_error"};
+      "sdo_latency_ms",         "homing_error",           "sdo_silent_after_setpoint", "sdo_abort_index",
+      "sdo_abort_after_setpoint"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (!kKeys.count(it.key())) {
       std::string known;
@@ -162,6 +163,14 @@ SimDriveFaults SimDriveFaults::FromJson(const std::string& json_text) {
         static_cast<uint32_t>(GetUnsigned(j["reboot_at_setpoint"], "reboot_at_setpoint", 0xFFFFFFFF, false));
   if (j.contains("heartbeat_stops_at_ms")) f.heartbeat_stops_at = GetMs(j["heartbeat_stops_at_ms"], "heartbeat_stops_at_ms");
   if (j.contains("sdo_latency_ms")) f.sdo_latency = GetMs(j["sdo_latency_ms"], "sdo_latency_ms");
+  if (j.contains("sdo_silent_after_setpoint"))
+    f.sdo_silent_after_setpoint = static_cast<uint32_t>(
+        GetUnsigned(j["sdo_silent_after_setpoint"], "sdo_silent_after_setpoint", 0xFFFFFFFF, false));
+  if (j.contains("sdo_abort_index"))
+    f.sdo_abort_index = static_cast<uint16_t>(GetUnsigned(j["sdo_abort_index"], "sdo_abort_index", 0xFFFF, true));
+  if (j.contains("sdo_abort_after_setpoint"))
+    f.sdo_abort_after_setpoint = static_cast<uint32_t>(
+        GetUnsigned(j["sdo_abort_after_setpoint"], "sdo_abort_after_setpoint", 0xFFFFFFFF, false));
   if (j.contains("homing_error")) {
     if (!j["homing_error"].is_boolean()) Bad("faults: 'homing_error' must be true or false");
     f.homing_error = j["homing_error"].get<bool>();
@@ -200,7 +209,40 @@ std::string SimDriveFaults::ToJson() const {
   if (heartbeat_stops_at) j["heartbeat_stops_at_ms"] = heartbeat_stops_at->count();
   if (sdo_latency) j["sdo_latency_ms"] = sdo_latency->count();
   j["homing_error"] = homing_error;
+  if (sdo_silent_after_setpoint) j["sdo_silent_after_setpoint"] = *sdo_silent_after_setpoint;
+  if (sdo_abort_index) {
+    j["sdo_abort_index"] = Hex(*sdo_abort_index);
+    j["sdo_abort_after_setpoint"] = sdo_abort_after_setpoint;
+  }
   return j.dump(2);
+}
+
+std::string ToString(SimDriveProfile p) {
+  switch (p) {
+    case SimDriveProfile::kDefault: return "default";
+    case SimDriveProfile::kNoOptionalPpObjects: return "no_optional_pp_objects";
+    case SimDriveProfile::kNoHoming: return "no_homing";
+    case SimDriveProfile::kHeartbeatOff: return "heartbeat_off";
+    case SimDriveProfile::kFixedPdo: return "fixed_pdo";
+    case SimDriveProfile::kNoSupervision: return "no_supervision";
+  }
+  return "?";
+}
+
+const std::vector<SimDriveProfile>& AllSimDriveProfiles() {
+  static const std::vector<SimDriveProfile> kAll = {
+      SimDriveProfile::kDefault,      SimDriveProfile::kNoOptionalPpObjects, SimDriveProfile::kNoHoming,
+      SimDriveProfile::kHeartbeatOff, SimDriveProfile::kFixedPdo,            SimDriveProfile::kNoSupervision};
+  return kAll;
+}
+
+SimDriveProfile ParseSimDriveProfile(const std::string& name) {
+  std::string known;
+  for (SimDriveProfile p : AllSimDriveProfiles()) {
+    if (ToString(p) == name) return p;
+    known += (known.empty() ? "" : ", ") + ToString(p);
+  }
+  Bad("unknown drive profile '" + name + "' (known: " + known + ")");
 }
 
 void SimDriveOptions::Check() const {

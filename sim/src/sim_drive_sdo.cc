@@ -37,12 +37,23 @@ void SimDrive::Impl::HandleSdo(const fw::CanFrame& f) {
     Log(fmt::format("SDO request with DLC {} ignored (CiA 301 SDOs have 8 bytes)", f.dlc));
     return;
   }
-  sdo_.last_activity = sim_;
+  sdo_.last_activity = now_;
+  const SimDriveFaults& faults = opt_.faults;
+  if (faults.sdo_silent_after_setpoint && setpoints_ >= *faults.sdo_silent_after_setpoint) {
+    Log("SDO request ignored (fault injection: the SDO server is silent)");
+    return;
+  }
+  if (faults.sdo_abort_index && setpoints_ >= faults.sdo_abort_after_setpoint &&
+      static_cast<uint16_t>(f.data[1] | (f.data[2] << 8)) == *faults.sdo_abort_index && (f.data[0] >> 5) != 4) {
+    sdo_out_.emplace_back(now_ + SdoLatency(), SdoAbort(*faults.sdo_abort_index, f.data[3], abort_code::kHardware));
+    SdoOutput();
+    return;
+  }
   const uint32_t boots = boot_count_;
   fw::CanFrame response = SdoProcess(f);
   // A request during which the drive rebooted (a reboot fault on a set-point) gets no answer.
   if (boot_count_ != boots || nmt_ == SimNmtState::kBooting) return;
-  sdo_out_.emplace_back(sim_ + SdoLatency(), response);
+  sdo_out_.emplace_back(now_ + SdoLatency(), response);
   SdoOutput();  // a zero latency answers at once
 }
 
@@ -168,12 +179,12 @@ fw::CanFrame SimDrive::Impl::SdoProcess(const fw::CanFrame& f) {
 void SimDrive::Impl::SdoOutput() {
   // Server-side timeout of an abandoned segmented transfer.
   if (sdo_.kind != SdoTransfer::Kind::kIdle &&
-      sim_ - sdo_.last_activity >= std::chrono::duration_cast<std::chrono::nanoseconds>(opt_.sdo_server_timeout).count()) {
+      now_ - sdo_.last_activity >= std::chrono::duration_cast<std::chrono::nanoseconds>(opt_.sdo_server_timeout).count()) {
     const uint16_t idx = sdo_.index;
     const uint8_t s = sdo_.sub;
-    sdo_out_.emplace_back(sim_, SdoAbort(idx, s, abort_code::kTimeout));
+    sdo_out_.emplace_back(now_, SdoAbort(idx, s, abort_code::kTimeout));
   }
-  while (!sdo_out_.empty() && sdo_out_.front().first <= sim_) {
+  while (!sdo_out_.empty() && sdo_out_.front().first <= now_) {
     const fw::CanFrame f = sdo_out_.front().second;
     sdo_out_.pop_front();
     if (f.dlc == 0) continue;  // a client abort: no answer

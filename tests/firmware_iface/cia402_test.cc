@@ -97,9 +97,17 @@ struct ScriptedDrive {
 };
 
 struct Rig {
-  explicit Rig(Cia402Options o = {}) : m(2, sdo, wire.Fn(), o, &emcy) {}
+  explicit Rig(Cia402Options o = {}) : m(2, sdo, send, o, &emcy) {}
   Wire wire;
-  SdoClient sdo{2, wire.Fn()};
+  int fail_sends = 0;  // the next n frames are refused by the "bus" (bus-off)
+  SendFn send = [this](const CanFrame& f) {
+    if (fail_sends > 0) {
+      --fail_sends;
+      throw CanOperationError("test bus: bus-off", "wait for the bus");
+    }
+    wire.sent.push_back(f);
+  };
+  SdoClient sdo{2, send};
   EmcyConsumer emcy{2};
   Cia402Master m;
   ScriptedDrive drive;
@@ -601,18 +609,165 @@ TEST(Cia402Master, HaltPreemptsAMoveWithQuickStopThenDisable) {
   EXPECT_EQ(rig.m.op_state(), Cia402Master::OpState::kDone);
 }
 
-TEST(Cia402Master, UnconfirmedHaltReportsButFinishes) {
+TEST(Cia402Master, UnconfirmedHaltRetriesBothCommandsAndSaysSo) {
   Cia402Options o;
-  o.state_timeout = 20ms;
+  o.quick_stop_timeout = 40ms;
+  o.halt_timeout = 100ms;
+  o.halt_resend_period = 10ms;
+  o.halt_sdo_probe_after = 15ms;
   Rig rig(o);
   rig.Enabled(0);
+  rig.drive.silent = true;  // neither TPDOs nor SDO answers
   rig.m.Halt();
-  ASSERT_TRUE(rig.RunWhileBusy(100));
+  ASSERT_TRUE(rig.RunWhileBusy(300));
   const auto e = rig.Error<DriveStateError>();
-  EXPECT_NE(std::string(e.what()).find("not confirmed"), std::string::npos);
+  EXPECT_NE(std::string(e.what()).find("could not confirm the stop \u2014 cut the power"), std::string::npos) << e.what();
+  const HaltReport& r = rig.m.halt_report();
+  EXPECT_FALSE(r.MotorStopped());
+  EXPECT_GE(r.quick_stop.attempts, 3) << "the quick stop is retried";
+  EXPECT_GE(r.disable_voltage.attempts, 3) << "disable voltage is sent although the quick stop was not confirmed";
+  EXPECT_FALSE(r.quick_stop.confirmed);
+  EXPECT_FALSE(r.disable_voltage.confirmed);
   auto s = rig.NewRpdos();
-  ASSERT_EQ(s.size(), 2u);
-  EXPECT_EQ(Head(s[1], 2), Hex("00 00")) << "disable voltage is sent even when the quick stop was not confirmed";
+  ASSERT_GE(s.size(), 6u);
+  EXPECT_EQ(Head(s.front(), 2), Hex("02 00"));
+  EXPECT_EQ(Head(s.back(), 2), Hex("00 00"));
+  // Without a statusword the halt also tried the SDO path (unanswered here).
+  int sdo_writes = 0;
+  for (const auto& f : rig.wire.sent)
+    if (f.id == 0x602 && testutil::Bytes(f).rfind("2B 40 60 00", 0) == 0) ++sdo_writes;
+  EXPECT_GE(sdo_writes, 1);
+}
+
+TEST(Cia402Master, HaltReportSaysWhatTheDriveConfirmed) {
+  Rig rig;
+  rig.Enabled(0);
+  rig.m.Halt();
+  rig.Ticks(2);
+  rig.Tpdo(0x0617, 100);  // quick stop active at standstill
+  rig.Ticks(3);
+  rig.Tpdo(0x0650, 100);  // switch on disabled
+  ASSERT_TRUE(rig.RunWhileBusy(50));
+  ASSERT_EQ(rig.m.op_state(), Cia402Master::OpState::kDone);
+  const HaltReport& r = rig.m.halt_report();
+  EXPECT_TRUE(r.pdo);
+  EXPECT_TRUE(r.quick_stop.confirmed);
+  EXPECT_EQ(r.quick_stop.statusword, 0x0617);
+  EXPECT_TRUE(r.disable_voltage.confirmed);
+  EXPECT_EQ(r.disable_voltage.statusword, 0x0650);
+  EXPECT_TRUE(r.MotorStopped());
+  EXPECT_TRUE(r.PowerOff());
+  EXPECT_EQ(r.Summary().rfind("motor stopped", 0), 0u) << r.Summary();
+  EXPECT_NE(r.Summary().find("Switch on disabled"), std::string::npos) << r.Summary();
+}
+
+// Issue #20 defect 1: in SDO-only mode a failing status poll used to fail the halt before the
+// quick stop went out. Now the first SDO request after Halt() is the quick stop write, a failing
+// poll does not stop anything, and disable voltage follows.
+TEST(Cia402Master, SdoOnlyHaltIsNotBlockedByAFailingPoll) {
+  Cia402Options o;
+  o.use_pdo = false;
+  Rig rig(o);
+  uint16_t state = 0x0237;  // Operation enabled
+  rig.drive.on_controlword = [&](uint16_t cw) {
+    if (cw == 0x0002) state = 0x0617;  // quick stop active, at standstill
+    if (cw == 0x0000) state = 0x0650;  // switch on disabled
+    rig.drive.SetStatus(state);
+  };
+  rig.drive.SetStatus(state);
+  rig.m.ConfigurePdo();
+  ASSERT_TRUE(rig.RunWhileBusy());
+  rig.Ticks(30);  // polls run
+  rig.drive.abort_read[{0x6064, 0}] = sdo_abort::kHardware;  // the position poll fails from now on
+  rig.Ticks(30);
+  EXPECT_TRUE(rig.m.TakeBackgroundError()) << "the poll failed";
+  rig.drive.sdo_requests.clear();
+  rig.m.Halt();
+  ASSERT_TRUE(rig.RunWhileBusy(2000));
+  ASSERT_FALSE(rig.drive.sdo_requests.empty());
+  EXPECT_EQ(rig.drive.sdo_requests.front(), "2B 40 60 00 02 00 00 00") << "the quick stop goes first";
+  EXPECT_TRUE(rig.drive.Wrote(0x6040, 0, SdoBytesU16(0x0000))) << "disable voltage follows";
+  EXPECT_EQ(rig.m.op_state(), Cia402Master::OpState::kDone);
+  const HaltReport& r = rig.m.halt_report();
+  EXPECT_FALSE(r.pdo);
+  EXPECT_TRUE(r.quick_stop.confirmed);
+  EXPECT_EQ(r.quick_stop.sdo_accepted, 1);
+  EXPECT_TRUE(r.disable_voltage.confirmed);
+  EXPECT_EQ(r.disable_voltage.statusword, 0x0650);
+  for (const auto& rq : rig.drive.sdo_requests) EXPECT_NE(rq.substr(0, 8), "40 64 60") << "no position poll in the halt";
+}
+
+// The same when the drive stops answering: each command is retried until the deadline.
+TEST(Cia402Master, SdoOnlyHaltRetriesWritesThatTimeOut) {
+  Cia402Options o;
+  o.use_pdo = false;
+  o.quick_stop_timeout = 1000ms;
+  o.halt_timeout = 3000ms;
+  Rig rig(o);
+  rig.m.ConfigurePdo();
+  ASSERT_TRUE(rig.RunWhileBusy());
+  rig.drive.silent = true;
+  rig.m.Halt();
+  ASSERT_TRUE(rig.RunWhileBusy(5000));
+  const HaltReport& r = rig.m.halt_report();
+  EXPECT_FALSE(r.MotorStopped());
+  EXPECT_GE(r.quick_stop.attempts, 1);
+  EXPECT_GE(r.disable_voltage.attempts, 2);
+  EXPECT_NE(r.quick_stop.last_error.find("no SDO response"), std::string::npos) << r.quick_stop.last_error;
+  int qs = 0, dv = 0;
+  for (const auto& f : rig.wire.sent) {
+    if (testutil::Bytes(f) == "2B 40 60 00 02 00 00 00") ++qs;
+    if (testutil::Bytes(f) == "2B 40 60 00 00 00 00 00") ++dv;
+  }
+  EXPECT_GE(qs, 2) << "the SDO client's own retry";
+  EXPECT_GE(dv, 2);
+}
+
+// #22 defect 1: frames the bus refuses (bus-off) are retried until the bus takes them.
+TEST(Cia402Master, HaltRetriesFramesTheBusRefuses) {
+  Cia402Options o;
+  o.halt_resend_period = 20ms;
+  Rig rig(o);
+  rig.Enabled(0);
+  rig.fail_sends = 1000000;  // bus-off
+  rig.m.Halt();
+  rig.Ticks(300);
+  EXPECT_TRUE(rig.m.busy()) << "the halt goes on while the bus is off";
+  EXPECT_TRUE(rig.NewRpdos().empty());
+  rig.fail_sends = 0;  // the bus recovers at 300 ms
+  rig.Ticks(25);
+  auto s = rig.NewRpdos();
+  ASSERT_FALSE(s.empty());
+  EXPECT_EQ(Head(s.front(), 2), Hex("02 00"));
+  rig.Tpdo(0x0650, 0);
+  ASSERT_TRUE(rig.RunWhileBusy(100));
+  const HaltReport& r = rig.m.halt_report();
+  EXPECT_TRUE(r.MotorStopped());
+  EXPECT_GT(r.quick_stop.attempts, r.quick_stop.sent);
+  EXPECT_NE(r.bus_error.find("bus-off"), std::string::npos);
+  EXPECT_NE(r.quick_stop.Describe().find("on the bus"), std::string::npos);
+}
+
+// PDO mode, but no statusword comes (the drive left NMT operational): after
+// halt_sdo_probe_after the halt writes the controlword and reads the statusword by SDO.
+TEST(Cia402Master, PdoHaltFallsBackToSdoWhenNoStatuswordComes) {
+  Rig rig;
+  rig.Enabled(0);
+  uint16_t state = 0x0237;
+  rig.drive.on_controlword = [&](uint16_t cw) {
+    if (cw == 0x0002) state = 0x0617;
+    if (cw == 0x0000) state = 0x0650;
+    rig.drive.SetStatus(state);
+  };
+  rig.drive.SetStatus(state);
+  rig.drive.sdo_requests.clear();
+  rig.m.Halt();
+  ASSERT_TRUE(rig.RunWhileBusy(3000));
+  EXPECT_EQ(rig.m.op_state(), Cia402Master::OpState::kDone);
+  EXPECT_TRUE(rig.drive.Wrote(0x6040, 0, SdoBytesU16(0x0002)));
+  EXPECT_TRUE(rig.drive.Wrote(0x6040, 0, SdoBytesU16(0x0000)));
+  EXPECT_TRUE(rig.m.halt_report().disable_voltage.confirmed);
+  EXPECT_GE(rig.m.halt_report().sdo_reads, 2);
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
 // fw::SdoClient, frame by frame: expedited and segmented upload/download, every abort path,
-// timeout (with the client's abort and no blind retry), one transfer at a time.
+// timeout (with the client's abort, one retry by default), send failures, one transfer at a time.
 #include "ngarig/firmware_iface/sdo_client.h"
 
 #include <gtest/gtest.h>
@@ -272,7 +272,7 @@ TEST_F(SdoClientTest, AbortDuringSegmentedUpload) {
   EXPECT_TRUE(wire.Take().empty());
 }
 
-TEST_F(SdoClientTest, TimeoutSendsAbortAndReportsWithoutRetry) {
+TEST_F(SdoClientTest, TimeoutSendsAbortRetriesOnceThenReports) {
   Done d;
   sdo.Download(0x607A, 0, SdoBytesI32(10240), d.Fn());
   Step();  // t = 1 ms: sent
@@ -280,22 +280,81 @@ TEST_F(SdoClientTest, TimeoutSendsAbortAndReportsWithoutRetry) {
   Step(299ms);  // t = 300 ms: 299 ms after the request
   EXPECT_FALSE(d.r.has_value());
   EXPECT_TRUE(wire.Take().empty());
-  Step(1ms);  // 300 ms after the request
-  EXPECT_EQ(Bytes(One()), "80 7A 60 00 00 00 04 05");  // abort 0x05040000
+  Step(1ms);  // 300 ms after the request: abort 0x05040000, then the same request again
+  auto f = wire.Take();
+  ASSERT_EQ(f.size(), 2u);
+  EXPECT_EQ(Bytes(f[0]), "80 7A 60 00 00 00 04 05");
+  EXPECT_EQ(Bytes(f[1]), "23 7A 60 00 00 28 00 00");
+  EXPECT_FALSE(d.r.has_value());
+  EXPECT_EQ(sdo.retried(), 1u);
+  Step(300ms);  // the retry times out too: reported, no third attempt
+  EXPECT_EQ(Bytes(One()), "80 7A 60 00 00 00 04 05");
   const auto& e = d.Error<SdoTimeoutError>();
   EXPECT_EQ(e.index(), 0x607A);
   EXPECT_TRUE(e.download());
-  EXPECT_NE(std::string(e.what()).find("not repeated"), std::string::npos);
-  // No blind retry, and the late answer is ignored.
+  EXPECT_NE(std::string(e.what()).find("2 attempts"), std::string::npos) << e.what();
+  EXPECT_NE(std::string(e.what()).find("took effect is unknown"), std::string::npos) << e.what();
   for (int i = 0; i < 1000; ++i) Step();
   EXPECT_TRUE(wire.Take().empty());
-  EXPECT_TRUE(sdo.OnFrame(F(0x582, "60 7A 60 00 00 00 00 00")));
+  EXPECT_TRUE(sdo.OnFrame(F(0x582, "60 7A 60 00 00 00 00 00")));  // a late answer is ignored
   EXPECT_TRUE(sdo.idle());
+}
+
+TEST_F(SdoClientTest, WithoutRetriesTheFirstTimeoutIsReported) {
+  SdoOptions o;
+  o.retries = 0;
+  SdoClient once(2, wire.Fn(), o);
+  Done d;
+  once.Upload(0x6041, 0, d.Fn());
+  once.Step(1ms);
+  EXPECT_EQ(Bytes(One()), "40 41 60 00 00 00 00 00");
+  once.Step(301ms);
+  EXPECT_EQ(Bytes(One()), "80 41 60 00 00 00 04 05");
+  EXPECT_FALSE(d.Error<SdoTimeoutError>().download());
+  o.retries = 11;
+  EXPECT_THROW(o.Check(), InputError);
+}
+
+TEST_F(SdoClientTest, ARetryIsAnsweredLikeTheFirstAttempt) {
+  Done d;
+  sdo.Upload(0x6041, 0, d.Fn());
+  Step();
+  One();
+  Step(300ms);  // abort + retry
+  EXPECT_EQ(wire.Take().size(), 2u);
+  sdo.OnFrame(F(0x582, "4B 41 60 00 40 07 00 00"));
+  ASSERT_TRUE(d.r && d.r->ok());
+  EXPECT_EQ(SdoValueU32(d.r->data, 2), 0x0740u);
+}
+
+// A request frame that cannot be sent (bus-off) ends the request with the bus's error; nothing
+// is thrown out of Step(), and the next request still goes out once the bus works again.
+TEST_F(SdoClientTest, ASendFailureEndsTheRequestWithTheBusError) {
+  bool fail = true;
+  std::vector<CanFrame> sent;
+  SdoClient c(2, [&](const CanFrame& f) {
+    if (fail) throw CanOperationError("virtual: bus-off", "wait");
+    sent.push_back(f);
+  });
+  Done a, b;
+  c.Download(0x6040, 0, SdoBytesU16(0x0002), a.Fn());
+  EXPECT_NO_THROW(c.Step(1ms));
+  EXPECT_NE(std::string(a.Error<CanOperationError>().what()).find("bus-off"), std::string::npos);
+  EXPECT_TRUE(c.idle());
+  fail = false;
+  c.Download(0x6040, 0, SdoBytesU16(0x0002), b.Fn());
+  c.Step(2ms);
+  ASSERT_EQ(sent.size(), 1u);
+  EXPECT_EQ(Bytes(sent[0]), "2B 40 60 00 02 00 00 00");
+  fail = true;
+  EXPECT_NO_THROW(c.Step(400ms));  // the timeout's abort cannot be sent either
+  EXPECT_TRUE(b.r.has_value());
 }
 
 TEST_F(SdoClientTest, TimeoutIsConfigurableAndCountsFromTheLastResponse) {
   SdoOptions o;
   o.timeout = 50ms;
+  o.retries = 0;
   SdoClient fast(2, wire.Fn(), o);
   Done d;
   fast.Upload(0x1008, 0, d.Fn());

@@ -29,6 +29,11 @@ inline sim::SimDriveFaults SimFaultsFor(DriveFault f,
     case DriveFault::kRebootMidMove: x.reboot_at_setpoint = 3; break;
     case DriveFault::kHeartbeatStops: x.heartbeat_stops_at = 2000ms; break;
     case DriveFault::kSlowSdo: x.sdo_latency = slow_sdo_latency; break;
+    case DriveFault::kSdoSilentAfterSetpoint3: x.sdo_silent_after_setpoint = 3; break;
+    case DriveFault::kSdoAbortPositionAfterSetpoint3:
+      x.sdo_abort_index = 0x6064;
+      x.sdo_abort_after_setpoint = 3;
+      break;
   }
   return x;
 }

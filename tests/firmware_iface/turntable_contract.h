@@ -18,6 +18,10 @@
 // motor halted.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <csignal>
+#include <cstdio>
+
 #include <chrono>
 #include <cmath>
 #include <functional>
@@ -25,6 +29,7 @@
 #include <optional>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/cia402.h"
@@ -43,6 +48,8 @@ enum class DriveFault {
   kRebootMidMove,     // the drive reboots when the 3rd set-point is accepted
   kHeartbeatStops,    // the heartbeat producer stops for good 2 s after power-on
   kSlowSdo,           // every SDO response comes 1 s after its request (> the 300 ms timeout)
+  kSdoSilentAfterSetpoint3,   // the SDO server stops answering once the 3rd set-point is accepted
+  kSdoAbortPositionAfterSetpoint3,  // ... every SDO access to 0x6064 is aborted (0x06060000)
 };
 
 inline const char* ToString(DriveFault f) {
@@ -56,9 +63,17 @@ inline const char* ToString(DriveFault f) {
     case DriveFault::kRebootMidMove: return "reboot_mid_move";
     case DriveFault::kHeartbeatStops: return "heartbeat_stops";
     case DriveFault::kSlowSdo: return "slow_sdo";
+    case DriveFault::kSdoSilentAfterSetpoint3: return "sdo_silent_after_setpoint_3";
+    case DriveFault::kSdoAbortPositionAfterSetpoint3: return "sdo_abort_6064_after_setpoint_3";
   }
   return "?";
 }
+
+// A frame seen on the bus, with the rig clock's time.
+struct WireFrame {
+  std::chrono::nanoseconds t{0};
+  fw::CanFrame f;
+};
 
 // What the turntable talks to.
 class TurntableRig {
@@ -75,14 +90,89 @@ class TurntableRig {
   // The power stage is off (not Operation enabled / Quick stop active / Fault reaction active)
   // and the shaft stands still.
   virtual std::optional<bool> MotorHalted() { return std::nullopt; }
+  // Every frame on the bus so far (both directions, error frames included), oldest first, from
+  // a listener of its own.
+  virtual std::vector<WireFrame> Wire() = 0;
+  // Puts the whole bus into bus-off now, for `d` (then it recovers); nullopt d = for good.
+  // False when the backend cannot.
+  virtual bool InjectBusOff(std::optional<std::chrono::milliseconds> d) = 0;
+  // The drive's statusword read by the rig itself (ground truth, or an SDO read of its own);
+  // nullopt when it cannot tell (e.g. the drive's SDO server is silent).
+  virtual std::optional<uint16_t> DriveStatusword() = 0;
+  // Heartbeat consumer timeouts of the drive (ground truth), when the backend can see them.
+  virtual std::optional<uint32_t> DriveHeartbeatLosses() { return std::nullopt; }
 };
+
+// ---- reading the wire ----
+
+// Whether `f` writes controlword `cw` to node `node`: in RPDO1 (0x200+n, first two bytes; the
+// rig's drives map the controlword first) or as an SDO download of 0x6040.
+inline bool WritesControlword(const fw::CanFrame& f, uint8_t node, uint16_t cw) {
+  if (f.error || f.dlc < 2) return false;
+  if (f.id == 0x200u + node) return fw::GetLe16(f.data.data()) == cw;
+  if (f.id == 0x600u + node && f.dlc == 8)
+    return f.data[0] == 0x2B && f.data[1] == 0x40 && f.data[2] == 0x60 && f.data[3] == 0 &&
+           fw::GetLe16(f.data.data() + 4) == cw;
+  return false;
+}
+
+// The statusword in `f` when it carries one from node `node`: TPDO1 (0x180+n, first two bytes)
+// or an SDO upload response of 0x6041.
+inline std::optional<uint16_t> StatuswordIn(const fw::CanFrame& f, uint8_t node) {
+  if (f.error) return std::nullopt;
+  if (f.id == 0x180u + node && f.dlc >= 2) return fw::GetLe16(f.data.data());
+  if (f.id == 0x580u + node && f.dlc == 8 && (f.data[0] & 0xE3) == 0x43 && f.data[1] == 0x41 && f.data[2] == 0x60 &&
+      f.data[3] == 0)
+    return fw::GetLe16(f.data.data() + 4);
+  return std::nullopt;
+}
+
+// The halt as it appears on the wire after frame `from`: the first quick stop (0x0002) and the
+// first disable voltage (0x0000) after it; npos when absent.
+struct HaltOnWire {
+  size_t quick_stop = std::string::npos, disable_voltage = std::string::npos;
+  size_t quick_stops = 0, disables = 0;
+  std::optional<uint16_t> last_statusword;  // the drive's newest statusword on the wire
+};
+inline HaltOnWire FindHalt(const std::vector<WireFrame>& w, uint8_t node, size_t from = 0) {
+  HaltOnWire h;
+  for (size_t i = from; i < w.size(); ++i) {
+    const fw::CanFrame& f = w[i].f;
+    if (WritesControlword(f, node, 0x0002)) {
+      ++h.quick_stops;
+      if (h.quick_stop == std::string::npos) h.quick_stop = i;
+    }
+    if (WritesControlword(f, node, 0x0000) && h.quick_stop != std::string::npos) {
+      ++h.disables;
+      if (h.disable_voltage == std::string::npos) h.disable_voltage = i;
+    }
+    if (auto sw = StatuswordIn(f, node)) h.last_statusword = sw;
+  }
+  return h;
+}
+
+inline size_t CountEmcy(const std::vector<WireFrame>& w, uint8_t node, uint16_t code) {
+  size_t n = 0;
+  for (const auto& x : w)
+    if (!x.f.error && x.f.id == 0x80u + node && x.f.dlc >= 2 && fw::GetLe16(x.f.data.data()) == code) ++n;
+  return n;
+}
+
+inline bool PowerStageOff(uint16_t sw) {
+  const fw::DriveState s = fw::DecodeStatusword(sw);
+  return s == fw::DriveState::kSwitchOnDisabled || s == fw::DriveState::kReadyToSwitchOn ||
+         s == fw::DriveState::kSwitchedOn || s == fw::DriveState::kFault || s == fw::DriveState::kNotReadyToSwitchOn;
+}
 
 struct TurntableBackend {
   std::string name;  // the instantiation's test-name suffix
   // Empty when the backend can run here; otherwise why not (the test is skipped with it).
   std::function<std::string()> unavailable = [] { return std::string(); };
-  // A rig with the drive powered and the fault armed; nullptr when the backend cannot inject it.
-  std::function<std::unique_ptr<TurntableRig>(DriveFault)> make;
+  // A rig with the drive (of `profile`, a sim::SimDriveProfile name) powered and the fault armed;
+  // nullptr when the backend cannot inject it.
+  std::function<std::unique_ptr<TurntableRig>(DriveFault, const std::string& profile)> make;
+  // The backend runs the turntable in simulated time (its loop can be frozen while the drive runs).
+  bool simulated_time = false;
   // The turntable options for this backend (node id, counts per rev matching the drive).
   fw::TurntableOptions options;
 };
@@ -97,13 +187,13 @@ inline std::string TurntableBackendName(const ::testing::TestParamInfo<Turntable
 class TurntableContract : public ::testing::TestWithParam<TurntableBackend> {
  protected:
   // Makes the rig and the turntable; returns false (and the test skips) when not possible.
-  bool Make(DriveFault fault, const fw::TurntableOptions* opts = nullptr) {
+  bool Make(DriveFault fault, const fw::TurntableOptions* opts = nullptr, const std::string& profile = "default") {
     const auto& b = GetParam();
     if (const std::string why = b.unavailable(); !why.empty()) {
       skip_ = "backend " + b.name + " unavailable: " + why;
       return false;
     }
-    rig_ = b.make(fault);
+    rig_ = b.make(fault, profile);
     if (!rig_) {
       skip_ = std::string("backend ") + b.name + " cannot inject fault " + ToString(fault);
       return false;
@@ -143,6 +233,40 @@ class TurntableContract : public ::testing::TestWithParam<TurntableBackend> {
     }
     EXPECT_TRUE(thrown) << "no " << what << " within " << moves << " moves";
   }
+  // The stop after an error, on the wire and on the drive: from frame `from` on, a quick stop
+  // (0x0002) and after it a disable voltage (0x0000); the message says "motor stopped" exactly
+  // when the drive confirmed it, else "could not confirm the stop — cut the power"; and the drive
+  // ends with its power stage off.
+  void ExpectStopOnTheWire(size_t from, const std::string& message, bool confirmed, bool frames = true) {
+    const auto node = static_cast<uint8_t>(tt().options().node_id);
+    rig().Advance(std::chrono::milliseconds(600));  // a quick-stop ramp, or the drive's own supervision
+    const auto w = rig().Wire();
+    const HaltOnWire h = FindHalt(w, node, from);
+    if (frames) {
+      EXPECT_NE(h.quick_stop, std::string::npos) << "no quick stop (0x0002) on the wire after the error";
+      EXPECT_NE(h.disable_voltage, std::string::npos) << "no disable voltage (0x0000) after the quick stop";
+    }
+    if (confirmed) {
+      EXPECT_NE(message.find("motor stopped"), std::string::npos) << message;
+      EXPECT_EQ(message.find("could not confirm"), std::string::npos) << message;
+      ASSERT_TRUE(h.last_statusword.has_value()) << "no statusword on the wire after the halt";
+      EXPECT_TRUE(PowerStageOff(*h.last_statusword)) << fw::DescribeStatusword(*h.last_statusword);
+    } else {
+      EXPECT_NE(message.find("could not confirm the stop \u2014 cut the power"), std::string::npos) << message;
+      EXPECT_EQ(message.find("motor stopped"), std::string::npos) << message;
+    }
+    if (auto halted = rig().MotorHalted()) {
+      EXPECT_TRUE(*halted) << "the motor still runs";
+    }
+    if (auto sw = rig().DriveStatusword()) {
+      EXPECT_TRUE(PowerStageOff(*sw)) << "the drive ends in " << fw::DescribeStatusword(*sw);
+    }
+  }
+  fw::TurntableOptions Transport(bool pdo) const {
+    fw::TurntableOptions o = GetParam().options;
+    o.use_pdo = pdo;
+    return o;
+  }
   void SetUp() override {}
   void MaybeSkip() {
     if (!skip_.empty()) GTEST_SKIP() << skip_;
@@ -157,6 +281,11 @@ class TurntableContract : public ::testing::TestWithParam<TurntableBackend> {
   if (!Make(fault, opts)) {         \
     MaybeSkip();                    \
     return;                         \
+  }
+#define NGARIG_TT_MAKE_PROFILE(fault, opts, profile) \
+  if (!Make(fault, opts, profile)) {                 \
+    MaybeSkip();                                     \
+    return;                                          \
   }
 
 TEST_P(TurntableContract, ConnectReportsAnEnabledDriveAtRest) {
@@ -342,6 +471,484 @@ TEST_P(TurntableContract, SilentNodeIsAHeartbeatTimeout) {
     EXPECT_NE(std::string(e.what()).find("boot-up"), std::string::npos) << e.what();
   }
   EXPECT_EQ(tt().state(), fw::TurntableState::kFault);
+}
+
+
+// ---- the halt sequence on every error path (issue #20 defect 1, #22 defect 1) ----
+// Each path in PDO mode and in SDO-only mode: the frames on the wire, the message, the drive's state.
+
+// The SDO server goes silent once the 3rd set-point is accepted. PDO mode: the next SDO request
+// (homing) times out and the RPDO stops the drive. SDO-only: the status poll times out, and
+// nothing the master sends by SDO is answered: the stop cannot be confirmed, so ngarig says so
+// and silences its heartbeat; the drive's own supervision (0x1016 -> 0x6007) stops the motor.
+TEST_P(TurntableContract, HaltOnSdoTimeoutPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kSdoSilentAfterSetpoint3, &o);
+  tt().Connect();
+  tt().Home();
+  for (int k = 1; k <= 3; ++k) tt().MoveToDegAndWait(18.0 * k);
+  const size_t from = rig().Wire().size();
+  std::string msg;
+  try {
+    tt().Home();
+    FAIL() << "homing succeeded without SDO";
+  } catch (const fw::SdoTimeoutError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnSdoTimeoutSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kSdoSilentAfterSetpoint3, &o);
+  tt().Connect();
+  tt().Home();
+  size_t from = 0;
+  std::string msg;
+  try {
+    for (int k = 1; k <= 3; ++k) {
+      from = rig().Wire().size();
+      tt().MoveToDegAndWait(18.0 * k);
+    }
+    FAIL() << "three moves without SDO answers";
+  } catch (const fw::SdoTimeoutError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, false);
+  EXPECT_NE(msg.find("heartbeat has been stopped"), std::string::npos) << msg;
+  const auto w = rig().Wire();
+  EXPECT_GE(CountEmcy(w, static_cast<uint8_t>(tt().options().node_id), 0x8130), 1u)
+      << "the drive's heartbeat consumer did not report the loss of ngarig (EMCY 0x8130)";
+}
+
+// 0x6064 is aborted (0x06060000) once the 3rd set-point is accepted.
+TEST_P(TurntableContract, HaltOnSdoAbortPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kSdoAbortPositionAfterSetpoint3, &o);
+  tt().Connect();
+  tt().Home();
+  for (int k = 1; k <= 3; ++k) tt().MoveToDegAndWait(18.0 * k);
+  const size_t from = rig().Wire().size();
+  std::string msg;
+  try {
+    tt().Refresh();  // reads 0x6041 and 0x6064
+    FAIL() << "0x6064 was read";
+  } catch (const fw::SdoAbortError& e) {
+    EXPECT_EQ(e.index(), 0x6064);
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnSdoAbortSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kSdoAbortPositionAfterSetpoint3, &o);
+  tt().Connect();
+  tt().Home();
+  size_t from = 0;
+  std::string msg;
+  try {
+    for (int k = 1; k <= 3; ++k) {
+      from = rig().Wire().size();
+      tt().MoveToDegAndWait(18.0 * k);
+    }
+    FAIL() << "the position poll was not aborted";
+  } catch (const fw::SdoAbortError& e) {
+    EXPECT_EQ(e.index(), 0x6064);
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnHeartbeatLossPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kHeartbeatStops, &o);
+  size_t from = 0;
+  std::string msg;
+  try {
+    tt().Connect();
+    tt().Home();
+    for (int k = 1; k <= 20; ++k) {
+      from = rig().Wire().size();
+      tt().MoveToDegAndWait(18.0 * k);
+    }
+    FAIL() << "no heartbeat timeout in 20 moves";
+  } catch (const fw::HeartbeatTimeoutError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnHeartbeatLossSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kHeartbeatStops, &o);
+  size_t from = 0;
+  std::string msg;
+  try {
+    tt().Connect();
+    tt().Home();
+    for (int k = 1; k <= 20; ++k) {
+      from = rig().Wire().size();
+      tt().MoveToDegAndWait(18.0 * k);
+    }
+    FAIL() << "no heartbeat timeout in 20 moves";
+  } catch (const fw::HeartbeatTimeoutError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+// A fault with its EMCY mid-move: the drive is in Fault (power stage off), the halt confirms it.
+TEST_P(TurntableContract, HaltOnEmcyPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kFaultMidMove, &o);
+  tt().Connect();
+  tt().Home();
+  const size_t from = rig().Wire().size();
+  std::string msg;
+  try {
+    tt().MoveToDegAndWait(18);
+    FAIL() << "the move succeeded";
+  } catch (const fw::DriveFaultError& e) {
+    EXPECT_EQ(e.emcy_code(), 0x2310);
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnEmcySdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kFaultMidMove, &o);
+  tt().Connect();
+  tt().Home();
+  const size_t from = rig().Wire().size();
+  std::string msg;
+  try {
+    tt().MoveToDegAndWait(18);
+    FAIL() << "the move succeeded";
+  } catch (const fw::DriveFaultError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+// SIGINT / SIGTERM mid-move (the handler only sets a flag; the loop halts and throws).
+inline void SignalMidMove(fw::Turntable& tt, TurntableRig& rig, int sig, std::string* msg, size_t* from) {
+  tt.Connect();
+  tt.MoveToDeg(180);
+  *from = rig.Wire().size();
+  auto guard = fw::InstallStopOnSignal(tt);
+  fw::StopOnSignal::Reset();
+  std::raise(sig);
+  try {
+    tt.WaitSettled();
+    ADD_FAILURE() << "not interrupted";
+  } catch (const fw::InterruptedError& e) {
+    *msg = e.what();
+  }
+  fw::StopOnSignal::Reset();
+  tt.ClearStopRequest();
+}
+
+TEST_P(TurntableContract, HaltOnSigintPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  std::string msg;
+  size_t from = 0;
+  SignalMidMove(tt(), rig(), SIGINT, &msg, &from);
+  EXPECT_NE(msg.find("SIGINT"), std::string::npos) << msg;
+  ExpectStopOnTheWire(from, msg, true);
+  if (auto truth = rig().TruePositionCounts()) {
+    EXPECT_LT(*truth, tt().TargetCounts(180));
+  }
+}
+
+TEST_P(TurntableContract, HaltOnSigintSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  std::string msg;
+  size_t from = 0;
+  SignalMidMove(tt(), rig(), SIGINT, &msg, &from);
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnSigtermPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  std::string msg;
+  size_t from = 0;
+  SignalMidMove(tt(), rig(), SIGTERM, &msg, &from);
+  EXPECT_NE(msg.find("SIGTERM"), std::string::npos) << msg;
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltOnSigtermSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  std::string msg;
+  size_t from = 0;
+  SignalMidMove(tt(), rig(), SIGTERM, &msg, &from);
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+// A bus-off of 300 ms mid-move: ngarig waits for the bus to recover (restarting the controller
+// where it may), retries, and the stop reaches the drive after the recovery.
+
+TEST_P(TurntableContract, HaltAcrossATransientBusOffPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  tt().Connect();
+  tt().MoveToDeg(180);
+  const size_t from = rig().Wire().size();
+  if (!rig().InjectBusOff(std::chrono::milliseconds(300))) GTEST_SKIP() << "the backend cannot make a bus-off";
+  std::string msg;
+  try {
+    tt().WaitSettled();
+    FAIL() << "the bus-off went unnoticed";
+  } catch (const fw::CanOperationError& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("bus-off"), std::string::npos) << msg;
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+TEST_P(TurntableContract, HaltAcrossATransientBusOffSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  tt().Connect();
+  tt().MoveToDeg(180);
+  const size_t from = rig().Wire().size();
+  if (!rig().InjectBusOff(std::chrono::milliseconds(300))) GTEST_SKIP() << "the backend cannot make a bus-off";
+  std::string msg;
+  try {
+    tt().WaitSettled();
+    FAIL() << "the bus-off went unnoticed";
+  } catch (const fw::CanOperationError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, true);
+}
+
+// A bus-off that does not clear: nothing can be sent, and ngarig says so; the drive (which no
+// longer hears ngarig's heartbeat either) stops itself.
+TEST_P(TurntableContract, APermanentBusOffIsReportedUnconfirmedPdo) {
+  const auto o = Transport(true);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  tt().Connect();
+  tt().MoveToDeg(180);
+  const size_t from = rig().Wire().size();
+  if (!rig().InjectBusOff(std::nullopt)) GTEST_SKIP() << "the backend cannot make a bus-off";
+  std::string msg;
+  try {
+    tt().WaitSettled();
+    FAIL() << "the bus-off went unnoticed";
+  } catch (const fw::CanOperationError& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("bus-off"), std::string::npos) << msg;
+  ExpectStopOnTheWire(from, msg, false, /*frames=*/false);
+  EXPECT_EQ(FindHalt(rig().Wire(), static_cast<uint8_t>(tt().options().node_id), from).quick_stops, 0u)
+      << "nothing can be on the wire during a bus-off";
+}
+
+TEST_P(TurntableContract, APermanentBusOffIsReportedUnconfirmedSdoOnly) {
+  const auto o = Transport(false);
+  NGARIG_TT_MAKE(DriveFault::kNone, &o);
+  tt().Connect();
+  tt().MoveToDeg(180);
+  const size_t from = rig().Wire().size();
+  if (!rig().InjectBusOff(std::nullopt)) GTEST_SKIP() << "the backend cannot make a bus-off";
+  std::string msg;
+  try {
+    tt().WaitSettled();
+    FAIL() << "the bus-off went unnoticed";
+  } catch (const fw::CanOperationError& e) {
+    msg = e.what();
+  }
+  ExpectStopOnTheWire(from, msg, false, /*frames=*/false);
+}
+
+// ---- supervision of ngarig by the drive (issue #20 defect 2) ----
+
+// ngarig's loop stops (a frozen or killed master) mid-move: the drive's heartbeat consumer
+// notices within its consumer time (1.5 heartbeat periods) and quick-stops: within 2 periods.
+TEST_P(TurntableContract, AFrozenMasterIsQuickStoppedByTheDriveWithinTwoHeartbeatPeriods) {
+  if (!GetParam().simulated_time)
+    GTEST_SKIP() << "needs a master that can be frozen in-process (real time: see the kill -9 test over vcan)";
+  NGARIG_TT_MAKE(DriveFault::kNone, nullptr);
+  tt().Connect();
+  ASSERT_TRUE(tt().drive_consumer_time().has_value()) << tt().Status().supervision;
+  tt().MoveToDeg(180);
+  const auto frozen_at = rig().clock().Now();
+  rig().Advance(std::chrono::milliseconds(800));  // only the drive runs now
+  const auto w = rig().Wire();
+  const auto period = std::chrono::nanoseconds(tt().options().master_heartbeat_period);
+  const auto node = static_cast<uint8_t>(tt().options().node_id);
+  const uint32_t master_hb = 0x700u + static_cast<uint32_t>(tt().options().master_node_id);
+  std::optional<std::chrono::nanoseconds> last_hb, emcy, stopped_sw;
+  for (const auto& x : w) {
+    if (x.f.id == master_hb && !x.f.error) last_hb = x.t;
+    if (last_hb && !emcy && x.f.id == 0x80u + node && x.f.dlc >= 2 && fw::GetLe16(x.f.data.data()) == 0x8130)
+      emcy = x.t;
+    if (emcy && !stopped_sw)
+      if (auto sw = StatuswordIn(x.f, node)) {
+        const auto s = fw::DecodeStatusword(*sw);
+        if (s == fw::DriveState::kQuickStopActive || PowerStageOff(*sw)) stopped_sw = x.t;
+      }
+  }
+  ASSERT_TRUE(last_hb.has_value());
+  ASSERT_TRUE(emcy.has_value()) << "no EMCY 0x8130 from the drive";
+  ASSERT_TRUE(stopped_sw.has_value()) << "no statusword showing the quick stop";
+  const double ms_freeze = static_cast<double>((*emcy - frozen_at).count()) / 1e6;
+  const double ms_hb = static_cast<double>((*stopped_sw - *last_hb).count()) / 1e6;
+  std::printf("frozen master: EMCY 0x8130 %.1f ms after the freeze; quick-stop statusword %.1f ms after ngarig's last "
+              "heartbeat (target <= %.0f ms = 2 periods)\n",
+              ms_freeze, ms_hb, 2 * static_cast<double>(period.count()) / 1e6);
+  EXPECT_LE(*emcy - frozen_at, 2 * period) << "the drive noticed after " << ms_freeze << " ms";
+  EXPECT_LE(*stopped_sw - *last_hb, 2 * period);
+  EXPECT_LE(*emcy - *last_hb, 2 * period);
+  if (auto halted = rig().MotorHalted()) {
+    EXPECT_TRUE(*halted);
+  }
+  if (auto truth = rig().TruePositionCounts()) {
+    EXPECT_LT(*truth, 0.7 * tt().TargetCounts(180));
+  }
+  if (auto losses = rig().DriveHeartbeatLosses()) {
+    EXPECT_EQ(*losses, 1u);
+  }
+}
+
+// Connect configures the drive's consumer 0x1016 for ngarig's heartbeat and 0x6007 = 3 (quick
+// stop); disconnecting restores both and ends the heartbeat without tripping the drive.
+TEST_P(TurntableContract, SupervisionIsConfiguredAndRestoredOnDisconnect) {
+  NGARIG_TT_MAKE(DriveFault::kNone, nullptr);
+  const fw::TurntableOptions o = tt().options();  // a copy: the turntable goes below
+  const auto consumer_ms = static_cast<uint32_t>(
+      std::llround(static_cast<double>(o.master_heartbeat_period.count()) * o.drive_consumer_factor));
+  const uint32_t entry = (static_cast<uint32_t>(o.master_node_id) << 16) | consumer_ms;
+  tt().Connect();
+  auto sdo_write = [&](const std::vector<WireFrame>& w, size_t from, const std::vector<uint8_t>& bytes) {
+    for (size_t i = from; i < w.size(); ++i)
+      if (!w[i].f.error && w[i].f.id == 0x600u + static_cast<uint32_t>(o.node_id) &&
+          std::equal(bytes.begin(), bytes.end(), w[i].f.data.begin()))
+        return true;
+    return false;
+  };
+  auto le = [](uint32_t v) {
+    return std::vector<uint8_t>{static_cast<uint8_t>(v), static_cast<uint8_t>(v >> 8), static_cast<uint8_t>(v >> 16),
+                                static_cast<uint8_t>(v >> 24)};
+  };
+  std::vector<uint8_t> w1016 = {0x23, 0x16, 0x10, 0x01};
+  for (uint8_t b : le(entry)) w1016.push_back(b);
+  EXPECT_TRUE(sdo_write(rig().Wire(), 0, w1016)) << "0x1016:01 was not written";
+  EXPECT_TRUE(sdo_write(rig().Wire(), 0, {0x2B, 0x07, 0x60, 0x00, 0x03, 0x00})) << "0x6007 = 3 was not written";
+  EXPECT_NE(tt().Status().supervision.find("0x6007 = 3"), std::string::npos) << tt().Status().supervision;
+  const size_t from = rig().Wire().size();
+  tt_.reset();
+  rig().Advance(std::chrono::milliseconds(500));
+  const auto w = rig().Wire();
+  EXPECT_TRUE(sdo_write(w, from, {0x23, 0x16, 0x10, 0x01, 0, 0, 0, 0})) << "0x1016:01 not restored";
+  EXPECT_TRUE(sdo_write(w, from, {0x2B, 0x07, 0x60, 0x00, 0x01, 0x00})) << "0x6007 not restored to the drive's 1";
+  if (auto losses = rig().DriveHeartbeatLosses()) {
+    EXPECT_EQ(*losses, 0u) << "the drive tripped on the end of a supervision that was handed back";
+  }
+}
+
+// ---- drives that differ (issue #20, "real drives differ"): one sim profile each ----
+
+TEST_P(TurntableContract, ADriveWithoutTheOptionalPositionObjectsMoves) {
+  NGARIG_TT_MAKE_PROFILE(DriveFault::kNone, nullptr, "no_optional_pp_objects");
+  tt().Connect();
+  tt().Home();
+  for (int k = 1; k <= 3; ++k) {
+    tt().MoveToDegAndWait(18.0 * k);
+    if (auto truth = rig().TruePositionCounts()) {
+      EXPECT_LE(std::abs(*truth - static_cast<double>(tt().TargetCounts(18.0 * k))), 5.5) << "step " << k;
+    }
+  }
+  std::string all;
+  for (const auto& w : tt().Status().warnings) all += w + "\n";
+  for (const char* o : {"0x6067", "0x6068", "0x6084"}) EXPECT_NE(all.find(o), std::string::npos) << all;
+}
+
+TEST_P(TurntableContract, ADriveWithoutHomingTakesTheCurrentPositionAsZero) {
+  NGARIG_TT_MAKE_PROFILE(DriveFault::kNone, nullptr, "no_homing");
+  tt().Connect();
+  tt().MoveToDegAndWait(45);
+  tt().Home();
+  const auto s = tt().Status();
+  EXPECT_TRUE(s.homed);
+  std::string all;
+  for (const auto& w : s.warnings) all += w + "\n";
+  EXPECT_NE(all.find("0x6502"), std::string::npos) << all;
+  EXPECT_NE(all.find("current position"), std::string::npos) << all;
+  EXPECT_NEAR(tt().PositionDeg(), 0, tt().options().position_window_deg + 1e-9);
+  tt().MoveToDegAndWait(18);
+  EXPECT_NEAR(tt().PositionDeg(), 18, tt().options().position_window_deg + 1e-9);
+  if (auto truth = rig().TruePositionCounts()) {
+    EXPECT_NEAR(*truth, static_cast<double>(tt().TargetCounts(63)), static_cast<double>(Window()) + 0.5);
+  }
+}
+
+TEST_P(TurntableContract, ADriveWithItsHeartbeatOffIsConfiguredWithoutAReset) {
+  fw::TurntableOptions o = GetParam().options;
+  o.reset_communication_on_connect = false;
+  NGARIG_TT_MAKE_PROFILE(DriveFault::kNone, &o, "heartbeat_off");
+  tt().Connect();
+  EXPECT_TRUE(tt().Status().heartbeat_alive);
+  tt().MoveToDegAndWait(18);
+  EXPECT_NEAR(tt().PositionDeg(), 18, o.position_window_deg + 1e-9);
+}
+
+TEST_P(TurntableContract, ADriveWithFixedPdosIsDrivenThroughItsOwnMapping) {
+  NGARIG_TT_MAKE_PROFILE(DriveFault::kNone, nullptr, "fixed_pdo");
+  tt().Connect();
+  const auto s = tt().Status();
+  EXPECT_TRUE(s.pdo_mode) << s.fallback_reason;
+  EXPECT_EQ(s.pdo_mapping, "the drive's own");
+  tt().Home();
+  for (int k = 1; k <= 3; ++k) {
+    tt().MoveToDegAndWait(18.0 * k);
+    EXPECT_LE(std::llabs(tt().PositionCounts() - tt().TargetCounts(18.0 * k)), Window()) << "step " << k;
+  }
+  tt().MoveToDeg(180);
+  const size_t from = rig().Wire().size();
+  tt().Stop();
+  ExpectStopOnTheWire(from, tt().StopOutcome(), true);
+}
+
+TEST_P(TurntableContract, ADriveWithoutSupervisionObjectsIsUsedAndSaysSo) {
+  NGARIG_TT_MAKE_PROFILE(DriveFault::kNone, nullptr, "no_supervision");
+  tt().Connect();
+  EXPECT_FALSE(tt().drive_consumer_time().has_value());
+  EXPECT_NE(tt().Status().supervision.find("no heartbeat consumer"), std::string::npos) << tt().Status().supervision;
+  tt().MoveToDegAndWait(18);
+}
+
+// `drive status` is passive: only SDO reads leave ngarig (no NMT, no write, no heartbeat).
+TEST_P(TurntableContract, InspectOnlyReads) {
+  NGARIG_TT_MAKE(DriveFault::kNone, nullptr);
+  rig().Advance(std::chrono::milliseconds(200));
+  const size_t from = rig().Wire().size();
+  const auto s = tt().Inspect();
+  EXPECT_TRUE(s.passive);
+  EXPECT_TRUE(s.drive_status_valid);
+  EXPECT_EQ(s.drive_state, fw::DriveState::kSwitchOnDisabled) << s.Describe();
+  EXPECT_NE(s.Describe().find("0x6502"), std::string::npos) << s.Describe();
+  const auto w = rig().Wire();
+  const auto node = static_cast<uint32_t>(tt().options().node_id);
+  size_t reads = 0;
+  for (size_t i = from; i < w.size(); ++i) {
+    const auto& f = w[i].f;
+    if (f.error) continue;
+    const bool from_drive = f.id == 0x580 + node || f.id == 0x180 + node || f.id == 0x700 + node || f.id == 0x80 + node;
+    if (from_drive) continue;
+    ASSERT_EQ(f.id, 0x600 + node) << "ngarig sent something else than an SDO request: id 0x" << std::hex << f.id;
+    const uint8_t ccs = f.data[0] >> 5;
+    EXPECT_TRUE(ccs == 2 || ccs == 3) << "not an SDO read: " << std::hex << static_cast<int>(f.data[0]);
+    ++reads;
+  }
+  EXPECT_GE(reads, 8u);
 }
 
 TEST_P(TurntableContract, SdoOnlyModeRunsTheSameMoves) {

@@ -31,8 +31,14 @@ std::string UniqueChannel() {
 class SimRig final : public TurntableRig {
  public:
   explicit SimRig(sim::SimDriveOptions o)
-      : name_(UniqueChannel()), master_bus_(name_), drive_bus_(name_), drive_(drive_bus_, clock_, std::move(o)) {
+      : name_(UniqueChannel()),
+        master_bus_(name_),
+        drive_bus_(name_),
+        sniffer_(name_),
+        drive_(drive_bus_, clock_, std::move(o)) {
+    sniffer_.SetErrorMask(0x1FFFFFFF);
     drive_.PowerOn();
+    Drain();
   }
   fw::CanBus& bus() override { return master_bus_; }
   const fw::Clock& clock() override { return clock_; }
@@ -49,31 +55,57 @@ class SimRig final : public TurntableRig {
                          s == sim::Cia402State::kFaultReactionActive;
     return !powered && std::abs(drive_.VelocityCountsS()) < 1e-3;
   }
+  std::vector<WireFrame> Wire() override {
+    Drain();
+    return wire_;
+  }
+  bool InjectBusOff(std::optional<std::chrono::milliseconds> d) override {
+    master_bus_.SetChannelBusOff(true);
+    release_at_ = d ? std::optional<std::chrono::nanoseconds>(clock_.Now() + *d) : std::nullopt;
+    return true;
+  }
+  std::optional<uint16_t> DriveStatusword() override { return drive_.Statusword(); }
+  std::optional<uint32_t> DriveHeartbeatLosses() override { return drive_.Snapshot().heartbeat_losses; }
   sim::SimDrive& drive() { return drive_; }
   fw::ManualClock& manual_clock() { return clock_; }
 
  private:
+  void Drain() {
+    while (auto f = sniffer_.Receive(std::chrono::nanoseconds(0))) wire_.push_back({clock_.Now(), *f});
+  }
   void Tick() {
+    Drain();  // what the master sent in this loop iteration, stamped before the clock moves on
     clock_.Advance(1ms);
+    if (release_at_ && clock_.Now() >= *release_at_) {
+      master_bus_.SetChannelBusOff(false);
+      release_at_.reset();
+    }
     drive_.Poll();
+    Drain();
   }
   std::string name_;
   fw::ManualClock clock_;
-  sim::VirtualBus master_bus_, drive_bus_;
+  sim::VirtualBus master_bus_, drive_bus_, sniffer_;
   sim::SimDrive drive_;
+  std::vector<WireFrame> wire_;
+  std::optional<std::chrono::nanoseconds> release_at_;
 };
 
-sim::SimDriveOptions SimOptionsFor(DriveFault f) {
+sim::SimDriveOptions SimOptionsFor(DriveFault f, const std::string& profile = "default") {
   sim::SimDriveOptions o;  // node 1, 204800 counts per table turn (18 deg = 10240)
   o.faults = SimFaultsFor(f);
+  o.profile = sim::ParseSimDriveProfile(profile);
   return o;
 }
 
 TurntableBackend SimBackend() {
   TurntableBackend b;
   b.name = "SimDriveOnVirtualBus";
-  b.make = [](DriveFault f) -> std::unique_ptr<TurntableRig> { return std::make_unique<SimRig>(SimOptionsFor(f)); };
+  b.make = [](DriveFault f, const std::string& profile) -> std::unique_ptr<TurntableRig> {
+    return std::make_unique<SimRig>(SimOptionsFor(f, profile));
+  };
   b.options = fw::TurntableOptions{};
+  b.simulated_time = true;
   return b;
 }
 

@@ -52,6 +52,17 @@ class CanBus {
   // A file descriptor that becomes readable when a frame may be waiting, or -1 if none.
   virtual int PollFd() const { return -1; }
 
+  // The controller is bus-off, as far as this backend knows (from the error frames it received
+  // or the controller state). Default: never.
+  virtual bool BusOff() const { return false; }
+  // Tries to bring a bus-off controller back (SocketCAN: libsocketcan's restart, where the
+  // process may). Returns true when the controller is no longer bus-off, false (with *why, when
+  // given) when it still is. Never throws. Callers retry it while they wait for the bus.
+  virtual bool TryRestart(std::string* why) {
+    if (why && BusOff()) *why = Name() + " is bus-off and cannot be restarted from here";
+    return !BusOff();
+  }
+
   // Waits up to `timeout` (0 = poll once) for the next frame that passes the filters.
   // Error frames are delivered only if their class is in the error mask. Returns nullopt
   // on timeout. Non-virtual: backends override ReceiveRaw only.

@@ -89,9 +89,10 @@ struct HeartbeatOptions {
   // and for the first heartbeat after a boot-up message. CiA 301 starts monitoring only with the
   // first heartbeat; ngarig also times out a node that never sends one. Default 5 s.
   std::chrono::nanoseconds first_timeout = std::chrono::seconds(5);
-  // Heartbeat consumer time: the longest gap between two heartbeats. 1.5 x the producer period
-  // is usual. Default 150 ms (for a 100 ms producer).
-  std::chrono::nanoseconds consumer_time = std::chrono::milliseconds(150);
+  // Heartbeat consumer time: the longest gap between two heartbeats. CiA practice is a few
+  // producer periods plus a margin, so that jitter and a single lost heartbeat are tolerated;
+  // the turntable uses 3 x period + 50 ms. Default 350 ms (for a 100 ms producer).
+  std::chrono::nanoseconds consumer_time = std::chrono::milliseconds(350);
   void Check() const;
 };
 
@@ -118,6 +119,8 @@ class HeartbeatConsumer {
   uint64_t heard() const { return heard_; }
   // Time of the last heartbeat (at the Step() after it arrived).
   std::optional<std::chrono::nanoseconds> last_heard() const { return last_heard_; }
+  // The longest gap between two heartbeats seen while alive (at Step() resolution).
+  std::chrono::nanoseconds longest_gap() const { return longest_gap_; }
   const HeartbeatOptions& options() const { return options_; }
   void set_options(const HeartbeatOptions& o);
   uint8_t node() const { return node_; }
@@ -134,6 +137,43 @@ class HeartbeatConsumer {
   uint64_t heard_ = 0;
   std::optional<std::chrono::nanoseconds> last_heard_;
   std::chrono::nanoseconds deadline_{0};
+  std::chrono::nanoseconds longest_gap_{0};
+  std::optional<std::chrono::nanoseconds> last_alive_;
+};
+
+// ---- Heartbeat producer (ngarig's own, for the drive to supervise the master) -----------------
+
+class HeartbeatProducer {
+ public:
+  // Sends `0x700+node [state]` every `period` once started. Throws InputError for a bad node or
+  // a period outside 1..65535 ms.
+  HeartbeatProducer(uint8_t node, std::chrono::nanoseconds period, SendFn send);
+  // Starts producing: the first heartbeat goes out at the next Step().
+  void Start();
+  void Stop();
+  bool running() const { return running_; }
+  // Sends the heartbeat when it is due. A period missed (a stalled caller) is dropped, not made
+  // up: one heartbeat, and the next one period later, as a hardware timer would. A send that
+  // throws (bus-off) is counted and retried at the next Step; Step never throws.
+  void Step(std::chrono::nanoseconds now);
+  // The time the next heartbeat is due (meaningful while running).
+  std::chrono::nanoseconds next_due() const { return next_; }
+  uint64_t sent() const { return sent_; }
+  uint64_t failed() const { return failed_; }
+  std::optional<std::chrono::nanoseconds> last_sent() const { return last_sent_; }
+  uint8_t node() const { return node_; }
+  std::chrono::nanoseconds period() const { return period_; }
+  NmtState state = NmtState::kOperational;  // what the heartbeat says
+
+ private:
+  uint8_t node_;
+  std::chrono::nanoseconds period_;
+  SendFn send_;
+  bool running_ = false;
+  bool start_pending_ = false;
+  std::chrono::nanoseconds next_{0};
+  std::optional<std::chrono::nanoseconds> last_sent_;
+  uint64_t sent_ = 0, failed_ = 0;
 };
 
 // ---- EMCY consumer --------------------------------------------------------------------------

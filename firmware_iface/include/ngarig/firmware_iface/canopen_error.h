@@ -35,11 +35,12 @@ class SdoAbortError : public HardwareError {
   std::string text_;
 };
 
-// No SDO response within the timeout (the client has sent abort 0x05040000). Writes are never
-// resent blindly: whether a timed-out download took effect on the drive is unknown.
+// No SDO response within the timeout, on every attempt (the client sent abort 0x05040000 after
+// each). Whether a timed-out download took effect on the drive is unknown.
 class SdoTimeoutError : public CanTimeoutError {
  public:
-  SdoTimeoutError(uint8_t node, uint16_t index, uint8_t subindex, bool download, int64_t timeout_ms);
+  SdoTimeoutError(uint8_t node, uint16_t index, uint8_t subindex, bool download, int64_t timeout_ms,
+                  int attempts = 1);
   uint16_t index() const noexcept { return index_; }
   uint8_t subindex() const noexcept { return subindex_; }
   bool download() const noexcept { return download_; }

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "ngarig/firmware_iface/canopen.h"
+#include "ngarig/firmware_iface/pdo.h"
 #include "ngarig/firmware_iface/sdo_client.h"
 
 namespace ngarig::fw {
@@ -89,17 +90,70 @@ std::string ToString(DriveState s);
 std::string DescribeStatusword(uint16_t sw);
 std::string DescribeControlword(uint16_t cw);
 
+// Why ngarig cannot drive the axis through these PDOs (empty when it can): RPDO1 must map exactly
+// the controlword 0x6040 (16 bit) and the target 0x607A (32 bit), TPDO1 the statusword 0x6041
+// (16 bit) and the position actual 0x6064 (32 bit) among anything else, both asynchronous.
+std::string Cia402PdoLayoutProblem(const PdoLayout& rpdo, const PdoLayout& tpdo);
+
 struct Cia402Options {
   std::chrono::nanoseconds state_timeout = std::chrono::milliseconds(1000);  // per state transition; 1 s
   std::chrono::nanoseconds setpoint_ack_timeout = std::chrono::milliseconds(500);  // bit 12 after bit 4; 500 ms
   std::chrono::nanoseconds poll_period = std::chrono::milliseconds(5);  // SDO-only mode status poll; 5 ms
   bool use_pdo = true;                 // false: SDO-only from the start (no remap attempted)
+  // true: do not remap; use RPDO1/TPDO1 as the drive has them (read by SDO) when they carry the
+  // controlword + target and statusword + position. Also tried when the drive refuses the remap.
+  bool use_drive_mapping = false;
   uint8_t rpdo_transmission_type = 255;  // asynchronous
   uint8_t tpdo_transmission_type = 255;  // event-driven (manufacturer-specific event: on change)
   uint16_t tpdo_inhibit_100us = 10;      // TPDO1 inhibit time, 100 us units; 1 ms
   uint16_t tpdo_event_timer_ms = 50;     // TPDO1 event timer: sent at least every 50 ms
   int max_fault_resets = 1;              // fault resets tried by Enable() before giving up
+  // The halt sequence (Halt()): quick stop, then disable voltage, as independent attempts.
+  std::chrono::nanoseconds halt_timeout = std::chrono::milliseconds(3000);  // the whole halt; 3 s
+  // How long the quick stop may take to reach standstill before disable voltage follows; 1 s.
+  std::chrono::nanoseconds quick_stop_timeout = std::chrono::milliseconds(1000);
+  // PDO mode: the RPDO with the halt's controlword is resent this often until the drive's
+  // statusword shows that it took effect; 20 ms.
+  std::chrono::nanoseconds halt_resend_period = std::chrono::milliseconds(20);
+  // PDO mode: without a statusword newer than the command for this long, the halt also writes
+  // the controlword and reads the statusword by SDO (the drive may have left NMT operational);
+  // 100 ms.
+  std::chrono::nanoseconds halt_sdo_probe_after = std::chrono::milliseconds(100);
   void Check() const;
+};
+
+// One command of the halt sequence and what the drive reported about it.
+struct HaltCommandReport {
+  uint16_t controlword = 0;
+  int attempts = 0;        // RPDO frames and SDO writes tried
+  int sent = 0;            // of those, frames the bus took (Send did not throw)
+  int sdo_accepted = 0;    // SDO writes of the controlword the drive confirmed
+  bool acknowledged = false;  // a statusword newer than the command shows the drive took it
+  bool confirmed = false;     // ... and shows its end: standstill / power stage off
+  std::optional<uint16_t> statusword;  // the newest statusword seen after the command
+  std::string last_error;   // why the last failed attempt failed (send error, SDO timeout, abort)
+  std::string Describe() const;  // "quick stop 0x0002: 3 attempts, 3 sent; confirmed by 0x0640 (...)"
+};
+
+// What the halt sequence achieved, as the drive reported it (nothing is assumed).
+struct HaltReport {
+  bool started = false;
+  bool finished = false;
+  bool pdo = false;               // the halt's commands went out in RPDO1 (else by SDO only)
+  HaltCommandReport quick_stop;   // 0x0002
+  HaltCommandReport disable_voltage;  // 0x0000
+  std::optional<uint16_t> last_statusword;  // the newest statusword received during the halt
+  int sdo_reads = 0, sdo_read_failures = 0;  // statusword reads by SDO during the halt
+  std::string bus_error;          // the last send error (bus-off, interface down), if any
+  std::chrono::nanoseconds duration{0};
+  // The drive confirmed that the motor stands: a statusword received after a halt command shows
+  // the power stage off (Switch on disabled, Ready to switch on, Switched on, Fault, Not ready to
+  // switch on) or Quick stop active at standstill (bit 10).
+  bool MotorStopped() const;
+  // The drive confirmed the power stage off.
+  bool PowerOff() const;
+  // "motor stopped: ..." or "could not confirm the stop — cut the power: ...".
+  std::string Summary() const;
 };
 
 // Profile position parameters, in drive units (position units = encoder counts).
@@ -152,10 +206,17 @@ class Cia402Master {
   // Homing mode: method (fallback when the drive aborts the method write; 0 = none), then back
   // to profile position mode.
   void Home(int8_t method, int8_t fallback_method, std::chrono::nanoseconds timeout);
-  // Quick stop (0x02), wait for Quick stop active / Switch on disabled, then disable voltage
-  // (0x00). Pre-empts the running operation (which fails with InterruptedError). Never throws;
-  // op_error() says when the stop could not be confirmed.
+  // The halt sequence: quick stop (0x02) until the drive reports standstill (or
+  // quick_stop_timeout), then disable voltage (0x00) until it reports the power stage off (or
+  // halt_timeout). Each command is retried (RPDO resent every halt_resend_period; SDO writes
+  // retried after a timeout or abort) and neither waits for anything else: the SDO queue is
+  // cleared first, status polling is suspended, and a failed send (bus-off) is only recorded and
+  // tried again. Pre-empts the running operation. Never throws; ends kDone when the drive
+  // confirmed the motor stopped (HaltReport::MotorStopped()), else kFailed with a
+  // DriveStateError. halt_report() says exactly what the drive acknowledged.
   void Halt();
+  const HaltReport& halt_report() const { return halt_report_; }
+  bool halting() const { return halt_ != nullptr; }
 
   OpState op_state() const { return op_state_; }
   const std::string& op_name() const { return op_name_; }
@@ -171,6 +232,13 @@ class Cia402Master {
   bool transport_ready() const { return transport_ready_; }
   // Why the master is in SDO-only mode (empty in PDO mode).
   const std::string& fallback_reason() const { return fallback_reason_; }
+  // The PDOs in use (in PDO mode): ngarig's own mapping, or the drive's (mapping_source()).
+  const PdoLayout& rpdo_layout() const { return rpdo_; }
+  const PdoLayout& tpdo_layout() const { return tpdo_; }
+  const std::string& mapping_source() const { return mapping_source_; }  // "remapped" | "the drive's own"
+  // Optional objects the drive lacks (0x6067, 0x6068, 0x6084 ...), each with what ngarig does instead.
+  const std::vector<std::string>& warnings() const { return warnings_; }
+  bool drive_has_position_window() const { return has_position_window_; }
   int8_t mode() const { return mode_; }  // last confirmed mode of operation (0 = none yet)
   int32_t target() const { return target_; }
   uint16_t last_controlword() const { return last_cw_; }
@@ -191,6 +259,8 @@ class Cia402Master {
   void Push(std::string what, Action a);
   void Fail(std::exception_ptr e);
   void SendControlword(uint16_t cw);
+  CanFrame RpdoFrame(uint16_t cw) const;
+  void UseDefaultLayout();
   void SendSetPoint(uint16_t cw, int32_t target);
   void StartPoll(std::chrono::nanoseconds now);
   void PublishStatus(uint16_t sw, int32_t pos, uint64_t stamp);
@@ -203,6 +273,10 @@ class Cia402Master {
   Action WaitCwWrites();
   Action WaitFresh(std::function<bool(const DriveStatus&)> pred, std::chrono::nanoseconds timeout,
                    std::function<std::exception_ptr()> on_timeout);
+  struct HaltRun;
+  void StepHalt(std::chrono::nanoseconds now);
+  void HaltBeginCommand(std::chrono::nanoseconds now, uint16_t cw);
+  void HaltFinish(std::chrono::nanoseconds now);
   void CheckMotionHealth(const char* what) const;
   std::string EmcyText() const;
   uint16_t EmcyCode() const;
@@ -225,6 +299,10 @@ class Cia402Master {
   bool pdo_mode_ = false;
   bool transport_ready_ = false;  // ConfigurePdo() decided between PDO and SDO-only mode
   std::string fallback_reason_;
+  PdoLayout rpdo_, tpdo_;
+  std::string mapping_source_;
+  std::vector<std::string> warnings_;
+  bool has_position_window_ = true;
   int8_t mode_ = 0;
   int32_t target_ = 0;
   uint16_t last_cw_ = 0;
@@ -237,6 +315,9 @@ class Cia402Master {
   bool poll_inflight_ = false;
   std::chrono::nanoseconds next_poll_{0};
   std::chrono::nanoseconds now_{0};
+  // The halt sequence in progress (null when none) and the report of the last one.
+  std::shared_ptr<HaltRun> halt_;
+  HaltReport halt_report_;
   // Lifetime token: SDO callbacks hold a weak reference and do nothing once the master is gone.
   std::shared_ptr<int> alive_;
 };

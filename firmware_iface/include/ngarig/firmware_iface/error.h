@@ -10,11 +10,22 @@ namespace ngarig::fw {
 class HardwareError : public std::runtime_error {
  public:
   HardwareError(const std::string& what, std::string hint, int err_no = 0)
-      : std::runtime_error(what), hint_(std::move(hint)), errno_(err_no) {}
+      : std::runtime_error(what), message_(what), hint_(std::move(hint)), errno_(err_no) {}
+  // The message, followed by what became of the motor once the error stopped it (when known):
+  // "...; motor stopped: ..." or "...; could not confirm the stop — cut the power: ...".
+  const char* what() const noexcept override { return message_.c_str(); }
   const std::string& hint() const noexcept { return hint_; }
   int err_no() const noexcept { return errno_; }
+  // Set by the turntable after its halt sequence (fw::HaltReport::Summary()).
+  void set_stop_outcome(const std::string& outcome) {
+    stop_outcome_ = outcome;
+    message_ = std::string(std::runtime_error::what()) + (outcome.empty() ? "" : "; " + outcome);
+  }
+  const std::string& stop_outcome() const noexcept { return stop_outcome_; }
 
  private:
+  std::string message_;
+  std::string stop_outcome_;
   std::string hint_;
   int errno_;
 };

@@ -10,6 +10,7 @@
 //   6. enable the PDO: COB-ID without bit 31
 #include <cstdint>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -77,6 +78,43 @@ class SdoWriteSequence {
   std::vector<std::string> warnings_;
   // Callbacks still queued in the SDO client hold a weak reference: they do nothing once the
   // sequence is gone.
+  std::shared_ptr<int> alive_ = std::make_shared<int>(0);
+};
+
+// A PDO as the drive has it: communication parameters and mapping.
+struct PdoLayout {
+  uint32_t cob_id = 0;           // sub 1 as read (bit 31 set: the PDO does not exist / is disabled)
+  uint8_t transmission_type = 255;
+  std::vector<PdoEntry> entries;
+  bool valid() const { return (cob_id & 0x80000000u) == 0 && (cob_id & 0x20000000u) == 0; }
+  uint32_t can_id() const { return cob_id & 0x7FFu; }
+  // Byte offset of index:sub in the frame (whole bytes only), or -1 when it is not mapped.
+  int Offset(uint16_t index, uint8_t sub) const;
+  size_t Bytes() const;  // the frame's length (bits / 8)
+  std::string Describe() const;  // "0x181, type 255: 0x6041:00 (16 bit), 0x6064:00 (32 bit)"
+};
+
+// Reads PDO k's communication parameters (sub 1 COB-ID, sub 2 transmission type) and mapping
+// (sub 0 = n, then subs 1..n) by SDO, one read after another (non-blocking like
+// SdoWriteSequence). A missing transmission type is taken as 255.
+class PdoMappingReader {
+ public:
+  PdoMappingReader(SdoClient& sdo, bool receive, int k);
+  void Start();
+  bool started() const { return started_; }
+  bool done() const { return done_; }
+  bool failed() const { return static_cast<bool>(error_); }
+  std::exception_ptr error() const { return error_; }
+  const PdoLayout& layout() const { return layout_; }
+
+ private:
+  void Read(uint16_t index, uint8_t sub, std::function<void(const SdoResult&)> then);
+  void MapEntry(uint8_t i, uint8_t n);
+  SdoClient& sdo_;
+  uint16_t comm_, map_;
+  bool started_ = false, done_ = false;
+  std::exception_ptr error_;
+  PdoLayout layout_;
   std::shared_ptr<int> alive_ = std::make_shared<int>(0);
 };
 

@@ -8,8 +8,12 @@
 //   - SdoAbortError: the drive aborted (all CiA 301 abort codes decoded into text), or this client
 //     aborted because the drive broke the protocol (toggle bit 0x05030000, command specifier
 //     0x05040001, size mismatch 0x06070010);
-//   - SdoTimeoutError: no response within Options::timeout; the client sends abort 0x05040000.
-//     Nothing is retried: a timed-out download may or may not have taken effect on the drive.
+//   - SdoTimeoutError: no response within Options::timeout, `retries` + 1 times; after each
+//     silent attempt the client sends abort 0x05040000 and (while retries remain) starts the
+//     same request again from its initiate frame. Every object ngarig writes is idempotent (the
+//     same value written twice has the effect of one write), so a write is retried too.
+//   - CanOperationError: the request frame could not be sent (bus-off, interface down); the
+//     error of the bus is passed on, nothing is thrown out of Step()/OnFrame().
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -61,6 +65,7 @@ const std::vector<uint32_t>& AllCodes();
 
 struct SdoOptions {
   std::chrono::nanoseconds timeout = std::chrono::milliseconds(300);  // per response; default 300 ms
+  int retries = 1;                 // attempts after a timed-out one, 0..10; default 1
   size_t max_upload_bytes = 4096;  // larger segmented uploads are aborted (0x05040005 out of memory)
   size_t max_queue = 256;          // queued requests before Upload/Download throw
   void Check() const;
@@ -95,6 +100,8 @@ class SdoClient {
   uint8_t node() const { return node_; }
   const SdoOptions& options() const { return options_; }
   void set_timeout(std::chrono::nanoseconds t);
+  // Timed-out attempts retried so far (for diagnostics).
+  uint64_t retried() const { return retried_; }
   // Completed transfers (for statistics).
   uint64_t completed() const { return completed_; }
 
@@ -105,11 +112,14 @@ class SdoClient {
     uint8_t sub = 0;
     std::vector<uint8_t> data;  // download payload or upload accumulator
     SdoCallback done;
+    int attempt = 0;  // 0 = the first
   };
   enum class Phase { kInitiate, kSegment };
 
   void Start(std::chrono::nanoseconds now);
-  void SendRequestFrame(const uint8_t (&b)[8]);
+  void Initiate(std::chrono::nanoseconds now);  // (re)sends the active request's first frame
+  // False (and the active request finished with the bus's error) when the frame could not be sent.
+  bool SendRequestFrame(const uint8_t (&b)[8]);
   void SendAbort(uint16_t index, uint8_t sub, uint32_t code);
   void SendDownloadSegment();
   void SendUploadSegmentRequest();
@@ -130,6 +140,7 @@ class SdoClient {
   std::chrono::nanoseconds deadline_{0};
   bool have_now_ = false;
   uint64_t completed_ = 0;
+  uint64_t retried_ = 0;
 };
 
 // Value helpers for the common object types (little endian).

@@ -68,7 +68,10 @@ class SocketCanBus final : public CanBus {
   // True after an error frame with CAN_ERR_BUSOFF arrived, until a CAN_ERR_RESTARTED error frame
   // arrives or TryRecover() succeeds. Error frames are seen only as they are received, so
   // bus-off is noticed by the next Receive call.
-  bool bus_off() const { return bus_off_; }
+  bool bus_off() const { return bus_off_.load(); }
+  bool BusOff() const override { return bus_off_.load(); }
+  // TryRecover() without throwing (for the halt sequence, which retries it).
+  bool TryRestart(std::string* why) override;
   // Restarts the controller after bus-off with libsocketcan's can_do_restart (needs root or
   // CAP_NET_ADMIN and a real CAN controller with restart-ms 0; a vcan cannot be restarted).
   // Returns at once when the kernel says the controller is no longer bus-off. Throws

@@ -12,6 +12,11 @@
 // destructor, and when a stop is requested (RequestStop(), or SIGINT/SIGTERM with StopOnSignal).
 // After an error the turntable is in state kFault and refuses motion until Connect() again.
 #include <atomic>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+#include <utility>
+#include <vector>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -42,11 +47,31 @@ struct TurntableOptions {
   std::chrono::milliseconds settle_timeout{10000};  // set-point acknowledge -> target reached, 1 ms..10 min
   std::chrono::milliseconds homing_timeout{30000};  // homing start -> homing attained, 1 ms..10 min
   std::chrono::milliseconds sdo_timeout{300};       // per SDO response, 1 ms..60 s
+  int sdo_retries = 1;                              // attempts after a timed-out SDO request, 0..10
   std::chrono::milliseconds heartbeat_period{100};  // written to the drive's 0x1017, 1..65535 ms
-  double heartbeat_consumer_factor = 1.5;           // consumer time = factor x period, [1.1, 10]
+  // ngarig's consumer time for the drive's heartbeat = factor x period + margin: a few periods
+  // plus a margin (CiA practice), so jitter and one lost heartbeat do not abort a scan.
+  double heartbeat_consumer_factor = 3.0;           // [1.1, 20]
+  std::chrono::milliseconds heartbeat_consumer_margin{50};  // 0..10000 ms; default: 350 ms in all
   std::chrono::milliseconds boot_timeout{5000};     // first life sign (boot-up/heartbeat), 1 ms..10 min
-  std::chrono::milliseconds state_timeout{1000};    // per CiA 402 state transition, 1 ms..60 s
-  std::chrono::milliseconds stop_timeout{3000};     // the longest Stop() waits for the drive, 1 ms..60 s
+  std::chrono::milliseconds state_timeout{1000};    // per CiA 402 state transition (and the quick stop's
+                                                    // time to standstill in a halt), 1 ms..60 s
+  std::chrono::milliseconds stop_timeout{3000};     // the whole halt sequence, bus-off included, 1 ms..60 s
+
+  // Supervision of ngarig by the drive: ngarig produces a heartbeat (0x700 + master_node_id) and,
+  // where the drive has the objects, configures its heartbeat consumer 0x1016 for it and its
+  // abort connection option 0x6007, so that a dead or frozen ngarig stops the motor. Both are
+  // restored when the turntable disconnects.
+  int master_node_id = 127;                         // ngarig's node id, 1..127, not node_id
+  std::chrono::milliseconds master_heartbeat_period{100};  // 0 = no heartbeat, no supervision; else 1..65535 ms
+  // The drive's consumer time for ngarig's heartbeat = factor x master_heartbeat_period: the motor
+  // stops within that time of ngarig's death. [1.1, 10]; default 1.5 (150 ms).
+  double drive_consumer_factor = 1.5;
+  bool drive_supervision = true;                    // false: do not touch 0x1016 / 0x6007
+  int abort_connection_option = 3;                  // 0x6007 written: 0 none, 1 fault, 2 disable voltage, 3 quick stop
+  // PDOs: false = remap RPDO1/TPDO1 (falling back to the drive's own mapping, then SDO-only);
+  // true = use the drive's configured RPDO1/TPDO1 as they are (drives whose PDOs cannot be remapped).
+  bool use_drive_pdo_mapping = false;
   int homing_method = 37;           // 0x6098; 37 = "homing on the current position" (CiA 402)
   int homing_fallback_method = 35;  // tried when the drive aborts homing_method; 0 = none
   bool use_pdo = true;              // false: SDO-only (controlword/target by SDO, status polled)
@@ -89,6 +114,12 @@ struct TurntableStatus {
   std::optional<EmcyRecord> last_emcy;
   uint64_t emcy_count = 0;
   std::string last_error;            // what stopped the turntable (empty when none)
+  std::string last_stop;             // what the last halt achieved (HaltReport::Summary), empty when none
+  std::string pdo_mapping;           // "remapped by ngarig" / "the drive's own" (PDO mode)
+  std::string supervision;           // how the drive supervises ngarig (0x1016 / 0x6007), or why it does not
+  std::vector<std::string> warnings; // optional objects the drive lacks, and what ngarig does instead
+  bool passive = false;              // read by Inspect(): SDO reads only, nothing written
+  std::vector<std::pair<std::string, std::string>> objects;  // Inspect(): object -> value as read
   std::string Describe() const;      // multi-line, for `ngarig drive status`
 };
 
@@ -100,12 +131,24 @@ class Turntable {
   Turntable(const Turntable&) = delete;
   Turntable& operator=(const Turntable&) = delete;
 
-  // Boot (NMT reset communication, wait for the boot-up or a heartbeat), heartbeat producer time,
-  // NMT pre-operational, PDO mapping (or SDO-only fallback), NMT start, profile position mode and
-  // parameters, enable (fault reset first if the drive is in Fault). With enable = false it stops
-  // after reading the drive's status (state kStopped: the drive is not touched; for `status`).
+  // Boot (NMT reset communication, wait for the boot-up or a heartbeat — or, without the reset, an
+  // SDO answer from a drive whose heartbeat is off), heartbeat producer time, the master's
+  // heartbeat and the drive's supervision of it, NMT pre-operational, PDO mapping (or the drive's
+  // own, or SDO-only), NMT start, profile position mode and parameters, enable (fault reset first
+  // if the drive is in Fault). With enable = false it stops after reading the drive's status
+  // (state kStopped; the drive has been configured and started, but not enabled).
   void Connect(bool enable = true);
-  // Homing (method 37, falling back to 35), then profile position mode again.
+  // Reads the drive without changing anything on it (no NMT command, no SDO write, no heartbeat
+  // of ngarig): device type, heartbeat time, statusword, position, mode, supported modes, PDO
+  // mapping, supervision objects. For `ngarig drive status`. The drive need not be configured.
+  TurntableStatus Inspect();
+  // Stops the motor if it may be enabled, restores what Connect changed for supervision (0x1016
+  // entry, 0x6007) and stops ngarig's heartbeat. The destructor calls it. Never throws.
+  void Disconnect() noexcept;
+  // Homing (method 37, falling back to 35), then profile position mode again. A drive that
+  // reports no homing mode (0x6502 bit 5 clear, or it refuses 0x6060 = 6) is not homed: the
+  // current position becomes zero for this turntable (a logged warning; Status().homed says
+  // "current position").
   void Home();
   // Starts an absolute move to `deg` (table degrees; 0 = home; 360 = one turn further) and
   // returns once the drive has acknowledged the set-point. A move still running is waited for
@@ -119,8 +162,15 @@ class Turntable {
   void MoveToDegAndWait(double deg);
   // Re-reads statusword and position by SDO (both modes).
   void Refresh();
-  // Quick stop, wait for it to end, disable voltage. Never throws; bounded by stop_timeout.
+  // The halt sequence (Cia402Master::Halt): quick stop, then disable voltage, each retried,
+  // bus-off waited out (restarting the controller where it may be), within stop_timeout. Never
+  // throws. last_halt() says exactly what the drive confirmed. When it confirmed nothing and the
+  // drive supervises ngarig, ngarig's heartbeat is stopped so that the drive's own supervision
+  // (0x1016 -> 0x6007) stops the motor.
   void Stop() noexcept;
+  const HaltReport& last_halt() const { return master_.halt_report(); }
+  // "motor stopped: ..." / "could not confirm the stop — cut the power: ..." / "no stop sent: ...".
+  std::string StopOutcome() const;
 
   // Asks the running (or next) blocking call to stop the motor and throw InterruptedError.
   // Async-signal-safe and thread-safe.
@@ -135,6 +185,10 @@ class Turntable {
   double PositionDeg() const;  // last reported position actual, in table degrees
   int32_t PositionCounts() const;
   TurntableStatus Status() const;
+  // ngarig's heartbeat (for tests: frozen-master checks).
+  const HeartbeatProducer& master_heartbeat() const { return producer_; }
+  // The drive's consumer time for ngarig's heartbeat as configured (nullopt: not supervised).
+  std::optional<std::chrono::milliseconds> drive_consumer_time() const { return supervised_consumer_; }
   TurntableState state() const { return state_; }
   const TurntableOptions& options() const { return opts_; }
 
@@ -152,6 +206,13 @@ class Turntable {
   void CheckStopRequest();
   void Idle();
   void Send(const CanFrame& f);
+  void RunHalt();
+  void ConfigureSupervision();
+  void RestoreSupervision();
+  SdoResult SdoBlocking(bool write, uint16_t index, uint8_t sub, std::vector<uint8_t> data, const std::string& what);
+  void StartMasterHeartbeat();
+  void StopMasterHeartbeat();
+  void HeartbeatThread();
   template <class F>
   void Guard(const std::string& what, F f);
   void RequireReady(const std::string& what) const;
@@ -179,12 +240,39 @@ class Turntable {
   bool expect_operational_ = false;
   bool bus_off_ = false;
   bool stopping_ = false;
+  bool drive_answered_ = false;    // any frame from the drive since Connect/Inspect began
+  bool heartbeat_refused_ = false; // the drive refused 0x1017
+  std::string no_stop_reason_;     // why the last Stop() sent nothing
   uint64_t emcy_seen_ = 0;
   std::optional<int32_t> target_;
   std::optional<uint32_t> device_type_;
   std::optional<CanFrame> held_;  // a frame the default idle received
   std::atomic<bool> stop_requested_{false};
   std::atomic<bool> watch_signals_{false};
+  int32_t zero_counts_ = 0;       // the drive position that is 0 deg (non-zero after Home() without homing)
+  std::string homed_how_;
+  std::optional<uint32_t> supported_modes_;  // 0x6502, read once per Connect
+  bool modes_read_ = false;
+
+  // ngarig's heartbeat; produced by Pump() in simulated time (an idle hook), by a thread of
+  // the turntable in real time. Sends go through send_mu_.
+  std::mutex send_mu_;
+  std::mutex producer_mu_;
+  HeartbeatProducer producer_;
+  std::thread hb_thread_;
+  std::condition_variable hb_cv_;
+  bool hb_thread_stop_ = false;
+  bool hb_kick_ = false;
+  bool silenced_ = false;  // ngarig's heartbeat was stopped after an unconfirmed halt
+  struct Restore {
+    uint16_t index;
+    uint8_t sub;
+    std::vector<uint8_t> value;
+    std::string what;
+  };
+  std::vector<Restore> restore_;
+  std::optional<std::chrono::milliseconds> supervised_consumer_;
+  std::string supervision_;
 };
 
 // Makes SIGINT and SIGTERM stop the turntable's motor: the handler (async-signal-safe) only sets

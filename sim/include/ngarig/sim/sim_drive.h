@@ -20,6 +20,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 #include <atomic>
 
 #include "ngarig/firmware_iface/can_bus.h"
@@ -79,6 +80,14 @@ struct SimDriveFaults {
   // Homing (methods 35/37) ends in a homing error (statusword bit 13) instead of succeeding.
   bool homing_error = false;
 
+  // The SDO server stops answering for good once the Nth set-point (1-based) is accepted
+  // (PDOs, NMT, heartbeat and the motion go on).
+  std::optional<uint32_t> sdo_silent_after_setpoint;
+  // Once the Nth set-point is accepted, every SDO access to object `sdo_abort_index` is
+  // aborted with 0x06060000 (access failed due to a hardware error).
+  std::optional<uint16_t> sdo_abort_index;
+  uint32_t sdo_abort_after_setpoint = 1;
+
   // Parses a JSON object with the keys above (error codes as numbers or "0x3220" strings,
   // refuse_enable as "no" | "stay_switched_on" | "fault"). Throws fw::InputError naming an
   // unknown key, a wrongly typed value or a value out of range.
@@ -90,8 +99,24 @@ struct SimDriveFaults {
   bool Any() const;
 };
 
+// Drives differ; a profile makes the sim behave like one kind (docs/sim-drive.md).
+enum class SimDriveProfile {
+  kDefault,
+  kNoOptionalPpObjects,  // no 0x6067/0x6068 (position window) and no 0x6084: its own window, decel = accel
+  kNoHoming,             // 0x6502 = 0x01 (profile position only); 0x6060 = 6 refused; no 0x6098
+  kHeartbeatOff,         // 0x1017 defaults to 0 (a common factory setting): no heartbeat until configured
+  kFixedPdo,             // PDO parameters and mappings read-only; TPDO1 = 0x6041, 0x6061 (8 bit), 0x6064
+  kNoSupervision,        // no 0x1016 (heartbeat consumer), 0x6007, 0x1029
+};
+std::string ToString(SimDriveProfile p);
+// "default", "no_optional_pp_objects", "no_homing", "heartbeat_off", "fixed_pdo", "no_supervision";
+// throws fw::InputError naming the known ones.
+SimDriveProfile ParseSimDriveProfile(const std::string& name);
+const std::vector<SimDriveProfile>& AllSimDriveProfiles();
+
 struct SimDriveOptions {
   uint8_t node_id = 1;  // CANopen node id, 1..127
+  SimDriveProfile profile = SimDriveProfile::kDefault;
   // Position counts per turntable revolution: a 1024-line encoder (4096 counts per motor turn,
   // quadrature) behind a 50:1 gear. 18 deg = 10240 counts. 1..2^30.
   int32_t counts_per_rev = 204800;
@@ -173,6 +198,8 @@ struct SimDriveSnapshot {
   uint16_t last_error_code = 0;  // newest EMCY error code (0 when none since power-on)
   uint32_t setpoints_accepted = 0;
   uint32_t boot_count = 0;     // boot-up messages sent (power-on, reboots, resets)
+  uint32_t heartbeat_losses = 0;  // heartbeat consumer (0x1016) timeouts since power-on
+  std::chrono::nanoseconds last_heartbeat_loss{-1};  // clock time of the last one (-1: none)
   std::chrono::nanoseconds sim_time{0};  // time the simulation has been stepped to
 };
 

@@ -100,6 +100,14 @@ class VirtualBus final : public fw::CanBus {
   // each gets the CAN_ERR_BUSOFF (CAN_ERR_RESTARTED) error frame and each Send throws.
   void SetChannelBusOff(bool bus_off);
   bool bus_off() const;
+  bool BusOff() const override { return bus_off(); }
+  // A virtual controller cannot be restarted: the bus-off lasts until the fault is cleared
+  // (like a shorted bus with the kernel's restart-ms: the controller recovers once the bus does).
+  bool TryRestart(std::string* why) override {
+    if (!bus_off()) return true;
+    if (why) *why = "virtual bus " + Name() + " is bus-off until the injected fault clears";
+    return false;
+  }
   VirtualBusFaultStats fault_stats() const;
 
   // Frames dropped because this participant's queue was full.
