@@ -146,6 +146,11 @@ int RunScan(const ScanArgs& a) {
   bo.log_iface = a.sim ? "simcan0" : a.can;
   fw::LoggingCanBus logged(*bus, logger, bo);
   turntable = std::make_unique<fw::Turntable>(logged, clock, cfg.drive);
+  // The turntable (and its heartbeat thread) goes before the bus it talks through.
+  struct ResetFirst {
+    std::unique_ptr<fw::Turntable>& t;
+    ~ResetFirst() { t.reset(); }
+  } reset_turntable_first{turntable};
   auto stop_on_signal = fw::InstallStopOnSignal(*turntable);
   acq::TurntableStage stage(*turntable, a.sim ? "sim drive (in-process, real time)"
                                               : fmt::format("CiA 402 drive, node {} on {}", cfg.drive.node_id, a.can));

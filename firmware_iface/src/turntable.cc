@@ -257,6 +257,12 @@ void Turntable::StartMasterHeartbeat() {
   hb_cv_.notify_all();
 }
 
+void Turntable::Service() {
+  if (!idle_) return;
+  std::lock_guard lk(producer_mu_);
+  producer_.Step(clock_.Now());
+}
+
 void Turntable::StopMasterHeartbeat() {
   std::lock_guard lk(producer_mu_);
   producer_.Stop();

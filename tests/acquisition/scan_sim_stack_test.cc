@@ -83,10 +83,18 @@ struct MasterSide {
     stage = std::make_unique<TurntableStage>(*turntable, "sim drive");
     camera = std::make_unique<TestCamera>(TestCameraOptions{}, [this] { return d.drive.ShaftDeg(); }, d.clock);
   }
+  // Time passes for the drive and for ngarig's heartbeat (the turntable's loop does not run).
+  void Sleep(std::chrono::nanoseconds t) {
+    for (; t >= 1ms; t -= 1ms) {
+      d.Tick();
+      turntable->Service();
+    }
+    d.Sleep(t);
+  }
   ScanController Controller(const fs::path& out, ScanHooks hooks = testing::FakeRig::Hooks()) {
     ScanEnvironment env;
     env.clock = &d.clock;
-    env.sleep = [this](std::chrono::nanoseconds t) { d.Sleep(t); };
+    env.sleep = [this](std::chrono::nanoseconds t) { Sleep(t); };
     env.producer = "ngarig test";
     ScanOptions o;
     o.out_dir = out;
@@ -280,7 +288,7 @@ struct RenderedMaster : MasterSide {
   ScanController Controller(const fs::path& out, ScanHooks hooks = testing::FakeRig::Hooks(), int steps = 4) {
     ScanEnvironment env;
     env.clock = &d.clock;
-    env.sleep = [this](std::chrono::nanoseconds t) { d.Sleep(t); };
+    env.sleep = [this](std::chrono::nanoseconds t) { Sleep(t); };
     ScanOptions o;
     o.out_dir = out;
     o.steps = steps;
@@ -341,7 +349,7 @@ TEST(ScanSimStack, TheBackgroundPassRendersTheEmptyTurntable) {
   hooks.between_passes = [&](const fs::path&) { m.sim_camera->SetObjectPresent(true); };
   ScanEnvironment env;
   env.clock = &d.clock;
-  env.sleep = [&](std::chrono::nanoseconds t) { d.Sleep(t); };
+  env.sleep = [&](std::chrono::nanoseconds t) { m.Sleep(t); };
   ScanOptions o;
   o.out_dir = dir / "s";
   o.steps = 2;

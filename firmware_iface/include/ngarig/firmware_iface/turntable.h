@@ -185,6 +185,10 @@ class Turntable {
   double PositionDeg() const;  // last reported position actual, in table degrees
   int32_t PositionCounts() const;
   TurntableStatus Status() const;
+  // Simulated time only (a turntable made with an idle hook): lets ngarig's heartbeat run between
+  // the turntable's calls, as the heartbeat thread does in real time. Call it from the rig's own
+  // sleep. Non-blocking; only the heartbeat producer is stepped. A no-op in real time.
+  void Service();
   // ngarig's heartbeat (for tests: frozen-master checks).
   const HeartbeatProducer& master_heartbeat() const { return producer_; }
   // The drive's consumer time for ngarig's heartbeat as configured (nullopt: not supervised).
