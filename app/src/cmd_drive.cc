@@ -29,7 +29,9 @@ struct DriveArgs {
   // Turntable options exposed on the command line (defaults from fw::TurntableOptions).
   fw::TurntableOptions tt;
   int settle_timeout_ms = 0, sdo_timeout_ms = 0, heartbeat_ms = 0, boot_timeout_ms = 0;
-  bool sdo_only = false, no_reset = false;
+  int state_timeout_ms = 0, stop_timeout_ms = 0, master_heartbeat_ms = -1;
+  bool sdo_only = false, no_reset = false, no_supervision = false, drive_pdo_mapping = false;
+  std::string sim_faults, sim_profile = "default";
   // Subcommand arguments.
   double deg = 0;
   int steps = 20;
@@ -50,8 +52,13 @@ fw::TurntableOptions Options(const DriveArgs& a) {
   if (a.sdo_timeout_ms) o.sdo_timeout = std::chrono::milliseconds(a.sdo_timeout_ms);
   if (a.heartbeat_ms) o.heartbeat_period = std::chrono::milliseconds(a.heartbeat_ms);
   if (a.boot_timeout_ms) o.boot_timeout = std::chrono::milliseconds(a.boot_timeout_ms);
+  if (a.state_timeout_ms) o.state_timeout = std::chrono::milliseconds(a.state_timeout_ms);
+  if (a.stop_timeout_ms) o.stop_timeout = std::chrono::milliseconds(a.stop_timeout_ms);
+  if (a.master_heartbeat_ms >= 0) o.master_heartbeat_period = std::chrono::milliseconds(a.master_heartbeat_ms);
   o.use_pdo = !a.sdo_only;
   o.reset_communication_on_connect = !a.no_reset;
+  if (a.no_supervision) o.drive_supervision = false;
+  if (a.drive_pdo_mapping) o.use_drive_pdo_mapping = true;
   o.Check();  // bad options: exit 2, before anything touches the bus
   return o;
 }
@@ -59,14 +66,19 @@ fw::TurntableOptions Options(const DriveArgs& a) {
 DriveRig MakeRig(const DriveArgs& a, const fw::TurntableOptions& o) {
   if (a.sim == !a.can.empty())
     throw std::invalid_argument("ngarig drive: give exactly one of --sim or --can IFACE");
+  if (!a.sim && (!a.sim_faults.empty() || a.sim_profile != "default"))
+    throw std::invalid_argument("ngarig drive: --sim-faults and --sim-profile are for the simulated drive (--sim)");
   DriveRig rig;
   if (a.sim) {
-    const std::string channel = "ngarig-drive-sim";
-    auto master = std::make_unique<sim::VirtualBus>(channel);
-    rig.sim_bus = std::make_unique<sim::VirtualBus>(channel);
     sim::SimDriveOptions so;
     so.node_id = static_cast<uint8_t>(o.node_id);
     so.counts_per_rev = static_cast<int32_t>(o.CountsPerRev());
+    so.profile = sim::ParseSimDriveProfile(a.sim_profile);
+    if (!a.sim_faults.empty()) so.faults = sim::SimDriveFaults::FromJsonFile(a.sim_faults);
+    so.Check();  // exit 2 before anything starts
+    const std::string channel = "ngarig-drive-sim";
+    auto master = std::make_unique<sim::VirtualBus>(channel);
+    rig.sim_bus = std::make_unique<sim::VirtualBus>(channel);
     rig.sim_drive = std::make_unique<sim::SimDriveRunner>(*rig.sim_bus, so);
     rig.bus = std::move(master);
     std::cout << "simulated drive: node " << o.node_id << ", " << o.CountsPerRev()
@@ -80,8 +92,7 @@ DriveRig MakeRig(const DriveArgs& a, const fw::TurntableOptions& o) {
 }
 
 int RunStatus(fw::Turntable& tt) {
-  tt.Connect(/*enable=*/false);
-  std::cout << tt.Status().Describe();
+  std::cout << tt.Inspect().Describe();  // SDO reads only: nothing on the drive changes
   return kExitOk;
 }
 
@@ -174,11 +185,36 @@ void RegisterDriveCommand(CLI::App& app, CommandAction& action) {
   drive->add_option("--boot-timeout-ms", a->boot_timeout_ms, "wait for the drive's boot-up (default 5000)");
   drive->add_option("--homing-method", a->tt.homing_method, "CiA 402 homing method (37: current position)")
       ->capture_default_str();
+  drive->add_option("--state-timeout-ms", a->state_timeout_ms, "per CiA 402 state transition (default 1000)");
+  drive->add_option("--stop-timeout-ms", a->stop_timeout_ms,
+                    "the whole halt sequence, a bus-off waited out included (default 3000)");
+  drive->add_option("--sdo-retries", a->tt.sdo_retries, "attempts after a timed-out SDO request")
+      ->capture_default_str();
+  drive->add_option("--consumer-factor", a->tt.heartbeat_consumer_factor,
+                    "ngarig's consumer time for the drive's heartbeat = factor x period + margin")
+      ->capture_default_str();
+  drive->add_option("--master-node", a->tt.master_node_id, "ngarig's own node id (its heartbeat is 0x700 + id)")
+      ->capture_default_str();
+  drive->add_option("--master-heartbeat-ms", a->master_heartbeat_ms,
+                    "ngarig's heartbeat period; 0 = none (and no supervision by the drive) (default 100)");
+  drive->add_option("--drive-consumer-factor", a->tt.drive_consumer_factor,
+                    "the drive's consumer time for ngarig's heartbeat = factor x period (0x1016)")
+      ->capture_default_str();
+  drive->add_flag("--no-supervision", a->no_supervision,
+                  "do not configure the drive's heartbeat consumer (0x1016) and abort connection option (0x6007)");
+  drive->add_flag("--drive-pdo-mapping", a->drive_pdo_mapping,
+                  "use the drive's own RPDO1/TPDO1 mapping (drives whose PDOs cannot be remapped)");
   drive->add_flag("--sdo-only", a->sdo_only, "no PDOs: controlword/target by SDO, status polled by SDO");
   drive->add_flag("--no-reset", a->no_reset, "do not send NMT reset communication on connect (wait for a heartbeat)");
+  drive->add_option("--sim-faults", a->sim_faults, "with --sim: fault injection for the simulated drive (JSON, "
+                                                   "keys in docs/sim-drive.md)");
+  drive->add_option("--sim-profile", a->sim_profile,
+                    "with --sim: the kind of simulated drive (default, no_optional_pp_objects, no_homing, "
+                    "heartbeat_off, fixed_pdo, no_supervision)")
+      ->capture_default_str();
   drive->require_subcommand(1);
 
-  auto* status = drive->add_subcommand("status", "Connect (without enabling) and print the drive's state");
+  auto* status = drive->add_subcommand("status", "Read the drive's state by SDO and print it; nothing is written");
   status->callback([&action, a] { action = [a] { return RunDrive(*a, Sub::kStatus); }; });
   auto* home = drive->add_subcommand("home", "Connect, enable and home (method 37, fallback 35)");
   home->callback([&action, a] { action = [a] { return RunDrive(*a, Sub::kHome); }; });

@@ -255,10 +255,24 @@ drive:                       # the CiA 402 drive of the turntable (docs/drive.md
   homing_method: 37          # CiA 402 homing method (37/35: the current position is home)
   homing_timeout_ms: 30000
   heartbeat_period_ms: 100   # written to the drive's 0x1017
-  heartbeat_consumer_factor: 1.5
+  heartbeat_consumer_factor: 3      # ngarig gives up on the drive after factor x period + margin
+  heartbeat_consumer_margin_ms: 50  #   (350 ms: jitter and one lost heartbeat are tolerated)
   sdo_timeout_ms: 300
+  sdo_retries: 1             # attempts after a timed-out SDO request
   boot_timeout_ms: 5000
-  use_pdo: true              # false: SDO only, for drives whose PDOs cannot be remapped
+  state_timeout_ms: 1000     # per CiA 402 state transition (and the quick stop's way to standstill)
+  stop_timeout_ms: 3000      # the whole halt sequence (quick stop, disable voltage), bus-off included
+  reset_communication_on_connect: true
+  homing_fallback_method: 35 # tried when the drive refuses homing_method; 0 = none
+  max_fault_resets: 1
+  use_pdo: true              # false: SDO only
+  use_drive_pdo_mapping: false  # true: the drive's own RPDO1/TPDO1, for drives whose PDOs cannot be remapped
+  sdo_poll_period_ms: 5      # SDO-only mode: status poll period
+  master_node_id: 127        # ngarig's own heartbeat: 0x700 + this id
+  master_heartbeat_period_ms: 100   # 0 = none (and the drive does not supervise ngarig)
+  drive_supervision: true    # configure the drive's heartbeat consumer (0x1016) and 0x6007; restored on exit
+  drive_consumer_factor: 1.5 # the drive stops the motor within factor x period of losing ngarig
+  abort_connection_option: 3 # 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
 
 scan:                        # the scan (docs/acquisition.md)
   steps: 20                  # views

@@ -157,10 +157,12 @@ std::string TurntableStatus::Describe() const {
   out += fmt::format("position: {:.4f} deg ({} counts)", position_deg, position_counts);
   if (target_counts) out += fmt::format("  target: {} counts", *target_counts);
   out += "\n";
-  out += fmt::format("transport: {}\n", pdo_mode ? "PDO (RPDO1 controlword+target, TPDO1 statusword+position)"
-                                                 : "SDO-only" + (fallback_reason.empty() ? std::string()
-                                                                                         : " (" + fallback_reason + ")"));
-  out += fmt::format("homed: {}{}\n", homed ? "yes" : "no", homed ? fmt::format(" (method {})", homing_method) : "");
+  if (!passive) {
+    out += fmt::format("transport: {}\n", pdo_mode ? "PDO (RPDO1 controlword+target, TPDO1 statusword+position)"
+                                                   : "SDO-only" + (fallback_reason.empty() ? std::string()
+                                                                                           : " (" + fallback_reason + ")"));
+    out += fmt::format("homed: {}{}\n", homed ? "yes" : "no", homed ? fmt::format(" (method {})", homing_method) : "");
+  }
   if (device_type) out += fmt::format("device type (0x1000): 0x{:08X}\n", *device_type);
   if (last_emcy) out += fmt::format("last EMCY ({} in all): {}\n", emcy_count, last_emcy->Describe());
   if (!pdo_mapping.empty()) out += fmt::format("PDO mapping: {}\n", pdo_mapping);
@@ -877,10 +879,11 @@ TurntableStatus Turntable::Inspect() {
       add(rx ? "RPDO1" : "TPDO1", text);
     }
     // The heartbeat says the NMT state (wait up to 1.5 periods for one, if the drive has one).
-    if (hb_.heard() == 0 && hb_ms && *hb_ms > 0)
+    auto heartbeat = [&] { return hb_.state() && *hb_.state() != NmtState::kBootUp; };
+    if (!heartbeat() && hb_ms && *hb_ms > 0)
       try {
-        RunUntil([&] { return hb_.heard() > 0; }, milliseconds(std::min<int64_t>(*hb_ms * 3 / 2 + 20, 70000)),
-                 "waiting for a heartbeat", false, true);
+        RunUntil(heartbeat, milliseconds(std::min<int64_t>(*hb_ms * 3 / 2 + 20, 70000)), "waiting for a heartbeat",
+                 false, true);
       } catch (const CanTimeoutError&) {
       }
   } catch (const InterruptedError&) {
@@ -891,7 +894,7 @@ TurntableStatus Turntable::Inspect() {
     throw;  // a timeout: no answer; nothing was sent that needs undoing
   }
   st.nmt = hb_.state();
-  st.heartbeat_alive = hb_.heard() > 0;
+  st.heartbeat_alive = hb_.state() && *hb_.state() != NmtState::kBootUp;
   hb_.Disarm();
   st.state = state_;
   return st;

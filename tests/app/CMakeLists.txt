@@ -11,6 +11,9 @@ ngarig_add_script_test(app/ngarig_drive_sim_sweep LABELS integration TIMEOUT 60
   COMMAND ${CMAKE_COMMAND} -DNGARIG=$<TARGET_FILE:ngarig> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_drive_sweep.cmake)
 ngarig_add_script_test(app/ngarig_drive_sigint_stops_the_motor LABELS integration TIMEOUT 60
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/drive_sigint.sh $<TARGET_FILE:ngarig>)
+# Exit 3's message: "motor stopped" only when the drive confirmed it (issue #20).
+ngarig_add_script_test(app/ngarig_drive_exit3_says_what_the_drive_confirmed LABELS integration TIMEOUT 120
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/drive_fault_messages.sh $<TARGET_FILE:ngarig>)
 
 # The appliance loop of `ngarig serve` on the virtual bus (fake pipeline, ManualClock).
 ngarig_add_gtest(app_appliance_test MODULE app LABELS unit

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <random>
 #include <sstream>
 
 #include "ngarig/firmware_iface/error.h"
@@ -1315,6 +1316,276 @@ TEST(SimDriveOptions, CheckNamesTheField) {
 }
 
 // =============================================================================== runner
+
+// =============================================================================== timing (issue #20 defect 3)
+
+// The drive's own process stalls for 300 ms (its clock jumps in one Poll): the motion is
+// simulated through the gap, but missed heartbeat and event-timer periods are dropped, not
+// sent as a burst when it wakes — one heartbeat and one TPDO at most — and the periods restart
+// from there, as a drive's timers would.
+TEST(SimDriveTiming, AStallDropsMissedPeriodsInsteadOfBursting) {
+  SimDriveOptions o;
+  o.tpdo_event_timer = 10ms;
+  o.tpdo_inhibit = 1000us;
+  Rig rig(o);
+  rig.EnablePp();
+  rig.MoveTo(51200);  // 90 deg: 1.5 s of motion, across the stall
+  rig.Run(450ms);
+  const size_t before = rig.Mark();
+  rig.Step(300ms);  // the stall
+  const int64_t woke = rig.NowUs();
+  size_t hb_burst = 0, tpdo_burst = 0;
+  for (size_t i = before; i < rig.log.size(); ++i) {
+    if (rig.log[i].f.id == 0x701) ++hb_burst;
+    if (rig.log[i].f.id == 0x181) ++tpdo_burst;
+  }
+  EXPECT_LE(hb_burst, 1u) << "heartbeats made up after the stall";
+  EXPECT_LE(tpdo_burst, 1u) << "event-timer TPDOs made up after the stall";
+  rig.Run(1500ms);
+  EXPECT_TRUE(rig.TargetReached()) << "the motion went on through the stall";
+  EXPECT_NEAR(rig.drive->PositionCounts(), 51200, 5.5);
+  // Heartbeats: one period apart before and after the stall; the one after it starts the period anew.
+  auto hb = rig.Frames(0x701);
+  std::vector<int64_t> after;
+  for (const auto& x : hb)
+    if (x.t_us > woke) after.push_back(x.t_us);
+  ASSERT_GE(after.size(), 10u);
+  for (size_t i = 1; i < after.size(); ++i) EXPECT_EQ(after[i] - after[i - 1], 100'000) << "heartbeat " << i;
+  // TPDOs never closer than the inhibit time, and no two identical event-timer TPDOs within one period.
+  auto t = rig.Frames(0x181);
+  for (size_t i = 1; i < t.size(); ++i) {
+    EXPECT_GE(t[i].t_us - t[i - 1].t_us, 1000) << "TPDO " << i;
+    if (Data(t[i].f) == Data(t[i - 1].f)) EXPECT_GE(t[i].t_us - t[i - 1].t_us, 10'000) << "TPDO " << i;
+  }
+}
+
+// Polled at irregular sub-millisecond times (a real-time runner wakes on frames), the inhibit time
+// holds on the clock at which the TPDOs go out — not only on the 250 us simulation grid.
+TEST(SimDriveTiming, InhibitTimeHoldsOnTheClockWhenPolledIrregularly) {
+  SimDriveOptions o;
+  o.tpdo_event_timer = 0ms;
+  o.tpdo_inhibit = 1000us;
+  Rig rig(o);
+  rig.Nmt(0x01);
+  const size_t mark = rig.Mark();
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> step_us(50, 400);
+  for (int i = 0; i < 3000; ++i) {  // the statusword changes at every step: a change each time
+    rig.Step(std::chrono::microseconds(step_us(rng)));
+    rig.Rpdo(i % 2 ? 0x06 : 0x00, 0);
+  }
+  auto t = rig.Frames(0x181, mark);
+  ASSERT_GE(t.size(), 100u);
+  int64_t min_gap = 1'000'000;
+  for (size_t i = 1; i < t.size(); ++i) min_gap = std::min(min_gap, t[i].t_us - t[i - 1].t_us);
+  EXPECT_GE(min_gap, 1000) << "two TPDOs " << min_gap << " us apart (inhibit 1 ms)";
+}
+
+// =============================================================================== supervision of the master
+
+struct Supervised : Rig {
+  explicit Supervised(SimDriveOptions o = {}) : Rig(o) {}
+  // ngarig's side: node 127, heartbeat every 100 ms; the drive consumes it with 150 ms.
+  void Configure(int16_t option = 3, uint8_t behaviour = 0) {
+    ASSERT_EQ(Write(0x1016, 1, (127u << 16) | 150u, 4), 0u);
+    ASSERT_EQ(Write(0x6007, 0, static_cast<uint16_t>(option), 2), 0u);
+    ASSERT_EQ(Write(0x1029, 1, behaviour, 1), 0u);
+  }
+  void MasterHeartbeats(std::chrono::milliseconds total) {
+    for (int64_t i = 0; i < total.count(); ++i) {
+      if (NowMs() % 100 == 0) {
+        Send(0x77F, {0x05});
+        last_sent_us = NowUs();
+      }
+      Step();
+    }
+  }
+  int64_t last_sent_us = -1;
+  std::optional<int64_t> FirstEmcy(uint16_t code, size_t from = 0) const {
+    for (const auto& x : Frames(0x81, from))
+      if (Le16(x.f, 0) == code) return x.t_us;
+    return std::nullopt;
+  }
+};
+
+TEST(SimDriveSupervision, TheLossOfTheMastersHeartbeatQuickStopsTheDrive) {
+  Supervised rig;
+  rig.Configure();
+  rig.EnablePp();
+  rig.MoveTo(102400);
+  rig.MasterHeartbeats(400ms);
+  EXPECT_EQ(rig.drive->State(), Cia402State::kOperationEnabled) << "heartbeats keep it running";
+  const size_t mark = rig.Mark();
+  rig.Run(400ms);  // the master is gone
+  const auto emcy = rig.FirstEmcy(0x8130, mark);
+  ASSERT_TRUE(emcy.has_value()) << "no EMCY 0x8130";
+  ASSERT_GE(rig.last_sent_us, 0);
+  EXPECT_EQ(*emcy - rig.last_sent_us, 150'000) << "the consumer time after the master's last heartbeat";
+  EXPECT_EQ(rig.drive->Snapshot().heartbeat_losses, 1u);
+  EXPECT_EQ(rig.drive->Snapshot().last_heartbeat_loss.count() / 1000 - *emcy, 0);
+  EXPECT_EQ(rig.drive->State(), Cia402State::kSwitchOnDisabled) << "quick stop ramp, then switch on disabled";
+  EXPECT_EQ(rig.drive->Nmt(), SimNmtState::kPreOperational) << "0x1029:01 = 0";
+  EXPECT_EQ(rig.drive->VelocityCountsS(), 0);
+  EXPECT_LT(rig.drive->PositionCounts(), 102400 * 0.7);
+  // The quick-stop statusword went out (TPDO) before the NMT reaction ended the PDOs.
+  bool qs_seen = false;
+  for (const auto& x : rig.Frames(0x181, mark)) qs_seen = qs_seen || (Le16(x.f, 0) & 0x6F) == 0x07;
+  EXPECT_TRUE(qs_seen);
+}
+
+TEST(SimDriveSupervision, TheConsumerTimesOutAfterItsTimeAndStartsWithTheFirstHeartbeat) {
+  Supervised rig;
+  rig.Configure();
+  rig.EnablePp();
+  rig.Run(1000ms);  // no heartbeat of the master yet: CiA 301 monitors only after the first one
+  EXPECT_EQ(rig.drive->Snapshot().heartbeat_losses, 0u);
+  rig.Send(0x77F, {0x05});
+  const int64_t t_hb = rig.NowUs();
+  const size_t mark = rig.Mark();
+  rig.Run(200ms);
+  const auto emcy = rig.FirstEmcy(0x8130, mark);
+  ASSERT_TRUE(emcy.has_value());
+  EXPECT_EQ(*emcy - t_hb, 150'000) << "the consumer time of 0x1016:01";
+  // It comes back: EMCY 0000, and monitoring resumes.
+  const size_t mark2 = rig.Mark();
+  rig.Send(0x77F, {0x05});
+  EXPECT_TRUE(rig.FirstEmcy(0x0000, mark2).has_value()) << "error reset when the heartbeat is back";
+}
+
+TEST(SimDriveSupervision, AbortConnectionOptionsAndErrorBehaviour) {
+  struct Case {
+    int16_t option;
+    uint8_t behaviour;
+    Cia402State state;
+    SimNmtState nmt;
+  };
+  for (const Case c : {Case{0, 1, Cia402State::kOperationEnabled, SimNmtState::kOperational},
+                       Case{1, 1, Cia402State::kFault, SimNmtState::kOperational},
+                       Case{2, 1, Cia402State::kSwitchOnDisabled, SimNmtState::kOperational},
+                       Case{3, 2, Cia402State::kSwitchOnDisabled, SimNmtState::kStopped}}) {
+    Supervised rig;
+    rig.Configure(c.option, c.behaviour);
+    rig.EnablePp();
+    rig.Send(0x77F, {0x05});
+    const size_t mark = rig.Mark();
+    rig.Run(500ms);
+    EXPECT_TRUE(rig.FirstEmcy(0x8130, mark).has_value()) << "option " << c.option;
+    EXPECT_EQ(rig.drive->State(), c.state) << "option " << c.option << ": " << ToString(rig.drive->State());
+    EXPECT_EQ(rig.drive->Nmt(), c.nmt) << "0x1029:01 = " << int(c.behaviour);
+  }
+}
+
+TEST(SimDriveSupervision, ConsumerEntriesAreCheckedAndResetCommunicationClearsThem) {
+  Supervised rig;
+  EXPECT_EQ(rig.ReadValue(0x1016, 0), 4u);
+  EXPECT_EQ(rig.ReadValue(0x6007, 0), 1u) << "the sim's default: fault";
+  EXPECT_EQ(rig.ReadValue(0x1029, 0), 1u);
+  EXPECT_EQ(rig.ReadValue(0x1029, 1), 0u);
+  ASSERT_EQ(rig.Write(0x1016, 1, (127u << 16) | 150u, 4), 0u);
+  EXPECT_EQ(rig.Write(0x1016, 2, (127u << 16) | 300u, 4), 0x06040043u) << "one entry per node";
+  EXPECT_EQ(rig.Write(0x1016, 2, 0x01000000u | 100u, 4), 0x06090030u) << "reserved bits";
+  EXPECT_EQ(rig.Write(0x1016, 2, (5u << 16) | 100u, 4), 0u);
+  EXPECT_EQ(rig.Write(0x6007, 0, 4, 2), 0x06090030u);
+  EXPECT_EQ(rig.Write(0x1029, 1, 3, 1), 0x06090030u);
+  ASSERT_EQ(rig.Write(0x6007, 0, 3, 2), 0u);
+  rig.Nmt(0x82);  // reset communication: 0x1000..0x1FFF to the defaults; 0x6007 is kept
+  rig.Run(5ms);
+  EXPECT_EQ(rig.ReadValue(0x1016, 1), 0u);
+  EXPECT_EQ(rig.ReadValue(0x6007, 0), 3u);
+}
+
+// =============================================================================== profiles
+
+TEST(SimDriveProfiles, EachProfileBehavesLikeItsKindOfDrive) {
+  auto make = [](SimDriveProfile p) {
+    SimDriveOptions o;
+    o.profile = p;
+    return o;
+  };
+  {
+    Rig rig(make(SimDriveProfile::kNoOptionalPpObjects));
+    EXPECT_EQ(rig.Read(0x6067, 0).abort, 0x06020000u);
+    EXPECT_EQ(rig.Read(0x6068, 0).abort, 0x06020000u);
+    EXPECT_EQ(rig.Read(0x6084, 0).abort, 0x06020000u);
+    rig.EnablePp();
+    rig.MoveTo(10240);
+    ASSERT_TRUE(rig.RunUntil([&] { return rig.TargetReached(); }, 2000ms)) << "its own window and window time";
+    EXPECT_NEAR(rig.drive->PositionCounts(), 10240, 5.5);
+  }
+  {
+    Rig rig(make(SimDriveProfile::kNoHoming));
+    EXPECT_EQ(rig.ReadValue(0x6502), 0x01u);
+    EXPECT_EQ(rig.Write(0x6060, 0, 6, 1), 0x06090030u);
+    EXPECT_EQ(rig.Read(0x6098, 0).abort, 0x06020000u);
+  }
+  {
+    Rig rig(make(SimDriveProfile::kHeartbeatOff));
+    EXPECT_EQ(rig.ReadValue(0x1017), 0u);
+    rig.Run(1000ms);
+    EXPECT_EQ(rig.Frames(0x701).size(), 1u) << "the boot-up message only";
+  }
+  {
+    Rig rig(make(SimDriveProfile::kFixedPdo));
+    EXPECT_EQ(rig.Write(0x1400, 1, 0x80000201u, 4), 0x06010002u);
+    EXPECT_EQ(rig.Write(0x1A00, 0, 0, 1), 0x06010002u);
+    EXPECT_EQ(rig.ReadValue(0x1A00, 0), 3u);
+    EXPECT_EQ(rig.ReadValue(0x1A00, 2), 0x60610008u);
+    rig.EnablePp();
+    const auto t = rig.Frames(0x181);
+    ASSERT_FALSE(t.empty());
+    EXPECT_EQ(t.back().f.dlc, 7) << "statusword, mode display, position";
+    EXPECT_EQ(t.back().f.data[2], 1) << "mode of operation display between statusword and position";
+  }
+  {
+    Rig rig(make(SimDriveProfile::kNoSupervision));
+    EXPECT_EQ(rig.Read(0x1016, 0).abort, 0x06020000u);
+    EXPECT_EQ(rig.Read(0x6007, 0).abort, 0x06020000u);
+    EXPECT_EQ(rig.Read(0x1029, 1).abort, 0x06020000u);
+  }
+  for (SimDriveProfile p : AllSimDriveProfiles()) EXPECT_EQ(ParseSimDriveProfile(ToString(p)), p);
+  try {
+    ParseSimDriveProfile("epos4");
+    ADD_FAILURE() << "an unknown profile was accepted";
+  } catch (const fw::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fixed_pdo"), std::string::npos) << e.what();
+  }
+}
+
+// =============================================================================== SDO faults of issue #20
+
+TEST(SimDriveFaults, SdoSilentAfterTheNthSetPoint) {
+  SimDriveOptions o;
+  o.faults.sdo_silent_after_setpoint = 2;
+  Rig rig(o);
+  rig.EnablePp();
+  rig.MoveTo(1000);
+  EXPECT_EQ(rig.ReadValue(0x6041) & 0x6F, 0x27u) << "answers after set-point 1";
+  rig.MoveTo(2000);
+  const size_t mark = rig.Mark();
+  rig.Send(0x601, {0x40, 0x41, 0x60, 0, 0, 0, 0, 0});
+  rig.Run(500ms);
+  EXPECT_TRUE(rig.Frames(0x581, mark).empty()) << "silent after set-point 2";
+  EXPECT_FALSE(rig.Frames(0x181, mark).empty()) << "the PDOs go on";
+}
+
+TEST(SimDriveFaults, SdoAbortOfAnObjectAfterTheNthSetPoint) {
+  SimDriveOptions o;
+  o.faults.sdo_abort_index = 0x6064;
+  o.faults.sdo_abort_after_setpoint = 1;
+  Rig rig(o);
+  rig.EnablePp();
+  EXPECT_EQ(rig.Read(0x6064, 0).abort, 0u);
+  rig.MoveTo(1000);
+  EXPECT_EQ(rig.Read(0x6064, 0).abort, 0x06060000u);
+  EXPECT_EQ(rig.Read(0x6041, 0).abort, 0u) << "other objects still answer";
+  const SimDriveFaults f = SimDriveFaults::FromJson(
+      R"({"sdo_silent_after_setpoint": 3, "sdo_abort_index": "0x6064", "sdo_abort_after_setpoint": 2})");
+  EXPECT_EQ(f.sdo_silent_after_setpoint, 3u);
+  EXPECT_EQ(f.sdo_abort_index, 0x6064);
+  EXPECT_EQ(f.sdo_abort_after_setpoint, 2u);
+  EXPECT_TRUE(f.Any());
+  EXPECT_EQ(SimDriveFaults::FromJson(f.ToJson()).ToJson(), f.ToJson());
+}
 
 TEST(SimDriveRunner, AnswersInRealTimeOnItsOwnThread) {
   const std::string ch = UniqueChannel();
