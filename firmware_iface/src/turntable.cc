@@ -125,6 +125,11 @@ void TurntableOptions::Check() const {
   fits_u32(profile_deceleration_deg_s2, "profile_deceleration_deg_s2");
 }
 
+nanoseconds HeartbeatConsumerTime(const TurntableOptions& o) {
+  return std::chrono::duration_cast<nanoseconds>(o.heartbeat_period * o.heartbeat_consumer_factor) +
+         nanoseconds(o.heartbeat_consumer_margin);
+}
+
 int64_t TurntableOptions::CountsPerRev() const {
   return static_cast<int64_t>(std::llround(static_cast<double>(motor_counts_per_rev) * gear_ratio));
 }
@@ -196,8 +201,7 @@ Cia402Options MasterOptions(const TurntableOptions& o) {
 HeartbeatOptions HbOptions(const TurntableOptions& o) {
   HeartbeatOptions h;
   h.first_timeout = o.boot_timeout;
-  h.consumer_time = std::chrono::duration_cast<nanoseconds>(o.heartbeat_period * o.heartbeat_consumer_factor) +
-                    nanoseconds(o.heartbeat_consumer_margin);
+  h.consumer_time = HeartbeatConsumerTime(o);
   return h;
 }
 SdoOptions MakeSdoOptions(const TurntableOptions& o) {

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "canopen_test_util.h"
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/pdo.h"
@@ -236,6 +238,95 @@ TEST(PdoMapping, SequenceRunsInOrderAndSkipsAbortedOptionalWrites) {
   EXPECT_EQ(reqs[7], "23 00 18 01 82 01 00 00");
   ASSERT_EQ(seq.warnings().size(), 1u);
   EXPECT_NE(seq.warnings()[0].find("inhibit"), std::string::npos);
+}
+
+// Issue #22 defect 2: the consumer time is a few periods plus a margin, so jitter and a single
+// lost heartbeat never trip it, and a producer that stops does within the consumer time.
+TEST(HeartbeatConsumer, JitterAndSingleLossesDoNotTripAFewPeriodsPlusMargin) {
+  const auto period = 100ms;
+  const auto consumer = 3 * period + 50ms;  // the turntable's default
+  HeartbeatConsumer hb(2, Hb(1000ms, consumer));
+  hb.Arm();
+  std::mt19937 rng(20);
+  std::uniform_int_distribution<int> late_ms(0, 60);  // each heartbeat up to 60 ms late
+  std::chrono::nanoseconds t{0};
+  std::chrono::nanoseconds next = 10ms;
+  int lost = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const bool drop = k % 7 == 3;  // one in seven lost, never two in a row
+    const auto at = next + std::chrono::milliseconds(late_ms(rng));
+    for (; t < at; t += 1ms) {
+      hb.Step(t);
+      ASSERT_FALSE(hb.timed_out()) << "tripped at " << t.count() / 1000000 << " ms (heartbeat " << k << ")";
+    }
+    if (drop) {
+      ++lost;
+    } else {
+      hb.OnFrame(F(0x702, "05"));
+    }
+    next += period;
+  }
+  EXPECT_GT(lost, 250);
+  EXPECT_LE(hb.longest_gap(), 2 * period + 60ms + 1ms);
+  EXPECT_GE(hb.longest_gap(), 2 * period - 60ms);
+  // The producer stops: the consumer trips once the consumer time has passed, not before.
+  hb.OnFrame(F(0x702, "05"));
+  hb.Step(t);
+  const auto last = t;
+  for (; t < last + consumer; t += 1ms) {
+    hb.Step(t);
+    ASSERT_FALSE(hb.timed_out());
+  }
+  hb.Step(last + consumer);
+  EXPECT_TRUE(hb.timed_out());
+}
+
+// The same gaps trip the old 1.5 x period: what the audit saw (gaps of 164 and 171 ms).
+TEST(HeartbeatConsumer, OneAndAHalfPeriodsTripOnALateHeartbeat) {
+  HeartbeatConsumer hb(2, Hb(1000ms, 150ms));
+  hb.Arm();
+  hb.Step(0ms);
+  hb.OnFrame(F(0x702, "05"));
+  hb.Step(1ms);
+  hb.Step(100ms);
+  hb.OnFrame(F(0x702, "05"));
+  hb.Step(101ms);
+  hb.Step(265ms);  // the next one 164 ms later
+  EXPECT_TRUE(hb.timed_out());
+}
+
+TEST(HeartbeatProducer, SendsEveryPeriodDropsMissedPeriodsAndNeverThrows) {
+  Wire wire;
+  bool fail = false;
+  HeartbeatProducer p(127, 100ms, [&](const CanFrame& f) {
+    if (fail) throw CanOperationError("bus-off", "");
+    wire.sent.push_back(f);
+  });
+  p.Step(0ms);
+  EXPECT_TRUE(wire.Take().empty()) << "not started";
+  p.Start();
+  for (int ms = 0; ms <= 300; ++ms) p.Step(std::chrono::milliseconds(ms));
+  auto f = wire.Take();
+  ASSERT_EQ(f.size(), 4u);  // 0, 100, 200, 300
+  EXPECT_EQ(f[0].id, 0x77Fu);
+  EXPECT_EQ(testutil::Bytes(f[0]), "05");
+  p.Step(1000ms);  // a stalled caller: one heartbeat, not seven
+  EXPECT_EQ(wire.Take().size(), 1u);
+  p.Step(1099ms);
+  EXPECT_TRUE(wire.Take().empty());
+  p.Step(1100ms);
+  EXPECT_EQ(wire.Take().size(), 1u) << "the period restarts from the late one";
+  fail = true;
+  EXPECT_NO_THROW(p.Step(1200ms));
+  EXPECT_EQ(p.failed(), 1u);
+  fail = false;
+  p.Step(1201ms);  // retried at the next step
+  EXPECT_EQ(wire.Take().size(), 1u);
+  p.Stop();
+  p.Step(5000ms);
+  EXPECT_TRUE(wire.Take().empty());
+  EXPECT_THROW(HeartbeatProducer(0, 100ms, [](const CanFrame&) {}), InputError);
+  EXPECT_THROW(HeartbeatProducer(127, 0ms, [](const CanFrame&) {}), InputError);
 }
 
 }  // namespace

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <deque>
+#include <random>
 
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_drive.h"
@@ -222,6 +224,114 @@ TEST(Turntable, ProtocolOverheadPerMoveIsSmallInSimulatedTime) {
   // servo settling and the TPDO path.
   EXPECT_GE(t1 - t0, 632ms);
   EXPECT_LE(t1 - t0, 632ms + 150ms);
+}
+
+// ---- ngarig's consumer of the drive's heartbeat (issue #22 defect 2) ----
+
+// What the master receives, with the drive's heartbeats delayed by a random 0..`jitter` (in the
+// rig's clock) and every `drop_every`-th one lost (never two in a row).
+class HeartbeatTamperBus final : public fw::CanBus {
+ public:
+  HeartbeatTamperBus(fw::CanBus& inner, const fw::Clock& clock, uint32_t heartbeat_id, std::chrono::milliseconds jitter,
+                     int drop_every, uint64_t seed)
+      : inner_(inner), clock_(clock), id_(heartbeat_id), jitter_(jitter), drop_every_(drop_every), rng_(seed) {}
+  std::string Name() const override { return inner_.Name(); }
+  void Send(const fw::CanFrame& f) override { inner_.Send(f); }
+  bool BusOff() const override { return inner_.BusOff(); }
+  int dropped = 0;
+
+ protected:
+  std::optional<fw::CanFrame> ReceiveRaw(std::chrono::nanoseconds timeout, bool* filtered) override {
+    *filtered = true;
+    if (!held_.empty() && held_.front().first <= clock_.Now()) {
+      auto f = held_.front().second;
+      held_.pop_front();
+      return f;
+    }
+    auto f = inner_.Receive(timeout);
+    if (!f || f->error || f->id != id_ || f->dlc < 1 || f->data[0] == 0x00) return f;  // boot-ups pass
+    if (drop_every_ > 0 && ++count_ % drop_every_ == 0) {
+      ++dropped;
+      return std::nullopt;
+    }
+    const auto late = std::chrono::milliseconds(std::uniform_int_distribution<int>(0, static_cast<int>(jitter_.count()))(rng_));
+    const auto due = std::max(clock_.Now() + late, held_.empty() ? std::chrono::nanoseconds{0} : held_.back().first);
+    held_.emplace_back(due, *f);
+    return std::nullopt;
+  }
+
+ private:
+  fw::CanBus& inner_;
+  const fw::Clock& clock_;
+  uint32_t id_;
+  std::chrono::milliseconds jitter_;
+  int drop_every_;
+  std::mt19937_64 rng_;
+  int count_ = 0;
+  std::deque<std::pair<std::chrono::nanoseconds, fw::CanFrame>> held_;
+};
+
+int SweepWithJitteredHeartbeats(const fw::TurntableOptions& o, int* dropped) {
+  SimRig rig(sim::SimDriveOptions{});
+  HeartbeatTamperBus bus(rig.bus(), rig.clock(), 0x701, 90ms, 4, 22);
+  fw::Turntable tt(bus, rig.clock(), o, rig.idle());
+  int done = 0;
+  try {
+    tt.Connect();
+    tt.Home();
+    for (int k = 1; k <= 20; ++k) {
+      tt.MoveToDegAndWait(18.0 * k);
+      ++done;
+    }
+  } catch (const fw::HeartbeatTimeoutError&) {
+  }
+  *dropped = bus.dropped;
+  return done;
+}
+
+TEST(TurntableHeartbeat, JitterAndSingleLossesDoNotAbortAScan) {
+  fw::TurntableOptions o;
+  EXPECT_EQ(fw::HeartbeatConsumerTime(o), 350ms) << "3 periods + 50 ms by default";
+  int dropped = 0;
+  EXPECT_EQ(SweepWithJitteredHeartbeats(o, &dropped), 20) << "the scan motion was aborted";
+  EXPECT_GE(dropped, 30) << "one heartbeat in four lost";
+}
+
+// The tamper is strong enough to matter: the old 1.5 periods with no margin abort the same scan.
+TEST(TurntableHeartbeat, TheOldConsumerTimeAbortsTheSameScan) {
+  fw::TurntableOptions o;
+  o.heartbeat_consumer_factor = 1.5;
+  o.heartbeat_consumer_margin = 0ms;
+  int dropped = 0;
+  EXPECT_LT(SweepWithJitteredHeartbeats(o, &dropped), 20);
+}
+
+// A drive whose heartbeat really stops is still noticed within the consumer time.
+TEST(TurntableHeartbeat, ALostDriveIsNoticedWithinTheConsumerTime) {
+  sim::SimDriveOptions so;
+  so.faults.heartbeat_stops_at = 3000ms;
+  SimRig rig(so);
+  fw::Turntable tt(rig.bus(), rig.clock(), fw::TurntableOptions{}, rig.idle());
+  tt.Connect();
+  tt.Home();
+  std::chrono::nanoseconds noticed{0};
+  try {
+    for (int k = 1; k <= 20; ++k) tt.MoveToDegAndWait(18.0 * k);
+  } catch (const fw::HeartbeatTimeoutError& e) {
+    noticed = rig.clock().Now();
+    EXPECT_NE(std::string(e.what()).find("350 ms"), std::string::npos) << e.what();
+  }
+  ASSERT_GT(noticed.count(), 0);
+  // Noticed when the halt began: the first quick stop on the wire after the drive's last heartbeat.
+  std::chrono::nanoseconds last{0}, halt{0};
+  const auto w = rig.Wire();
+  for (const auto& x : w)
+    if (x.f.id == 0x701 && x.t < noticed) last = x.t;
+  for (const auto& x : w)
+    if (x.t > last && halt.count() == 0 && WritesControlword(x.f, 1, 0x0002)) halt = x.t;
+  ASSERT_GT(halt.count(), 0);
+  EXPECT_GE(halt - last, 350ms);
+  EXPECT_LE(halt - last, 350ms + 2ms) << "noticed " << (halt - last).count() / 1e6 << " ms after the last";
 }
 
 }  // namespace

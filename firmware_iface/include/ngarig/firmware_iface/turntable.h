@@ -84,6 +84,10 @@ struct TurntableOptions {
   int64_t CountsPerRev() const;  // motor_counts_per_rev x gear_ratio
 };
 
+// ngarig's consumer time for the drive's heartbeat: heartbeat_period x heartbeat_consumer_factor
+// + heartbeat_consumer_margin (350 ms by default).
+std::chrono::nanoseconds HeartbeatConsumerTime(const TurntableOptions& o);
+
 enum class TurntableState {
   kDisconnected,  // not connected yet
   kConnecting,
