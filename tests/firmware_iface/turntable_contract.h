@@ -21,6 +21,7 @@
 #include <algorithm>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 
 #include <chrono>
 #include <cmath>
@@ -242,6 +243,20 @@ class TurntableContract : public ::testing::TestWithParam<TurntableBackend> {
     rig().Advance(std::chrono::milliseconds(600));  // a quick-stop ramp, or the drive's own supervision
     const auto w = rig().Wire();
     const HaltOnWire h = FindHalt(w, node, from);
+    if (std::getenv("NGARIG_DUMP_HALT_WIRE")) {  // for docs/drive.md's table of paths and frames
+      for (size_t i = from; i < w.size(); ++i) {
+        const auto& f = w[i].f;
+        std::string bytes;
+        for (int b = 0; b < f.dlc; ++b) {
+          char hex[4];
+          std::snprintf(hex, sizeof hex, "%02X ", f.data[static_cast<size_t>(b)]);
+          bytes += hex;
+        }
+        std::printf("wire %9.3f ms  %s%03X  %s\n", static_cast<double>(w[i].t.count()) / 1e6, f.error ? "ERR " : "",
+                    f.id, bytes.c_str());
+      }
+      std::printf("message: %s\n", message.c_str());
+    }
     if (frames) {
       EXPECT_NE(h.quick_stop, std::string::npos) << "no quick stop (0x0002) on the wire after the error";
       EXPECT_NE(h.disable_voltage, std::string::npos) << "no disable voltage (0x0000) after the quick stop";
@@ -772,9 +787,15 @@ TEST_P(TurntableContract, APermanentBusOffIsReportedUnconfirmedSdoOnly) {
 
 // ngarig's loop stops (a frozen or killed master) mid-move: the drive's heartbeat consumer
 // notices within its consumer time (1.5 heartbeat periods) and quick-stops: within 2 periods.
-TEST_P(TurntableContract, AFrozenMasterIsQuickStoppedByTheDriveWithinTwoHeartbeatPeriods) {
-  if (!GetParam().simulated_time)
-    GTEST_SKIP() << "needs a master that can be frozen in-process (real time: see the kill -9 test over vcan)";
+// Its own suite, instantiated only by backends that run the turntable in simulated time (the
+// rig's Advance() lets only the drive run, so the master is frozen in-process); a real-time
+// backend has a heartbeat thread that cannot be frozen from here: over vcan, the same check is
+// tests/vcan/supervision_kill_test.py (kill -9 of an `ngarig drive` process mid-move).
+class TurntableFrozenMaster : public TurntableContract {};
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(TurntableFrozenMaster);
+
+TEST_P(TurntableFrozenMaster, AFrozenMasterIsQuickStoppedByTheDriveWithinTwoHeartbeatPeriods) {
+  ASSERT_TRUE(GetParam().simulated_time) << "instantiate TurntableFrozenMaster only for simulated-time backends";
   NGARIG_TT_MAKE(DriveFault::kNone, nullptr);
   tt().Connect();
   ASSERT_TRUE(tt().drive_consumer_time().has_value()) << tt().Status().supervision;

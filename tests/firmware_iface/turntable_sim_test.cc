@@ -112,6 +112,7 @@ TurntableBackend SimBackend() {
 }
 
 INSTANTIATE_TEST_SUITE_P(Sim, TurntableContract, ::testing::Values(SimBackend()), TurntableBackendName);
+INSTANTIATE_TEST_SUITE_P(Sim, TurntableFrozenMaster, ::testing::Values(SimBackend()), TurntableBackendName);
 
 // ---- the turntable's own checks ----
 

@@ -179,6 +179,8 @@ TurntableBackend ProcessBackend() {
   // Real time, maybe under software emulation: looser heartbeat and SDO timing.
   b.options.heartbeat_consumer_factor = 3;
   b.options.sdo_timeout = 1000ms;
+  // The drive supervises this process's heartbeat: under emulation a thread may wake late.
+  b.options.drive_consumer_factor = 3;
   return b;
 }
 

@@ -5,3 +5,29 @@
 # (see docs/vcan.md). The interface is named by NGARIG_VCAN_IFACE (default vcan0).
 ngarig_add_gtest(vcan_raw_socket_test MODULE vcan LABELS vcan SOURCES raw_socket_test.cc)
 ngarig_add_gtest(vcan_socketcan_bus_test MODULE vcan LABELS vcan SOURCES socketcan_bus_test.cc LINKS ngarig_firmware_iface)
+# kill -9 of ngarig mid-move with two processes: the drive's own supervision (0x1016, 0x6007)
+# stops the motor within 2 heartbeat periods, judged on the wire by python-can (issue #20).
+find_package(Python3 COMPONENTS Interpreter)
+# The interpreter that has python-can, resolved to its real path (a pyenv shim needs the user's
+# environment, which the vcan VM's chroot does not have). Without one the test still runs, and
+# skips loudly (exit 77: the vcan suite then says NOT PASSED).
+set(NGARIG_PYTHON_CAN "")
+foreach(_py ${Python3_EXECUTABLE} /usr/bin/python3)
+  execute_process(COMMAND ${_py} -c "import can, sys; print(sys.executable, end='')"
+    RESULT_VARIABLE _rc OUTPUT_VARIABLE _exe ERROR_QUIET)
+  if(_rc EQUAL 0 AND EXISTS "${_exe}")
+    set(NGARIG_PYTHON_CAN "${_exe}")
+    break()
+  endif()
+endforeach()
+if(NOT NGARIG_PYTHON_CAN AND Python3_Interpreter_FOUND)
+  message(STATUS "vcan: no python3 with python-can; vcan/SupervisionKill will skip (apt-get install python3-can)")
+  set(NGARIG_PYTHON_CAN ${Python3_EXECUTABLE})
+endif()
+if(NGARIG_PYTHON_CAN)
+  ngarig_add_script_test(vcan/SupervisionKill.TheDriveQuickStopsWithinTwoHeartbeatPeriodsOfAKilledNgarig
+    LABELS vcan TIMEOUT 300
+    COMMAND ${NGARIG_PYTHON_CAN} ${CMAKE_CURRENT_SOURCE_DIR}/supervision_kill_test.py $<TARGET_FILE:ngarig>)
+  set_tests_properties(vcan/SupervisionKill.TheDriveQuickStopsWithinTwoHeartbeatPeriodsOfAKilledNgarig
+    PROPERTIES SKIP_RETURN_CODE 77)
+endif()
