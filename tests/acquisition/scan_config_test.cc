@@ -48,6 +48,43 @@ drive: {node_id: 5, gear_ratio: 25, settle_timeout_ms: 5000, use_pdo: false}
   EXPECT_FALSE(c.drive.use_pdo);
 }
 
+// Issue #20: the drive's timing, the halt and ngarig's supervision by the drive are rig.yaml keys.
+TEST(ScanConfig, ReadsTheDriveTimingHaltAndSupervisionKeys) {
+  const ScanConfig c = ParseScanConfig(R"(
+drive: {state_timeout_ms: 1500, stop_timeout_ms: 4000, sdo_timeout_ms: 500, sdo_retries: 2,
+        heartbeat_period_ms: 50, heartbeat_consumer_factor: 4, heartbeat_consumer_margin_ms: 20,
+        master_node_id: 100, master_heartbeat_period_ms: 80, drive_consumer_factor: 2,
+        drive_supervision: false, abort_connection_option: 2, use_drive_pdo_mapping: true,
+        sdo_poll_period_ms: 2, reset_communication_on_connect: false}
+)");
+  const fw::TurntableOptions& d = c.drive;
+  EXPECT_EQ(d.state_timeout, std::chrono::milliseconds(1500));
+  EXPECT_EQ(d.stop_timeout, std::chrono::milliseconds(4000));
+  EXPECT_EQ(d.sdo_timeout, std::chrono::milliseconds(500));
+  EXPECT_EQ(d.sdo_retries, 2);
+  EXPECT_EQ(d.heartbeat_period, std::chrono::milliseconds(50));
+  EXPECT_DOUBLE_EQ(d.heartbeat_consumer_factor, 4);
+  EXPECT_EQ(d.heartbeat_consumer_margin, std::chrono::milliseconds(20));
+  EXPECT_EQ(fw::HeartbeatConsumerTime(d), std::chrono::milliseconds(220));
+  EXPECT_EQ(d.master_node_id, 100);
+  EXPECT_EQ(d.master_heartbeat_period, std::chrono::milliseconds(80));
+  EXPECT_DOUBLE_EQ(d.drive_consumer_factor, 2);
+  EXPECT_FALSE(d.drive_supervision);
+  EXPECT_EQ(d.abort_connection_option, 2);
+  EXPECT_TRUE(d.use_drive_pdo_mapping);
+  EXPECT_EQ(d.sdo_poll_period, std::chrono::milliseconds(2));
+  EXPECT_FALSE(d.reset_communication_on_connect);
+  // The defaults: 3 periods + 50 ms for ngarig's consumer, 1.5 periods for the drive's.
+  const fw::TurntableOptions def = ParseScanConfig("", "rig.yaml").drive;
+  EXPECT_EQ(fw::HeartbeatConsumerTime(def), std::chrono::milliseconds(350));
+  EXPECT_DOUBLE_EQ(def.drive_consumer_factor, 1.5);
+  EXPECT_EQ(def.abort_connection_option, 3);
+  // Out of range: named before any device is touched.
+  EXPECT_NE(Error("drive: {drive_consumer_factor: 1.0}").find("drive_consumer_factor"), std::string::npos);
+  EXPECT_NE(Error("drive: {sdo_retries: 11}").find("sdo_retries"), std::string::npos);
+  EXPECT_NE(Error("drive: {master_node_id: 1}").find("master_node_id"), std::string::npos);  // = node_id
+}
+
 TEST(ScanConfig, NamesTheBadKey) {
   EXPECT_NE(Error("scan: {stpes: 3}").find("rig.yaml: scan.stpes: unknown key"), std::string::npos);
   EXPECT_NE(Error("scna: {}").find("scna: unknown section"), std::string::npos);
