@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -31,6 +32,11 @@ void CalibrationOptions::Check() const {
   if (!(warn_sigma_f_rel > 0)) bad("warn_sigma_f_rel", "> 0");
   if (!(warn_sigma_c_px > 0)) bad("warn_sigma_c_px", "> 0 px");
   if (threads < 0 || threads > 64) bad("threads", "in 0..64 (0: one per core)");
+  if (refine_boards_min_views < 1 || refine_boards_min_views > 1000) bad("refine_boards_min_views", "in 1..1000");
+  if (!(warn_board_shift_mm > 0)) bad("warn_board_shift_mm", "> 0 mm");
+  if (!(warn_board_rotation_deg > 0)) bad("warn_board_rotation_deg", "> 0 deg");
+  if (!(moved_camera_mm > 0)) bad("moved_camera_mm", "> 0 mm");
+  if (!(moved_camera_deg > 0)) bad("moved_camera_deg", "> 0 deg");
 }
 
 namespace {
@@ -64,6 +70,43 @@ struct TurntableResidual {
   bool operator()(const T* intr, const T* cw, const T* ax, const T* ang, T* res) const {
     // Delta = (R(rx, ry, 0), (tx, ty, 0)); Delta^-1 X = R^T (X - t)
     const T d[3] = {T(X.x()) - ax[2], T(X.y()) - ax[3], T(X.z())};
+    const T minus_r[3] = {-ax[0], -ax[1], T(0)};
+    T xt[3];
+    ceres::AngleAxisRotatePoint(minus_r, d, xt);
+    const T c = cos(ang[0]), s = sin(ang[0]);
+    const T xw[3] = {c * xt[0] - s * xt[1], s * xt[0] + c * xt[1], xt[2]};
+    T xc[3];
+    ceres::AngleAxisRotatePoint(cw, xw, xc);
+    xc[0] += cw[3];
+    xc[1] += cw[4];
+    xc[2] += cw[5];
+    T uv[2];
+    ProjectT(intr, xc, same_f, uv);
+    res[0] = uv[0] - T(px.x());
+    res[1] = uv[1] - T(px.y());
+    return true;
+  }
+};
+
+// The same with the corner's board moved by a correction (angle-axis about the board's centre, then a
+// translation; layout frame): X_layout' = R_b (X_layout - c_b) + c_b + t_b, then table0_from_layout.
+struct TurntableBoardResidual {
+  Eigen::Vector3d X_rel;   // X_layout - c_b
+  Eigen::Vector3d centre;  // c_b
+  Eigen::Matrix3d R0;      // table0_from_layout
+  Eigen::Vector3d t0;
+  Eigen::Vector2d px;
+  bool same_f;
+  template <typename T>
+  bool operator()(const T* intr, const T* cw, const T* ax, const T* ang, const T* board, T* res) const {
+    const T xr[3] = {T(X_rel.x()), T(X_rel.y()), T(X_rel.z())};
+    T xb[3];
+    ceres::AngleAxisRotatePoint(board, xr, xb);
+    const T xl[3] = {xb[0] + T(centre.x()) + board[3], xb[1] + T(centre.y()) + board[4], xb[2] + T(centre.z()) + board[5]};
+    T x0[3];
+    for (int r = 0; r < 3; ++r) x0[r] = T(R0(r, 0)) * xl[0] + T(R0(r, 1)) * xl[1] + T(R0(r, 2)) * xl[2] + T(t0(r));
+    // as TurntableResidual from here
+    const T d[3] = {x0[0] - ax[2], x0[1] - ax[3], x0[2]};
     const T minus_r[3] = {-ax[0], -ax[1], T(0)};
     T xt[3];
     ceres::AngleAxisRotatePoint(minus_r, d, xt);
@@ -317,6 +360,15 @@ struct TTCore {
   double rms = 0;
   int iterations = 0;
   bool cov_ok = false;
+  // Per layout board: the refined layout_from_board correction (identity when not refined), applied to
+  // the layout-frame points of that board: X' = board_correction[b] * X.
+  std::vector<Eigen::Isometry3d> board_correction;
+  std::vector<bool> board_refined;
+  Eigen::Vector3d Point(const Correspondence& p) const {
+    return p.board >= 0 && static_cast<std::size_t>(p.board) < board_correction.size()
+               ? Eigen::Vector3d(board_correction[static_cast<std::size_t>(p.board)] * p.point_m)
+               : p.point_m;
+  }
 };
 
 TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector<TTViewData>& vs,
@@ -371,14 +423,44 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   std::array<double, 9> intr = ToArray(K0);
   std::array<double, 6> cw = PoseToArray(world_from_camera0.inverse());
   std::array<double, 4> ax{0, 0, 0, 0};
+  // Board corrections: every board but boards[0] (the gauge: it defines the table's x) that is seen in
+  // at least `refine_boards_min_views` views, when options.refine_boards.
+  const std::size_t nb = layout.boards.size();
+  std::vector<std::array<double, 6>> board(nb, std::array<double, 6>{0, 0, 0, 0, 0, 0});
+  std::vector<Eigen::Vector3d> board_centre(nb, Eigen::Vector3d::Zero());
+  std::vector<bool> refine(nb, false);
+  {
+    std::vector<int> tags_in(nb, 0);
+    for (const auto& t : layout.AllTags()) {
+      for (const auto& c : t.corners_table) board_centre[static_cast<std::size_t>(t.board)] += c;
+      tags_in[static_cast<std::size_t>(t.board)] += 4;
+    }
+    std::vector<std::set<int>> seen(nb);
+    for (int i = 0; i < n; ++i)
+      for (const auto& p : vs[i].pts)
+        if (p.board >= 0 && static_cast<std::size_t>(p.board) < nb) seen[static_cast<std::size_t>(p.board)].insert(i);
+    for (std::size_t b = 0; b < nb; ++b) {
+      if (tags_in[b] > 0) board_centre[b] /= tags_in[b];
+      refine[b] = o.refine_boards && b > 0 && static_cast<int>(seen[b].size()) >= o.refine_boards_min_views;
+    }
+  }
   ceres::Problem problem;
   int residuals = 0;
+  const Eigen::Matrix3d R0 = table0_from_layout.linear();
+  const Eigen::Vector3d t0 = table0_from_layout.translation();
   for (int i = 0; i < n; ++i)
     for (const auto& p : vs[i].pts) {
-      auto* f = new ceres::AutoDiffCostFunction<TurntableResidual, 2, 9, 6, 4, 1>(
-          new TurntableResidual{table0_from_layout * p.point_m, p.pixel, o.fix_aspect});
-      problem.AddResidualBlock(f, o.huber_px > 0 ? new ceres::HuberLoss(o.huber_px) : nullptr, intr.data(), cw.data(),
-                               ax.data(), &ang[i]);
+      ceres::LossFunction* loss = o.huber_px > 0 ? new ceres::HuberLoss(o.huber_px) : nullptr;
+      const std::size_t b = static_cast<std::size_t>(p.board);
+      if (p.board >= 0 && b < nb && refine[b]) {
+        auto* f = new ceres::AutoDiffCostFunction<TurntableBoardResidual, 2, 9, 6, 4, 1, 6>(new TurntableBoardResidual{
+            p.point_m - board_centre[b], board_centre[b], R0, t0, p.pixel, o.fix_aspect});
+        problem.AddResidualBlock(f, loss, intr.data(), cw.data(), ax.data(), &ang[i], board[b].data());
+      } else {
+        auto* f = new ceres::AutoDiffCostFunction<TurntableResidual, 2, 9, 6, 4, 1>(
+            new TurntableResidual{table0_from_layout * p.point_m, p.pixel, o.fix_aspect});
+        problem.AddResidualBlock(f, loss, intr.data(), cw.data(), ax.data(), &ang[i]);
+      }
       residuals += 2;
     }
   SetIntrinsicsManifold(problem, intr.data(), o);
@@ -406,6 +488,15 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   out.layout_from_table = layout_from_table;
   out.world_from_camera = table_from_table1 * ArrayToPose(cw.data()).inverse();
   out.angle_rad = ang;
+  out.board_correction.assign(nb, Eigen::Isometry3d::Identity());
+  out.board_refined = refine;
+  for (std::size_t b = 0; b < nb; ++b) {
+    if (!refine[b]) continue;
+    const double r[6] = {board[b][0], board[b][1], board[b][2], 0, 0, 0};
+    Eigen::Isometry3d T = ArrayToPose(r);  // rotation about the board centre, then the translation
+    T.translation() = board_centre[b] + Eigen::Vector3d(board[b][3], board[b][4], board[b][5]) - T.linear() * board_centre[b];
+    out.board_correction[b] = T;
+  }
 
   double ss = 0;
   int np = 0;
@@ -416,7 +507,8 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
     eo.apply_loss_function = false;
     problem.Evaluate(eo, &cost, &rr, nullptr, nullptr);
     for (double r : rr) ss += r * r;
-    np = 9 + 6 + 4 + n - 1 - (o.fix_aspect ? 1 : 0) - (o.fix_k3 ? 1 : 0) - (o.fix_tangential ? 2 : 0);
+    np = 9 + 6 + 4 + n - 1 - (o.fix_aspect ? 1 : 0) - (o.fix_k3 ? 1 : 0) - (o.fix_tangential ? 2 : 0) +
+         6 * static_cast<int>(std::count(refine.begin(), refine.end(), true));
     out.rms = std::sqrt(ss / std::max(1, residuals / 2));
   }
   out.angle_sigma_rad.assign(n, 0);
@@ -579,17 +671,26 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     const Eigen::Vector3d cam = pose->inverse().translation();
     const double cos_max = std::cos(o.max_view_angle_deg * kDeg);
     int dropped = 0;
+    std::map<int, double> oblique_deg;  // tag -> its most oblique corner's angle
     for (const auto& p : table_pts[v]) {
       const auto it = normals.find(p.tag);
       const Eigen::Vector3d ray = (cam - p.point_m).normalized();
       if (it != normals.end() && ray.dot(it->second) < cos_max) {
         ++dropped;
+        auto& a = oblique_deg[p.tag];
+        a = std::max(a, std::acos(std::clamp(ray.dot(it->second), -1.0, 1.0)) / kDeg);
         continue;
       }
       kept.push_back(p);
     }
-    if (kept.size() < 8) kept = table_pts[v];  // keep a view that only has oblique tags
-    else if (dropped > 0) spdlog::debug("calibrate: view {}: {} oblique corners left out", views[v].index, dropped);
+    if (kept.size() < 8) {
+      kept = table_pts[v];  // keep a view that only has oblique tags
+    } else if (dropped > 0) {
+      spdlog::debug("calibrate: view {}: {} oblique corners left out", views[v].index, dropped);
+      for (const auto& [t, a] : oblique_deg)
+        out.views[v].tags_left_out[t] =
+            fmt::format("seen {:.1f} deg from its normal (max_view_angle_deg {})", a, o.max_view_angle_deg);
+    }
     vd.push_back({v, kept, *pose});
     cmd.push_back(views[v].commanded_deg * kDeg);
   }
@@ -597,6 +698,45 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     throw InputError(fmt::format("calibration needs at least {} views with a pose to find the axis; found {}",
                                  std::max(3, o.min_views), vd.size()));
 
+  // Both passes: each solved alone, the two cameras compared (world = the table at its first view's
+  // commanded angle in both). A camera moved between the passes breaks the one-camera model (and the
+  // background subtraction): the background pass is then left out.
+  {
+    std::vector<TTViewData> pa, pb;
+    std::vector<double> ca, cb;
+    for (std::size_t i = 0; i < vd.size(); ++i) {
+      const bool bg = out.views[vd[i].input].background;
+      (bg ? pb : pa).push_back(vd[i]);
+      (bg ? cb : ca).push_back(cmd[i]);
+    }
+    if (pa.size() >= 3 && pb.size() >= 3) {
+      CalibrationOptions po = o;
+      po.refine_boards = false;  // the comparison is of the cameras; 20 views per pass fix the boards poorly
+      auto fa = std::async(o.threads != 1 ? std::launch::async : std::launch::deferred,
+                           [&] { return SolveTurntable(layout, w, h, pa, ca, K0, po, false); });
+      const TTCore rb = SolveTurntable(layout, w, h, pb, cb, K0, po, false);
+      const TTCore ra = fa.get();
+      // both in the layout frame: layout_from_camera at angle 0
+      const Eigen::Isometry3d A = ra.layout_from_table * ra.world_from_camera, B = rb.layout_from_table * rb.world_from_camera;
+      auto& pc = out.passes;
+      pc.done = true;
+      pc.shift_mm = (A.translation() - B.translation()).norm() * 1e3;
+      pc.rotation_deg = Eigen::AngleAxisd(A.linear().transpose() * B.linear()).angle() / kDeg;
+      pc.moved = pc.shift_mm > o.moved_camera_mm || pc.rotation_deg > o.moved_camera_deg;
+      if (pc.moved) {
+        const std::string why = fmt::format(
+            "the camera moved between the passes: the background pass's camera is {:.2f} mm and {:.3f} deg from the "
+            "object pass's (moved_camera_mm {}, moved_camera_deg {})",
+            pc.shift_mm, pc.rotation_deg, o.moved_camera_mm, o.moved_camera_deg);
+        out.warnings.push_back(why + ": the background pass is left out, and its frames do not match the object "
+                                     "pass's for the background subtraction");
+        spdlog::warn("calibrate: {}", out.warnings.back());
+        for (const auto& v : pb) out.views[v.input].excluded = why;
+        vd = pa;
+        cmd = ca;
+      }
+    }
+  }
   TTCore core = SolveTurntable(layout, w, h, vd, cmd, K0, o, o.outlier_px <= 0);
   if (o.outlier_px > 0) {
     const double limit = std::max(o.outlier_px, 5 * core.rms);
@@ -606,20 +746,40 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
           (Rz(-core.angle_rad[i]) * core.world_from_camera).inverse() * table_from_layout0;
       std::set<int> bad;
       for (const auto& p : vd[i].pts) {
-        const auto q = core.K.Project(camera_from_layout * p.point_m);
+        const auto q = core.K.Project(camera_from_layout * core.Point(p));
         if (!q || (*q - p.pixel).norm() > limit) bad.insert(p.tag);
       }
       if (bad.empty()) continue;
       std::vector<Correspondence> kept;
       for (const auto& p : vd[i].pts)
         if (!bad.count(p.tag)) kept.push_back(p);
-      for (int t : bad)
+      auto& r = out.views[vd[i].input];
+      if (kept.size() < 8) {  // fewer than 2 tags fit: the view itself is wrong (a moved camera, a bad frame)
+        r.excluded = fmt::format("{} of its {} tags are more than {:.2f} px from the model fitted to the other views",
+                                 bad.size(), bad.size() + kept.size() / 4, limit);
+        out.warnings.push_back(fmt::format("{} excluded: {}", ViewName(r), r.excluded));
+        spdlog::warn("calibrate: {} excluded: {}", ViewName(r), r.excluded);
+        vd[i].pts.clear();
+        continue;
+      }
+      for (int t : bad) {
+        r.tags_left_out[t] = fmt::format("an outlier: a corner > {:.2f} px from the model (partly hidden?)", limit);
         out.warnings.push_back(fmt::format("{}: tag {} dropped as an outlier (a corner > {:.2f} px from the model: "
                                            "partly hidden?)",
-                                           ViewName(out.views[vd[i].input]), t, limit));
+                                           ViewName(r), t, limit));
+      }
       out.outlier_tags += static_cast<int>(bad.size());
-      if (kept.size() >= 8) vd[i].pts = kept;
+      vd[i].pts = kept;
     }
+    for (std::size_t i = vd.size(); i-- > 0;)
+      if (vd[i].pts.empty()) {
+        vd.erase(vd.begin() + static_cast<long>(i));
+        cmd.erase(cmd.begin() + static_cast<long>(i));
+      }
+    if (static_cast<int>(vd.size()) < std::max(3, o.min_views))
+      throw InputError(fmt::format("calibration needs at least {} views that fit the model; {} remain after the "
+                                   "outlier check (see the warnings)",
+                                   std::max(3, o.min_views), vd.size()));
   }
   // Cross-validation: the views split in two halves (alternate views), each solved alone from the same
   // start; the two cameras' projections compared. Two independent problems, started now so that they
@@ -649,6 +809,38 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   out.world_from_camera = core.world_from_camera;
   out.iterations = core.iterations;
   out.views_used = static_cast<int>(vd.size());
+  {
+    std::vector<std::set<int>> seen(layout.boards.size());
+    for (std::size_t i = 0; i < vd.size(); ++i)
+      for (const auto& p : vd[i].pts)
+        if (p.board >= 0 && static_cast<std::size_t>(p.board) < seen.size()) seen[static_cast<std::size_t>(p.board)].insert(static_cast<int>(i));
+    std::vector<Eigen::Vector3d> centre(layout.boards.size(), Eigen::Vector3d::Zero());
+    std::vector<int> nc(layout.boards.size(), 0);
+    for (const auto& t : layout.AllTags())
+      for (const auto& c : t.corners_table) {
+        centre[static_cast<std::size_t>(t.board)] += c;
+        ++nc[static_cast<std::size_t>(t.board)];
+      }
+    for (std::size_t b = 0; b < layout.boards.size(); ++b) {
+      TurntableCalibration::BoardResult br;
+      br.name = layout.boards[b].name;
+      br.views = static_cast<int>(seen[b].size());
+      br.layout_from_board_nominal = layout.boards[b].table_from_board;
+      br.refined = b < core.board_refined.size() && core.board_refined[b];
+      const Eigen::Isometry3d corr = b < core.board_correction.size() ? core.board_correction[b] : Eigen::Isometry3d::Identity();
+      br.layout_from_board = corr * br.layout_from_board_nominal;
+      const Eigen::Vector3d c = nc[b] ? Eigen::Vector3d(centre[b] / nc[b]) : Eigen::Vector3d::Zero();
+      br.shift_mm = (corr * c - c).norm() * 1e3;
+      br.rotation_deg = Eigen::AngleAxisd(corr.linear()).angle() / kDeg;
+      if (br.refined && (br.shift_mm > o.warn_board_shift_mm || br.rotation_deg > o.warn_board_rotation_deg))
+        out.warnings.push_back(fmt::format("board {} stands {:.2f} mm and {:.2f} deg from its pose in the layout file "
+                                           "(refined; warn_board_shift_mm {}, warn_board_rotation_deg {}): measure the "
+                                           "layout again, or keep the refined pose",
+                                           br.name, br.shift_mm, br.rotation_deg, o.warn_board_shift_mm,
+                                           o.warn_board_rotation_deg));
+      out.boards.push_back(br);
+    }
+  }
   const Eigen::Isometry3d table_from_layout = core.layout_from_table.inverse();
   double prev_a[2] = {0, 0}, prev_c[2] = {0, 0};  // per pass: object, background
   bool have_prev[2] = {false, false};
@@ -676,7 +868,7 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     r.position_sigma_m = core.pos_sigma[i];
     const Eigen::Isometry3d camera_from_layout = r.table_from_camera.inverse() * table_from_layout;
     for (const auto& p : vd[i].pts) {
-      const auto q = core.K.Project(camera_from_layout * p.point_m);
+      const auto q = core.K.Project(camera_from_layout * core.Point(p));
       r.residuals.observed_px.push_back(p.pixel);
       r.residuals.reprojected_px.push_back(q ? *q : Eigen::Vector2d(-1e9, -1e9));
       r.residuals.tag.push_back(p.tag);

@@ -16,6 +16,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <algorithm>
 #include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -34,6 +35,29 @@ void DetectorOptions::Check() const {
   if (!(decode_sharpening >= 0 && decode_sharpening <= 1)) bad("decode_sharpening", "in 0..1");
   if (max_hamming < 0 || max_hamming > 2) bad("max_hamming", "in 0..2");
   if (subpix_window_px < 1 || subpix_window_px > 10) bad("subpix_window_px", "in 1..10");
+  if (!(max_variant_difference_px >= 0.1 && max_variant_difference_px <= 50))
+    bad("max_variant_difference_px", "in 0.1..50 px");
+}
+
+std::string DetectImageName(DetectImage image) {
+  switch (image) {
+    case DetectImage::kBoth: return "both";
+    case DetectImage::kLinearised: return "linearised";
+    case DetectImage::kRaw: return "raw";
+  }
+  return "both";
+}
+
+DetectImage DetectImageFromName(const std::string& name) {
+  for (DetectImage d : {DetectImage::kBoth, DetectImage::kLinearised, DetectImage::kRaw})
+    if (DetectImageName(d) == name) return d;
+  throw InputError("the detection image must be one of both, linearised, raw (got '" + name + "')");
+}
+
+double TagDetection::MinEdgePx() const {
+  double m = 1e300;
+  for (int k = 0; k < 4; ++k) m = std::min(m, (corners_px[(k + 1) % 4] - corners_px[k]).norm());
+  return m;
 }
 
 void ChessboardTarget::Check() const {
@@ -165,32 +189,88 @@ std::vector<TagDetection> TagDetector::DetectRaw(const cv::Mat& gray_in) const {
   return out;
 }
 
+namespace {
+
+// Every detection of `raw` paired with the nearest unclaimed detection of `lin` of the same id whose
+// centre is within half the tag's shortest edge (the same physical tag); pairs become one kBoth
+// detection (linearised corners), the rest stay single. Order: the linearised image's, then raw-only.
+std::vector<TagDetection> MergeVariants(std::vector<TagDetection> lin, std::vector<TagDetection> raw, double max_diff_px) {
+  for (auto& t : lin) t.found_in = DetectImage::kLinearised;
+  for (auto& t : raw) t.found_in = DetectImage::kRaw;
+  std::vector<bool> raw_used(raw.size(), false);
+  for (auto& l : lin) {
+    int best = -1;
+    double bd = 0.5 * std::min(l.MinEdgePx(), 1e9);
+    for (std::size_t j = 0; j < raw.size(); ++j) {
+      if (raw_used[j] || raw[j].id != l.id) continue;
+      const double d = (raw[j].Centre() - l.Centre()).norm();
+      if (d < bd) {
+        bd = d;
+        best = static_cast<int>(j);
+      }
+    }
+    if (best < 0) continue;
+    raw_used[static_cast<std::size_t>(best)] = true;
+    const TagDetection& r = raw[static_cast<std::size_t>(best)];
+    double diff = 0;
+    for (int k = 0; k < 4; ++k) diff = std::max(diff, (r.corners_px[k] - l.corners_px[k]).norm());
+    l.found_in = DetectImage::kBoth;
+    l.variant_difference_px = diff;
+    l.inconsistent = diff > max_diff_px;
+  }
+  for (std::size_t j = 0; j < raw.size(); ++j)
+    if (!raw_used[j]) lin.push_back(raw[j]);
+  return lin;
+}
+
+}  // namespace
+
 std::vector<TagDetection> TagDetector::Detect(const cv::Mat& image) const {
   cv::Mat gray = ToGray(image);
-  if (options_.linearise_srgb) {
-    cv::Mat lin;
-    cv::LUT(gray, SrgbToLinearLut(), lin);
-    gray = lin;
-  }
   if (!gray.isContinuous()) gray = gray.clone();
-  std::vector<TagDetection> tags = DetectRaw(gray);
+  cv::Mat lin;
+  if (options_.image != DetectImage::kRaw) {
+    cv::LUT(gray, SrgbToLinearLut(), lin);
+  }
+  std::vector<TagDetection> tags;
+  switch (options_.image) {
+    case DetectImage::kLinearised:
+      tags = DetectRaw(lin);
+      for (auto& t : tags) t.found_in = DetectImage::kLinearised;
+      break;
+    case DetectImage::kRaw:
+      tags = DetectRaw(gray);
+      break;
+    case DetectImage::kBoth:
+      // corners compared after the same offset, so the order of offset and merge does not matter
+      tags = MergeVariants(DetectRaw(lin), DetectRaw(gray), options_.max_variant_difference_px);
+      break;
+  }
   const Eigen::Vector2d off = ConventionOffset(options_.decimation);
   for (auto& t : tags)
     for (auto& c : t.corners_px) c += off;
   if (options_.subpix && !tags.empty()) {
-    std::vector<cv::Point2f> pts;
-    for (const auto& t : tags)
-      for (const auto& c : t.corners_px) pts.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
-    const int w = options_.subpix_window_px;
-    cv::cornerSubPix(gray, pts, cv::Size(w, w), cv::Size(-1, -1),
-                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 40, 0.001));
-    std::size_t i = 0;
-    for (auto& t : tags)
-      for (auto& c : t.corners_px) {
-        const Eigen::Vector2d p(pts[i].x, pts[i].y);
-        ++i;
-        if ((p - c).norm() < w) c = p;  // a corner that ran away keeps apriltag's position
+    // each tag refined on the image its corners came from
+    for (const bool on_lin : {true, false}) {
+      std::vector<cv::Point2f> pts;
+      std::vector<TagDetection*> of;
+      for (auto& t : tags) {
+        if ((t.found_in != DetectImage::kRaw) != on_lin) continue;
+        of.push_back(&t);
+        for (const auto& c : t.corners_px) pts.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
       }
+      if (pts.empty()) continue;
+      const int w = options_.subpix_window_px;
+      cv::cornerSubPix(on_lin ? lin : gray, pts, cv::Size(w, w), cv::Size(-1, -1),
+                       cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 40, 0.001));
+      std::size_t i = 0;
+      for (TagDetection* t : of)
+        for (auto& c : t->corners_px) {
+          const Eigen::Vector2d p(pts[i].x, pts[i].y);
+          ++i;
+          if ((p - c).norm() < w) c = p;  // a corner that ran away keeps apriltag's position
+        }
+    }
   }
   return tags;
 }
@@ -198,31 +278,90 @@ std::vector<TagDetection> TagDetector::Detect(const cv::Mat& image) const {
 FrameTags FilterForLayout(const std::vector<TagDetection>& found, const BoardLayout& layout, int width_px,
                           int height_px, double border_px) {
   FrameTags out;
-  std::map<int, int> count;
-  for (const auto& t : found) ++count[t.id];
-  std::set<int> known;
-  for (const auto& t : layout.AllTags()) known.insert(t.id);
+  std::map<int, LayoutTag> by_id;
+  for (const auto& t : layout.AllTags()) by_id[t.id] = t;
+  out.verdicts.reserve(found.size());
   for (const auto& t : found) {
-    if (!known.count(t.id)) {
-      out.warnings.push_back("tag " + std::to_string(t.id) + " is on no board of the layout: dropped");
-      continue;
-    }
-    if (count[t.id] > 1) {
-      out.warnings.push_back("tag " + std::to_string(t.id) + " seen " + std::to_string(count[t.id]) +
-                             " times in one frame: all dropped");
-      count[t.id] = -1000;  // warn once
-      continue;
-    }
-    if (count[t.id] < 0) continue;
+    TagVerdict v;
+    v.tag = t;
+    const auto it = by_id.find(t.id);
+    if (it != by_id.end()) v.board = it->second.board;
     bool near = false;
     for (const auto& c : t.corners_px)
       near |= c.x() < border_px - 0.5 || c.y() < border_px - 0.5 || c.x() > width_px - 0.5 - border_px ||
               c.y() > height_px - 0.5 - border_px;
-    if (near) {
-      out.warnings.push_back(fmt::format("tag {} has a corner within {} px of the image border: dropped", t.id, border_px));
+    if (v.board < 0)
+      v.reason = "on no board of the layout";
+    else if (t.inconsistent)
+      v.reason = fmt::format("the linearised and raw decodings disagree by {:.2f} px (max_variant_difference_px)",
+                             t.variant_difference_px);
+    else if (near)
+      v.reason = fmt::format("a corner within {} px of the image border", border_px);
+    v.kept = v.reason.empty();
+    out.verdicts.push_back(std::move(v));
+  }
+  // Repeated ids: keep the copy that fits its board's other (unique) tags, if exactly one does.
+  std::map<int, std::vector<std::size_t>> copies;
+  for (std::size_t i = 0; i < out.verdicts.size(); ++i)
+    if (out.verdicts[i].kept) copies[out.verdicts[i].tag.id].push_back(i);
+  for (const auto& [id, idx] : copies) {
+    if (idx.size() < 2) continue;
+    const int board = out.verdicts[idx[0]].board;
+    std::vector<cv::Point2f> src, dst;  // board frame (m) -> image (px), from the board's unique tags
+    for (const auto& [oid, oidx] : copies) {
+      if (oid == id || oidx.size() != 1 || out.verdicts[oidx[0]].board != board) continue;
+      const auto& lt = by_id.at(oid);
+      for (int k = 0; k < 4; ++k) {
+        src.emplace_back(static_cast<float>(lt.tag.corners[k].x()), static_cast<float>(lt.tag.corners[k].y()));
+        const auto& c = out.verdicts[oidx[0]].tag.corners_px[k];
+        dst.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
+      }
+    }
+    std::vector<std::size_t> fit;
+    std::string how = fmt::format("board {} has fewer than 2 other tags in view to tell the copies apart",
+                                  layout.boards[static_cast<std::size_t>(board)].name);
+    if (src.size() >= 8) {
+      const cv::Mat H = cv::findHomography(src, dst, 0);
+      if (!H.empty()) {
+        const auto& lt = by_id.at(id);
+        for (std::size_t i : idx) {
+          const TagDetection& t = out.verdicts[i].tag;
+          std::vector<cv::Point2f> in, pr;
+          for (int k = 0; k < 4; ++k)
+            in.emplace_back(static_cast<float>(lt.tag.corners[k].x()), static_cast<float>(lt.tag.corners[k].y()));
+          cv::perspectiveTransform(in, pr, H);
+          double err = 0;
+          for (int k = 0; k < 4; ++k)
+            err = std::max(err, (Eigen::Vector2d(pr[k].x, pr[k].y) - t.corners_px[k]).norm());
+          if (err <= std::max(3.0, 0.25 * t.MinEdgePx())) fit.push_back(i);
+        }
+        how = fit.empty() ? fmt::format("no copy fits board {}'s other tags",
+                                        layout.boards[static_cast<std::size_t>(board)].name)
+                          : fmt::format("{} copies fit board {}'s other tags", fit.size(),
+                                        layout.boards[static_cast<std::size_t>(board)].name);
+      }
+    }
+    for (std::size_t i : idx) {
+      auto& v = out.verdicts[i];
+      if (fit.size() == 1 && fit[0] == i) continue;
+      v.kept = false;
+      v.reason = fit.size() == 1 ? fmt::format("id seen {} times in one frame: the copy that fits board {}'s other tags is kept, not this one",
+                                               idx.size(), layout.boards[static_cast<std::size_t>(board)].name)
+                                 : fmt::format("id seen {} times in one frame: all dropped ({})", idx.size(), how);
+    }
+  }
+  std::set<int> warned_repeat;
+  for (const auto& v : out.verdicts) {
+    if (v.kept) {
+      out.tags.push_back(v.tag);
       continue;
     }
-    out.tags.push_back(t);
+    if (v.reason.rfind("id seen", 0) == 0) {  // one warning per repeated id
+      if (!warned_repeat.insert(v.tag.id).second) continue;
+      out.warnings.push_back(fmt::format("tag {} {}", v.tag.id, v.reason.substr(3)));
+      continue;
+    }
+    out.warnings.push_back(fmt::format("tag {} dropped: {}", v.tag.id, v.reason));
   }
   return out;
 }

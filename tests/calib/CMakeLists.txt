@@ -8,5 +8,5 @@ ngarig_add_gtest(calib_board_test MODULE calib LABELS unit
 # Detection, turntable and intrinsic calibration against the simulator and real photos (issue #6).
 ngarig_add_gtest(calib_calibrate_test MODULE calib LABELS unit
   SOURCES calibrate_test.cc
-  LINKS ngarig_calib ngarig_sim opencv_imgcodecs opencv_imgproc fmt::fmt
+  LINKS ngarig_calib ngarig_sim opencv_imgcodecs opencv_imgproc opencv_aruco fmt::fmt
   TIMEOUT 600)

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <numbers>
+#include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <regex>
@@ -150,13 +151,13 @@ OffsetStats CompareWithTruth(const Sweep& s, const DetectorOptions& o, bool raw)
 }
 
 // The conversion to OpenCV's convention, measured (not assumed) at decimation 1, 2 and 3, and the
-// refinement choices (linearising the sRGB frame, cornerSubPix) judged by the ground-truth corners.
+// refinement choices (the image apriltag decodes, cornerSubPix) judged by the ground-truth corners.
 TEST(TagDetector, CornersMatchTheSimGroundTruthAtEveryDecimation) {
   const Sweep& s = RenderSweep("default");
   for (double d : {1.0, 2.0, 3.0}) {
     DetectorOptions o;
     o.decimation = d;
-    const OffsetStats raw = CompareWithTruth(s, [&] { DetectorOptions r = o; r.linearise_srgb = false; return r; }(), true);
+    const OffsetStats raw = CompareWithTruth(s, [&] { DetectorOptions r = o; r.image = DetectImage::kRaw; return r; }(), true);
     const OffsetStats conv = CompareWithTruth(s, o, false);
     std::cout << "[detect] decimation " << d << ": apriltag raw - truth = (" << raw.Mean().transpose() << ") px over "
               << raw.n << " corners; after conversion mean (" << conv.Mean().transpose() << "), RMS " << conv.Rms()
@@ -165,15 +166,19 @@ TEST(TagDetector, CornersMatchTheSimGroundTruthAtEveryDecimation) {
     EXPECT_LT(conv.Mean().norm(), 0.05) << "decimation " << d;
     EXPECT_LT(conv.Rms(), d == 1.0 ? 0.15 : 0.25) << "decimation " << d;
   }
-  DetectorOptions lin, srgb, sub;
-  srgb.linearise_srgb = false;
+  DetectorOptions both, lin, srgb, sub;
+  lin.image = DetectImage::kLinearised;
+  srgb.image = DetectImage::kRaw;
   sub.subpix = true;
   const OffsetStats a = CompareWithTruth(s, lin, false), b = CompareWithTruth(s, srgb, false),
-                    c = CompareWithTruth(s, sub, false);
-  std::cout << "[detect] corner RMS vs truth: linearised " << a.Rms() << " px, sRGB " << b.Rms() << " px, linearised + "
-            << "cornerSubPix " << c.Rms() << " px\n";
-  EXPECT_LE(a.Rms(), b.Rms());  // why linearise_srgb defaults to true
-  EXPECT_LE(a.Rms(), c.Rms());  // why subpix defaults to false
+                    c = CompareWithTruth(s, sub, false), m = CompareWithTruth(s, both, false);
+  std::cout << "[detect] corner RMS vs truth: linearised " << a.Rms() << " px (" << a.n << " corners), raw " << b.Rms()
+            << " px (" << b.n << "), both merged (default) " << m.Rms() << " px (" << m.n << "), merged + cornerSubPix "
+            << c.Rms() << " px\n";
+  EXPECT_LE(a.Rms(), b.Rms());  // why a tag decoded in both images takes the linearised corners
+  EXPECT_LE(m.Rms(), b.Rms());
+  EXPECT_GE(m.n, std::max(a.n, b.n));  // the merge loses no tag either image finds
+  EXPECT_LE(m.Rms(), c.Rms());  // why subpix defaults to false
 }
 
 std::vector<std::pair<int, std::array<Eigen::Vector2d, 4>>> ReadGolden(const std::filesystem::path& p) {
@@ -191,62 +196,132 @@ std::vector<std::pair<int, std::array<Eigen::Vector2d, 4>>> ReadGolden(const std
   return out;
 }
 
-// apriltag's own regression photos (tests/data/calib/apriltag, real, 799x533). The expected corners there come
-// from apriltag's master branch (2024) reading the JPEG with its own decoder, in apriltag's pixel convention;
-// Debian's apriltag 3.3 + OpenCV's JPEG decoder do not reproduce them bit for bit. Asserted: every expected
-// tag is found (same id, centre within 1.5 px), no extra tags, and the corners (converted back by +0.5 px)
-// agree with the expected ones to the figures measured here (printed).
-TEST(TagDetector, GoldenRealPhotos) {
-  const auto dir = test::DataDir() / "calib" / "apriltag";
-  int total = 0;
+struct GoldenScore {
+  int found = 0, missing = 0, extra = 0, extra_confirmed = 0;
   OffsetStats st;
   double worst = 0;
-  int missing = 0;
+};
+
+// apriltag's own regression photos (tests/data/calib/apriltag, real, 799x533). The expected corners there come
+// from apriltag's master branch (2024) reading the JPEG with its own decoder on the plain grey image, in
+// apriltag's pixel convention; Debian's apriltag 3.3 + OpenCV's JPEG decoder do not reproduce them bit for
+// bit. Scored: every expected tag found (same id, centre within 1.5 px) and the corners (converted back by
+// +0.5 px) against the expected ones. Tags found beyond the expected list (real tags the plain image does not
+// decode, seen obliquely on the cubes' tops) are counted, and checked against OpenCV's aruco detector
+// (DICT_APRILTAG_36h11), an independent implementation.
+GoldenScore ScoreGolden(const DetectorOptions& o, bool print) {
+  const auto dir = test::DataDir() / "calib" / "apriltag";
+  GoldenScore g;
+  const TagDetector det(o);
+  const cv::Ptr<cv::aruco::Dictionary> dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_APRILTAG_36h11);
   for (const char* name : {"33369213973_9d9bb4cc96_c", "34085369442_304b6bafd9_c", "34139872896_defdb2f8d9_c"}) {
     const cv::Mat img = cv::imread((dir / (std::string(name) + ".jpg")).string(), cv::IMREAD_GRAYSCALE);
-    ASSERT_FALSE(img.empty()) << name;
+    EXPECT_FALSE(img.empty()) << name;
+    if (img.empty()) continue;
     const auto expect = ReadGolden(dir / (std::string(name) + ".txt"));
-    ASSERT_FALSE(expect.empty()) << name;
-    DetectorOptions o;  // as apriltag's test_detection.c: quad_decimate 1, 2 bits corrected, no linearising
-    o.max_hamming = 2;
-    o.linearise_srgb = false;
-    const TagDetector det(o);
+    EXPECT_FALSE(expect.empty()) << name;
     const auto found = det.Detect(img);
-    std::cout << "[golden] " << name << ": " << found.size() << " tags found, " << expect.size() << " expected\n";
-    EXPECT_LE(found.size(), expect.size()) << name;
+    std::vector<bool> matched(found.size(), false);
+    int here = 0;
     for (const auto& [id, corners] : expect) {
       Eigen::Vector2d ce = Eigen::Vector2d::Zero();
       for (const auto& k : corners) ce += k / 4;
-      const TagDetection* best = nullptr;
+      int best = -1;
       double bd = 1e9;
-      for (const auto& d : found) {
-        if (d.id != id) continue;
-        Eigen::Vector2d cd = Eigen::Vector2d::Zero();
-        for (const auto& k : d.corners_px) cd += (k + Eigen::Vector2d(0.5, 0.5)) / 4;
-        if ((cd - ce).norm() < bd) {
-          bd = (cd - ce).norm();
-          best = &d;
+      for (std::size_t i = 0; i < found.size(); ++i) {
+        if (found[i].id != id || matched[i]) continue;
+        const double d = (found[i].Centre() + Eigen::Vector2d(0.5, 0.5) - ce).norm();
+        if (d < bd) {
+          bd = d;
+          best = static_cast<int>(i);
         }
       }
-      if (!best || bd > 1.5) {
-        std::cout << "[golden] " << name << ": expected tag " << id << " at (" << ce.transpose() << ") not found\n";
-        ++missing;
+      if (best < 0 || bd > 1.5) {
+        if (print) std::cout << "[golden] " << name << ": expected tag " << id << " at (" << ce.transpose() << ") not found\n";
+        ++g.missing;
         continue;
       }
+      matched[static_cast<std::size_t>(best)] = true;
       for (int k = 0; k < 4; ++k) {
-        const Eigen::Vector2d e = best->corners_px[k] + Eigen::Vector2d(0.5, 0.5) - corners[k];
-        st.Add(e);
-        worst = std::max(worst, e.norm());
+        const Eigen::Vector2d e = found[static_cast<std::size_t>(best)].corners_px[k] + Eigen::Vector2d(0.5, 0.5) - corners[k];
+        g.st.Add(e);
+        g.worst = std::max(g.worst, e.norm());
       }
-      ++total;
+      ++g.found;
+      ++here;
     }
+    std::vector<std::vector<cv::Point2f>> ac;
+    std::vector<int> aid;
+    cv::aruco::detectMarkers(img, dict, ac, aid);
+    int extra = 0, confirmed = 0;
+    for (std::size_t i = 0; i < found.size(); ++i) {
+      if (matched[i]) continue;
+      ++extra;
+      for (std::size_t j = 0; j < ac.size(); ++j) {
+        Eigen::Vector2d ca = Eigen::Vector2d::Zero();
+        for (const auto& p : ac[j]) ca += Eigen::Vector2d(p.x, p.y) / 4;
+        if (aid[j] == found[i].id && (ca - found[i].Centre()).norm() < 3) {
+          ++confirmed;
+          break;
+        }
+      }
+    }
+    g.extra += extra;
+    g.extra_confirmed += confirmed;
+    if (print)
+      std::cout << "[golden] " << name << " (" << DetectImageName(o.image) << "): " << here << " of " << expect.size()
+                << " expected tags found, " << extra << " more (" << confirmed << " of them also found by OpenCV's aruco, "
+                << "which finds " << ac.size() << " tags in this photo)\n";
   }
-  std::cout << "[golden] " << total << " tags: corners (ours + 0.5) - apriltag master's: mean (" << st.Mean().transpose()
-            << ") px, RMS " << st.Rms() << " px, worst " << worst << " px\n";
-  EXPECT_EQ(total + missing, 47);
-  EXPECT_LE(missing, 1);
-  EXPECT_LT(st.Mean().norm(), 0.15);
-  EXPECT_LT(st.Rms(), 1.0);
+  return g;
+}
+
+// Target (issue #19): at least 45 of the 47 expected tags with the default options. The other images are
+// measured and printed beside it: that is the measurement behind DetectImage::kBoth.
+TEST(TagDetector, GoldenRealPhotosWithTheDefaults) {
+  for (DetectImage im : {DetectImage::kLinearised, DetectImage::kRaw}) {
+    DetectorOptions o;
+    o.image = im;
+    const GoldenScore g = ScoreGolden(o, true);
+    std::cout << "[golden] " << DetectImageName(im) << " only: " << g.found << " of 47, " << g.extra << " more\n";
+  }
+  const GoldenScore g = ScoreGolden(DetectorOptions{}, true);
+  std::cout << "[golden] default (both): " << g.found << " of " << g.found + g.missing << " expected tags, " << g.extra
+            << " more (" << g.extra_confirmed << " confirmed by aruco); corners (ours + 0.5) - apriltag master's: mean ("
+            << g.st.Mean().transpose() << ") px, RMS " << g.st.Rms() << " px, worst " << g.worst << " px\n";
+  EXPECT_EQ(g.found + g.missing, 47);
+  EXPECT_GE(g.found, 45);
+  EXPECT_LT(g.st.Mean().norm(), 0.15);  // the pixel convention
+  EXPECT_LT(g.st.Rms(), 1.0);
+}
+
+// No tag where there is none: real photographs without tags (OpenCV's chessboard set, in tests/data; the
+// Middlebury frames when the shared data is present) give no detection with the defaults.
+TEST(TagDetector, NoTagsInRealPhotosWithoutTags) {
+  const TagDetector det;
+  int images = 0;
+  auto check = [&](const std::filesystem::path& p) {
+    const cv::Mat img = cv::imread(p.string(), cv::IMREAD_COLOR);
+    ASSERT_FALSE(img.empty()) << p;
+    EXPECT_TRUE(det.Detect(img).empty()) << p;
+    ++images;
+  };
+  for (const auto& e : std::filesystem::directory_iterator(test::DataDir() / "calib" / "chessboard"))
+    if (e.path().extension() == ".jpg") check(e.path());
+  EXPECT_EQ(images, 13);
+  const auto shared = test::SharedDataDir();
+  int mb = 0;
+  for (const char* set : {"middlebury_dinoSparseRing/dinoSparseRing", "middlebury_templeSparseRing/templeSparseRing"}) {
+    const auto d = shared / set;
+    if (!std::filesystem::is_directory(d)) continue;
+    for (const auto& e : std::filesystem::directory_iterator(d))
+      if (e.path().extension() == ".png") {
+        check(e.path());
+        ++mb;
+      }
+  }
+  std::cout << "[detect] no tags in " << images << " real photos without tags (" << mb << " of them Middlebury frames"
+            << (mb ? "" : ": NOT RUN on Middlebury, no shared data") << ")\n";
 }
 
 TEST(TagDetector, MisconfigurationIsAnErrorNotAnEmptyResult) {
@@ -263,7 +338,7 @@ TEST(TagDetector, MisconfigurationIsAnErrorNotAnEmptyResult) {
   EXPECT_TRUE(det.Detect(cv::Mat(480, 640, CV_8UC3, cv::Scalar(128, 128, 128))).empty());
 }
 
-TEST(TagDetector, FilterDropsUnknownRepeatedAndBorderTags) {
+TEST(TagDetector, FilterDropsUnknownInconsistentAndBorderTags) {
   const BoardLayout L = DefaultRigLayout();
   const int known = L.AllTags()[0].id, other = L.AllTags()[1].id;
   auto tag = [](int id, double x) {
@@ -272,14 +347,77 @@ TEST(TagDetector, FilterDropsUnknownRepeatedAndBorderTags) {
     t.corners_px = {Eigen::Vector2d(x, 100), Eigen::Vector2d(x + 20, 100), Eigen::Vector2d(x + 20, 80), Eigen::Vector2d(x, 80)};
     return t;
   };
-  const FrameTags f = FilterForLayout({tag(known, 100), tag(586, 200), tag(other, 300), tag(other, 400), tag(L.AllTags()[2].id, 1)},
+  TagDetection bad = tag(L.AllTags()[3].id, 500);
+  bad.found_in = DetectImage::kBoth;
+  bad.inconsistent = true;
+  bad.variant_difference_px = 3.5;
+  const FrameTags f = FilterForLayout({tag(known, 100), tag(586, 200), tag(other, 300), tag(other, 400), tag(L.AllTags()[2].id, 1), bad},
                                       L, 640, 480);
   ASSERT_EQ(f.tags.size(), 1u);
   EXPECT_EQ(f.tags[0].id, known);
-  ASSERT_EQ(f.warnings.size(), 3u);
-  EXPECT_NE(f.warnings[0].find("no board"), std::string::npos);
-  EXPECT_NE(f.warnings[1].find("2 times"), std::string::npos);
-  EXPECT_NE(f.warnings[2].find("border"), std::string::npos);
+  ASSERT_EQ(f.verdicts.size(), 6u);  // every detection has a verdict, in order
+  EXPECT_TRUE(f.verdicts[0].kept);
+  EXPECT_EQ(f.verdicts[0].board, L.AllTags()[0].board);
+  EXPECT_EQ(f.verdicts[1].board, -1);
+  EXPECT_NE(f.verdicts[1].reason.find("no board"), std::string::npos);
+  // two copies of `other` and no other tag of its board to tell them apart: both dropped
+  EXPECT_NE(f.verdicts[2].reason.find("2 times"), std::string::npos) << f.verdicts[2].reason;
+  EXPECT_NE(f.verdicts[3].reason.find("2 times"), std::string::npos);
+  EXPECT_NE(f.verdicts[4].reason.find("border"), std::string::npos);
+  EXPECT_NE(f.verdicts[5].reason.find("disagree by 3.50 px"), std::string::npos) << f.verdicts[5].reason;
+  ASSERT_EQ(f.warnings.size(), 4u);  // one per repeated id
+}
+
+// A repeated id (a stray printed copy, or another board's tag in view) is resolved by the board: the copy
+// that fits the homography of its board's other tags is kept. On a real sim frame: a copy of one tag pasted
+// elsewhere in the image.
+TEST(TagDetector, RepeatedIdKeepsTheCopyThatFitsItsBoard) {
+  const Sweep& s = RenderSweep("default");
+  const TagDetector det;
+  auto found = det.Detect(s.frames[2]);
+  const FrameTags clean = FilterForLayout(found, s.rig.boards, 640, 480);
+  ASSERT_GE(clean.tags.size(), 6u);
+  TagDetection copy = clean.tags[0];
+  for (auto& c : copy.corners_px) c += Eigen::Vector2d(37, 51);  // the same id elsewhere
+  found.push_back(copy);
+  const FrameTags f = FilterForLayout(found, s.rig.boards, 640, 480);
+  EXPECT_EQ(f.tags.size(), clean.tags.size());
+  bool kept_original = false;
+  for (const auto& t : f.tags)
+    if (t.id == copy.id) kept_original = (t.corners_px[0] - clean.tags[0].corners_px[0]).norm() < 1e-9;
+  EXPECT_TRUE(kept_original);
+  EXPECT_FALSE(f.verdicts.back().kept);
+  EXPECT_NE(f.verdicts.back().reason.find("is kept, not this one"), std::string::npos) << f.verdicts.back().reason;
+}
+
+// DetectImage::kBoth pairs the two decodings of one physical tag; repeated ids in one photo stay separate.
+TEST(TagDetector, BothImagesMergePerPhysicalTag) {
+  const auto dir = test::DataDir() / "calib" / "apriltag";
+  const cv::Mat img = cv::imread((dir / "34139872896_defdb2f8d9_c.jpg").string(), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(img.empty());
+  DetectorOptions lo, ro;
+  lo.image = DetectImage::kLinearised;
+  ro.image = DetectImage::kRaw;
+  const auto lin = TagDetector(lo).Detect(img), raw = TagDetector(ro).Detect(img), both = TagDetector().Detect(img);
+  int in_both = 0;
+  double worst = 0;
+  for (const auto& t : both) {
+    if (t.found_in != DetectImage::kBoth) continue;
+    ++in_both;
+    worst = std::max(worst, t.variant_difference_px);
+    EXPECT_FALSE(t.inconsistent) << "tag at " << t.Centre().transpose() << ": " << t.variant_difference_px << " px";
+  }
+  std::cout << "[merge] linearised " << lin.size() << ", raw " << raw.size() << ", merged " << both.size() << " ("
+            << in_both << " in both, their corners up to " << worst << " px apart)\n";
+  EXPECT_EQ(both.size(), lin.size() + raw.size() - static_cast<std::size_t>(in_both));
+  EXPECT_GT(both.size(), std::max(lin.size(), raw.size()));  // this photo: each image finds tags the other misses
+  // every detection of either image is in the merged list (same id, centre within 1 px)
+  for (const auto* list : {&lin, &raw})
+    for (const auto& t : *list) {
+      bool there = false;
+      for (const auto& m : both) there |= m.id == t.id && (m.Centre() - t.Centre()).norm() < 1.0;
+      EXPECT_TRUE(there) << "tag " << t.id << " at " << t.Centre().transpose();
+    }
 }
 
 // ------------------------------------------------------------------------------------ turntable

@@ -11,6 +11,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,6 +42,19 @@ struct CalibrationOptions {
   int min_tags_per_view = 2;      // a view with fewer usable tags is excluded, 1..1000
   double missed_step_deg = 0.2;   // a step (view k - view k-1) off the commanded one by more is flagged, deg
   bool cross_validate = true;     // also calibrate each half of the views (even / odd) and compare
+  // Refine every board's pose on the plate (6 dof each; boards[0] is held: it defines the table frame's
+  // x) with the rest, for boards seen in at least `refine_boards_min_views` views. A board standing off
+  // its layout pose biases the calibration otherwise (docs/calibration.md has the figures).
+  bool refine_boards = true;
+  int refine_boards_min_views = 3;  // 1..1000
+  // A board whose refined pose is farther than this from the layout file's gets a warning. mm, deg.
+  double warn_board_shift_mm = 2.0;
+  double warn_board_rotation_deg = 1.0;
+  // With both passes (background views): each pass is also solved alone and the two cameras compared;
+  // when they differ by more than this (the camera moved between the passes) the background pass is
+  // left out, with a warning. mm, deg (> 0).
+  double moved_camera_mm = 1.0;
+  double moved_camera_deg = 0.1;
   // Threads for the per-frame tag detection (CalibrateTurntableFrames) and the cross-validation's two
   // solves; 0: one per core. The results do not depend on it. 0..64.
   int threads = 0;
@@ -99,6 +113,8 @@ struct TurntableViewResult {
   Eigen::Isometry3d table_from_camera = Eigen::Isometry3d::Identity();
   Eigen::Vector3d position_sigma_m = Eigen::Vector3d::Zero();  // camera centre in the table frame, 1 sigma
   ViewResiduals residuals;
+  // Tags of this view's input that the refinement left out, with why (seen too obliquely, an outlier).
+  std::map<int, std::string> tags_left_out;
 };
 
 struct TurntableCalibration {
@@ -120,6 +136,23 @@ struct TurntableCalibration {
   std::vector<std::string> warnings;
   int iterations = 0;
   int outlier_tags = 0;             // (view, tag) pairs dropped as outliers
+  // Per layout board: its pose as the layout file gives it and as refined (table frame of the layout,
+  // i.e. layout_from_board), and how far apart they are.
+  struct BoardResult {
+    std::string name;
+    bool refined = false;
+    int views = 0;                    // views in which the board's tags were used
+    Eigen::Isometry3d layout_from_board_nominal = Eigen::Isometry3d::Identity();
+    Eigen::Isometry3d layout_from_board = Eigen::Isometry3d::Identity();
+    double shift_mm = 0, rotation_deg = 0;  // refined vs nominal (the board's centre, its orientation)
+  };
+  std::vector<BoardResult> boards;
+  // With both passes: the object pass's camera against the background pass's, each solved alone.
+  struct PassComparison {
+    bool done = false;
+    double shift_mm = 0, rotation_deg = 0;
+    bool moved = false;               // beyond moved_camera_mm / moved_camera_deg: background left out
+  } passes;
   CameraIntrinsics initial_camera;  // after the per-board initialisation (before the joint refinement)
 };
 

@@ -15,6 +15,20 @@
 
 namespace ngarig::calib {
 
+// The image apriltag decodes. apriltag thresholds each tile at its (min + max) / 2 and decodes bits at the
+// midpoint of the black and white levels, so the tone curve decides what it reads:
+//  - kLinearised: the sRGB curve inverted first. On the simulator (blur in linear light, as in a lens) its
+//    corners are the most accurate (0.08 px RMS against 0.22 px raw); on real photos processed in sRGB
+//    (downsampled, sharpened, small or low-contrast tags) it loses tags: apriltag's golden photos 21 of 47.
+//  - kRaw: the grey image as it is: 46 of 47 on the golden photos, but it misses obliquely seen tags that
+//    the linearised image reads (9 more real tags in one golden photo, confirmed by OpenCV's aruco).
+//  - kBoth (default): both, merged per physical tag (same id, centres within half the tag's edge). A tag
+//    decoded in both takes the linearised corners when the two agree within `max_variant_difference_px`;
+//    when they do not, it is marked inconsistent and FilterForLayout rejects it. docs/calibration.md.
+enum class DetectImage { kBoth, kLinearised, kRaw };
+std::string DetectImageName(DetectImage image);            // "both", "linearised", "raw"
+DetectImage DetectImageFromName(const std::string& name);  // throws InputError listing the names
+
 struct DetectorOptions {
   TagFamily family = TagFamily::kTag36h11;
   double decimation = 1.0;        // apriltag quad_decimate: quad search on an image this many times smaller, 1..8
@@ -23,9 +37,10 @@ struct DetectorOptions {
   bool refine_edges = true;       // apriltag refine_edges (snap edges to the gradient; only acts when decimation > 1)
   double decode_sharpening = 0.25;  // apriltag decode_sharpening, 0..1
   int max_hamming = 1;            // bit errors corrected when decoding, 0..2 (2 needs much memory for 36h11)
-  // Invert the sRGB curve before detecting (a UVC webcam's frames are sRGB): without it, dark squares look
-  // about 0.2 px smaller than they are (measured on the simulator, docs/calibration.md).
-  bool linearise_srgb = true;
+  DetectImage image = DetectImage::kBoth;  // which image apriltag decodes (see DetectImage)
+  // kBoth: a tag decoded in both images whose corners differ by more than this (after the convention
+  // offset) is inconsistent: rejected. px, 0.1..50.
+  double max_variant_difference_px = 2.0;
   // cv::cornerSubPix on each corner after apriltag (window `subpix_window_px`). Off by default: the tag's
   // corner is an L-shaped corner, not a saddle, and the sim ground truth shows it makes corners worse.
   bool subpix = false;
@@ -40,6 +55,13 @@ struct TagDetection {
   std::array<Eigen::Vector2d, 4> corners_px;
   int hamming = 0;
   double decision_margin = 0;
+  // Which image decoded it: kBoth (corners, hamming and margin from the linearised image), kLinearised
+  // or kRaw (only that one).
+  DetectImage found_in = DetectImage::kRaw;
+  double variant_difference_px = 0;  // kBoth: the largest corner difference between the two decodings
+  bool inconsistent = false;         // kBoth and variant_difference_px > max_variant_difference_px
+  Eigen::Vector2d Centre() const { return (corners_px[0] + corners_px[1] + corners_px[2] + corners_px[3]) / 4; }
+  double MinEdgePx() const;          // the shortest of the quad's four edges
 };
 
 // RAII over apriltag_detector_t and its family. Not thread-safe (one detector per thread).
@@ -50,8 +72,8 @@ class TagDetector {
   TagDetector(const TagDetector&) = delete;
   TagDetector& operator=(const TagDetector&) = delete;
 
-  // Every tag apriltag decodes in an 8-bit image (1 or 3 channels, BGR), corners in OpenCV pixels.
-  // Throws InputError for an empty or wrong-type image, std::runtime_error when apriltag fails (errno).
+  // Every tag apriltag decodes in an 8-bit image (1 or 3 channels, BGR) seen as options().image says,
+  // corners in OpenCV pixels; with kBoth, one entry per physical tag (repeated ids stay). Throws InputError for an empty or wrong-type image, std::runtime_error when apriltag fails (errno).
   std::vector<TagDetection> Detect(const cv::Mat& image) const;
   // apriltag's raw corners (its own convention, no linearising, no offset, no refinement): for tests.
   std::vector<TagDetection> DetectRaw(const cv::Mat& gray) const;
@@ -67,11 +89,23 @@ class TagDetector {
   DetectorOptions options_;
 };
 
-// The detections of one frame kept for a layout: tags not on any board, ids seen twice, and tags with a
-// corner within `border_px` of the image edge are dropped, each with a warning (also logged).
+// The verdict on one detection of a frame (FilterForLayout): kept, or rejected and why.
+struct TagVerdict {
+  TagDetection tag;
+  int board = -1;       // layout board index; -1: on no board
+  bool kept = false;
+  std::string reason;   // why it was rejected (empty when kept)
+};
+
+// The detections of one frame kept for a layout. Rejected, each with a warning: tags on no board, tags
+// whose two decodings disagree (DetectImage::kBoth), tags with a corner within `border_px` of the image
+// edge, and repeated ids: of the copies of an id, the one that fits its board's other tags (a homography
+// from 2+ other tags of that board, within a quarter of the tag's edge) is kept and the others rejected;
+// when none or several fit, every copy is rejected.
 struct FrameTags {
-  std::vector<TagDetection> tags;
+  std::vector<TagDetection> tags;      // kept
   std::vector<std::string> warnings;
+  std::vector<TagVerdict> verdicts;    // every detection, in the detector's order
 };
 FrameTags FilterForLayout(const std::vector<TagDetection>& found, const BoardLayout& layout, int width_px,
                           int height_px, double border_px = 3.0);
