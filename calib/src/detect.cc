@@ -18,6 +18,7 @@
 #include <cstring>
 #include <algorithm>
 #include <map>
+#include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -225,6 +226,90 @@ std::vector<TagDetection> MergeVariants(std::vector<TagDetection> lin, std::vect
 
 }  // namespace
 
+namespace {
+
+double Bilinear(const cv::Mat& g, double x, double y) {
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= g.cols || y0 + 1 >= g.rows) return -1;
+  const double fx = x - x0, fy = y - y0;
+  const uint8_t* r0 = g.ptr<uint8_t>(y0);
+  const uint8_t* r1 = g.ptr<uint8_t>(y0 + 1);
+  return (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
+}
+
+}  // namespace
+
+// The quad's four edges moved to the steepest gradient of `gray` along their normals (within `reach_px`),
+// sampled along the middle 80 % of each edge, a line fitted to each, the corners where they meet. As
+// apriltag's refine_edges, but on an image of our choosing: the linearised one, for the tags only the raw
+// image decoded (their raw corners carry the sRGB curve's bias). False (corners unchanged) when an edge
+// has too few samples or a corner would move more than `reach_px`.
+bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px) {
+  std::array<Eigen::Vector3d, 4> line;  // a x + b y + c = 0, (a, b) unit
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector2d p0 = corners[k], p1 = corners[(k + 1) % 4];
+    const Eigen::Vector2d d = (p1 - p0).normalized(), nrm(-d.y(), d.x());
+    const double len = (p1 - p0).norm();
+    const int samples = std::clamp(static_cast<int>(len / 2), 4, 40);
+    std::vector<Eigen::Vector2d> pts;
+    std::vector<double> wts;
+    for (int i = 0; i < samples; ++i) {
+      const Eigen::Vector2d q = p0 + (0.1 + 0.8 * (i + 0.5) / samples) * (p1 - p0);
+      constexpr double step = 0.25;
+      const int m = static_cast<int>(std::ceil((reach_px + 1) / step));
+      std::vector<double> v(static_cast<std::size_t>(2 * m + 1));
+      bool ok = true;
+      for (int j = -m; j <= m && ok; ++j) {
+        const Eigen::Vector2d r = q + j * step * nrm;
+        v[static_cast<std::size_t>(j + m)] = Bilinear(gray, r.x(), r.y());
+        ok = v[static_cast<std::size_t>(j + m)] >= 0;
+      }
+      if (!ok) continue;
+      int best = -1;
+      double bg = 0;
+      const int lim = static_cast<int>(std::floor(reach_px / step));
+      for (int j = -lim; j <= lim; ++j) {  // central differences at j, |j| * step <= reach
+        const std::size_t u = static_cast<std::size_t>(j + m);
+        const double g = std::abs(v[u + 1] - v[u - 1]);
+        if (g > bg) {
+          bg = g;
+          best = j;
+        }
+      }
+      if (best < 0 || bg < 4) continue;  // no edge here
+      const std::size_t u = static_cast<std::size_t>(best + m);
+      const double gm = std::abs(v[u] - v[u - 2]), gp = std::abs(v[u + 2] - v[u]);
+      const double den = gm - 2 * bg + gp;
+      const double off = den < 0 ? 0.5 * (gm - gp) / den : 0;  // parabola's vertex, in steps
+      pts.push_back(q + (best + std::clamp(off, -1.0, 1.0)) * step * nrm);
+      wts.push_back(bg);
+    }
+    if (pts.size() < 4) return false;
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    double ws = 0;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      mean += wts[i] * pts[i];
+      ws += wts[i];
+    }
+    mean /= ws;
+    Eigen::Matrix2d C = Eigen::Matrix2d::Zero();
+    for (std::size_t i = 0; i < pts.size(); ++i) C += wts[i] * (pts[i] - mean) * (pts[i] - mean).transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(C);
+    const Eigen::Vector2d n = es.eigenvectors().col(0);  // the smallest spread: the normal
+    line[static_cast<std::size_t>(k)] = Eigen::Vector3d(n.x(), n.y(), -n.dot(mean));
+  }
+  std::array<Eigen::Vector2d, 4> out;
+  for (int k = 0; k < 4; ++k) {
+    // corner k is where edge k-1 (corner k-1 -> k) meets edge k (corner k -> k+1)
+    const Eigen::Vector3d x = line[static_cast<std::size_t>((k + 3) % 4)].cross(line[static_cast<std::size_t>(k)]);
+    if (std::abs(x.z()) < 1e-9) return false;
+    out[static_cast<std::size_t>(k)] = x.head<2>() / x.z();
+    if ((out[static_cast<std::size_t>(k)] - corners[static_cast<std::size_t>(k)]).norm() > reach_px) return false;
+  }
+  corners = out;
+  return true;
+}
+
 std::vector<TagDetection> TagDetector::Detect(const cv::Mat& image) const {
   cv::Mat gray = ToGray(image);
   if (!gray.isContinuous()) gray = gray.clone();
@@ -249,6 +334,12 @@ std::vector<TagDetection> TagDetector::Detect(const cv::Mat& image) const {
   const Eigen::Vector2d off = ConventionOffset(options_.decimation);
   for (auto& t : tags)
     for (auto& c : t.corners_px) c += off;
+  // kBoth: the tags only the raw image decoded get their edges refitted on the linearised image (in
+  // OpenCV's convention, as RefineQuadEdges samples the image)
+  if (options_.image == DetectImage::kBoth)
+    for (auto& t : tags)
+      if (t.found_in == DetectImage::kRaw)
+        t.edges_refitted = RefineQuadEdges(lin, t.corners_px, std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0));
   if (options_.subpix && !tags.empty()) {
     // each tag refined on the image its corners came from
     for (const bool on_lin : {true, false}) {

@@ -59,6 +59,13 @@ sim::RigConfig RigNamed(const std::string& name) {
     rig.placement.distance_m = 0.84;  // the boards fill about as much of the frame as on the default rig
     rig.placement.look_at_height_m = 0.04;
     rig.seed = 21;
+  } else if (name == "strong") {
+    // issue #19's high-distortion rig: a wider lens with stronger barrel distortion, lower down
+    rig.camera.fx_px = 520;
+    rig.camera.fy_px = 520;
+    rig.camera.k1 = -0.14;
+    rig.placement.elevation_deg = 34;
+    rig.seed = 31;
   }
   return rig;
 }
@@ -179,6 +186,50 @@ TEST(TagDetector, CornersMatchTheSimGroundTruthAtEveryDecimation) {
   EXPECT_LE(m.Rms(), b.Rms());
   EXPECT_GE(m.n, std::max(a.n, b.n));  // the merge loses no tag either image finds
   EXPECT_LE(m.Rms(), c.Rms());  // why subpix defaults to false
+}
+
+// RefineQuadEdges on the linearised image takes the sRGB bias out of raw-image corners: on the sim, the raw
+// image's corners (converted to OpenCV's convention) refitted on the linearised frame come as close to the
+// truth as the linearised image's own. (DetectImage::kBoth does this for the tags only the raw image decodes.)
+TEST(TagDetector, EdgeRefitOnTheLinearisedImageRemovesTheRawBias) {
+  const Sweep& s = RenderSweep("default");
+  DetectorOptions ro;
+  ro.image = DetectImage::kRaw;
+  const TagDetector det(ro);
+  OffsetStats raw, refit, lin_own;
+  int failed = 0;
+  for (std::size_t k = 0; k < s.frames.size(); k += 2) {
+    cv::Mat g, lin;
+    cv::cvtColor(s.frames[k], g, cv::COLOR_BGR2GRAY);
+    cv::Mat lut(1, 256, CV_8U);
+    for (int i = 0; i < 256; ++i) {
+      const double v = i / 255.0;
+      lut.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(255.0 * (v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4)) + 0.5);
+    }
+    cv::LUT(g, lut, lin);
+    std::map<int, TagDetection> by_id;
+    for (const auto& d : det.Detect(s.frames[k])) by_id[d.id] = d;
+    for (const auto& t : s.truth[k].tags) {
+      if (!t.fully_visible || t.view_angle_deg > 70) continue;
+      const auto it = by_id.find(t.id);
+      if (it == by_id.end()) continue;
+      auto c = it->second.corners_px;
+      for (int q = 0; q < 4; ++q) raw.Add(c[q] - t.corners_px[q]);
+      if (!RefineQuadEdges(lin, c, std::clamp(0.05 * it->second.MinEdgePx(), 1.0, 2.0))) {
+        ++failed;
+        continue;
+      }
+      for (int q = 0; q < 4; ++q) refit.Add(c[q] - t.corners_px[q]);
+    }
+  }
+  std::cout << "[detect] raw corners vs truth RMS " << raw.Rms() << " px (" << raw.n << "); refitted on the linearised "
+            << "image " << refit.Rms() << " px (" << refit.n << ", " << failed << " tags not refitted), mean ("
+            << refit.Mean().transpose() << ")\n";
+  ASSERT_GT(refit.n, 300);
+  EXPECT_LT(failed * 4, raw.n / 20);
+  EXPECT_LT(refit.Rms(), 0.15);
+  EXPECT_LT(refit.Rms(), 0.7 * raw.Rms());
+  EXPECT_LT(refit.Mean().norm(), 0.05);
 }
 
 std::vector<std::pair<int, std::array<Eigen::Vector2d, 4>>> ReadGolden(const std::filesystem::path& p) {
@@ -426,16 +477,31 @@ TEST(TagDetector, BothImagesMergePerPhysicalTag) {
 // its background pass (the default of `ngarig run --sim`); otherwise from the 20 object frames.
 void CheckTargets(const std::string& name, bool background) {
   const Sweep& s = RenderSweep(name);
-  const auto views = DetectSweep(s, {}, background);
-  const TurntableCalibration c = CalibrateTurntable(s.rig.boards, s.rig.camera.width_px, s.rig.camera.height_px, views);
+  DetectorOptions dopt;
+  if (std::getenv("EXP_LIN")) dopt.image = DetectImage::kLinearised;  // EXPERIMENT (temporary)
+  const auto views = DetectSweep(s, dopt, background);
+  {
+    const TagDetector det(dopt);
+    int n[3] = {0, 0, 0};
+    for (const auto& f : s.frames)
+      for (const auto& t : FilterForLayout(det.Detect(f), s.rig.boards, 640, 480).tags) ++n[static_cast<int>(t.found_in)];
+    std::cout << "[calib " << name << "] object pass tags kept: both " << n[0] << ", linearised only " << n[1] << ", raw only " << n[2] << "\n";
+  }
+  CalibrationOptions copt;
+  if (std::getenv("EXP_NOREFINE")) copt.refine_boards = false;  // EXPERIMENT (temporary)
+  const TurntableCalibration c = CalibrateTurntable(s.rig.boards, s.rig.camera.width_px, s.rig.camera.height_px, views, copt);
   const CameraIntrinsics& T = s.rig.camera;
   const CameraIntrinsics& E = c.camera;
   double pos = 0, ang = 0, rot = 0;
+  Eigen::Vector3d mean_off = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> offs;
   for (std::size_t k = 0; k < views.size(); ++k) {
     const auto& v = c.views[k];
     ASSERT_TRUE(v.used) << name << " view " << k << ": " << v.excluded;
     const sim::ViewTruth& t = s.truth[k % s.truth.size()];
     EXPECT_EQ(v.background, k >= s.truth.size());
+    offs.push_back(v.table_from_camera.translation() - t.table_from_camera.translation());
+    mean_off += offs.back() / static_cast<double>(views.size());
     pos = std::max(pos, (v.table_from_camera.translation() - t.table_from_camera.translation()).norm());
     rot = std::max(rot, RotationDeg(v.table_from_camera.linear(), t.table_from_camera.linear()));
     ang = std::max(ang, std::abs(v.angle_deg - t.turntable_deg));
@@ -463,6 +529,15 @@ void CheckTargets(const std::string& name, bool background) {
               << " % of the image; distortion effect there " << dist_seen << " px\n";
   }
   const std::string label = name + (background ? " +background" : " object-only");
+  {
+    double spread = 0;
+    for (const auto& o : offs) spread = std::max(spread, (o - mean_off).norm());
+    std::cout << "[calib " << label << "] camera centre error: mean (" << (mean_off * 1e3).transpose()
+              << ") mm (table frame), the rest up to " << spread * 1e3 << " mm\n";
+    for (const auto& b : c.boards)
+      std::cout << "[calib " << label << "] board " << b.name << (b.refined ? " refined" : " held") << ": " << b.shift_mm
+                << " mm, " << b.rotation_deg << " deg from the layout (true: 0)\n";
+  }
   std::cout << "[calib " << label << "] fx " << E.fx_px << " (true " << T.fx_px << ", " << 100 * (E.fx_px / T.fx_px - 1)
             << " %, sigma " << c.sigma.fx_px << "), sigma cx " << c.sigma.cx_px << " cy " << c.sigma.cy_px << ", fy " << E.fy_px << " (" << 100 * (E.fy_px / T.fy_px - 1) << " %), cx "
             << E.cx_px - T.cx_px << " px, cy " << E.cy_px - T.cy_px << " px off; distortion effect " << dist
@@ -501,9 +576,11 @@ void CheckTargets(const std::string& name, bool background) {
 TEST(TurntableCalibration, MeetsTheTargetsOnTheDefaultRig) { CheckTargets("default", true); }
 TEST(TurntableCalibration, MeetsTheTargetsOnAWideLowRig) { CheckTargets("wide_low", true); }
 TEST(TurntableCalibration, MeetsTheTargetsOnATeleHighRig) { CheckTargets("tele_high", true); }
+TEST(TurntableCalibration, MeetsTheTargetsOnAHighDistortionRig) { CheckTargets("strong", true); }
 TEST(TurntableCalibration, ObjectPassAloneOnTheDefaultRig) { CheckTargets("default", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnAWideLowRig) { CheckTargets("wide_low", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_high", false); }
+TEST(TurntableCalibration, ObjectPassAloneOnAHighDistortionRig) { CheckTargets("strong", false); }
 
 TEST(TurntableCalibration, WritesItsOutputsAndPictures) {
   const Sweep& s = RenderSweep("default");

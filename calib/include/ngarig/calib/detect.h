@@ -60,6 +60,9 @@ struct TagDetection {
   DetectImage found_in = DetectImage::kRaw;
   double variant_difference_px = 0;  // kBoth: the largest corner difference between the two decodings
   bool inconsistent = false;         // kBoth and variant_difference_px > max_variant_difference_px
+  // Found only in the raw image under DetectImage::kBoth: its edges were refitted on the linearised image
+  // (RefineQuadEdges), which removes the sRGB curve's bias from its corners.
+  bool edges_refitted = false;
   Eigen::Vector2d Centre() const { return (corners_px[0] + corners_px[1] + corners_px[2] + corners_px[3]) / 4; }
   double MinEdgePx() const;          // the shortest of the quad's four edges
 };
@@ -96,6 +99,11 @@ struct TagVerdict {
   bool kept = false;
   std::string reason;   // why it was rejected (empty when kept)
 };
+
+// Moves each edge of a quad (corners in the image's pixels) to the steepest gradient of `gray` along its
+// normal, within `reach_px`, and puts the corners where the refitted edges meet. False (corners unchanged)
+// when an edge shows too little gradient or a corner would move more than `reach_px`.
+bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px);
 
 // The detections of one frame kept for a layout. Rejected, each with a warning: tags on no board, tags
 // whose two decodings disagree (DetectImage::kBoth), tags with a corner within `border_px` of the image
