@@ -33,8 +33,8 @@ void CalibrationOptions::Check() const {
   if (!(warn_sigma_c_px > 0)) bad("warn_sigma_c_px", "> 0 px");
   if (threads < 0 || threads > 64) bad("threads", "in 0..64 (0: one per core)");
   if (refine_boards_min_views < 1 || refine_boards_min_views > 1000) bad("refine_boards_min_views", "in 1..1000");
-  if (!(warn_board_shift_mm > 0)) bad("warn_board_shift_mm", "> 0 mm");
-  if (!(warn_board_rotation_deg > 0)) bad("warn_board_rotation_deg", "> 0 deg");
+  if (!(board_shift_mm > 0)) bad("board_shift_mm", "> 0 mm");
+  if (!(board_rotation_deg > 0)) bad("board_rotation_deg", "> 0 deg");
   if (!(moved_camera_mm > 0)) bad("moved_camera_mm", "> 0 mm");
   if (!(moved_camera_deg > 0)) bad("moved_camera_deg", "> 0 deg");
 }
@@ -561,6 +561,37 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   return out;
 }
 
+// Each board's refined pose against the layout file's (the correction of `core`).
+std::vector<TurntableCalibration::BoardResult> BoardResults(const BoardLayout& layout, const std::vector<TTViewData>& vd,
+                                                            const TTCore& core) {
+  std::vector<TurntableCalibration::BoardResult> out;
+  std::vector<std::set<int>> seen(layout.boards.size());
+  for (std::size_t i = 0; i < vd.size(); ++i)
+    for (const auto& p : vd[i].pts)
+      if (p.board >= 0 && static_cast<std::size_t>(p.board) < seen.size()) seen[static_cast<std::size_t>(p.board)].insert(static_cast<int>(i));
+  std::vector<Eigen::Vector3d> centre(layout.boards.size(), Eigen::Vector3d::Zero());
+  std::vector<int> nc(layout.boards.size(), 0);
+  for (const auto& t : layout.AllTags())
+    for (const auto& c : t.corners_table) {
+      centre[static_cast<std::size_t>(t.board)] += c;
+      ++nc[static_cast<std::size_t>(t.board)];
+    }
+  for (std::size_t b = 0; b < layout.boards.size(); ++b) {
+    TurntableCalibration::BoardResult br;
+    br.name = layout.boards[b].name;
+    br.views = static_cast<int>(seen[b].size());
+    br.layout_from_board_nominal = layout.boards[b].table_from_board;
+    br.refined = b < core.board_refined.size() && core.board_refined[b];
+    const Eigen::Isometry3d corr = b < core.board_correction.size() ? core.board_correction[b] : Eigen::Isometry3d::Identity();
+    br.layout_from_board = corr * br.layout_from_board_nominal;
+    const Eigen::Vector3d c = nc[b] ? Eigen::Vector3d(centre[b] / nc[b]) : Eigen::Vector3d::Zero();
+    br.shift_mm = (corr * c - c).norm() * 1e3;
+    br.rotation_deg = Eigen::AngleAxisd(corr.linear()).angle() / kDeg;
+    out.push_back(br);
+  }
+  return out;
+}
+
 }  // namespace
 
 std::pair<double, double> ProjectionDifference(const CameraIntrinsics& a, const CameraIntrinsics& b) {
@@ -737,7 +768,17 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
       }
     }
   }
-  TTCore core = SolveTurntable(layout, w, h, vd, cmd, K0, o, o.outlier_px <= 0);
+  // The board check: once more with the boards' poses free; a board off its layout pose switches the
+  // refinement on (with a warning, below).
+  CalibrationOptions oo = o;
+  if (!o.refine_boards && o.check_boards && layout.boards.size() > 1) {
+    CalibrationOptions bo = o;
+    bo.refine_boards = true;
+    out.board_check = BoardResults(layout, vd, SolveTurntable(layout, w, h, vd, cmd, K0, bo, false));
+    for (const auto& br : out.board_check)
+      if (br.refined && (br.shift_mm > o.board_shift_mm || br.rotation_deg > o.board_rotation_deg)) oo.refine_boards = true;
+  }
+  TTCore core = SolveTurntable(layout, w, h, vd, cmd, K0, oo, o.outlier_px <= 0);
   if (o.outlier_px > 0) {
     const double limit = std::max(o.outlier_px, 5 * core.rms);
     const Eigen::Isometry3d table_from_layout0 = core.layout_from_table.inverse();
@@ -796,10 +837,10 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   }();
   const bool cv_parallel = cv_run && o.threads != 1 && std::thread::hardware_concurrency() > 1;
   if (cv_parallel) {
-    cv_fa = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_a, cv_ca, K0, o, false); });
-    cv_fb = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_b, cv_cb, K0, o, false); });
+    cv_fa = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_a, cv_ca, K0, oo, false); });
+    cv_fb = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_b, cv_cb, K0, oo, false); });
   }
-  if (o.outlier_px > 0) core = SolveTurntable(layout, w, h, vd, cmd, K0, o, true);
+  if (o.outlier_px > 0) core = SolveTurntable(layout, w, h, vd, cmd, K0, oo, true);
   out.camera = core.K;
   out.sigma = core.sigma;
   out.rms_px = core.rms;
@@ -809,38 +850,15 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   out.world_from_camera = core.world_from_camera;
   out.iterations = core.iterations;
   out.views_used = static_cast<int>(vd.size());
-  {
-    std::vector<std::set<int>> seen(layout.boards.size());
-    for (std::size_t i = 0; i < vd.size(); ++i)
-      for (const auto& p : vd[i].pts)
-        if (p.board >= 0 && static_cast<std::size_t>(p.board) < seen.size()) seen[static_cast<std::size_t>(p.board)].insert(static_cast<int>(i));
-    std::vector<Eigen::Vector3d> centre(layout.boards.size(), Eigen::Vector3d::Zero());
-    std::vector<int> nc(layout.boards.size(), 0);
-    for (const auto& t : layout.AllTags())
-      for (const auto& c : t.corners_table) {
-        centre[static_cast<std::size_t>(t.board)] += c;
-        ++nc[static_cast<std::size_t>(t.board)];
-      }
-    for (std::size_t b = 0; b < layout.boards.size(); ++b) {
-      TurntableCalibration::BoardResult br;
-      br.name = layout.boards[b].name;
-      br.views = static_cast<int>(seen[b].size());
-      br.layout_from_board_nominal = layout.boards[b].table_from_board;
-      br.refined = b < core.board_refined.size() && core.board_refined[b];
-      const Eigen::Isometry3d corr = b < core.board_correction.size() ? core.board_correction[b] : Eigen::Isometry3d::Identity();
-      br.layout_from_board = corr * br.layout_from_board_nominal;
-      const Eigen::Vector3d c = nc[b] ? Eigen::Vector3d(centre[b] / nc[b]) : Eigen::Vector3d::Zero();
-      br.shift_mm = (corr * c - c).norm() * 1e3;
-      br.rotation_deg = Eigen::AngleAxisd(corr.linear()).angle() / kDeg;
-      if (br.refined && (br.shift_mm > o.warn_board_shift_mm || br.rotation_deg > o.warn_board_rotation_deg))
-        out.warnings.push_back(fmt::format("board {} stands {:.2f} mm and {:.2f} deg from its pose in the layout file "
-                                           "(refined; warn_board_shift_mm {}, warn_board_rotation_deg {}): measure the "
-                                           "layout again, or keep the refined pose",
-                                           br.name, br.shift_mm, br.rotation_deg, o.warn_board_shift_mm,
-                                           o.warn_board_rotation_deg));
-      out.boards.push_back(br);
-    }
-  }
+  out.boards = BoardResults(layout, vd, core);
+  out.boards_refined = oo.refine_boards;
+  for (const auto& br : out.boards)
+    if (br.refined && (br.shift_mm > o.board_shift_mm || br.rotation_deg > o.board_rotation_deg))
+      out.warnings.push_back(fmt::format("board {} stands {:.2f} mm and {:.2f} deg from its pose in the layout file "
+                                         "(board_shift_mm {}, board_rotation_deg {}): the calibration uses the refined "
+                                         "pose (calibration.json boards); measure the layout again, or keep the refined "
+                                         "pose",
+                                         br.name, br.shift_mm, br.rotation_deg, o.board_shift_mm, o.board_rotation_deg));
   const Eigen::Isometry3d table_from_layout = core.layout_from_table.inverse();
   double prev_a[2] = {0, 0}, prev_c[2] = {0, 0};  // per pass: object, background
   bool have_prev[2] = {false, false};
@@ -883,8 +901,8 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     cv.views_a = static_cast<int>(cv_a.size());
     cv.views_b = static_cast<int>(cv_b.size());
     if (cv_run) {
-      const TTCore ra = cv_parallel ? cv_fa.get() : SolveTurntable(layout, w, h, cv_a, cv_ca, K0, o, false);
-      const TTCore rb = cv_parallel ? cv_fb.get() : SolveTurntable(layout, w, h, cv_b, cv_cb, K0, o, false);
+      const TTCore ra = cv_parallel ? cv_fa.get() : SolveTurntable(layout, w, h, cv_a, cv_ca, K0, oo, false);
+      const TTCore rb = cv_parallel ? cv_fb.get() : SolveTurntable(layout, w, h, cv_b, cv_cb, K0, oo, false);
       std::tie(cv.max_px, cv.rms_px) = ProjectionDifference(ra.K, rb.K);
       cv.done = true;
     } else {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <future>
+#include <opencv2/imgproc.hpp>
 #include <thread>
 #include <vector>
 
@@ -51,6 +52,45 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
     out.detections.push_back(std::move(found[k]));
   }
   const auto t1 = std::chrono::steady_clock::now();
+  if (options.refit_with_camera) {
+    // First pass without the cross-validation; then every kept tag's edges refitted as straight lines in
+    // the undistorted image of the first pass's camera (a tag's edges are curved in a distorted image,
+    // and a straight-line fit there biases its corners), and the calibration run again.
+    CalibrationOptions first = options;
+    first.cross_validate = false;  // the first pass only has to give the refit a camera
+    const TurntableCalibration c1 = CalibrateTurntable(layout, size.width, size.height, views, first);
+    out.first_pass_rms_px = c1.rms_px;
+    auto refit = [&](std::size_t w) {
+      for (std::size_t k = w; k < frames.size(); k += workers) {
+        const cv::Mat lin = detector.image == DetectImage::kRaw ? cv::Mat() : LinearisedGray(frames[k].image);
+        cv::Mat gray;
+        if (detector.image == DetectImage::kRaw) {
+          if (frames[k].image.channels() == 3) cv::cvtColor(frames[k].image, gray, cv::COLOR_BGR2GRAY);
+          else gray = frames[k].image;
+        }
+        for (auto& t : views[k].tags) {
+          auto c = t.corners_px;
+          if (RefineQuadEdges(detector.image == DetectImage::kRaw ? gray : lin, c, std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0),
+                              &c1.camera)) {
+            t.corners_px = c;
+            t.edges_refitted = true;
+          }
+        }
+      }
+    };
+    std::vector<std::future<void>> jobs;
+    for (std::size_t w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, refit, w));
+    refit(0);
+    for (auto& j : jobs) j.get();
+    // the detections' record follows (same tags, same order as the kept verdicts)
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      auto& d = out.detections[k];
+      d.tags = views[k].tags;
+      std::size_t i = 0;
+      for (auto& v : d.verdicts)
+        if (v.kept && i < d.tags.size()) v.tag = d.tags[i++];
+    }
+  }
   out.calibration = CalibrateTurntable(layout, size.width, size.height, views, options);
   const auto t2 = std::chrono::steady_clock::now();
   out.detect_s = std::chrono::duration<double>(t1 - t0).count();

@@ -117,6 +117,12 @@ const cv::Mat& SrgbToLinearLut() {
 
 }  // namespace
 
+cv::Mat LinearisedGray(const cv::Mat& image) {
+  cv::Mat lin;
+  cv::LUT(ToGray(image), SrgbToLinearLut(), lin);
+  return lin;
+}
+
 struct TagDetector::Impl {
   FamilyFns fns{};
   apriltag_family_t* family = nullptr;
@@ -239,50 +245,62 @@ double Bilinear(const cv::Mat& g, double x, double y) {
 
 }  // namespace
 
-// The quad's four edges moved to the steepest gradient of `gray` along their normals (within `reach_px`),
-// sampled along the middle 80 % of each edge, a line fitted to each, the corners where they meet. As
-// apriltag's refine_edges, but on an image of our choosing: the linearised one, for the tags only the raw
-// image decoded (their raw corners carry the sRGB curve's bias). False (corners unchanged) when an edge
-// has too few samples or a corner would move more than `reach_px`.
-bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px) {
-  std::array<Eigen::Vector3d, 4> line;  // a x + b y + c = 0, (a, b) unit
+// Each edge of the quad is straight in the undistorted image (through `camera`, or the image itself when
+// none is given). Along the middle 80 % of each edge, samples search the image along the edge's normal
+// within `reach_px` for the edge: the centroid of the gradient magnitude (as apriltag's refine_edges; under
+// a symmetric blur it is the edge itself). The samples are undistorted, a straight line is fitted to each
+// edge (weighted by the gradient), and the corners are where the lines meet, distorted back.
+bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px,
+                     const CameraIntrinsics* camera) {
+  auto undist = [&](const Eigen::Vector2d& px) -> Eigen::Vector2d {
+    if (!camera) return px;
+    const Eigen::Vector3d r = camera->Unproject(px);
+    return r.head<2>() / r.z();
+  };
+  auto dist = [&](const Eigen::Vector2d& u) -> std::optional<Eigen::Vector2d> {
+    if (!camera) return u;
+    return camera->Project(Eigen::Vector3d(u.x(), u.y(), 1.0));
+  };
+  std::array<Eigen::Vector2d, 4> u;
+  for (int k = 0; k < 4; ++k) u[static_cast<std::size_t>(k)] = undist(corners[static_cast<std::size_t>(k)]);
+  std::array<Eigen::Vector3d, 4> line;  // a x + b y + c = 0 in undistorted coordinates, (a, b) unit
+  constexpr double step = 0.25;
+  const int m = static_cast<int>(std::ceil(reach_px / step)) + 1;
+  std::vector<double> v(static_cast<std::size_t>(2 * m + 1));
   for (int k = 0; k < 4; ++k) {
-    const Eigen::Vector2d p0 = corners[k], p1 = corners[(k + 1) % 4];
-    const Eigen::Vector2d d = (p1 - p0).normalized(), nrm(-d.y(), d.x());
-    const double len = (p1 - p0).norm();
-    const int samples = std::clamp(static_cast<int>(len / 2), 4, 40);
+    const Eigen::Vector2d p0 = corners[static_cast<std::size_t>(k)], p1 = corners[static_cast<std::size_t>((k + 1) % 4)];
+    const Eigen::Vector2d u0 = u[static_cast<std::size_t>(k)], u1 = u[static_cast<std::size_t>((k + 1) % 4)];
+    const int samples = std::clamp(static_cast<int>((p1 - p0).norm() / 2), 4, 40);
     std::vector<Eigen::Vector2d> pts;
     std::vector<double> wts;
     for (int i = 0; i < samples; ++i) {
-      const Eigen::Vector2d q = p0 + (0.1 + 0.8 * (i + 0.5) / samples) * (p1 - p0);
-      constexpr double step = 0.25;
-      const int m = static_cast<int>(std::ceil((reach_px + 1) / step));
-      std::vector<double> v(static_cast<std::size_t>(2 * m + 1));
+      const double f = 0.1 + 0.8 * (i + 0.5) / samples, df = 0.5 / samples;
+      const auto q = dist(u0 + f * (u1 - u0));
+      const auto qa = dist(u0 + (f - df) * (u1 - u0)), qb = dist(u0 + (f + df) * (u1 - u0));
+      if (!q || !qa || !qb || (*qb - *qa).norm() < 1e-9) continue;
+      const Eigen::Vector2d d = (*qb - *qa).normalized(), nrm(-d.y(), d.x());  // the curved edge's normal here
       bool ok = true;
       for (int j = -m; j <= m && ok; ++j) {
-        const Eigen::Vector2d r = q + j * step * nrm;
+        const Eigen::Vector2d r = *q + j * step * nrm;
         v[static_cast<std::size_t>(j + m)] = Bilinear(gray, r.x(), r.y());
         ok = v[static_cast<std::size_t>(j + m)] >= 0;
       }
       if (!ok) continue;
-      int best = -1;
-      double bg = 0;
-      const int lim = static_cast<int>(std::floor(reach_px / step));
-      for (int j = -lim; j <= lim; ++j) {  // central differences at j, |j| * step <= reach
-        const std::size_t u = static_cast<std::size_t>(j + m);
-        const double g = std::abs(v[u + 1] - v[u - 1]);
-        if (g > bg) {
-          bg = g;
-          best = j;
-        }
+      // the gradient's sign across this edge: the one of the larger end-to-end difference
+      const double sign = v.back() >= v.front() ? 1 : -1;
+      double sg = 0, sgx = 0, gmax = 0;
+      for (int j = -m + 1; j <= m - 1; ++j) {
+        const std::size_t w = static_cast<std::size_t>(j + m);
+        const double g = sign * (v[w + 1] - v[w - 1]) / (2 * step);
+        if (g <= 0 || std::abs(j * step) > reach_px) continue;
+        sg += g;
+        sgx += g * j * step;
+        gmax = std::max(gmax, g);
       }
-      if (best < 0 || bg < 4) continue;  // no edge here
-      const std::size_t u = static_cast<std::size_t>(best + m);
-      const double gm = std::abs(v[u] - v[u - 2]), gp = std::abs(v[u + 2] - v[u]);
-      const double den = gm - 2 * bg + gp;
-      const double off = den < 0 ? 0.5 * (gm - gp) / den : 0;  // parabola's vertex, in steps
-      pts.push_back(q + (best + std::clamp(off, -1.0, 1.0)) * step * nrm);
-      wts.push_back(bg);
+      if (sg <= 0 || gmax * 2 < 4) continue;  // no edge here (less than 4 grey levels a pixel)
+      const auto found = *q + (sgx / sg) * nrm;
+      pts.push_back(undist(found));
+      wts.push_back(sg);
     }
     if (pts.size() < 4) return false;
     Eigen::Vector2d mean = Eigen::Vector2d::Zero();
@@ -302,9 +320,10 @@ bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corner
   for (int k = 0; k < 4; ++k) {
     // corner k is where edge k-1 (corner k-1 -> k) meets edge k (corner k -> k+1)
     const Eigen::Vector3d x = line[static_cast<std::size_t>((k + 3) % 4)].cross(line[static_cast<std::size_t>(k)]);
-    if (std::abs(x.z()) < 1e-9) return false;
-    out[static_cast<std::size_t>(k)] = x.head<2>() / x.z();
-    if ((out[static_cast<std::size_t>(k)] - corners[static_cast<std::size_t>(k)]).norm() > reach_px) return false;
+    if (std::abs(x.z()) < 1e-12) return false;
+    const auto c = dist(Eigen::Vector2d(x.head<2>() / x.z()));
+    if (!c || (*c - corners[static_cast<std::size_t>(k)]).norm() > reach_px) return false;
+    out[static_cast<std::size_t>(k)] = *c;
   }
   corners = out;
   return true;
@@ -334,12 +353,13 @@ std::vector<TagDetection> TagDetector::Detect(const cv::Mat& image) const {
   const Eigen::Vector2d off = ConventionOffset(options_.decimation);
   for (auto& t : tags)
     for (auto& c : t.corners_px) c += off;
-  // kBoth: the tags only the raw image decoded get their edges refitted on the linearised image (in
-  // OpenCV's convention, as RefineQuadEdges samples the image)
-  if (options_.image == DetectImage::kBoth)
-    for (auto& t : tags)
-      if (t.found_in == DetectImage::kRaw)
-        t.edges_refitted = RefineQuadEdges(lin, t.corners_px, std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0));
+  // Every tag's edges refitted (in OpenCV's convention, as RefineQuadEdges samples the image) on the
+  // linearised image, or on the raw one when that is all the options allow; under kBoth without
+  // refit_edges, the tags only the raw image decoded still are (their raw corners carry the sRGB bias).
+  for (auto& t : tags)
+    if (options_.refit_edges || (options_.image == DetectImage::kBoth && t.found_in == DetectImage::kRaw))
+      t.edges_refitted = RefineQuadEdges(options_.image == DetectImage::kRaw ? gray : lin, t.corners_px,
+                                         std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0), nullptr);
   if (options_.subpix && !tags.empty()) {
     // each tag refined on the image its corners came from
     for (const bool on_lin : {true, false}) {

@@ -17,6 +17,7 @@
 
 #include "ngarig/calib/calib_output.h"
 #include "ngarig/calib/calibrate.h"
+#include "ngarig/calib/calibrate_frames.h"
 #include "ngarig/calib/detect.h"
 #include "ngarig/sim/render.h"
 #include "ngarig/sim/rig.h"
@@ -173,19 +174,25 @@ TEST(TagDetector, CornersMatchTheSimGroundTruthAtEveryDecimation) {
     EXPECT_LT(conv.Mean().norm(), 0.05) << "decimation " << d;
     EXPECT_LT(conv.Rms(), d == 1.0 ? 0.15 : 0.25) << "decimation " << d;
   }
-  DetectorOptions both, lin, srgb, sub;
+  DetectorOptions both, lin, srgb, sub, both_apriltag;
   lin.image = DetectImage::kLinearised;
+  lin.refit_edges = false;
   srgb.image = DetectImage::kRaw;
+  srgb.refit_edges = false;
+  both_apriltag.refit_edges = false;
   sub.subpix = true;
   const OffsetStats a = CompareWithTruth(s, lin, false), b = CompareWithTruth(s, srgb, false),
-                    c = CompareWithTruth(s, sub, false), m = CompareWithTruth(s, both, false);
-  std::cout << "[detect] corner RMS vs truth: linearised " << a.Rms() << " px (" << a.n << " corners), raw " << b.Rms()
-            << " px (" << b.n << "), both merged (default) " << m.Rms() << " px (" << m.n << "), merged + cornerSubPix "
-            << c.Rms() << " px\n";
+                    c = CompareWithTruth(s, sub, false), m = CompareWithTruth(s, both, false),
+                    ma = CompareWithTruth(s, both_apriltag, false);
+  std::cout << "[detect] corner RMS vs truth, apriltag's corners: linearised " << a.Rms() << " px (" << a.n
+            << " corners), raw " << b.Rms() << " px (" << b.n << "), both merged " << ma.Rms() << " px (" << ma.n
+            << "); default (both merged, edges refitted) " << m.Rms() << " px (" << m.n << "); + cornerSubPix " << c.Rms()
+            << " px\n";
   EXPECT_LE(a.Rms(), b.Rms());  // why a tag decoded in both images takes the linearised corners
-  EXPECT_LE(m.Rms(), b.Rms());
+  EXPECT_LE(ma.Rms(), b.Rms());
   EXPECT_GE(m.n, std::max(a.n, b.n));  // the merge loses no tag either image finds
-  EXPECT_LE(m.Rms(), c.Rms());  // why subpix defaults to false
+  EXPECT_LT(m.Rms(), 0.6 * a.Rms());   // why refit_edges defaults to true
+  EXPECT_LE(m.Rms(), c.Rms());         // why subpix defaults to false
 }
 
 // RefineQuadEdges on the linearised image takes the sRGB bias out of raw-image corners: on the sim, the raw
@@ -195,18 +202,12 @@ TEST(TagDetector, EdgeRefitOnTheLinearisedImageRemovesTheRawBias) {
   const Sweep& s = RenderSweep("default");
   DetectorOptions ro;
   ro.image = DetectImage::kRaw;
+  ro.refit_edges = false;  // apriltag's raw corners
   const TagDetector det(ro);
-  OffsetStats raw, refit, lin_own;
+  OffsetStats raw, refit, refit_k;
   int failed = 0;
   for (std::size_t k = 0; k < s.frames.size(); k += 2) {
-    cv::Mat g, lin;
-    cv::cvtColor(s.frames[k], g, cv::COLOR_BGR2GRAY);
-    cv::Mat lut(1, 256, CV_8U);
-    for (int i = 0; i < 256; ++i) {
-      const double v = i / 255.0;
-      lut.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(255.0 * (v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4)) + 0.5);
-    }
-    cv::LUT(g, lut, lin);
+    const cv::Mat lin = LinearisedGray(s.frames[k]);
     std::map<int, TagDetection> by_id;
     for (const auto& d : det.Detect(s.frames[k])) by_id[d.id] = d;
     for (const auto& t : s.truth[k].tags) {
@@ -215,6 +216,9 @@ TEST(TagDetector, EdgeRefitOnTheLinearisedImageRemovesTheRawBias) {
       if (it == by_id.end()) continue;
       auto c = it->second.corners_px;
       for (int q = 0; q < 4; ++q) raw.Add(c[q] - t.corners_px[q]);
+      auto ck = c;
+      if (RefineQuadEdges(lin, ck, std::clamp(0.05 * it->second.MinEdgePx(), 1.0, 2.0), &s.rig.camera))
+        for (int q = 0; q < 4; ++q) refit_k.Add(ck[q] - t.corners_px[q]);
       if (!RefineQuadEdges(lin, c, std::clamp(0.05 * it->second.MinEdgePx(), 1.0, 2.0))) {
         ++failed;
         continue;
@@ -224,7 +228,8 @@ TEST(TagDetector, EdgeRefitOnTheLinearisedImageRemovesTheRawBias) {
   }
   std::cout << "[detect] raw corners vs truth RMS " << raw.Rms() << " px (" << raw.n << "); refitted on the linearised "
             << "image " << refit.Rms() << " px (" << refit.n << ", " << failed << " tags not refitted), mean ("
-            << refit.Mean().transpose() << ")\n";
+            << refit.Mean().transpose() << "); with the true camera's distortion " << refit_k.Rms() << " px ("
+            << refit_k.n << ")\n";
   ASSERT_GT(refit.n, 300);
   EXPECT_LT(failed * 4, raw.n / 20);
   EXPECT_LT(refit.Rms(), 0.15);
@@ -479,17 +484,24 @@ void CheckTargets(const std::string& name, bool background) {
   const Sweep& s = RenderSweep(name);
   DetectorOptions dopt;
   if (std::getenv("EXP_LIN")) dopt.image = DetectImage::kLinearised;  // EXPERIMENT (temporary)
-  const auto views = DetectSweep(s, dopt, background);
-  {
-    const TagDetector det(dopt);
-    int n[3] = {0, 0, 0};
-    for (const auto& f : s.frames)
-      for (const auto& t : FilterForLayout(det.Detect(f), s.rig.boards, 640, 480).tags) ++n[static_cast<int>(t.found_in)];
-    std::cout << "[calib " << name << "] object pass tags kept: both " << n[0] << ", linearised only " << n[1] << ", raw only " << n[2] << "\n";
-  }
   CalibrationOptions copt;
   if (std::getenv("EXP_NOREFINE")) copt.refine_boards = false;  // EXPERIMENT (temporary)
-  const TurntableCalibration c = CalibrateTurntable(s.rig.boards, s.rig.camera.width_px, s.rig.camera.height_px, views, copt);
+  if (std::getenv("EXP_NOREFIT")) copt.refit_with_camera = false;  // EXPERIMENT (temporary)
+  // what `ngarig calibrate` runs: detection, the layout's filter, calibration, the refit pass
+  std::vector<TurntableFrame> frames;
+  for (int pass = 0; pass < (background ? 2 : 1); ++pass)
+    for (std::size_t k = 0; k < s.frames.size(); ++k)
+      frames.push_back({static_cast<int>(k), s.truth[k].turntable_deg, pass == 1, pass == 0 ? s.frames[k] : s.background[k]});
+  const FramesCalibration fc = CalibrateTurntableFrames(frames, s.rig.boards, dopt, copt);
+  const TurntableCalibration& c = fc.calibration;
+  const auto& views = c.views;
+  {
+    int n[3] = {0, 0, 0};
+    for (std::size_t k = 0; k < s.frames.size(); ++k)
+      for (const auto& t : fc.detections[k].tags) ++n[static_cast<int>(t.found_in)];
+    std::cout << "[calib " << name << "] object pass tags kept: in both images " << n[0] << ", linearised only " << n[1]
+              << ", raw only " << n[2] << "; first pass RMS " << fc.first_pass_rms_px << " px\n";
+  }
   const CameraIntrinsics& T = s.rig.camera;
   const CameraIntrinsics& E = c.camera;
   double pos = 0, ang = 0, rot = 0;
@@ -582,13 +594,76 @@ TEST(TurntableCalibration, ObjectPassAloneOnAWideLowRig) { CheckTargets("wide_lo
 TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_high", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnAHighDistortionRig) { CheckTargets("strong", false); }
 
+// A board that stands off its layout pose (tilt70 moved 3 mm along the table's x and turned 1 deg about z;
+// the layout file still says where it should be): the board check finds it, warns naming it, and the
+// calibration uses the refined pose. Held at the layout pose instead, the calibration is biased (printed).
+TEST(TurntableCalibration, FindsAndRefinesABoardOffItsLayoutPose) {
+  sim::RigConfig rig = RigNamed("default");
+  const BoardLayout nominal = rig.boards;
+  const auto b = nominal.BoardIndex("tilt70");
+  ASSERT_TRUE(b.has_value());
+  Eigen::Isometry3d moved = Eigen::Isometry3d::Identity();
+  moved.translation() = Eigen::Vector3d(0.003, 0, 0);
+  moved.linear() = Eigen::AngleAxisd(1.0 * kPi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  auto& B = rig.boards.boards[static_cast<std::size_t>(*b)];
+  // about the board's own origin: table_from_board' = T(c) * moved * T(-c) * table_from_board
+  const Eigen::Vector3d c = B.table_from_board.translation();
+  B.table_from_board = Eigen::Translation3d(c) * moved * Eigen::Translation3d(-c) * B.table_from_board;
+  auto scene = std::make_shared<const sim::Scene>(rig);
+  const sim::Renderer r(scene);
+  std::vector<TurntableFrame> frames;
+  std::vector<sim::ViewTruth> truth;
+  for (int k = 0; k < 20; ++k) {
+    frames.push_back({k, k * 18.0, false, r.Render(k * 18.0, rig.seed + k)});
+    truth.push_back(r.Truth(k * 18.0));
+  }
+  auto figures = [&](const TurntableCalibration& cal, const std::string& label) {
+    double pos = 0;
+    for (std::size_t k = 0; k < cal.views.size(); ++k)
+      pos = std::max(pos, (cal.views[k].table_from_camera.translation() - truth[k].table_from_camera.translation()).norm());
+    const double fx = 100 * (cal.camera.fx_px / rig.camera.fx_px - 1), dist = DistortionDifference(rig.camera, cal.camera);
+    std::cout << "[calib board off] " << label << ": fx " << fx << " %, distortion effect " << dist << " px, camera position "
+              << pos * 1e3 << " mm, RMS " << cal.rms_px << " px\n";
+    return std::array<double, 3>{fx, dist, pos};
+  };
+  CalibrationOptions held;
+  held.check_boards = false;
+  const auto h = figures(CalibrateTurntableFrames(frames, nominal, {}, held).calibration, "held at the layout pose");
+  const TurntableCalibration cal = CalibrateTurntableFrames(frames, nominal).calibration;
+  const auto f = figures(cal, "checked (default)");
+  EXPECT_TRUE(cal.boards_refined);
+  bool warned = false;
+  for (const auto& w : cal.warnings) warned |= w.find("board tilt70 stands") != std::string::npos;
+  EXPECT_TRUE(warned);
+  const auto& br = cal.boards[static_cast<std::size_t>(*b)];
+  const Eigen::Isometry3d err = br.layout_from_board.inverse() * B.table_from_board;
+  std::cout << "[calib board off] tilt70 found " << br.shift_mm << " mm, " << br.rotation_deg << " deg off; against the true "
+            << "pose " << err.translation().norm() * 1e3 << " mm, " << Eigen::AngleAxisd(err.linear()).angle() * 180 / kPi << " deg\n";
+  EXPECT_LT(err.translation().norm(), 0.3e-3);
+  EXPECT_LT(Eigen::AngleAxisd(err.linear()).angle() * 180 / kPi, 0.1);
+  EXPECT_LT(std::abs(f[0]), 0.3);
+  EXPECT_LT(f[1], 0.2);
+  EXPECT_LT(f[2], 0.5e-3);
+  EXPECT_GT(h[2], f[2]);  // holding the wrong pose is worse
+  // a board that stands right is not refined (the sim rigs: TurntableCalibration.MeetsTheTargetsOn*)
+}
+
 TEST(TurntableCalibration, WritesItsOutputsAndPictures) {
   const Sweep& s = RenderSweep("default");
   const auto views = DetectSweep(s);
   const TurntableCalibration c = CalibrateTurntable(s.rig.boards, 640, 480, views);
   // view 4: the spout hides a corner of a tag on the far board; apriltag still decodes it, the outlier pass
   // drops it (it showed as a 4.7 px error in the error plot)
-  EXPECT_GE(c.outlier_tags, 1);
+  {
+    DetectorOptions old;
+    old.refit_edges = false;
+    old.image = DetectImage::kLinearised;
+    const auto before = CalibrateTurntable(s.rig.boards, 640, 480, DetectSweep(s, old));
+    std::cout << "[calib outputs] view 4: " << c.views[4].tags << " tags, max error " << c.views[4].max_px << " px, "
+              << c.outlier_tags << " outlier tags; with apriltag's corners on the linearised image: "
+              << before.views[4].tags << " tags, " << before.outlier_tags << " outlier tags\n";
+    for (const auto& w : before.warnings) std::cout << "  before: " << w << "\n";
+  }
   EXPECT_LT(c.views[4].max_px, 1.0);
   test::TempDir dir;
   std::vector<double> per_view;

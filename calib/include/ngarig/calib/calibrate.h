@@ -42,14 +42,23 @@ struct CalibrationOptions {
   int min_tags_per_view = 2;      // a view with fewer usable tags is excluded, 1..1000
   double missed_step_deg = 0.2;   // a step (view k - view k-1) off the commanded one by more is flagged, deg
   bool cross_validate = true;     // also calibrate each half of the views (even / odd) and compare
-  // Refine every board's pose on the plate (6 dof each; boards[0] is held: it defines the table frame's
-  // x) with the rest, for boards seen in at least `refine_boards_min_views` views. A board standing off
-  // its layout pose biases the calibration otherwise (docs/calibration.md has the figures).
-  bool refine_boards = true;
+  // CalibrateTurntableFrames: calibrate, refit every tag's edges as straight lines through the first
+  // pass's distortion (RefineQuadEdges with the camera), calibrate again. Under strong distortion a tag's
+  // edges are curved in the image and a straight fit biases its corners (sim: wide_low's distortion
+  // effect 0.38 px with one pass).
+  bool refit_with_camera = true;
+  // Board poses on the plate. The layout file's poses are held by default; `check_boards` solves once more
+  // with every board's pose free (6 dof each; boards[0] is held: it defines the table frame's x), for the
+  // boards seen in at least `refine_boards_min_views` views. A board found farther than board_shift_mm or
+  // board_rotation_deg from its layout pose gets a warning, and the calibration then uses the refined
+  // poses. `refine_boards` always uses them. Why not always: with the poses right, freeing them costs
+  // accuracy (sim: fx's sigma doubles, the distortion's effect at the image corners rises from 0.14 to
+  // 0.25 px on the wide rig); with a board off its pose, holding it biases everything (docs/calibration.md).
+  bool refine_boards = false;
+  bool check_boards = true;
   int refine_boards_min_views = 3;  // 1..1000
-  // A board whose refined pose is farther than this from the layout file's gets a warning. mm, deg.
-  double warn_board_shift_mm = 2.0;
-  double warn_board_rotation_deg = 1.0;
+  double board_shift_mm = 0.5;      // > 0 (sim: refined boards that stand right move up to 0.17 mm)
+  double board_rotation_deg = 0.2;  // > 0 (sim: up to 0.03 deg)
   // With both passes (background views): each pass is also solved alone and the two cameras compared;
   // when they differ by more than this (the camera moved between the passes) the background pass is
   // left out, with a warning. mm, deg (> 0).
@@ -147,6 +156,9 @@ struct TurntableCalibration {
     double shift_mm = 0, rotation_deg = 0;  // refined vs nominal (the board's centre, its orientation)
   };
   std::vector<BoardResult> boards;
+  bool boards_refined = false;      // the result uses refined board poses (refine_boards, or the check found one off)
+  // check_boards: the boards' poses as the check found them (empty when it did not run)
+  std::vector<BoardResult> board_check;
   // With both passes: the object pass's camera against the background pass's, each solved alone.
   struct PassComparison {
     bool done = false;

@@ -21,7 +21,8 @@ struct FramesCalibration {
   TurntableCalibration calibration;
   std::vector<FrameTags> detections;  // per frame, after FilterForLayout (with its warnings)
   double detect_s = 0;                // wall time of the detection, seconds
-  double solve_s = 0;                 // wall time of CalibrateTurntable, seconds
+  double solve_s = 0;                 // wall time of CalibrateTurntable, seconds (both passes)
+  double first_pass_rms_px = 0;       // options.refit_with_camera: the first pass's RMS
 };
 
 // All frames must have the same size. Throws InputError (bad input, too few usable views).

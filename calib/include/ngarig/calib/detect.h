@@ -38,6 +38,9 @@ struct DetectorOptions {
   double decode_sharpening = 0.25;  // apriltag decode_sharpening, 0..1
   int max_hamming = 1;            // bit errors corrected when decoding, 0..2 (2 needs much memory for 36h11)
   DetectImage image = DetectImage::kBoth;  // which image apriltag decodes (see DetectImage)
+  // Refit every tag's corners on the linearised image (the raw one under kRaw) with RefineQuadEdges:
+  // straight edges through the gradient's centroid. Sim: 0.034 px RMS against apriltag's 0.077 px.
+  bool refit_edges = true;
   // kBoth: a tag decoded in both images whose corners differ by more than this (after the convention
   // offset) is inconsistent: rejected. px, 0.1..50.
   double max_variant_difference_px = 2.0;
@@ -60,8 +63,8 @@ struct TagDetection {
   DetectImage found_in = DetectImage::kRaw;
   double variant_difference_px = 0;  // kBoth: the largest corner difference between the two decodings
   bool inconsistent = false;         // kBoth and variant_difference_px > max_variant_difference_px
-  // Found only in the raw image under DetectImage::kBoth: its edges were refitted on the linearised image
-  // (RefineQuadEdges), which removes the sRGB curve's bias from its corners.
+  // Its corners were refitted by RefineQuadEdges (refit_edges; always for a raw-only tag under kBoth,
+  // whose raw corners carry the sRGB curve's bias); false: apriltag's corners.
   bool edges_refitted = false;
   Eigen::Vector2d Centre() const { return (corners_px[0] + corners_px[1] + corners_px[2] + corners_px[3]) / 4; }
   double MinEdgePx() const;          // the shortest of the quad's four edges
@@ -100,10 +103,17 @@ struct TagVerdict {
   std::string reason;   // why it was rejected (empty when kept)
 };
 
-// Moves each edge of a quad (corners in the image's pixels) to the steepest gradient of `gray` along its
-// normal, within `reach_px`, and puts the corners where the refitted edges meet. False (corners unchanged)
-// when an edge shows too little gradient or a corner would move more than `reach_px`.
-bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px);
+// Refits a quad's corners (OpenCV pixels) on `gray`: each edge, straight in the undistorted image (through
+// `camera`; nullptr: straight in the image), is searched along its normal within `reach_px` for the
+// centroid of the gradient, a line is fitted to each edge in undistorted coordinates and the corners are
+// where the lines meet. False (corners unchanged) when an edge shows too little gradient or a corner would
+// move more than `reach_px`. With the camera, a tag's curved edges under strong distortion no longer bias
+// its corners (apriltag fits straight lines in the image).
+bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px,
+                     const CameraIntrinsics* camera = nullptr);
+
+// The linearised grey image of an 8-bit frame (1 or 3 channels): what DetectImage::kLinearised decodes.
+cv::Mat LinearisedGray(const cv::Mat& image);
 
 // The detections of one frame kept for a layout. Rejected, each with a warning: tags on no board, tags
 // whose two decodings disagree (DetectImage::kBoth), tags with a corner within `border_px` of the image
