@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
 
 namespace ngarig::app {
@@ -54,6 +55,7 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
   if (!o.layout.empty()) out.layout_source = o.layout;
   std::vector<calib::TurntableFrame> frames;
   std::vector<fs::path> files;  // per frame, decoded side by side below
+  std::vector<std::string> rel_files;  // as session.json names them
   auto add_pass = [&](const std::vector<acq::ViewRecord>& records, bool background) {
     const char* pass = background ? "background" : "views";
     for (const auto& v : records) {
@@ -67,6 +69,7 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
       f.background = background;
       f.commanded_deg = v.commanded_deg ? *v.commanded_deg : v.index * session.rig.step_deg;
       files.push_back(acq::ConfinedPath(dir, v.file, fmt::format("{}[{}].file", pass, v.index)));
+      rel_files.push_back(v.file);
       frames.push_back(std::move(f));
     }
   };
@@ -80,24 +83,6 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
   if (frames.size() > object_frames)
     spdlog::info("calibrate: {} object views and {} background-pass views", object_frames, frames.size() - object_frames);
   out.result = calib::CalibrateTurntableFrames(frames, layout, o.detector, o.calibration, o.border_px);
-  {
-    // A camera bumped while the object was taken off shows as background views that fit worse.
-    std::vector<double> obj, bg;
-    for (const auto& v : out.result.calibration.views)
-      if (v.used) (v.background ? bg : obj).push_back(v.rms_px);
-    auto median = [](std::vector<double> x) {
-      std::nth_element(x.begin(), x.begin() + static_cast<long>(x.size() / 2), x.end());
-      return x[x.size() / 2];
-    };
-    if (!obj.empty() && !bg.empty() && median(bg) > 2 * median(obj) + 0.1) {
-      const std::string w = fmt::format(
-          "the background-pass views fit worse than the object views (median RMS {:.3f} px against {:.3f} px): did the "
-          "camera move between the passes? Re-run with --object-views-only to calibrate from the object pass alone",
-          median(bg), median(obj));
-      spdlog::warn("calibrate: {}", w);
-      out.result.calibration.warnings.push_back(w);
-    }
-  }
   const calib::TurntableCalibration& c = out.result.calibration;
 
   out.out_dir = o.out.empty() ? dir / "calibration" : fs::path(o.out);
@@ -107,11 +92,11 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
     if (v.used) per_view.push_back(v.rms_px);
   calib::WriteOpenCvCameraYaml(out.out_dir / "camera.yaml", c.camera, c.rms_px, per_view, o.calibration.fix_aspect);
   calib::WriteRosCameraInfo(out.out_dir / "camera_info.yaml", c.camera);
-  {
-    std::ofstream f(out.out_dir / "calibration.json");
-    f << calib::TurntableCalibrationJson(c);
-    if (!f) throw acq::InputError("calibrate: cannot write " + (out.out_dir / "calibration.json").string());
-  }
+  acq::PosixFileSystem files_out;
+  files_out.WriteFileAtomic(out.out_dir / "calibration.json", calib::TurntableCalibrationJson(c));
+  files_out.WriteFileAtomic(out.out_dir / "detections.json",
+                            calib::TurntableDetectionsJson(out.result, frames, rel_files, layout, out.layout_source,
+                                                           o.detector));
   if (o.pictures) {
     const fs::path pics = out.out_dir / "pictures";
     fs::create_directories(pics);

@@ -3,6 +3,7 @@
 //
 //   ngarig calibrate SESSION [--layout FILE] [--out DIR] [detector / solver options]
 //   ngarig calibrate intrinsics IMAGES... (--layout FILE | --chessboard 9x6 --square-mm 25) --out DIR
+//   ngarig calibrate detect IMAGES... [--layout FILE] [--out detections.json] [--pictures DIR]
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include "calibrate_stage.h"
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
 
 namespace ngarig::app {
@@ -30,18 +32,38 @@ struct CalibrateArgs {
   std::string chessboard;  // "9x6"
   double square_mm = 25;
   std::string out;
+  // detect
+  std::string family = "tag36h11";
+  std::string pictures_dir;
 };
 
-void AddCommonOptions(CLI::App* cmd, CalibrateArgs& a) {
+void AddDetectorOptions(CLI::App* cmd, CalibrateArgs& a) {
   auto& d = a.stage.detector;
-  auto& c = a.stage.calibration;
   cmd->add_option("--decimation", d.decimation, "apriltag quad_decimate, 1..8")->capture_default_str();
   cmd->add_option("--sigma-px", d.sigma_px, "apriltag quad_sigma, px")->capture_default_str();
   cmd->add_option("--detector-threads", d.threads, "apriltag threads")->capture_default_str();
   cmd->add_option("--max-hamming", d.max_hamming, "bit errors corrected, 0..2")->capture_default_str();
   cmd->add_flag("!--no-refine-edges", d.refine_edges, "apriltag refine_edges off");
-  cmd->add_flag("!--no-linearise", d.linearise_srgb, "detect on the raw frame (not the sRGB-linearised one)");
+  cmd->add_option_function<std::string>(
+         "--detect-image", [&d](const std::string& v) { d.image = calib::DetectImageFromName(v); },
+         "the image apriltag decodes: both (default: the sRGB-linearised and the raw one, merged per tag), linearised, raw")
+      ->check(CLI::IsMember({"both", "linearised", "raw"}));
+  cmd->add_flag_callback("--no-linearise", [&d] { d.image = calib::DetectImage::kRaw; },
+                         "the same as --detect-image raw");
+  cmd->add_option("--max-variant-difference-px", d.max_variant_difference_px,
+                  "--detect-image both: a tag whose two decodings differ more is rejected, px")
+      ->capture_default_str();
+  cmd->add_flag("!--no-refit-edges", d.refit_edges, "keep apriltag's corners (default: each tag's edges refitted)");
   cmd->add_flag("--subpix", d.subpix, "cv::cornerSubPix on the tag corners");
+}
+
+void AddCommonOptions(CLI::App* cmd, CalibrateArgs& a) {
+  auto& c = a.stage.calibration;
+  AddDetectorOptions(cmd, a);
+  cmd->add_flag("!--no-refit-with-camera", c.refit_with_camera,
+                "one solve only (default: the tags' edges refitted through the first solve's distortion, then a second)");
+  cmd->add_flag("--refine-boards", c.refine_boards, "always refine the boards' poses on the plate (default: when the check finds one off)");
+  cmd->add_flag("!--no-board-check", c.check_boards, "hold the boards at the layout file's poses, unchecked");
   cmd->add_flag("--fix-aspect", c.fix_aspect, "fx = fy");
   cmd->add_flag("!--free-k3", c.fix_k3, "estimate k3 too (default: k3 = 0)");
   cmd->add_flag("--fix-tangential", c.fix_tangential, "p1 = p2 = 0");
@@ -170,6 +192,63 @@ int RunCalibrateIntrinsics(CalibrateArgs& a) {
   return kExitOk;
 }
 
+// ngarig calibrate detect IMAGES...: what the detector finds in each photo, printed and written as
+// detections.json (the same format as a calibration's); with --layout, each tag's verdict for that layout.
+int RunCalibrateDetect(CalibrateArgs& a) {
+  if (a.images.empty()) throw std::invalid_argument("ngarig calibrate detect: give the images");
+  std::optional<calib::BoardLayout> layout;
+  if (!a.layout.empty()) {
+    layout = calib::LoadBoardLayout(a.layout);
+    a.stage.detector.family = layout->family;
+  } else {
+    a.stage.detector.family = calib::TagFamilyFromName(a.family);
+  }
+  const calib::TagDetector det(a.stage.detector);
+  std::vector<calib::PhotoDetections> photos;
+  if (!a.pictures_dir.empty()) fs::create_directories(a.pictures_dir);
+  int total = 0;
+  for (const auto& file : a.images) {
+    const cv::Mat img = cv::imread(file, cv::IMREAD_UNCHANGED);
+    if (img.empty()) throw std::invalid_argument("cannot read image " + file);
+    calib::PhotoDetections p;
+    p.file = file;
+    p.width_px = img.cols;
+    p.height_px = img.rows;
+    try {
+      p.found = det.Detect(img);
+    } catch (const calib::InputError& e) {
+      throw calib::InputError(file + ": " + e.what());
+    }
+    std::vector<calib::TagVerdict> verdicts;
+    if (layout) {
+      p.filtered = calib::FilterForLayout(p.found, *layout, img.cols, img.rows, a.stage.border_px);
+      verdicts = p.filtered->verdicts;
+    } else {
+      for (const auto& t : p.found) verdicts.push_back({t, -1, !t.inconsistent, t.inconsistent ? "inconsistent" : ""});
+    }
+    total += static_cast<int>(p.found.size());
+    std::cout << fmt::format("{}: {} tags", file, p.found.size());
+    if (p.filtered) std::cout << fmt::format(", {} kept for the layout", p.filtered->tags.size());
+    std::cout << "\n  id   centre (px)        margin  ham  image       status\n";
+    for (const auto& v : verdicts) {
+      const Eigen::Vector2d m = v.tag.Centre();
+      std::cout << fmt::format("  {:4d} ({:7.2f}, {:7.2f})  {:6.1f}  {:3d}  {:10s}  {}\n", v.tag.id, m.x(), m.y(),
+                               v.tag.decision_margin, v.tag.hamming, calib::DetectImageName(v.tag.found_in),
+                               v.kept ? (layout ? "kept" : "found") : "rejected: " + v.reason);
+    }
+    if (!a.pictures_dir.empty())
+      cv::imwrite((fs::path(a.pictures_dir) / ("detections_" + fs::path(file).stem().string() + ".png")).string(),
+                  calib::DrawDetections(img, verdicts, fs::path(file).filename().string()));
+    photos.push_back(std::move(p));
+  }
+  const fs::path out = a.out.empty() ? fs::path("detections.json") : fs::path(a.out);
+  if (out.has_parent_path()) fs::create_directories(out.parent_path());
+  acq::PosixFileSystem().WriteFileAtomic(out, calib::PhotoDetectionsJson(photos, layout ? &*layout : nullptr, a.layout,
+                                                                         a.stage.detector));
+  std::cout << fmt::format("{} tags in {} images; wrote {}\n", total, a.images.size(), out.string());
+  return kExitOk;
+}
+
 }  // namespace
 
 void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
@@ -190,8 +269,17 @@ void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
   intr->add_option("--out", a->out, "output folder")->required();
   AddCommonOptions(intr, *a);
   intr->callback([&action, a] { action = [a] { return RunCalibrateIntrinsics(*a); }; });
-  cmd->callback([&action, a, intr] {
-    if (intr->parsed()) return;
+  auto* det = cmd->add_subcommand("detect", "The tags found in photos, printed and written as detections.json (repeated ids allowed)");
+  det->add_option("IMAGES", a->images, "the images")->required();
+  det->add_option("--layout", a->layout, "board layout file: also say which tags it would keep, and why not the others");
+  det->add_option("--family", a->family, "tag family without a layout (apriltag's name)")->capture_default_str();
+  det->add_option("--out", a->out, "the JSON file to write (default detections.json)");
+  det->add_option("--pictures", a->pictures_dir, "also draw each image's detections into this folder");
+  det->add_option("--border-px", a->stage.border_px, "with --layout: tags this near the border are rejected, px")->capture_default_str();
+  AddDetectorOptions(det, *a);
+  det->callback([&action, a] { action = [a] { return RunCalibrateDetect(*a); }; });
+  cmd->callback([&action, a, intr, det] {
+    if (intr->parsed() || det->parsed()) return;
     action = [a] { return RunCalibrateSession(*a); };
   });
 }

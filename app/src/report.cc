@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <map>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
@@ -235,6 +236,26 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
     h << "</table>";
   } else {
     h << "<p>no calibration in this session</p>";
+  }
+  // Per view: the tags found and used (calibration/detections.json), and why the others were not.
+  if (auto d = ReadJson(dir / "calibration" / "detections.json"); d && d->contains("views") && (*d)["views"].is_array()) {
+    h << "<h3>Tags per view</h3><table id=\"detections\"><tr><th>view</th><th>status</th><th>tags found</th>"
+         "<th>used</th><th>rejected: why</th></tr>\n";
+    for (const auto& v : (*d)["views"]) {
+      std::map<std::string, int> why;
+      if (v.contains("tags") && v["tags"].is_array())
+        for (const auto& t : v["tags"])
+          if (t.value("status", "") == "rejected") ++why[t.contains("reason") && t["reason"].is_string() ? t["reason"].get<std::string>() : "?"];
+      std::string reasons;
+      for (const auto& [r, n] : why) reasons += (reasons.empty() ? "" : "; ") + std::to_string(n) + " × " + r;
+      const std::string status = v.value("status", "");
+      h << "<tr><td class=\"l\">" << Escape(v.value("name", "")) << "</td><td class=\"l " << (status == "used" ? "ok" : "failed")
+        << "\">" << Escape(status)
+        << (v.contains("reason") && v["reason"].is_string() ? ": " + Escape(v["reason"].get<std::string>()) : "") << "</td><td>"
+        << Num(v.value("tags_found", json()), 0) << "</td><td>" << Num(v.value("tags_used", json()), 0)
+        << "</td><td class=\"l\">" << Escape(reasons) << "</td></tr>\n";
+    }
+    h << "</table>";
   }
   for (const auto& p : Pngs(dir / "calibration")) h << Img(p, p.filename().string(), 480);
   for (const auto& p : Pngs(dir / "calibration" / "pictures")) h << Img(p, p.filename().string(), 480);

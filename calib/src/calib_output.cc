@@ -10,6 +10,7 @@
 #include <sstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <filesystem>
 #include <opencv2/imgproc.hpp>
 
 namespace ngarig::calib {
@@ -65,7 +66,146 @@ void WriteText(const std::filesystem::path& path, const std::string& text) {
   if (!f) throw InputError("could not write " + path.string());
 }
 
+
+json DetectorJson(const DetectorOptions& d) {
+  return {{"family", FamilyInfo(d.family).name}, {"image", DetectImageName(d.image)}, {"decimation", d.decimation},
+          {"sigma_px", d.sigma_px}, {"refine_edges", d.refine_edges}, {"refit_edges", d.refit_edges},
+          {"decode_sharpening", d.decode_sharpening}, {"max_hamming", d.max_hamming}, {"subpix", d.subpix},
+          {"max_variant_difference_px", d.max_variant_difference_px}};
+}
+
+json TagJson(const TagDetection& t, const BoardLayout* layout, int board, const std::string& status, const std::string& reason) {
+  json c = json::array();
+  for (const auto& p : t.corners_px) c.push_back({p.x(), p.y()});
+  const Eigen::Vector2d m = t.Centre();
+  json o = {{"id", t.id},
+            {"corners_px", c},
+            {"centre_px", {m.x(), m.y()}},
+            {"decision_margin", t.decision_margin},
+            {"hamming", t.hamming},
+            {"found_in", DetectImageName(t.found_in)},
+            {"variant_difference_px", t.found_in == DetectImage::kBoth ? json(t.variant_difference_px) : json(nullptr)},
+            {"edges_refitted", t.edges_refitted},
+            {"board", layout && board >= 0 && static_cast<std::size_t>(board) < layout->boards.size()
+                          ? json(layout->boards[static_cast<std::size_t>(board)].name)
+                          : json(nullptr)},
+            {"status", status},
+            {"reason", reason.empty() ? json(nullptr) : json(reason)}};
+  return o;
+}
+
+json DetectionsHeader(const DetectorOptions& d, const std::string& layout_source) {
+  return {{"format", "ngarig-detections"},
+          {"version", 1},
+          {"created_utc", UtcNow()},
+          {"pixel_convention", "OpenCV: pixel (0, 0) is the centre of the top-left pixel, x right, y down"},
+          {"corner_order", "apriltag's: 0 bottom-left, 1 bottom-right, 2 top-right, 3 top-left of the upright tag"},
+          {"detector", DetectorJson(d)},
+          {"layout", layout_source.empty() ? json(nullptr) : json(layout_source)}};
+}
+
 }  // namespace
+
+std::string TurntableDetectionsJson(const FramesCalibration& r, const std::vector<TurntableFrame>& frames,
+                                    const std::vector<std::string>& files, const BoardLayout& layout,
+                                    const std::string& layout_source, const DetectorOptions& detector) {
+  json j = DetectionsHeader(detector, layout_source);
+  json views = json::array();
+  for (std::size_t k = 0; k < r.detections.size() && k < frames.size(); ++k) {
+    const auto& f = frames[k];
+    const FrameTags& d = r.detections[k];
+    const TurntableViewResult* v = k < r.calibration.views.size() ? &r.calibration.views[k] : nullptr;
+    const bool used = v && v->used;
+    json tags = json::array();
+    int n_used = 0;
+    for (const auto& t : d.verdicts) {
+      std::string status = "used", reason;
+      if (!t.kept) {
+        status = "rejected";
+        reason = t.reason;
+      } else if (!used) {
+        status = "rejected";
+        reason = "its view was not used" + (v && !v->excluded.empty() ? ": " + v->excluded : std::string());
+      } else if (const auto it = v->tags_left_out.find(t.tag.id); it != v->tags_left_out.end()) {
+        status = "rejected";
+        reason = it->second;
+      }
+      n_used += status == "used";
+      tags.push_back(TagJson(t.tag, &layout, t.board, status, reason));
+    }
+    json o = {{"name", fmt::format("{}view {}", f.background ? "background " : "", f.index)},
+              {"file", k < files.size() ? json(files[k]) : json(nullptr)},
+              {"index", f.index},
+              {"pass", f.background ? "background" : "object"},
+              {"width_px", f.image.cols},
+              {"height_px", f.image.rows},
+              {"status", used ? "used" : "excluded"},
+              {"reason", used || !v ? json(nullptr) : json(v->excluded)},
+              {"tags_found", d.verdicts.size()},
+              {"tags_used", n_used},
+              {"warnings", d.warnings},
+              {"tags", tags}};
+    views.push_back(o);
+  }
+  j["views"] = views;
+  return j.dump(2) + "\n";
+}
+
+std::string PhotoDetectionsJson(const std::vector<PhotoDetections>& photos, const BoardLayout* layout,
+                                const std::string& layout_source, const DetectorOptions& detector) {
+  json j = DetectionsHeader(detector, layout ? layout_source : std::string());
+  json views = json::array();
+  for (const auto& p : photos) {
+    json tags = json::array();
+    int n_used = 0;
+    std::vector<std::string> warnings;
+    if (p.filtered) {
+      for (const auto& t : p.filtered->verdicts) {
+        tags.push_back(TagJson(t.tag, layout, t.board, t.kept ? "used" : "rejected", t.reason));
+        n_used += t.kept;
+      }
+      warnings = p.filtered->warnings;
+    } else {
+      for (const auto& t : p.found) tags.push_back(TagJson(t, nullptr, -1, t.inconsistent ? "rejected" : "found",
+                                                       t.inconsistent ? fmt::format("the linearised and raw decodings disagree by {:.2f} px", t.variant_difference_px) : ""));
+    }
+    views.push_back({{"name", std::filesystem::path(p.file).filename().string()},
+                     {"file", p.file},
+                     {"index", nullptr},
+                     {"pass", nullptr},
+                     {"width_px", p.width_px},
+                     {"height_px", p.height_px},
+                     {"status", "detected"},
+                     {"reason", nullptr},
+                     {"tags_found", p.filtered ? p.filtered->verdicts.size() : p.found.size()},
+                     {"tags_used", p.filtered ? json(n_used) : json(nullptr)},
+                     {"warnings", warnings},
+                     {"tags", tags}});
+  }
+  j["views"] = views;
+  return j.dump(2) + "\n";
+}
+
+cv::Mat DrawDetections(const cv::Mat& frame, const std::vector<TagVerdict>& verdicts, const std::string& caption) {
+  cv::Mat out;
+  if (frame.channels() == 1) cv::cvtColor(frame, out, cv::COLOR_GRAY2BGR);
+  else out = frame.clone();
+  const int sh = 4, one = 1 << sh;  // sub-pixel drawing
+  auto P = [&](const Eigen::Vector2d& p) { return cv::Point(static_cast<int>(std::lround(p.x() * one)), static_cast<int>(std::lround(p.y() * one))); };
+  for (const auto& v : verdicts) {
+    const cv::Scalar col = v.board < 0 && v.reason.empty() ? cv::Scalar(0, 220, 255) : v.kept ? cv::Scalar(60, 200, 60) : cv::Scalar(40, 40, 230);
+    std::vector<cv::Point> q;
+    for (const auto& c : v.tag.corners_px) q.push_back(P(c));
+    cv::polylines(out, q, true, col, 1, cv::LINE_AA, sh);
+    cv::circle(out, P(v.tag.corners_px[0]), 3 * one, col, 1, cv::LINE_AA, sh);
+    const Eigen::Vector2d m = v.tag.Centre();
+    cv::putText(out, std::to_string(v.tag.id), cv::Point(static_cast<int>(m.x()) - 6, static_cast<int>(m.y()) + 4),
+                cv::FONT_HERSHEY_SIMPLEX, 0.4, col, 1, cv::LINE_AA);
+  }
+  cv::putText(out, caption, cv::Point(8, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+  cv::putText(out, caption, cv::Point(8, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  return out;
+}
 
 void WriteOpenCvCameraYaml(const std::filesystem::path& path, const CameraIntrinsics& K, double rms_px,
                            const std::vector<double>& per_view, bool fix_aspect) {
@@ -166,6 +306,20 @@ std::string TurntableCalibrationJson(const TurntableCalibration& c) {
     views.push_back(o);
   }
   j["views"] = views;
+  json boards = json::array();
+  for (const auto& b : c.boards)
+    boards.push_back({{"name", b.name}, {"refined", b.refined}, {"views", b.views},
+                      {"layout_from_board_file", PoseJson(b.layout_from_board_nominal)},
+                      {"layout_from_board", PoseJson(b.layout_from_board)}, {"shift_mm", b.shift_mm},
+                      {"rotation_deg", b.rotation_deg}});
+  j["boards"] = boards;
+  j["boards_refined"] = c.boards_refined;
+  json check = json::array();
+  for (const auto& b : c.board_check)
+    check.push_back({{"name", b.name}, {"refined", b.refined}, {"shift_mm", b.shift_mm}, {"rotation_deg", b.rotation_deg}});
+  j["board_check"] = check;
+  if (c.passes.done)
+    j["passes"] = {{"shift_mm", c.passes.shift_mm}, {"rotation_deg", c.passes.rotation_deg}, {"camera_moved", c.passes.moved}};
   j["warnings"] = c.warnings;
   return j.dump(2) + "\n";
 }

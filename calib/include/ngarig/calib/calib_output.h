@@ -3,10 +3,12 @@
 // calibration sample writes), camera_info.yaml (ROS camera_info), calibration.json, and pictures.
 #include <filesystem>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "ngarig/calib/calibrate.h"
+#include "ngarig/calib/calibrate_frames.h"
 
 namespace ngarig::calib {
 
@@ -24,6 +26,29 @@ CameraIntrinsics ReadOpenCvCameraYaml(const std::filesystem::path& path);
 // (estimated vs commanded, sigma, missed-step flag), table_from_camera and position sigma, warnings.
 std::string TurntableCalibrationJson(const TurntableCalibration& c);
 std::string IntrinsicsCalibrationJson(const IntrinsicsCalibration& c);
+
+// detections.json (format "ngarig-detections", version 1; docs/calibration.md, docs/detections.schema.json):
+// per view every tag found (id, corners in OpenCV's pixel convention, decision margin, Hamming distance,
+// which image decoded it, board) and whether it was used, or rejected and why.
+//  - a turntable calibration: `frames[k]` / `files[k]` / r.detections[k] / r.calibration.views[k] belong
+//    together; a tag is used when the layout's filter kept it, its view was used and the refinement did
+//    not leave it out.
+std::string TurntableDetectionsJson(const FramesCalibration& r, const std::vector<TurntableFrame>& frames,
+                                    const std::vector<std::string>& files, const BoardLayout& layout,
+                                    const std::string& layout_source, const DetectorOptions& detector);
+//  - photographs (`ngarig calibrate detect`): every detection; with a layout, each tag's verdict from
+//    FilterForLayout (`frames[k]`), without one every tag is "found" (repeated ids allowed).
+struct PhotoDetections {
+  std::string file;
+  int width_px = 0, height_px = 0;
+  std::vector<TagDetection> found;  // the detector's output
+  std::optional<FrameTags> filtered;  // with a layout
+};
+std::string PhotoDetectionsJson(const std::vector<PhotoDetections>& photos, const BoardLayout* layout,
+                                const std::string& layout_source, const DetectorOptions& detector);
+// The frame with every detection outlined: green used/kept, red rejected, yellow found (no layout), with
+// its id, and corner 0 marked.
+cv::Mat DrawDetections(const cv::Mat& frame, const std::vector<TagVerdict>& verdicts, const std::string& caption);
 
 // The frame with the detected corners (green circles) and the reprojected model corners (red crosses),
 // residuals drawn 10x (yellow), and the view's RMS in the corner.
