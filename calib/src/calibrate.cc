@@ -36,6 +36,9 @@ void CalibrationOptions::Check() const {
   if (!(board_shift_mm > 0)) bad("board_shift_mm", "> 0 mm");
   if (!(board_rotation_deg > 0)) bad("board_rotation_deg", "> 0 deg");
   if (!(moved_camera_mm > 0)) bad("moved_camera_mm", "> 0 mm");
+  if (!(warn_saturated_fraction >= 0 && warn_saturated_fraction <= 1)) bad("warn_saturated_fraction", "in 0..1");
+  if (!(warn_sharpness_fraction >= 0 && warn_sharpness_fraction <= 1)) bad("warn_sharpness_fraction", "in 0..1");
+  if (!(max_saturated_tag_fraction >= 0 && max_saturated_tag_fraction <= 1)) bad("max_saturated_tag_fraction", "in 0..1");
   if (!(moved_camera_deg > 0)) bad("moved_camera_deg", "> 0 deg");
 }
 
@@ -371,9 +374,10 @@ struct TTCore {
   }
 };
 
+// `hold_K`: the intrinsics held at K0 (only the poses, the axis and the angles solved).
 TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector<TTViewData>& vs,
                       const std::vector<double>& commanded_rad, const CameraIntrinsics& K0, const CalibrationOptions& o,
-                      bool covariance) {
+                      bool covariance, bool hold_K = false) {
   TTCore out;
   out.K0 = K0;
   // Axis from the camera centres in the layout frame: plane normal + circle centre.
@@ -432,16 +436,16 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   {
     std::vector<int> tags_in(nb, 0);
     for (const auto& t : layout.AllTags()) {
-      for (const auto& c : t.corners_table) board_centre[static_cast<std::size_t>(t.board)] += c;
+      for (const auto& corner : t.corners_table) board_centre[static_cast<std::size_t>(t.board)] += corner;
       tags_in[static_cast<std::size_t>(t.board)] += 4;
     }
     std::vector<std::set<int>> seen(nb);
     for (int i = 0; i < n; ++i)
       for (const auto& p : vs[i].pts)
         if (p.board >= 0 && static_cast<std::size_t>(p.board) < nb) seen[static_cast<std::size_t>(p.board)].insert(i);
-    for (std::size_t b = 0; b < nb; ++b) {
-      if (tags_in[b] > 0) board_centre[b] /= tags_in[b];
-      refine[b] = o.refine_boards && b > 0 && static_cast<int>(seen[b].size()) >= o.refine_boards_min_views;
+    for (std::size_t bi = 0; bi < nb; ++bi) {
+      if (tags_in[bi] > 0) board_centre[bi] /= tags_in[bi];
+      refine[bi] = o.refine_boards && bi > 0 && static_cast<int>(seen[bi].size()) >= o.refine_boards_min_views;
     }
   }
   ceres::Problem problem;
@@ -451,11 +455,11 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   for (int i = 0; i < n; ++i)
     for (const auto& p : vs[i].pts) {
       ceres::LossFunction* loss = o.huber_px > 0 ? new ceres::HuberLoss(o.huber_px) : nullptr;
-      const std::size_t b = static_cast<std::size_t>(p.board);
-      if (p.board >= 0 && b < nb && refine[b]) {
+      const std::size_t bi = static_cast<std::size_t>(p.board);
+      if (p.board >= 0 && bi < nb && refine[bi]) {
         auto* f = new ceres::AutoDiffCostFunction<TurntableBoardResidual, 2, 9, 6, 4, 1, 6>(new TurntableBoardResidual{
-            p.point_m - board_centre[b], board_centre[b], R0, t0, p.pixel, o.fix_aspect});
-        problem.AddResidualBlock(f, loss, intr.data(), cw.data(), ax.data(), &ang[i], board[b].data());
+            p.point_m - board_centre[bi], board_centre[bi], R0, t0, p.pixel, o.fix_aspect});
+        problem.AddResidualBlock(f, loss, intr.data(), cw.data(), ax.data(), &ang[i], board[bi].data());
       } else {
         auto* f = new ceres::AutoDiffCostFunction<TurntableResidual, 2, 9, 6, 4, 1>(
             new TurntableResidual{table0_from_layout * p.point_m, p.pixel, o.fix_aspect});
@@ -463,7 +467,10 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
       }
       residuals += 2;
     }
-  SetIntrinsicsManifold(problem, intr.data(), o);
+  if (hold_K)
+    problem.SetParameterBlockConstant(intr.data());
+  else
+    SetIntrinsicsManifold(problem, intr.data(), o);
   problem.SetParameterBlockConstant(&ang[0]);
   ceres::Solver::Summary summary;
   // Dense Schur eliminates the per-view angles (one per residual), leaving a 19 x 19 system: about
@@ -490,12 +497,12 @@ TTCore SolveTurntable(const BoardLayout& layout, int w, int h, const std::vector
   out.angle_rad = ang;
   out.board_correction.assign(nb, Eigen::Isometry3d::Identity());
   out.board_refined = refine;
-  for (std::size_t b = 0; b < nb; ++b) {
-    if (!refine[b]) continue;
-    const double r[6] = {board[b][0], board[b][1], board[b][2], 0, 0, 0};
+  for (std::size_t bi = 0; bi < nb; ++bi) {
+    if (!refine[bi]) continue;
+    const double r[6] = {board[bi][0], board[bi][1], board[bi][2], 0, 0, 0};
     Eigen::Isometry3d T = ArrayToPose(r);  // rotation about the board centre, then the translation
-    T.translation() = board_centre[b] + Eigen::Vector3d(board[b][3], board[b][4], board[b][5]) - T.linear() * board_centre[b];
-    out.board_correction[b] = T;
+    T.translation() = board_centre[bi] + Eigen::Vector3d(board[bi][3], board[bi][4], board[bi][5]) - T.linear() * board_centre[bi];
+    out.board_correction[bi] = T;
   }
 
   double ss = 0;
@@ -743,10 +750,10 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     if (pa.size() >= 3 && pb.size() >= 3) {
       CalibrationOptions po = o;
       po.refine_boards = false;  // the comparison is of the cameras; 20 views per pass fix the boards poorly
-      auto fa = std::async(o.threads != 1 ? std::launch::async : std::launch::deferred,
-                           [&] { return SolveTurntable(layout, w, h, pa, ca, K0, po, false); });
-      const TTCore rb = SolveTurntable(layout, w, h, pb, cb, K0, po, false);
-      const TTCore ra = fa.get();
+      // the object pass alone, then the background pass with the object pass's intrinsics held: a turned
+      // camera shifts the image, which a free principal point would absorb
+      const TTCore ra = SolveTurntable(layout, w, h, pa, ca, K0, po, false);
+      const TTCore rb = SolveTurntable(layout, w, h, pb, cb, ra.K, po, false, true);
       // both in the layout frame: layout_from_camera at angle 0
       const Eigen::Isometry3d A = ra.layout_from_table * ra.world_from_camera, B = rb.layout_from_table * rb.world_from_camera;
       auto& pc = out.passes;

@@ -29,6 +29,9 @@ ngarig_add_gtest(app_export_test MODULE app LABELS unit
 target_include_directories(app_export_test PRIVATE ${PROJECT_SOURCE_DIR}/app/src)
 
 # The calibrate stage on a rendered session with a background pass (both passes calibrated together).
-ngarig_add_gtest(app_calibrate_stage_test MODULE app LABELS integration TIMEOUT 300
+# Also detections.json against docs/detections.schema.json (python3-jsonschema), `ngarig calibrate detect`,
+# a camera moved between the passes and damaged frames.
+ngarig_add_gtest(app_calibrate_stage_test MODULE app LABELS integration TIMEOUT 600
   SOURCES calibrate_stage_test.cc
-  LINKS ngarig_app nlohmann_json::nlohmann_json)
+  LINKS ngarig_app nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+target_compile_definitions(app_calibrate_stage_test PRIVATE NGARIG_SOURCE_DIR_FOR_TESTS="${PROJECT_SOURCE_DIR}")

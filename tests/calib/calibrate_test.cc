@@ -482,11 +482,8 @@ TEST(TagDetector, BothImagesMergePerPhysicalTag) {
 // its background pass (the default of `ngarig run --sim`); otherwise from the 20 object frames.
 void CheckTargets(const std::string& name, bool background) {
   const Sweep& s = RenderSweep(name);
-  DetectorOptions dopt;
-  if (std::getenv("EXP_LIN")) dopt.image = DetectImage::kLinearised;  // EXPERIMENT (temporary)
-  CalibrationOptions copt;
-  if (std::getenv("EXP_NOREFINE")) copt.refine_boards = false;  // EXPERIMENT (temporary)
-  if (std::getenv("EXP_NOREFIT")) copt.refit_with_camera = false;  // EXPERIMENT (temporary)
+  const DetectorOptions dopt;
+  const CalibrationOptions copt;
   // what `ngarig calibrate` runs: detection, the layout's filter, calibration, the refit pass
   std::vector<TurntableFrame> frames;
   for (int pass = 0; pass < (background ? 2 : 1); ++pass)
@@ -593,6 +590,42 @@ TEST(TurntableCalibration, ObjectPassAloneOnTheDefaultRig) { CheckTargets("defau
 TEST(TurntableCalibration, ObjectPassAloneOnAWideLowRig) { CheckTargets("wide_low", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_high", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnAHighDistortionRig) { CheckTargets("strong", false); }
+
+// How much is enough: views lost (excluded, damaged, no board) leave fewer 18-degree steps. Measured on the
+// default rig's object pass with every 2nd, 3rd and 5th view kept (10, 7 and 4 views); asserted: the targets
+// hold with half the sweep (10 views), the calibration still runs on 4 (its figures printed), and fewer
+// than min_views (3) is an InputError that says how many were found.
+TEST(TurntableCalibration, HowManyViewsAreEnough) {
+  const Sweep& s = RenderSweep("default");
+  for (int every : {2, 3, 5}) {
+    std::vector<TurntableFrame> frames;
+    std::vector<const sim::ViewTruth*> truth;
+    for (std::size_t k = 0; k < s.frames.size(); k += static_cast<std::size_t>(every)) {
+      frames.push_back({static_cast<int>(k), s.truth[k].turntable_deg, false, s.frames[k]});
+      truth.push_back(&s.truth[k]);
+    }
+    const TurntableCalibration c = CalibrateTurntableFrames(frames, s.rig.boards).calibration;
+    double pos = 0;
+    for (std::size_t k = 0; k < c.views.size(); ++k)
+      pos = std::max(pos, (c.views[k].table_from_camera.translation() - truth[k]->table_from_camera.translation()).norm());
+    const double fx = std::abs(c.camera.fx_px / s.rig.camera.fx_px - 1), dist = DistortionDifference(s.rig.camera, c.camera);
+    std::cout << "[calib enough] " << frames.size() << " views (" << every * 18 << " deg apart): fx " << 100 * fx
+              << " %, distortion effect " << dist << " px, camera position " << pos * 1e3 << " mm, RMS " << c.rms_px << " px\n";
+    if (every == 2) {
+      EXPECT_LT(fx, 0.003);
+      EXPECT_LT(dist, 0.2);
+      EXPECT_LT(pos, 0.5e-3);
+    }
+    EXPECT_EQ(c.views_used, static_cast<int>(frames.size()));
+  }
+  std::vector<TurntableFrame> two = {{0, 0.0, false, s.frames[0]}, {5, 90.0, false, s.frames[5]}};
+  try {
+    CalibrateTurntableFrames(two, s.rig.boards);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("found 2 of 2"), std::string::npos) << e.what();
+  }
+}
 
 // A board that stands off its layout pose (tilt70 moved 3 mm along the table's x and turned 1 deg about z;
 // the layout file still says where it should be): the board check finds it, warns naming it, and the
@@ -802,7 +835,8 @@ TEST(ChessboardCalibration, MatchesOpenCvsReferenceOnItsOwnPhotos) {
             << " (OpenCV " << ref.fx_px << "), cx " << c.camera.cx_px << " cy " << c.camera.cy_px << ", k1 " << c.camera.k1
             << ", RMS " << c.rms_px << " px (OpenCV 0.3926); cross-validation " << c.cross_validation.rms_px << " px RMS\n";
   EXPECT_EQ(c.views_used, 13);
-  EXPECT_LT(std::abs(c.camera.fx_px / 535.9 - 1), 0.01);
+  EXPECT_LT(std::abs(c.camera.fx_px / ref.fx_px - 1), 0.001);  // issue #19: within 0.1 % of OpenCV's reference
+  EXPECT_LT(std::abs(c.camera.fy_px / ref.fy_px - 1), 0.001);
   EXPECT_NEAR(c.rms_px, 0.39, 0.05);
   EXPECT_NEAR(c.camera.cx_px, ref.cx_px, 3.0);
   EXPECT_NEAR(c.camera.cy_px, ref.cy_px, 3.0);

@@ -47,6 +47,14 @@ struct CalibrationOptions {
   // edges are curved in the image and a straight fit biases its corners (sim: wide_low's distortion
   // effect 0.38 px with one pass).
   bool refit_with_camera = true;
+  // CalibrateTurntableFrames' frame checks (warnings naming the view): more than this fraction of the
+  // pixels saturated (>= 250); the steepest edges (98th percentile of the gradient) less steep than this
+  // fraction of the median frame's (blur). 0..1.
+  double warn_saturated_fraction = 0.05;
+  // CalibrateTurntableFrames: a tag with more than this fraction of its box's pixels saturated is rejected
+  // (clipped whites move its edges). 0..1.
+  double max_saturated_tag_fraction = 0.1;
+  double warn_sharpness_fraction = 0.5;
   // Board poses on the plate. The layout file's poses are held by default; `check_boards` solves once more
   // with every board's pose free (6 dof each; boards[0] is held: it defines the table frame's x), for the
   // boards seen in at least `refine_boards_min_views` views. A board found farther than board_shift_mm or
