@@ -8,12 +8,14 @@
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
+#include <sstream>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "ngarig/app/cli.h"
+#include "ngarig/app/report.h"
 #include "ngarig/test/support.h"
 
 #ifndef NGARIG_SOURCE_DIR_FOR_TESTS
@@ -128,6 +130,21 @@ TEST_F(CalibrateStage, WritesDetectionsJsonThatTheSchemaAccepts) {
     used += n;
   }
   EXPECT_EQ(used * 4, c["corners"].get<int>());  // the calibration used exactly the tags marked used
+  // report.html's per-view table: one row per view, with its counts
+  RunRecord run;
+  run.title = "calibrate stage test";
+  const fs::path html = WriteReport(s, run);
+  std::stringstream page;
+  page << std::ifstream(html).rdbuf();
+  const std::string h = page.str();
+  const auto table = h.find("<table id=\"detections\">");
+  ASSERT_NE(table, std::string::npos);
+  const std::string t = h.substr(table, h.find("</table>", table) - table);
+  int rows = 0;
+  for (std::size_t p = t.find("<tr><td"); p != std::string::npos; p = t.find("<tr><td", p + 1)) ++rows;
+  EXPECT_EQ(rows, 16);
+  EXPECT_NE(t.find(">background view 7<"), std::string::npos);
+  if (const char* keep = std::getenv("NGARIG_KEEP_REPORT")) fs::copy_file(html, keep, fs::copy_options::overwrite_existing);
 }
 
 // `ngarig calibrate detect` on apriltag's golden photos: every id repeats there (id 0 on every cube), and

@@ -1,4 +1,5 @@
-# Runs `ngarig --help` and checks that every subcommand of the documented interface is listed.
+# Runs `ngarig --help` and checks that every subcommand of the documented interface is listed; also the
+# calibrate subcommands.
 execute_process(COMMAND ${NGARIG} --help OUTPUT_VARIABLE out RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "ngarig --help exited ${rc}")
@@ -12,4 +13,19 @@ endforeach()
 execute_process(COMMAND ${NGARIG} --version OUTPUT_VARIABLE v RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0 OR NOT v MATCHES "ngarig [0-9]+\\.[0-9]+\\.[0-9]+")
   message(FATAL_ERROR "ngarig --version printed '${v}' (exit ${rc})")
+endif()
+# `ngarig calibrate --help` lists its subcommands (issue #19: detect).
+execute_process(COMMAND ${NGARIG} calibrate --help OUTPUT_VARIABLE out RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "ngarig calibrate --help exited ${rc}")
+endif()
+foreach(cmd intrinsics detect)
+  string(REGEX MATCH "\n +${cmd} " found "${out}")
+  if(NOT found)
+    message(FATAL_ERROR "ngarig calibrate --help does not list '${cmd}':\n${out}")
+  endif()
+endforeach()
+execute_process(COMMAND ${NGARIG} calibrate detect --help OUTPUT_VARIABLE out RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0 OR NOT out MATCHES "--pictures" OR NOT out MATCHES "--detect-image")
+  message(FATAL_ERROR "ngarig calibrate detect --help (exit ${rc}) lacks its options:\n${out}")
 endif()

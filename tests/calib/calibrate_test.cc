@@ -559,19 +559,12 @@ void CheckTargets(const std::string& name, bool background) {
   EXPECT_LT(std::abs(E.fy_px / T.fy_px - 1), 0.003) << name;
   EXPECT_LT(std::abs(E.cx_px - T.cx_px), 1.0) << name;
   EXPECT_LT(std::abs(E.cy_px - T.cy_px), 1.0) << name;
-  // The issue's target is 0.2 px over the image. Measured (seeds fixed), default / wide_low / tele_high:
-  //  - both passes (40 frames): over the whole image 0.090 / 0.105 / 0.177 px, where the boards were seen
-  //    0.064 / 0.059 / 0.167 px: the target, asserted;
-  //  - the object pass alone (20 frames): over the whole image 0.105 / 0.236 / 0.240 px, where seen 0.084 /
-  //    0.064 / 0.219 px: two rigs miss it (the image's corners are extrapolated), asserted at the measured
-  //    level so a regression shows; docs/calibration.md reports both.
-  if (background) {
-    EXPECT_LT(dist_seen, 0.2) << label;
-    EXPECT_LT(dist, 0.2) << label;
-  } else {
-    EXPECT_LT(dist_seen, name == "tele_high" ? 0.23 : 0.2) << label;
-    EXPECT_LT(dist, 0.25) << label;
-  }
+  // The target is 0.2 px over the image (issues #6, #19), with both passes and with the object pass alone.
+  // Measured (seeds fixed), default / wide_low / tele_high / strong, over the whole image incl. its corners:
+  // both passes 0.051 / 0.145 / 0.061 / 0.137 px, the object pass alone 0.065 / 0.098 / 0.088 / 0.097 px
+  // (before issue #19's corner refit: 0.090 / 0.105 / 0.177 / 0.234 and 0.105 / 0.236 / 0.240 / -).
+  EXPECT_LT(dist_seen, 0.2) << label;
+  EXPECT_LT(dist, 0.2) << label;
   EXPECT_LT(axis, 0.05) << name;
   EXPECT_LT(pos, 0.5e-3) << name;
   EXPECT_LT(ang, 0.03) << name;
@@ -591,10 +584,9 @@ TEST(TurntableCalibration, ObjectPassAloneOnAWideLowRig) { CheckTargets("wide_lo
 TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_high", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnAHighDistortionRig) { CheckTargets("strong", false); }
 
-// How much is enough: views lost (excluded, damaged, no board) leave fewer 18-degree steps. Measured on the
-// default rig's object pass with every 2nd, 3rd and 5th view kept (10, 7 and 4 views); asserted: the targets
-// hold with half the sweep (10 views), the calibration still runs on 4 (its figures printed), and fewer
-// than min_views (3) is an InputError that says how many were found.
+// How much is enough: views lost (excluded, damaged, no board) leave fewer steps. On the default rig's object
+// pass with every 2nd, 3rd and 5th view kept (10, 7 and 4 views, 36 / 54 / 90 deg apart, each with 20+ tags)
+// every target still holds (asserted); fewer than min_views (3) is an InputError that says how many were found.
 TEST(TurntableCalibration, HowManyViewsAreEnough) {
   const Sweep& s = RenderSweep("default");
   for (int every : {2, 3, 5}) {
@@ -611,11 +603,9 @@ TEST(TurntableCalibration, HowManyViewsAreEnough) {
     const double fx = std::abs(c.camera.fx_px / s.rig.camera.fx_px - 1), dist = DistortionDifference(s.rig.camera, c.camera);
     std::cout << "[calib enough] " << frames.size() << " views (" << every * 18 << " deg apart): fx " << 100 * fx
               << " %, distortion effect " << dist << " px, camera position " << pos * 1e3 << " mm, RMS " << c.rms_px << " px\n";
-    if (every == 2) {
-      EXPECT_LT(fx, 0.003);
-      EXPECT_LT(dist, 0.2);
-      EXPECT_LT(pos, 0.5e-3);
-    }
+    EXPECT_LT(fx, 0.003) << frames.size() << " views";
+    EXPECT_LT(dist, 0.2) << frames.size() << " views";
+    EXPECT_LT(pos, 0.5e-3) << frames.size() << " views";
     EXPECT_EQ(c.views_used, static_cast<int>(frames.size()));
   }
   std::vector<TurntableFrame> two = {{0, 0.0, false, s.frames[0]}, {5, 90.0, false, s.frames[5]}};
