@@ -253,7 +253,7 @@ int RunCalibrateDetect(CalibrateArgs& a) {
 
 void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
   auto a = std::make_shared<CalibrateArgs>();
-  auto* cmd = app.add_subcommand("calibrate", "Calibrate from the AprilTag boards in a session's frames (docs/calibration.md)");
+  auto* cmd = app.add_subcommand("calibrate", "Calibrate from the AprilTag boards in a session's frames; also `calibrate intrinsics`, `calibrate detect` (docs/calibration.md)");
   cmd->add_option("SESSION", a->session, "session folder");
   cmd->add_option("--layout", a->layout, "board layout file (default: the session's)");
   cmd->add_option("--out", a->out, "output folder (default SESSION/calibration)");

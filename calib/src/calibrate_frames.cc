@@ -212,6 +212,24 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
     }
   }
   out.calibration = CalibrateTurntable(layout, size.width, size.height, views, options);
+  // A view whose tags were all found and then rejected (over-exposed, on no board, at the border) says so,
+  // not "no board tag found".
+  for (std::size_t k = 0; k < frames.size() && k < out.calibration.views.size(); ++k) {
+    auto& r = out.calibration.views[k];
+    const auto& verdicts = out.detections[k].verdicts;
+    if (r.excluded != "no board tag found" || verdicts.empty()) continue;
+    std::map<std::string, int> why;
+    for (const auto& v : verdicts)
+      if (!v.kept) ++why[v.reason.substr(0, v.reason.find(':'))];
+    std::string list;
+    for (const auto& [w, n] : why) list += fmt::format("{}{} {}", list.empty() ? "" : ", ", n, w);
+    const std::string name = fmt::format("{}view {}", r.background ? "background " : "", r.index);
+    const std::string before = name + " excluded: " + r.excluded;
+    r.excluded = fmt::format("no usable board tag: {} found, all rejected ({})", verdicts.size(), list);
+    spdlog::warn("calibrate: {} excluded: {}", name, r.excluded);
+    for (auto& w : out.calibration.warnings)
+      if (w == before) w = name + " excluded: " + r.excluded;
+  }
   out.calibration.warnings.insert(out.calibration.warnings.begin(), quality.begin(), quality.end());
   const auto t2 = std::chrono::steady_clock::now();
   out.detect_s = std::chrono::duration<double>(t1 - t0).count();

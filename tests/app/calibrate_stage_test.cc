@@ -252,6 +252,8 @@ TEST_F(CalibrateStage, DamagedFramesGetWarningsNamingTheViewAndTheRestIsCalibrat
   EXPECT_NE(all.find("view 2: looks blurred"), std::string::npos);
   EXPECT_NE(all.find("view 3: "), std::string::npos);
   EXPECT_NE(all.find("saturated"), std::string::npos);
+  EXPECT_NE(all.find("view 3 excluded: no usable board tag"), std::string::npos);  // found, then rejected
+  EXPECT_NE(all.find("over-exposed)"), std::string::npos);
   EXPECT_NE(all.find("view 5: "), std::string::npos);
   EXPECT_NE(all.find("covered by the object"), std::string::npos);
   // of 16: at least the 8 background views and the undamaged object views
