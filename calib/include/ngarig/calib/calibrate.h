@@ -11,6 +11,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,6 +42,36 @@ struct CalibrationOptions {
   int min_tags_per_view = 2;      // a view with fewer usable tags is excluded, 1..1000
   double missed_step_deg = 0.2;   // a step (view k - view k-1) off the commanded one by more is flagged, deg
   bool cross_validate = true;     // also calibrate each half of the views (even / odd) and compare
+  // CalibrateTurntableFrames: calibrate, refit every tag's edges as straight lines through the first
+  // pass's distortion (RefineQuadEdges with the camera), calibrate again. Under strong distortion a tag's
+  // edges are curved in the image and a straight fit biases its corners (sim: wide_low's distortion
+  // effect 0.38 px with one pass).
+  bool refit_with_camera = true;
+  // CalibrateTurntableFrames' frame checks (warnings naming the view): more than this fraction of the
+  // pixels saturated (>= 250); the steepest edges (98th percentile of the gradient) less steep than this
+  // fraction of the median frame's (blur). 0..1.
+  double warn_saturated_fraction = 0.05;
+  // CalibrateTurntableFrames: a tag with more than this fraction of its box's pixels saturated is rejected
+  // (clipped whites move its edges). 0..1.
+  double max_saturated_tag_fraction = 0.1;
+  double warn_sharpness_fraction = 0.5;
+  // Board poses on the plate. The layout file's poses are held by default; `check_boards` solves once more
+  // with every board's pose free (6 dof each; boards[0] is held: it defines the table frame's x), for the
+  // boards seen in at least `refine_boards_min_views` views. A board found farther than board_shift_mm or
+  // board_rotation_deg from its layout pose gets a warning, and the calibration then uses the refined
+  // poses. `refine_boards` always uses them. Why not always: with the poses right, freeing them costs
+  // accuracy (sim: fx's sigma doubles, the distortion's effect at the image corners rises from 0.14 to
+  // 0.25 px on the wide rig); with a board off its pose, holding it biases everything (docs/calibration.md).
+  bool refine_boards = false;
+  bool check_boards = true;
+  int refine_boards_min_views = 3;  // 1..1000
+  double board_shift_mm = 0.5;      // > 0 (sim: refined boards that stand right move up to 0.17 mm)
+  double board_rotation_deg = 0.2;  // > 0 (sim: up to 0.03 deg)
+  // With both passes (background views): each pass is also solved alone and the two cameras compared;
+  // when they differ by more than this (the camera moved between the passes) the background pass is
+  // left out, with a warning. mm, deg (> 0).
+  double moved_camera_mm = 1.0;
+  double moved_camera_deg = 0.1;
   // Threads for the per-frame tag detection (CalibrateTurntableFrames) and the cross-validation's two
   // solves; 0: one per core. The results do not depend on it. 0..64.
   int threads = 0;
@@ -99,6 +130,8 @@ struct TurntableViewResult {
   Eigen::Isometry3d table_from_camera = Eigen::Isometry3d::Identity();
   Eigen::Vector3d position_sigma_m = Eigen::Vector3d::Zero();  // camera centre in the table frame, 1 sigma
   ViewResiduals residuals;
+  // Tags of this view's input that the refinement left out, with why (seen too obliquely, an outlier).
+  std::map<int, std::string> tags_left_out;
 };
 
 struct TurntableCalibration {
@@ -120,6 +153,26 @@ struct TurntableCalibration {
   std::vector<std::string> warnings;
   int iterations = 0;
   int outlier_tags = 0;             // (view, tag) pairs dropped as outliers
+  // Per layout board: its pose as the layout file gives it and as refined (table frame of the layout,
+  // i.e. layout_from_board), and how far apart they are.
+  struct BoardResult {
+    std::string name;
+    bool refined = false;
+    int views = 0;                    // views in which the board's tags were used
+    Eigen::Isometry3d layout_from_board_nominal = Eigen::Isometry3d::Identity();
+    Eigen::Isometry3d layout_from_board = Eigen::Isometry3d::Identity();
+    double shift_mm = 0, rotation_deg = 0;  // refined vs nominal (the board's centre, its orientation)
+  };
+  std::vector<BoardResult> boards;
+  bool boards_refined = false;      // the result uses refined board poses (refine_boards, or the check found one off)
+  // check_boards: the boards' poses as the check found them (empty when it did not run)
+  std::vector<BoardResult> board_check;
+  // With both passes: the object pass's camera against the background pass's, each solved alone.
+  struct PassComparison {
+    bool done = false;
+    double shift_mm = 0, rotation_deg = 0;
+    bool moved = false;               // beyond moved_camera_mm / moved_camera_deg: background left out
+  } passes;
   CameraIntrinsics initial_camera;  // after the per-board initialisation (before the joint refinement)
 };
 
