@@ -14,6 +14,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <iostream>
 #include <sstream>
 
@@ -123,10 +124,28 @@ int RunBenchReconstruction(const SuiteArgs& a) {
     for (const auto& m : materials) {
       const sim::SuiteObject probe = sim::MakeSuiteObject(name, o.ycb_dir, 0.004);
       if (!sim::MaterialApplies(m, probe)) continue;
-      const eval::RenderedCase rc = eval::RenderCase(name, m, o, background);
+      std::optional<eval::RenderedCase> rc;
+      try {
+        rc = eval::RenderCase(name, m, o, background);
+      } catch (const std::exception& e) {
+        // One object that cannot be rendered (a missing texture file) is a row, not the end of the table.
+        for (const auto p : paths) {
+          eval::CaseResult c;
+          c.object = name;
+          c.material = m;
+          c.path = p;
+          c.error = std::string("cannot render: ") + e.what();
+          cases.push_back(c);
+          std::cout << eval::FormatSuiteTable({cases.back()}, {}) << std::flush;
+        }
+        continue;
+      }
       for (const auto p : paths) {
-        cases.push_back(eval::RunCase(rc, p, o));
-        std::cout << eval::FormatSuiteTable({cases.back()}, {}).substr(0) << std::flush;
+        cases.push_back(eval::RunCase(*rc, p, o));
+        // Each case's row as it is measured; the whole table, with its header, at the end.
+        const std::string table = eval::FormatSuiteTable({cases.back()}, {});
+        const auto rows = table.find("\n", table.find("\n") + 1);
+        std::cout << (rows == std::string::npos ? table : table.substr(rows + 1)) << std::flush;
       }
     }
   }

@@ -43,6 +43,7 @@ struct ReconstructArgs {
   bool free_topology = false;
   bool no_self_check = false;
   bool no_silhouette_rule = false;
+  bool no_repair = false;
   std::string region;          // "x0,y0,z0,x1,y1,z1", metres
   bool ignore_readme_box = false;
   int max_hole_px = planner::SilhouetteOptions{}.max_hole_px;
@@ -136,6 +137,7 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.preserve_topology = !a.free_topology;
   o.self_check = !a.no_self_check;
   o.silhouette_rule = !a.no_silhouette_rule;
+  o.repair_silhouettes = !a.no_repair;
   o.silhouette.max_hole_px = a.max_hole_px;
   if (!a.region.empty()) {
     std::vector<double> v;
@@ -297,6 +299,8 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
                 "let carving and closing change the visual hull's topology (the paper: every inconsistent voxel goes)");
   cmd->add_flag("--no-self-check", a->no_self_check,
                 "keep the coloured result even where it is worse than its visual hull (the self-check still says so)");
+  cmd->add_flag("--no-repair", a->no_repair,
+                "do not fill the silhouette pixels one view misses and the other views see as object");
   cmd->add_flag("--no-silhouette-rule", a->no_silhouette_rule,
                 "let carving remove the last voxel a silhouette pixel's ray crosses (the paper)");
   cmd->add_option("--close-mm", a->close_mm, "after carving, close pits narrower than a ball of this radius, millimetres (0: none)")->capture_default_str();

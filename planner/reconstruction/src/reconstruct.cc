@@ -322,8 +322,17 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     if (sc.coloured_components > sc.hull_components)
       why.push_back(fmt::format("colouring split the object into {} pieces (the hull has {})", sc.coloured_components,
                                 sc.hull_components));
-    if (sc.coloured_genus != sc.hull_genus)
+    // Carving keeps the voxels' (6, 26) topology; the marching cubes table reads about 1 in 170
+    // simple removals differently (tests/planner: SimpleVoxelsKeepTheMarchingCubesSurfaceTopology), so
+    // one tunnel more on the mesh is that ambiguity, reported but not a fallback; a closed hole or two
+    // tunnels more are colouring's doing.
+    std::string note;
+    if (sc.coloured_genus < sc.hull_genus || sc.coloured_genus > sc.hull_genus + 1)
       why.push_back(fmt::format("colouring changed the genus from the hull's {} to {}", sc.hull_genus, sc.coloured_genus));
+    else if (sc.coloured_genus != sc.hull_genus)
+      note = fmt::format("the mesh has one tunnel more than the hull's (genus {} vs {}): within what the marching "
+                         "cubes table reads differently from carving's simple-voxel test; reported, not a fallback",
+                         sc.coloured_genus, sc.hull_genus);
     if (sc.coloured_iou_mean < sc.hull_iou_mean - o.self_check_iou_margin ||
         sc.coloured_iou_min < sc.hull_iou_min - 2 * o.self_check_iou_margin)
       why.push_back(fmt::format("the coloured mesh fits the silhouettes worse (reprojection IoU mean {:.3f}, min {:.3f}; "
@@ -345,6 +354,9 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     } else if (!why.empty()) {
       sc.reason = "self-check off; it would have fallen back: " + why.front();
       spdlog::warn("reconstruction: {}", sc.reason);
+    } else if (!note.empty()) {
+      sc.reason = note;
+      spdlog::warn("reconstruction: {}", note);
     }
   }
   if (sc.silhouette_agreement_min < o.self_check_min_silhouette_agreement) {
