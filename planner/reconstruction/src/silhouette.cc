@@ -32,17 +32,20 @@ DifferenceNoise MeasureDifferenceNoise(const cv::Mat& img, const cv::Mat& bg, co
   // Sample every other pixel outside the region (all pixels when the region covers too much).
   std::size_t outside = static_cast<std::size_t>(img.total()) - static_cast<std::size_t>(cv::countNonZero(region));
   const bool use_region = outside > img.total() / 10;
-  std::vector<float> ratio[3];
-  for (int y = 0; y < img.rows; y += 2) {
-    const auto* I = img.ptr<cv::Vec3b>(y);
-    const auto* B = bg.ptr<cv::Vec3b>(y);
-    const auto* r = region.ptr<uint8_t>(y);
-    for (int x = 0; x < img.cols; x += 2) {
-      if (use_region && r[x]) continue;
-      for (int c = 0; c < 3; ++c)
-        if (B[x][c] >= 24 && B[x][c] <= 240) ratio[c].push_back(static_cast<float>(I[x][c]) / B[x][c]);
+  auto for_each_sample = [&](auto&& f) {
+    for (int y = 0; y < img.rows; y += 2) {
+      const auto* I = img.ptr<cv::Vec3b>(y);
+      const auto* B = bg.ptr<cv::Vec3b>(y);
+      const auto* r = region.ptr<uint8_t>(y);
+      for (int x = 0; x < img.cols; x += 2)
+        if (!use_region || !r[x]) f(I[x], B[x]);
     }
-  }
+  };
+  std::vector<float> ratio[3];
+  for_each_sample([&](const cv::Vec3b& I, const cv::Vec3b& B) {
+    for (int c = 0; c < 3; ++c)
+      if (B[c] >= 24 && B[c] <= 240) ratio[c].push_back(static_cast<float>(I[c]) / B[c]);
+  });
   for (int c = 0; c < 3; ++c)
     if (ratio[c].size() > 100) {
       auto mid = ratio[c].begin() + static_cast<long>(ratio[c].size() / 2);
@@ -50,17 +53,11 @@ DifferenceNoise MeasureDifferenceNoise(const cv::Mat& img, const cv::Mat& bg, co
       n.gain[c] = std::clamp(*mid, 0.5f, 2.0f);
     }
   std::vector<float> dev[3][DifferenceNoise::kBins];
-  for (int y = 0; y < img.rows; y += 2) {
-    const auto* I = img.ptr<cv::Vec3b>(y);
-    const auto* B = bg.ptr<cv::Vec3b>(y);
-    const auto* r = region.ptr<uint8_t>(y);
-    for (int x = 0; x < img.cols; x += 2) {
-      if (use_region && r[x]) continue;
-      for (int c = 0; c < 3; ++c)
-        dev[c][std::min(B[x][c] / 32, DifferenceNoise::kBins - 1)].push_back(
-            std::abs(static_cast<float>(I[x][c]) - n.gain[c] * B[x][c]));
-    }
-  }
+  for_each_sample([&](const cv::Vec3b& I, const cv::Vec3b& B) {
+    for (int c = 0; c < 3; ++c)
+      dev[c][std::min(B[c] / 32, DifferenceNoise::kBins - 1)].push_back(
+          std::abs(static_cast<float>(I[c]) - n.gain[c] * B[c]));
+  });
   for (int c = 0; c < 3; ++c) {
     // MAD per bin where it has enough pixels; empty bins take the nearest measured one.
     float measured[DifferenceNoise::kBins];

@@ -30,6 +30,23 @@ bool Slabs(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vect
   return true;
 }
 
+// The image rectangle (pixel units, unclipped) the box [lo, hi] projects to in view pv; false when a
+// corner lies behind the camera.
+bool ProjectBox(const PreparedView& pv, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, float& umin, float& umax,
+                float& vmin, float& vmax) {
+  umin = vmin = 1e30f;
+  umax = vmax = -1e30f;
+  for (int k = 0; k < 8; ++k) {
+    float hu, hv, hw;
+    pv.Project(static_cast<float>((k & 1) ? hi.x() : lo.x()), static_cast<float>((k & 2) ? hi.y() : lo.y()),
+               static_cast<float>((k & 4) ? hi.z() : lo.z()), hu, hv, hw);
+    if (hw <= 1e-6f) return false;
+    umin = std::min(umin, hu / hw), umax = std::max(umax, hu / hw);
+    vmin = std::min(vmin, hv / hw), vmax = std::max(vmax, hv / hw);
+  }
+  return true;
+}
+
 }  // namespace
 
 SilhouetteRays::SilhouetteRays(const VoxelGrid& grid, const std::vector<PreparedView>& views, int threads)
@@ -111,20 +128,8 @@ void SilhouetteRays::ForEachRay(int x, int y, int z, F&& f) const {
   for (std::size_t v = 0; v < views_.size(); ++v) {
     const PreparedView& pv = views_[v];
     if (!pv.used) continue;
-    float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
-    bool behind = false;
-    for (int k = 0; k < 8; ++k) {
-      const Eigen::Vector3d q((k & 1) ? hi.x() : lo.x(), (k & 2) ? hi.y() : lo.y(), (k & 4) ? hi.z() : lo.z());
-      float hu, hv, hw;
-      pv.Project(static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()), hu, hv, hw);
-      if (hw <= 1e-6f) {
-        behind = true;
-        break;
-      }
-      umin = std::min(umin, hu / hw), umax = std::max(umax, hu / hw);
-      vmin = std::min(vmin, hv / hw), vmax = std::max(vmax, hv / hw);
-    }
-    if (behind) continue;
+    float umin, umax, vmin, vmax;
+    if (!ProjectBox(pv, lo, hi, umin, umax, vmin, vmax)) continue;
     const int x0 = std::max(0, static_cast<int>(std::floor(umin)) - 1);
     const int x1 = std::min(pv.w - 1, static_cast<int>(std::ceil(umax)) + 1);
     const int y0 = std::max(0, static_cast<int>(std::floor(vmin)) - 1);
@@ -167,20 +172,8 @@ std::vector<cv::Mat> Reprojection(const VoxelGrid& grid, const std::vector<Prepa
       const Eigen::Vector3i c = grid.Coord(id);
       const Eigen::Vector3d ctr = grid.Centre(c.x(), c.y(), c.z());
       const Eigen::Vector3d lo = ctr - Eigen::Vector3d::Constant(0.5 * s), hi = ctr + Eigen::Vector3d::Constant(0.5 * s);
-      float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
-      bool behind = false;
-      for (int k = 0; k < 8; ++k) {
-        float hu, hv, hw;
-        pv.Project(static_cast<float>((k & 1) ? hi.x() : lo.x()), static_cast<float>((k & 2) ? hi.y() : lo.y()),
-                   static_cast<float>((k & 4) ? hi.z() : lo.z()), hu, hv, hw);
-        if (hw <= 1e-6f) {
-          behind = true;
-          break;
-        }
-        umin = std::min(umin, hu / hw), umax = std::max(umax, hu / hw);
-        vmin = std::min(vmin, hv / hw), vmax = std::max(vmax, hv / hw);
-      }
-      if (behind) continue;
+      float umin, umax, vmin, vmax;
+      if (!ProjectBox(pv, lo, hi, umin, umax, vmin, vmax)) continue;
       const int x0 = std::max(0, static_cast<int>(std::ceil(umin))), x1 = std::min(pv.w - 1, static_cast<int>(std::floor(umax)));
       const int y0 = std::max(0, static_cast<int>(std::ceil(vmin))), y1 = std::min(pv.h - 1, static_cast<int>(std::floor(vmax)));
       for (int py = y0; py <= y1; ++py) {
