@@ -100,7 +100,9 @@ void CheckTeapotPanel(const fs::path& axes_json, bool assert_vertical = true) {
               vertical ? "yes" : "TARGET NOT MET", lid_base ? "yes" : "TARGET NOT MET", spout ? "yes" : "TARGET NOT MET",
               handle ? "yes" : "TARGET NOT MET");
   std::printf("[figures] %d of %zu axes pass the grasp checks\n", passed, axes.size());
-  if (assert_vertical) EXPECT_TRUE(vertical) << Describe(axes);
+  if (assert_vertical) {
+    EXPECT_TRUE(vertical) << Describe(axes);
+  }
   EXPECT_TRUE(lid_base) << Describe(axes);
 }
 

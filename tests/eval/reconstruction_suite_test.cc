@@ -62,8 +62,12 @@ TEST_P(SuiteCase, NeverWorseThanTheHullAndOnEverySilhouette) {
   EXPECT_TRUE(c.not_worse_than_hull) << name;
   EXPECT_GE(c.result.reprojection_iou_min, c.hull.reprojection_iou_min - 0.005)
       << name << ": the result fits a silhouette worse than the hull";
-  if (c.truth_components == 1) EXPECT_EQ(c.result.components, 1) << name;
-  if (c.self_check.fell_back) EXPECT_FALSE(c.self_check.reason.empty()) << name << ": a fallback without a reason";
+  if (c.truth_components == 1) {
+    EXPECT_EQ(c.result.components, 1) << name;
+  }
+  if (c.self_check.fell_back) {
+    EXPECT_FALSE(c.self_check.reason.empty()) << name << ": a fallback without a reason";
+  }
 
   // Printed: the targets, met or not.
   PrintTarget(name, "reprojection IoU >= 0.97 in every view (" + std::to_string(c.result.reprojection_iou_min) +
@@ -94,8 +98,8 @@ TEST_P(SuiteCase, NeverWorseThanTheHullAndOnEverySilhouette) {
 INSTANTIATE_TEST_SUITE_P(Subset, SuiteCase,
                          ::testing::Values(std::make_tuple("cylinder", "glaze"), std::make_tuple("box", "patches"),
                                            std::make_tuple("mug", "smooth"), std::make_tuple("teapot", "glossy")),
-                         [](const auto& info) {
-                           return std::string(std::get<0>(info.param)) + "_" + std::get<1>(info.param);
+                         [](const auto& param_info) {
+                           return std::string(std::get<0>(param_info.param)) + "_" + std::get<1>(param_info.param);
                          });
 
 // The self-check on a case where colouring must fail: a threshold no real image meets carves into the

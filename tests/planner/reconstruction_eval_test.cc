@@ -217,7 +217,9 @@ TEST(ReconstructionEvalSim, TeapotFromColourModelSilhouettesKeepsOneComponent) {
   if (e.accuracy_p90_m > 0.0029 || e.completeness < 0.815)
     std::printf("[figures]   WORSE than before issue #16 (p90 2.9 mm, 81.5 %%)%s%s\n",
                 r.self_check.fell_back ? ": fell back to the hull: " : "", r.self_check.reason.c_str());
-  if (r.self_check.fell_back) EXPECT_FALSE(r.self_check.reason.empty());
+  if (r.self_check.fell_back) {
+    EXPECT_FALSE(r.self_check.reason.empty());
+  }
   EXPECT_GE(r.mean_reprojection_iou, r.self_check.hull_iou_mean - 0.005);
   EXPECT_GE(e.volume_iou, kVolumeIoU);
 }

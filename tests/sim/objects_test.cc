@@ -86,8 +86,12 @@ TEST(SuiteObjects, MaterialsRenderTheObjectInTheirColours) {
     cv::Scalar mean, sd;
     cv::meanStdDev(img, mean, sd, mask);
     const double hue_spread = sd[0] + sd[1] + sd[2];
-    if (m == "patches" || m == "smooth" || m == "glaze") EXPECT_GT(hue_spread, 20) << mean;
-    if (m == "dark") EXPECT_LT(mean[0] + mean[1] + mean[2], 3 * 70) << mean;  // the plate is ~67 (sRGB)
+    if (m == "patches" || m == "smooth" || m == "glaze") {
+      EXPECT_GT(hue_spread, 20) << mean;
+    }
+    if (m == "dark") {
+      EXPECT_LT(mean[0] + mean[1] + mean[2], 3 * 70) << mean;  // the plate is ~67 (sRGB)
+    }
     // The object is there: most of its pixels differ from the empty turntable.
     cv::Mat diff;
     cv::absdiff(img, bg, diff);

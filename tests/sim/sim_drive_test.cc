@@ -1355,7 +1355,9 @@ TEST(SimDriveTiming, AStallDropsMissedPeriodsInsteadOfBursting) {
   auto t = rig.Frames(0x181);
   for (size_t i = 1; i < t.size(); ++i) {
     EXPECT_GE(t[i].t_us - t[i - 1].t_us, 1000) << "TPDO " << i;
-    if (Data(t[i].f) == Data(t[i - 1].f)) EXPECT_GE(t[i].t_us - t[i - 1].t_us, 10'000) << "TPDO " << i;
+    if (Data(t[i].f) == Data(t[i - 1].f)) {
+      EXPECT_GE(t[i].t_us - t[i - 1].t_us, 10'000) << "TPDO " << i;
+    }
   }
 }
 
