@@ -64,26 +64,32 @@ try:
     master = subprocess.Popen(
         [ngarig, "--log-level", "info", "drive", "--can", iface, "--node", str(NODE), "--boot-timeout-ms", "20000",
          "--sdo-timeout-ms", "1000", "--consumer-factor", "5", "--master-heartbeat-ms", str(MASTER_PERIOD_MS),
-         "sweep", "--steps", "2"],
+         "sweep", "--steps", "4"],
         stdout=subprocess.DEVNULL)
-    # Wait for the first move's set-point (RPDO1 with controlword 0x3F) and then for the drive to be
-    # on its way (a TPDO1 without "target reached").
+    # Wait for a move's set-point (RPDO1 with controlword 0x3F) and then for the drive to be on its
+    # way (a TPDO1 without "target reached"), once ngarig has sent at least 3 heartbeats (its producer
+    # starts with the first move; under emulation the first move can end before the third).
     setpoint = None
     moving = None
+    heartbeats = 0
     deadline = time.time() + 120
-    while moving is None:
+    while moving is None or heartbeats < 3:
         m = bus.recv(0.5)
         if time.time() > deadline or master.poll() is not None:
             fail(f"no move seen on the wire (ngarig exited {master.poll()})")
         if m is None or m.is_error_frame:
             continue
         log.append((m.timestamp, m.arbitration_id, bytes(m.data)))
+        if m.arbitration_id == MASTER_HB:
+            heartbeats += 1
         if m.arbitration_id == 0x200 + NODE and len(m.data) >= 2 and (m.data[0] | m.data[1] << 8) == 0x003F:
             setpoint = m.timestamp
         if setpoint and m.arbitration_id == 0x180 + NODE and len(m.data) >= 2:
             sw = m.data[0] | m.data[1] << 8
             if (sw & 0x6F) == 0x27 and not sw & 0x0400:  # Operation enabled, target not reached
                 moving = m.timestamp
+            elif sw & 0x0400:
+                moving = None  # this move ended: wait for the next one
     time.sleep(0.1)
     os.kill(master.pid, signal.SIGKILL)
     killed = time.time()
