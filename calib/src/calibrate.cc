@@ -64,6 +64,30 @@ void ProjectT(const T* intr, const T* X, bool same_f, T* uv) {
   uv[1] = fy * yd + intr[3];
 }
 
+// A point of the turntable's frame at angle 0 (x0) seen in a view: undo the axis' tilt and offset
+// (ax), turn by the view's angle (ang), into the camera (cw: angle-axis, translation), project, and the
+// residual against the detected pixel.
+template <typename T>
+void TurntableReprojection(const T* x0, const T* intr, const T* cw, const T* ax, const T* ang,
+                           const Eigen::Vector2d& px, bool same_f, T* res) {
+  // Delta = (R(rx, ry, 0), (tx, ty, 0)); Delta^-1 X = R^T (X - t)
+  const T d[3] = {x0[0] - ax[2], x0[1] - ax[3], x0[2]};
+  const T minus_r[3] = {-ax[0], -ax[1], T(0)};
+  T xt[3];
+  ceres::AngleAxisRotatePoint(minus_r, d, xt);
+  const T c = cos(ang[0]), s = sin(ang[0]);
+  const T xw[3] = {c * xt[0] - s * xt[1], s * xt[0] + c * xt[1], xt[2]};
+  T xc[3];
+  ceres::AngleAxisRotatePoint(cw, xw, xc);
+  xc[0] += cw[3];
+  xc[1] += cw[4];
+  xc[2] += cw[5];
+  T uv[2];
+  ProjectT(intr, xc, same_f, uv);
+  res[0] = uv[0] - T(px.x());
+  res[1] = uv[1] - T(px.y());
+}
+
 // A corner of a turntable view: camera_from_world * Rz(angle) * Delta^-1 * X_table0.
 struct TurntableResidual {
   Eigen::Vector3d X;  // table0 frame
@@ -71,22 +95,8 @@ struct TurntableResidual {
   bool same_f;
   template <typename T>
   bool operator()(const T* intr, const T* cw, const T* ax, const T* ang, T* res) const {
-    // Delta = (R(rx, ry, 0), (tx, ty, 0)); Delta^-1 X = R^T (X - t)
-    const T d[3] = {T(X.x()) - ax[2], T(X.y()) - ax[3], T(X.z())};
-    const T minus_r[3] = {-ax[0], -ax[1], T(0)};
-    T xt[3];
-    ceres::AngleAxisRotatePoint(minus_r, d, xt);
-    const T c = cos(ang[0]), s = sin(ang[0]);
-    const T xw[3] = {c * xt[0] - s * xt[1], s * xt[0] + c * xt[1], xt[2]};
-    T xc[3];
-    ceres::AngleAxisRotatePoint(cw, xw, xc);
-    xc[0] += cw[3];
-    xc[1] += cw[4];
-    xc[2] += cw[5];
-    T uv[2];
-    ProjectT(intr, xc, same_f, uv);
-    res[0] = uv[0] - T(px.x());
-    res[1] = uv[1] - T(px.y());
+    const T x0[3] = {T(X.x()), T(X.y()), T(X.z())};
+    TurntableReprojection(x0, intr, cw, ax, ang, px, same_f, res);
     return true;
   }
 };
@@ -108,22 +118,7 @@ struct TurntableBoardResidual {
     const T xl[3] = {xb[0] + T(centre.x()) + board[3], xb[1] + T(centre.y()) + board[4], xb[2] + T(centre.z()) + board[5]};
     T x0[3];
     for (int r = 0; r < 3; ++r) x0[r] = T(R0(r, 0)) * xl[0] + T(R0(r, 1)) * xl[1] + T(R0(r, 2)) * xl[2] + T(t0(r));
-    // as TurntableResidual from here
-    const T d[3] = {x0[0] - ax[2], x0[1] - ax[3], x0[2]};
-    const T minus_r[3] = {-ax[0], -ax[1], T(0)};
-    T xt[3];
-    ceres::AngleAxisRotatePoint(minus_r, d, xt);
-    const T c = cos(ang[0]), s = sin(ang[0]);
-    const T xw[3] = {c * xt[0] - s * xt[1], s * xt[0] + c * xt[1], xt[2]};
-    T xc[3];
-    ceres::AngleAxisRotatePoint(cw, xw, xc);
-    xc[0] += cw[3];
-    xc[1] += cw[4];
-    xc[2] += cw[5];
-    T uv[2];
-    ProjectT(intr, xc, same_f, uv);
-    res[0] = uv[0] - T(px.x());
-    res[1] = uv[1] - T(px.y());
+    TurntableReprojection(x0, intr, cw, ax, ang, px, same_f, res);
     return true;
   }
 };
