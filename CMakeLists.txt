@@ -28,6 +28,7 @@ endif()
 
 # Modules, in dependency order (see docs/architecture.md). Each folder defines
 # exactly one library target per module (planner has two: reconstruction and nga).
+add_subdirectory(util)
 add_subdirectory(firmware_iface)
 add_subdirectory(calib)
 add_subdirectory(acquisition)

@@ -17,6 +17,7 @@ ngarig_module(ngarig_acquisition
     ngarig_calib
     opencv_core
     yaml-cpp  # ngarig/acquisition/yaml_config.h exposes it (and fmt)
+    ngarig_util
     fmt::fmt
   PRIVATE_LINKS
     spdlog::spdlog

@@ -20,6 +20,7 @@ ngarig_module(ngarig_calib
     opencv_imgcodecs
     nlohmann_json::nlohmann_json
     yaml-cpp
+    ngarig_util
     opencv_calib3d
     Ceres::ceres)
 if(NGARIG_BUILD_BENCHMARKS)

@@ -486,6 +486,8 @@ Session ParseSession(std::string_view text, const fs::path& dir, const SessionLo
     j = json::parse(text.begin(), text.end());
   } catch (const json::parse_error& e) {
     throw InputError(fmt::format("session.json: not valid JSON (byte {}): {}", e.byte, e.what()));
+  } catch (const json::exception& e) {  // a number out of range (1e999): still bad input
+    throw InputError(fmt::format("session.json: not valid JSON: {}", e.what()));
   }
   try {
     const Obj top(j, "",

@@ -289,6 +289,10 @@ void BoardLayout::Check() const {
     auto bad = [&](const std::string& field, const std::string& why) { throw InputError(who + ": " + field + " " + why); };
     if (B.name.empty()) bad("name", "must not be empty");
     if (!names.insert(B.name).second) bad("name", "is used by another board (names must be unique)");
+    // Before anything numbers the tags from it (first_id + k overflowed for first_id = INT_MAX).
+    if (B.ids.empty() && (B.first_id < 0 || B.first_id >= fam.ncodes))
+      bad("first_id", "must be in 0.." + std::to_string(fam.ncodes - 1) + " for " + fam.name + ", got " +
+                          std::to_string(B.first_id));
     if (!(B.tag_size_m >= 0.002 && B.tag_size_m <= 2.0)) bad("tag_size_m", "must be in 0.002..2 m, got " + Fmt(B.tag_size_m));
     const double cell = B.tag_size_m / fam.width_at_border;
     if (!(B.margin_m >= fam.MinMarginCells() * cell - 1e-12) || !std::isfinite(B.margin_m))

@@ -1,13 +1,16 @@
 // Board layout files (JSON / YAML) and the shared JSON-or-YAML reader.
 #include <yaml-cpp/yaml.h>
 
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 
 #include "ngarig/calib/board.h"
+#include "ngarig/util/yaml_guard.h"
 
 namespace ngarig::calib {
 namespace {
@@ -69,6 +72,13 @@ class Fields {
       }
   }
   bool Has(const char* k) const { return j_.contains(k); }
+  // An integer that fits an int (get<int>() would narrow 4294967298 to 2 without a word).
+  int CheckedInt(const json& v, const char* k) const {
+    const bool fits = v.is_number_unsigned() ? v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX)
+                                             : v.get<std::int64_t>() >= INT_MIN && v.get<std::int64_t>() <= INT_MAX;
+    if (!fits) throw InputError(where_ + ": " + k + " = " + v.dump() + " is out of range");
+    return v.get<int>();
+  }
   const json& Raw(const char* k) const { return j_.at(k); }
   double Number(const char* k, double def) const {
     if (!j_.contains(k)) return def;
@@ -78,7 +88,7 @@ class Fields {
   int Int(const char* k, int def) const {
     if (!j_.contains(k)) return def;
     if (!j_[k].is_number_integer()) throw InputError(where_ + ": " + k + " must be an integer");
-    return j_[k].get<int>();
+    return CheckedInt(j_[k], k);
   }
   bool Bool(const char* k, bool def) const {
     if (!j_.contains(k)) return def;
@@ -171,7 +181,7 @@ BoardLayout FromJson(const json& j, const std::string& source) {
       if (!a.is_array()) throw InputError(f.where() + ": ids must be an array of integers");
       for (const auto& e : a) {
         if (!e.is_number_integer()) throw InputError(f.where() + ": ids must be integers");
-        b.ids.push_back(e.get<int>());
+        b.ids.push_back(f.CheckedInt(e, "ids"));
       }
     }
     if (f.Has("table_from_board")) b.table_from_board = PoseFromJson(f.Raw("table_from_board"), f.where() + ".table_from_board");
@@ -195,6 +205,8 @@ std::string ConfigFileToJsonText(const std::filesystem::path& path) {
   s << in.rdbuf();
   const std::string ext = path.extension().string();
   if (ext == ".yaml" || ext == ".yml") {
+    if (const std::string problem = util::CheckYamlText(s.str()); !problem.empty())
+      throw InputError(path.string() + ": " + problem);
     try {
       return YamlToJson(YAML::Load(s.str())).dump();
     } catch (const YAML::Exception& e) {
@@ -208,7 +220,7 @@ BoardLayout BoardLayoutFromJsonText(const std::string& text, const std::string& 
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax, or a number out of range (1e999)
     throw InputError(source + ": not valid JSON: " + e.what());
   }
   return FromJson(j, source);

@@ -209,7 +209,7 @@ RigConfig RigFromJsonText(const std::string& text, const std::string& source, co
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax, or a number out of range (1e999)
     throw calib::InputError(source + ": not valid JSON: " + e.what());
   }
   RigConfig r;

@@ -110,7 +110,7 @@ SimDriveFaults SimDriveFaults::FromJson(const std::string& json_text) {
   json j;
   try {
     j = json::parse(json_text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax, or a number out of range (1e999)
     Bad(std::string("faults: not valid JSON: ") + e.what());
   }
   if (!j.is_object()) Bad("faults: the JSON must be an object of fault settings");

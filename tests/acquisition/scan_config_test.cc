@@ -99,6 +99,30 @@ TEST(ScanConfig, NamesTheBadKey) {
   EXPECT_THROW(LoadScanConfig("/nonexistent/rig.yaml"), InputError);
 }
 
+// Issue #22: ~440 bytes of nested aliases expanded to a gigabyte and hung the loader; a repeated
+// key silently kept the last value. Both are refused with the file and the line named, fast.
+TEST(ScanConfig, RefusesAliasesRepeatedKeysAndComplexKeys) {
+  std::string bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n";
+  for (char c = 'b'; c <= 'i'; ++c)
+    bomb += std::string(1, c) + ": &" + c + " [*" + static_cast<char>(c - 1) + ", *" + static_cast<char>(c - 1) +
+            ", *" + static_cast<char>(c - 1) + ", *" + static_cast<char>(c - 1) + ", *" + static_cast<char>(c - 1) +
+            ", *" + static_cast<char>(c - 1) + ", *" + static_cast<char>(c - 1) + ", *" + static_cast<char>(c - 1) +
+            ", *" + static_cast<char>(c - 1) + "]\n";
+  bomb += "scan: {steps: 4}\n";
+  const std::string e = Error(bomb);
+  EXPECT_NE(e.find("rig.yaml: line 2: an alias"), std::string::npos) << e;
+  EXPECT_NE(Error("scan: {steps: 4, steps: 5}").find("the key 'steps' appears twice"), std::string::npos);
+  EXPECT_NE(Error("scan:\n  steps: 4\nscan:\n  steps: 5\n").find("line 3: the key 'scan' appears twice"),
+            std::string::npos);
+  EXPECT_NE(Error("scan: {[1, 2]: 3}").find("not a plain value"), std::string::npos);
+  std::string deep;
+  for (int i = 0; i < 100; ++i) deep += "[";
+  for (int i = 0; i < 100; ++i) deep += "]";
+  EXPECT_NE(Error("scan: " + deep).find("nested deeper than"), std::string::npos);
+  // The same key in different mappings is fine.
+  EXPECT_EQ(ParseScanConfig("scan: {steps: 4}\ndrive: {node_id: 3}\nchecks: {}\n", "rig.yaml").scan.steps, 4);
+}
+
 TEST(ScanConfig, LoadsAFile) {
   test::TempDir dir;
   std::ofstream(dir / "rig.yaml") << "scan:\n  steps: 4\n  step_deg: 90\n";

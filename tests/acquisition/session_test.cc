@@ -251,6 +251,22 @@ TEST(Session, PathsStayInsideTheSessionFolder) {
   EXPECT_NE(Error(j, d).find("products.mesh_ply"), std::string::npos);
 }
 
+// Issue #22: a number too large for a double ended in an uncaught exception (exit 1).
+TEST(Session, ANumberOutOfRangeIsBadInput) {
+  test::TempDir dir;
+  std::string text = ValidSession(dir.path()).dump();
+  const auto at = text.find("\"version\":");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at, "\"x_huge\": 1e999, ");
+  std::ofstream(dir / "session.json") << text;
+  try {
+    LoadSession(dir.path());
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("session.json"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Session, SessionJsonItselfMustNotBeASymlink) {
   test::TempDir dir, other;
   const json j = ValidSession(other.path());

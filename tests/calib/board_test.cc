@@ -230,6 +230,47 @@ TEST(Board, JsonAndYamlLayoutsRoundTrip) {
   EXPECT_THROW(LoadBoardLayout(dir / "missing.json"), InputError);
 }
 
+// Issue #22: inputs that narrowed, overflowed or hung, each an InputError naming the field.
+TEST(Board, LayoutFilesOutOfRangeOrHostileAreRefused) {
+  auto error = [](const std::string& text, const std::string& name) {
+    test::TempDir dir;
+    std::ofstream(dir / name) << text;
+    try {
+      LoadBoardLayout(dir / name);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string grid = R"({"boards": [{"name": "g", "rows": ROWS, "cols": 2, "tag_size_m": 0.05, "first_id": FIRST}]})";
+  auto with = [&](const std::string& rows, const std::string& first) {
+    std::string t = grid;
+    t.replace(t.find("ROWS"), 4, rows);
+    t.replace(t.find("FIRST"), 5, first);
+    return t;
+  };
+  // 4294967298 was read as 2 rows.
+  EXPECT_NE(error(with("4294967298", "0"), "l.json").find("rows = 4294967298 is out of range"), std::string::npos);
+  EXPECT_NE(error(with("-4294967298", "0"), "l.json").find("out of range"), std::string::npos);
+  // first_id = INT_MAX overflowed first_id + k (UBSan, board.cc).
+  EXPECT_NE(error(with("1", "2147483647"), "l.json").find("first_id must be in 0..586"), std::string::npos);
+  EXPECT_NE(error(with("1", "-1"), "l.json").find("first_id"), std::string::npos);
+  // A number out of range for a double was an uncaught exception (exit 1).
+  std::string huge = with("1", "0");
+  huge.replace(huge.find("0.05"), 4, "1e999");
+  EXPECT_NE(error(huge, "l.json").find("l.json"), std::string::npos);
+  // YAML: an alias bomb and a repeated key.
+  std::string bomb = "a: &a [1, 1, 1, 1, 1, 1, 1, 1]\n";
+  for (int k = 1; k <= 8; ++k) {
+    const std::string prev = "*" + std::string(1, static_cast<char>('a' + k - 1));
+    bomb += std::string(1, static_cast<char>('a' + k)) + ": &" + std::string(1, static_cast<char>('a' + k)) + " [" +
+            prev + ", " + prev + ", " + prev + ", " + prev + ", " + prev + ", " + prev + ", " + prev + ", " + prev + "]\n";
+  }
+  EXPECT_NE(error(bomb, "l.yaml").find("l.yaml: line 2: an alias"), std::string::npos);
+  EXPECT_NE(error("family: tag36h11\nfamily: tag25h9\nboards: []\n", "l.yaml").find("'family' appears twice"),
+            std::string::npos);
+}
+
 TEST(BoardDrawing, SvgAndPdfAreAtTrueScale) {
   test::TempDir dir;
   const BoardLayout L = DefaultRigLayout();

@@ -16,6 +16,7 @@
 #include <utility>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/yaml_guard.h"
 
 namespace ngarig::acq::yaml {
 
@@ -64,8 +65,11 @@ inline void Section(const YAML::Node& root, const char* name, const std::string&
   }
 }
 
-// Parses `text` as YAML, turning a syntax error into "SOURCE: not valid YAML: ...".
+// Parses `text` as YAML, turning a syntax error into "SOURCE: not valid YAML: ...". Aliases,
+// repeated keys, non-scalar keys and runaway nesting are refused first (util::CheckYamlText).
 inline YAML::Node Load(const std::string& text, const std::string& source) {
+  if (const std::string problem = util::CheckYamlText(text); !problem.empty())
+    throw InputError(fmt::format("{}: {}", source, problem));
   try {
     return YAML::Load(text);
   } catch (const YAML::Exception& e) {
