@@ -309,6 +309,55 @@ TEST(MeshIo, BinaryPlyTruncatedNamesTheOffset) {
   }
 }
 
+// Issue #22: header counts went to reserve() (10^9, 2^63: bad_alloc, exit 1) and one huge polygon
+// ran past a minute. Each is a MeshFormatError now, at once.
+TEST(MeshIo, CountsAndPolygonsBeyondTheFileOrTheLimitAreRefused) {
+  auto error = [](auto parse) {
+    try {
+      parse();
+    } catch (const MeshFormatError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string header = "ply\nformat binary_little_endian 1.0\nelement vertex COUNT\nproperty float x\n"
+                             "property float y\nproperty float z\nelement face 0\n"
+                             "property list uchar int vertex_indices\nend_header\n";
+  for (const std::string count : {"1000000000", "9223372036854775807"}) {
+    std::string h = header;
+    h.replace(h.find("COUNT"), 5, count);
+    const std::string e = error([&] { ParsePly(h + std::string(24, '\0'), "huge.ply"); });
+    EXPECT_NE(e.find("huge.ply"), std::string::npos) << e;
+    EXPECT_NE(e.find("more than the file"), std::string::npos) << e;
+  }
+  EXPECT_NE(error([] { ParseOff("OFF\n1000000000 1 0\n0 0 0\n", "huge.off"); }).find("more than the file"),
+            std::string::npos);
+  // A polygon over the limit, in each text format and in PLY.
+  const int n = kMaxPolygonVertices + 1;
+  std::string obj, off = "OFF\n" + std::to_string(n) + " 1 0\n", face = std::to_string(n);
+  std::string obj_face = "f";
+  for (int i = 0; i < n; ++i) {
+    const double a = 6.283185307179586 * i / n;
+    const std::string v = std::to_string(std::cos(a)) + " " + std::to_string(std::sin(a)) + " 0";
+    obj += "v " + v + "\n";
+    off += v + "\n";
+    face += " " + std::to_string(i);
+    obj_face += " " + std::to_string(i + 1);
+  }
+  EXPECT_NE(error([&] { ParseObj(obj + obj_face + "\n", "gon.obj"); }).find("triangulate the mesh first"),
+            std::string::npos);
+  EXPECT_NE(error([&] { ParseOff(off + face + "\n", "gon.off"); }).find("triangulate the mesh first"),
+            std::string::npos);
+  // At the limit it still loads.
+  std::string ok = "OFF\n" + std::to_string(kMaxPolygonVertices) + " 1 0\n", ok_face = std::to_string(kMaxPolygonVertices);
+  for (int i = 0; i < kMaxPolygonVertices; ++i) {
+    const double a = 6.283185307179586 * i / kMaxPolygonVertices;
+    ok += std::to_string(std::cos(a)) + " " + std::to_string(std::sin(a)) + " 0\n";
+    ok_face += " " + std::to_string(i);
+  }
+  EXPECT_EQ(ParseOff(ok + ok_face + "\n", "ok.off").faces.size(), static_cast<std::size_t>(kMaxPolygonVertices - 2));
+}
+
 TEST(MeshIo, PlyBigEndianAndFloatColoursAndOtherElements) {
   std::string ply =
       "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"

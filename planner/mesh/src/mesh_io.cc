@@ -209,6 +209,9 @@ TriangleMesh ParseObjImpl(const std::string& text, const std::string& name, cons
       }
       if (!uv_poly.empty() && uv_poly.size() != poly.size())
         Fail(name, ln, "some corners of this face have a texture index and some do not");
+      if (poly.size() > static_cast<std::size_t>(kMaxPolygonVertices))
+        Fail(name, ln, "a face with " + std::to_string(poly.size()) + " vertices; at most " +
+                           std::to_string(kMaxPolygonVertices) + " are read (triangulate the mesh first)");
       const std::size_t before = m.faces.size();
       if (uv_poly.empty()) {
         any_plain_face = true;
@@ -278,7 +281,13 @@ TriangleMesh ParseOffImpl(const std::string& text, const std::string& name) {
   const long long nf = NeedInt(t2, name, l2, "the face count");
   NeedInt(t3, name, l3, "the edge count");
   if (nv < 0 || nf < 0) Fail(name, l1, "negative element count");
-  m.vertices.reserve(nv);
+  // Counts come from the file: a vertex takes 3 tokens, a face 4, so more than the file holds is a
+  // lie (10^9 went to reserve() and ended in bad_alloc, issue #22).
+  const long long left = static_cast<long long>(toks.size() - p);
+  if (nv > left / 3 || nf > left / 4 || 3 * nv + 4 * nf > left)
+    Fail(name, l1, "the header promises " + std::to_string(nv) + " vertices and " + std::to_string(nf) +
+                       " faces, more than the file's " + std::to_string(left) + " values can hold (truncated?)");
+  m.vertices.reserve(static_cast<std::size_t>(nv));
   for (long long i = 0; i < nv; ++i) {
     const std::size_t ln = p < toks.size() ? toks[p].second : lines.size();
     // Values of this vertex are the tokens on its line.
@@ -302,6 +311,9 @@ TriangleMesh ParseOffImpl(const std::string& text, const std::string& name) {
     auto [tn, ln] = next("all faces are read");
     const long long n = NeedInt(tn, name, ln, "a face's vertex count");
     if (n < 3) Fail(name, ln, "face " + std::to_string(i) + " has " + std::to_string(n) + " vertices (needs 3 or more)");
+    if (n > kMaxPolygonVertices)
+      Fail(name, ln, "face " + std::to_string(i) + " has " + std::to_string(n) + " vertices; at most " +
+                         std::to_string(kMaxPolygonVertices) + " are read (triangulate the mesh first)");
     poly.clear();
     for (long long k = 0; k < n; ++k) {
       auto [ti, tl] = next("a face's vertex indices");
@@ -512,7 +524,17 @@ TriangleMesh ParsePlyImpl(const std::string& bytes, const std::string& name, con
       if (ix < 0 || iy < 0 || iz < 0) Fail(name, e.line, "element vertex lacks x, y or z");
       const bool color = ir >= 0 && ig >= 0 && ib >= 0;
       const bool uv = iu >= 0 && iv >= 0;
-      m.vertices.reserve(e.count);
+      // The count comes from the header: reserve no more than the rest of the file can hold (every
+      // vertex takes at least one byte per property in binary, two in ASCII).
+      {
+        std::size_t min_item = 0;
+        for (const auto& pp : e.props) min_item += format == 0 ? 2 : static_cast<std::size_t>(PlySize(pp.is_list ? pp.count_type : pp.type));
+        const std::size_t left = bytes.size() > pos ? bytes.size() - pos : 0;
+        if (static_cast<unsigned long long>(e.count) > left / std::max<std::size_t>(min_item, 1))
+          Fail(name, e.line, "the header promises " + std::to_string(e.count) + " vertices, more than the file's " +
+                                 std::to_string(left) + " bytes of data can hold (truncated?)");
+        m.vertices.reserve(static_cast<std::size_t>(e.count));
+      }
       for (long long i = 0; i < e.count; ++i) {
         r.BeginItem();
         std::vector<double> vals(e.props.size(), 0.0);
@@ -553,7 +575,10 @@ TriangleMesh ParsePlyImpl(const std::string& bytes, const std::string& name, con
             continue;
           }
           const auto n = static_cast<long long>(r.Read(p.count_type, "face " + std::to_string(i) + "'s list count"));
-          if (n < 0 || n > 1000000) Fail(name, r.ascii() ? r.line() : 0, "face list count out of range");
+          if (n < 0 || (k == ifl && n > kMaxPolygonVertices) || n > 1000000)
+            Fail(name, r.ascii() ? r.line() : 0,
+                 "face " + std::to_string(i) + "'s list holds " + std::to_string(n) + " values; a face may have at most " +
+                     std::to_string(kMaxPolygonVertices) + " vertices (triangulate the mesh first)");
           for (long long j = 0; j < n; ++j) {
             const double v = r.Read(p.type, "face " + std::to_string(i) + "'s " + p.name);
             if (k == ifl) {

@@ -13,6 +13,12 @@ namespace ngarig::planner {
 
 enum class MeshFileFormat { kAuto, kPly, kObj, kStl, kOff };
 
+// The most vertices one polygon may have. Ear clipping is quadratic: one 200 000-gon of 4.5 MB ran
+// past a minute (issue #22). Meshes for grasp planning are triangles or quads; a larger polygon is
+// a MeshFormatError naming the face ("triangulate the mesh first"). Element counts in headers are
+// also checked against what the rest of the file can hold before anything is reserved.
+inline constexpr int kMaxPolygonVertices = 1024;
+
 // The format from the file name's extension (.ply .obj .stl .off, any case); throws MeshFormatError
 // for anything else.
 MeshFileFormat MeshFormatFromPath(const std::filesystem::path& path);
