@@ -22,6 +22,7 @@
 #include "ngarig/eval/reconstruction_suite.h"
 #include "ngarig/planner/silhouette.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
 
 namespace ngarig::app {
@@ -77,8 +78,9 @@ int RunBenchPipeline(const BenchArgs& a) {
 
 struct SuiteArgs {
   std::string objects = "all", materials = "glaze,smooth,patches,glossy,texture", paths = "background,colour-model";
-  std::string ycb, out, json;
+  std::string ycb, out, json, config;
   std::vector<std::string> middlebury;
+  bool voxel_given = false;
   double voxel_mm = planner::ReconstructionOptions{}.voxel_mm;
   int threads = 0;
 };
@@ -93,7 +95,9 @@ std::vector<std::string> SplitList(const std::string& text) {
 
 int RunBenchReconstruction(const SuiteArgs& a) {
   eval::SuiteOptions o;
-  o.reconstruction.voxel_mm = a.voxel_mm;
+  // A rig configuration's reconstruction section (what `ngarig run` would use), then --voxel-mm.
+  if (!a.config.empty()) o.reconstruction = LoadRigConfig(a.config).reconstruction;
+  if (a.config.empty() || a.voxel_given) o.reconstruction.voxel_mm = a.voxel_mm;
   o.reconstruction.Check();
   o.ycb_dir = a.ycb;
   o.out_dir = a.out;
@@ -117,7 +121,8 @@ int RunBenchReconstruction(const SuiteArgs& a) {
   for (const auto& m : a.middlebury)
     if (!fs::exists(m)) throw std::invalid_argument("--middlebury " + m + ": no such file");
   std::cout << "bench reconstruction: " << objects.size() << " objects x " << materials.size() << " materials x "
-            << paths.size() << " silhouette paths, " << a.voxel_mm << " mm voxels, default options\n";
+            << paths.size() << " silhouette paths, " << o.reconstruction.voxel_mm << " mm voxels, "
+            << (a.config.empty() ? std::string("default options") : "the options of " + a.config) << "\n";
   const eval::BackgroundPass background(o.rig);
   std::vector<eval::CaseResult> cases;
   for (const auto& name : objects) {
@@ -183,10 +188,15 @@ void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
   rc->add_option("--ycb", r->ycb, "the YCB objects' folder (e.g. ../shared/data/ycb)");
   rc->add_option("--middlebury", r->middlebury, "a Middlebury *_par.txt to reconstruct at the defaults (repeatable)");
   rc->add_option("--voxel-mm", r->voxel_mm, "voxel edge, millimetres")->capture_default_str();
+  rc->add_option("--config", r->config, "a rig.yaml whose reconstruction section replaces the defaults")
+      ->check(CLI::ExistingFile);
   rc->add_option("--out", r->out, "write each case's masks, meshes and pictures under this folder");
   rc->add_option("--json", r->json, "write the figures as JSON to this file");
   rc->add_option("--threads", r->threads, "worker threads (0: all cores)")->capture_default_str();
-  rc->callback([&action, r] { action = [r] { return RunBenchReconstruction(*r); }; });
+  rc->callback([&action, r, rc] {
+    r->voxel_given = rc->count("--voxel-mm") > 0;
+    action = [r] { return RunBenchReconstruction(*r); };
+  });
 }
 
 }  // namespace ngarig::app

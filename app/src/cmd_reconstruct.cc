@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
@@ -49,6 +50,7 @@ struct ReconstructArgs {
   int max_hole_px = planner::SilhouetteOptions{}.max_hole_px;
   bool hull_only = false;
   bool raw_shading = false;
+  std::optional<bool> exclude_highlights;
   std::string surface = "marching-cubes";
   std::string silhouette = "auto";
   int coarse_levels = planner::ReconstructionOptions{}.coarse_levels;
@@ -157,6 +159,7 @@ int RunReconstruct(const ReconstructArgs& a) {
   }
   o.colouring = !a.hull_only;
   o.normalise_shading = !a.raw_shading;
+  if (a.exclude_highlights) o.exclude_highlights = *a.exclude_highlights;
   o.surface = planner::SurfaceMethodFromName(a.surface);
   o.silhouette.method = planner::SilhouetteMethodFromName(a.silhouette);
   o.coarse_levels = a.coarse_levels;
@@ -306,6 +309,10 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--close-mm", a->close_mm, "after carving, close pits narrower than a ball of this radius, millimetres (0: none)")->capture_default_str();
   cmd->add_flag("--hull-only", a->hull_only, "the visual hull only (no voxel colouring)");
   cmd->add_flag("--raw-shading", a->raw_shading, "compare raw RGB (the paper) instead of brightness-normalised colours");
+  cmd->add_flag_callback("--exclude-highlights", [a] { a->exclude_highlights = true; },
+                         "leave views that see a specular highlight on a voxel out of its test");
+  cmd->add_flag_callback("--keep-highlights", [a] { a->exclude_highlights = false; },
+                         "test every view, highlights included");
   cmd->add_option("--surface", a->surface, "marching-cubes (keeps holes) or convex-hull (the paper's Delaunay)")->capture_default_str();
   cmd->add_option("--silhouette", a->silhouette, "auto, background, colour-model, dark (Middlebury recipe), given")->capture_default_str();
   cmd->add_option("--coarse-levels", a->coarse_levels, "coarse-to-fine levels above the finest (0: the plain pass)")->capture_default_str();

@@ -91,6 +91,11 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
             }},
            {"hull_only", flag("--hull-only", [&](bool b) { o.colouring = !b; })},
            {"raw_shading", flag("--raw-shading", [&](bool b) { o.normalise_shading = !b; })},
+           {"exclude_highlights",
+            [&](const YAML::Node& n, const std::string& w) {
+              o.exclude_highlights = As<bool>(n, w, "true or false");
+              args.emplace_back(o.exclude_highlights ? "--exclude-highlights" : "--keep-highlights");
+            }},
            {"surface", name("--surface", [&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
            {"silhouette",
             name("--silhouette", [&](const std::string& v) { o.silhouette.method = planner::SilhouetteMethodFromName(v); })},
@@ -101,7 +106,7 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
     o.Check();
   } catch (const std::invalid_argument& e) {
     throw InputError(fmt::format("{}: reconstruction: {}", source, e.what()));
-  }
+  }  c.reconstruction = o;
 }
 
 void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) {

@@ -334,6 +334,8 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
     targets += c.volume_ok ? "vol " : "VOL ";
     targets += c.not_worse_than_hull ? "hull " : "HULL ";
     targets += c.silhouette_iou_min >= 0.98 ? "sil" : "SIL";
+    // A result that misses a target while the self-check says "ok" is the failure users cannot see.
+    if ((!c.topology_ok || !c.volume_ok || !c.not_worse_than_hull) && !c.self_check.degraded()) targets += " UNDETECTED";
     s << fmt::format("{:<15} {:<8} {:<6} | {:6.3f} | {:6.2f} {:6.1f} {:6.2f} {:6.1f} | {:>7} | {:5.2f} {:5.2f} | {:6.3f} "
                      "{:6.3f} | {:6.2f} {:6.1f} | {:<9} {:5.1f} | {}\n",
                      c.object, c.material, path, c.silhouette_iou_min, f.accuracy_p90_observed_mm,
@@ -341,7 +343,8 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
                      fmt::format("{}/{}({}/{})", f.components, f.genus, c.truth_components, c.truth_genus),
                      f.volume_ratio, f.volume_ratio_visible, f.truth_mask_iou_min, c.hull.truth_mask_iou_min,
                      c.hull.accuracy_p90_observed_mm, 100 * c.hull.completeness_observed,
-                     c.self_check.fell_back ? "hull" : (c.self_check.colouring_run ? "coloured" : "hull-only"),
+                     std::string(c.self_check.fell_back ? "hull" : (c.self_check.colouring_run ? "coloured" : "hull-only")) +
+                         (c.self_check.degraded() ? "!" : ""),
                      c.reconstruct_s, targets);
   }
   if (!real.empty()) {
@@ -395,6 +398,7 @@ std::string SuiteToJsonText(const std::vector<CaseResult>& cases, const std::vec
       e["result"] = figures(c.result);
       e["hull"] = figures(c.hull);
       e["fell_back"] = c.self_check.fell_back;
+      e["status"] = c.self_check.degraded() ? "degraded" : "ok";
       e["reason"] = c.self_check.reason;
       e["targets"] = {{"topology", c.topology_ok}, {"volume", c.volume_ok}, {"not_worse_than_hull", c.not_worse_than_hull}};
     }

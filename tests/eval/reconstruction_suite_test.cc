@@ -97,7 +97,10 @@ TEST_P(SuiteCase, NeverWorseThanTheHullAndOnEverySilhouette) {
 // a handle (genus 1) and an open cavity, and a glossy uniform teapot.
 INSTANTIATE_TEST_SUITE_P(Subset, SuiteCase,
                          ::testing::Values(std::make_tuple("cylinder", "glaze"), std::make_tuple("box", "patches"),
-                                           std::make_tuple("mug", "smooth"), std::make_tuple("teapot", "glossy")),
+                                           std::make_tuple("mug", "smooth"), std::make_tuple("teapot", "glossy"),
+                                           // highlights on a shape the hull already gets right: carving
+                                           // dug 6.9 mm pits into it before exclude_highlights
+                                           std::make_tuple("sphere", "glaze")),
                          [](const auto& param_info) {
                            return std::string(std::get<0>(param_info.param)) + "_" + std::get<1>(param_info.param);
                          });
@@ -118,6 +121,22 @@ TEST(SelfCheck, AThresholdNoImageMeetsFallsBackToTheHull) {
   EXPECT_EQ(c.result.components, 1);
   EXPECT_EQ(c.result.genus, 0);
   EXPECT_GE(c.result.reprojection_iou_min, c.hull.reprojection_iou_min - 0.005);
+}
+
+// The colour model (the rig's default path, no background pass) takes a slowly varying brown body
+// for the room's floor and keeps only the cylinder's top: the hull floats above the plate, 0.12 of
+// the volume. That must not be reported "ok" (it was).
+TEST(SelfCheck, AColourModelThatMissesTheBodyIsDegraded) {
+  const SuiteOptions o = Options();
+  const RenderedCase rc = RenderCase("cylinder", "smooth", o, Background());
+  const CaseResult c = RunCase(rc, planner::SilhouetteMethod::kColourModel, o);
+  ASSERT_TRUE(c.error.empty()) << c.error;
+  std::printf("%s", FormatSuiteTable({c}, {}).c_str());
+  std::printf("[figures] colour model, cylinder/smooth: silhouette IoU min %.3f, volume %.2f of the truth, %s\n",
+              c.silhouette_iou_min, c.result.volume_ratio, c.self_check.reason.c_str());
+  if (!c.volume_ok || !c.topology_ok || !c.not_worse_than_hull) {
+    EXPECT_TRUE(c.self_check.degraded()) << "a failed reconstruction reported ok";
+  }
 }
 
 }  // namespace

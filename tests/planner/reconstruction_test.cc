@@ -670,6 +670,57 @@ void ExpectGood(const ReconstructionResult& r, const SyntheticScene& scene, int 
   EXPECT_GT(e.volume_iou, 0.85);
 }
 
+// Issue #16: the colour model took a cylinder's body for background and kept its top: a hull
+// floating above the plate, reported "ok". An object on a turntable stands on the plate, and
+// cameras above it see its hull reach down to it: a floating hull is degraded.
+SyntheticScene RestingBox(double bottom_m) {
+  SyntheticScene s;
+  SyntheticSolid b;
+  b.kind = SyntheticSolid::Kind::kBox;
+  b.size = {0.03, 0.025, 0.03};  // half extents
+  b.centre = {0.0, 0.0, bottom_m + b.size.z()};
+  s.solids = {b};
+  s.noise = 1.0;
+  return s;
+}
+
+TEST(ReconstructionSelfCheck, AHullThatFloatsAbovePlateIsDegraded) {
+  ReconstructionOptions o = Fast();
+  o.colouring = false;
+  auto views = RenderRing(RestingBox(0.0), Ring(12));
+  const ReconstructionResult standing = Reconstruct(views, o);
+  EXPECT_FALSE(standing.self_check.floats_above_plate);
+  EXPECT_FALSE(standing.self_check.degraded()) << standing.self_check.reason;
+  EXPECT_GE(standing.self_check.hull_above_plate_mm, 0.0);
+  EXPECT_LE(standing.self_check.hull_above_plate_mm, o.voxel_mm);
+  // The silhouettes miss the box's lower part in every view (the masks of a box lifted by 60 mm).
+  // The cameras look down at 35 deg, so the space under the lifted box that no view sees (about
+  // 20 mm deep under a 60 x 50 mm box) stays in the hull: it floats about 40 mm above the plate.
+  const auto lifted = RenderRing(RestingBox(0.06), Ring(12));
+  for (std::size_t k = 0; k < views.size(); ++k) views[k].mask = lifted[k].mask.clone();
+  const ReconstructionResult floating = Reconstruct(views, o);
+  EXPECT_TRUE(floating.self_check.floats_above_plate);
+  EXPECT_TRUE(floating.self_check.degraded());
+  EXPECT_GT(floating.self_check.hull_above_plate_mm, 30.0);
+  EXPECT_LT(floating.self_check.hull_above_plate_mm, 60.0);
+  EXPECT_NE(floating.self_check.reason.find("floats"), std::string::npos) << floating.self_check.reason;
+  // Not for a set without a plate (Middlebury: ground_plane off).
+  o.ground_plane = false;
+  EXPECT_FALSE(Reconstruct(views, o).self_check.floats_above_plate);
+}
+
+TEST(ReconstructionSelfCheck, SeveralPiecesAreDegraded) {
+  ReconstructionOptions o = Fast();
+  o.colouring = false;
+  const ReconstructionResult two = Reconstruct(RenderRing(Spheres(), Ring(12)), o);  // a sphere and a box
+  EXPECT_EQ(two.topology.components, 2);
+  EXPECT_TRUE(two.self_check.several_pieces);
+  EXPECT_TRUE(two.self_check.degraded());
+  EXPECT_NE(two.self_check.reason.find("2 pieces"), std::string::npos) << two.self_check.reason;
+  const ReconstructionResult one = Reconstruct(RenderRing(RestingBox(0.0), Ring(12)), o);
+  EXPECT_FALSE(one.self_check.several_pieces);
+}
+
 TEST(ReconstructionPipeline, SpheresAndBoxFromBackgroundSilhouettes) {
   const SyntheticScene scene = Spheres();
   auto views = RenderRing(scene, Ring(20));

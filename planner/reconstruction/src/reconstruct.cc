@@ -370,6 +370,39 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     sc.reason += (sc.reason.empty() ? "" : "; ") + why;
     spdlog::warn("reconstruction degraded: {}", why);
   }
+  if (o.ground_plane) {
+    // The hull (the silhouettes' verdict, before colouring) must stand on the plate.
+    const VoxelGrid& h = sc.fell_back || !o.colouring ? r.voxels : hull;
+    int lowest = -1;
+    for (std::size_t i = 0; i < h.occupied.size() && lowest != 0; ++i)
+      if (h.occupied[i]) {
+        const int z = h.Coord(i).z();
+        if (lowest < 0 || z < lowest) lowest = z;
+      }
+    if (lowest >= 0) {
+      const double bottom_m = h.Centre(0, 0, lowest).z() - 0.5 * h.voxel_m;
+      sc.hull_above_plate_mm = std::max(0.0, (bottom_m - o.ground_margin_mm * 1e-3) * 1e3);
+      if (sc.hull_above_plate_mm > o.self_check_max_plate_gap_voxels * o.voxel_mm + 1e-6) {
+        sc.floats_above_plate = true;
+        const std::string why = fmt::format(
+            "the visual hull floats {:.1f} mm above the plate (more than {} voxels): an object on the turntable "
+            "stands on it, so the silhouettes ({}) missed its lower part; with a background pass "
+            "(scan.background_pass: true) or given masks the silhouettes are measured, not guessed",
+            sc.hull_above_plate_mm, o.self_check_max_plate_gap_voxels, SilhouetteMethodName(r.silhouette_method));
+        sc.reason += (sc.reason.empty() ? "" : "; ") + why;
+        spdlog::warn("reconstruction degraded: {}", why);
+      }
+    }
+  }
+  if (r.topology.components > 1) {
+    sc.several_pieces = true;
+    const std::string why = fmt::format(
+        "the result is in {} pieces: one object is expected on the turntable, so the silhouettes ({}) cut it apart "
+        "(a part coloured like what lies behind it) or something else stands in the scan volume",
+        r.topology.components, SilhouetteMethodName(r.silhouette_method));
+    sc.reason += (sc.reason.empty() ? "" : "; ") + why;
+    spdlog::warn("reconstruction degraded: {}", why);
+  }
   r.views.resize(views.size());
   for (std::size_t k = 0; k < views.size(); ++k) {
     ViewReport& vr = r.views[k];

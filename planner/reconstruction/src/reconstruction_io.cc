@@ -56,6 +56,7 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                   {"adaptive_threshold", o.adaptive_threshold},
                   {"adaptive_gain", o.adaptive_gain},
                   {"normalise_shading", o.normalise_shading},
+                  {"exclude_highlights", o.exclude_highlights},
                   {"min_views", o.min_views},
                   {"measure", ConsistencyMeasureName(o.measure)},
                   {"min_support", o.min_support},
@@ -107,6 +108,9 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                                      {"volume_m3", sc.coloured_volume_m3}}},
                        {"inconsistent_fraction", sc.inconsistent_fraction},
                        {"silhouettes_disagree", sc.silhouettes_disagree},
+                       {"floats_above_plate", sc.floats_above_plate},
+                       {"hull_above_plate_mm", sc.hull_above_plate_mm},
+                       {"several_pieces", sc.several_pieces},
                        {"silhouette_agreement", {{"min", sc.silhouette_agreement_min},
                                                  {"mean", sc.silhouette_agreement_mean},
                                                  {"least_agreeing_view", sc.least_agreeing_view}}}};

@@ -492,12 +492,15 @@ class Colouring {
     struct ViewMean {
       double c[3];
     };
-    ViewMean means_small[64];
-    std::vector<ViewMean> means_many;
+    ViewMean means_small[64], raw_small[64];
+    std::vector<ViewMean> means_many, raw_many;
     ViewMean* means = means_small;
+    ViewMean* raw = raw_small;
     if (views_.size() > 64) {
       means_many.resize(views_.size());
+      raw_many.resize(views_.size());
       means = means_many.data();
+      raw = raw_many.data();
     }
     int nm = 0;
     for (std::size_t vi = 0; vi < views_.size(); ++vi) {
@@ -516,6 +519,7 @@ class Colouring {
         const double mu = m.sum[c2] / m.n;
         view_dev += k * std::sqrt(std::max(0.0, m.sq[c2] / m.n - mu * mu));
         means[nm].c[c2] = k * mu;
+        raw[nm].c[c2] = mu;
       }
       ++nm;
       texture += view_dev;
@@ -540,22 +544,61 @@ class Colouring {
       }
       return r;
     };
-    out.between = spread(means, nm);
-    if (o_.measure == ConsistencyMeasure::kRobust || want_all_) {
+    // Highlights (exclude_highlights): the light stays with the room while the object turns, so a
+    // specular highlight lies on a surface point in some views only. It adds the light's colour to
+    // the diffuse one: the view's raw mean is brighter than the views' median in every channel by
+    // about the same amount. Up to a quarter of the views that look like that (the strongest first)
+    // are left out of the spread. A texture difference is not achromatic (orange against cream),
+    // and a shading difference scales the colour, so neither looks like a highlight unless the
+    // surface is grey.
+    int nt = nm;
+    if (o_.exclude_highlights && nm >= 4) {
       double med[3];
       std::vector<double> tmp(static_cast<std::size_t>(nm));
       for (int c2 = 0; c2 < 3; ++c2) {
-        for (int i = 0; i < nm; ++i) tmp[static_cast<std::size_t>(i)] = means[i].c[c2];
+        for (int i = 0; i < nm; ++i) tmp[static_cast<std::size_t>(i)] = raw[i].c[c2];
         std::nth_element(tmp.begin(), tmp.begin() + nm / 2, tmp.end());
         med[c2] = tmp[static_cast<std::size_t>(nm / 2)];
       }
-      std::sort(means, means + nm, [&](const ViewMean& a, const ViewMean& b) {
+      std::vector<std::pair<double, int>> lit;
+      for (int i = 0; i < nm; ++i) {
+        double lo = 1e9, hi = -1e9, sum = 0;
+        for (int c2 = 0; c2 < 3; ++c2) {
+          const double rise = raw[i].c[c2] - med[c2];
+          lo = std::min(lo, rise);
+          hi = std::max(hi, rise);
+          sum += rise;
+        }
+        constexpr double kMinLevels = 6.0;     // above noise and 8-bit quantisation
+        constexpr double kAchromatic = 0.4;    // the smallest channel's rise over the largest's
+        if (lo >= kMinLevels && lo >= kAchromatic * hi) lit.emplace_back(sum, i);
+      }
+      std::sort(lit.begin(), lit.end(), std::greater<>());
+      lit.resize(std::min<std::size_t>(lit.size(), static_cast<std::size_t>(nm / 4)));
+      if (!lit.empty()) {
+        std::vector<uint8_t> drop(static_cast<std::size_t>(nm), 0);
+        for (const auto& l : lit) drop[static_cast<std::size_t>(l.second)] = 1;
+        nt = 0;
+        for (int i = 0; i < nm; ++i)
+          if (!drop[static_cast<std::size_t>(i)]) means[nt++] = means[i];
+      }
+    }
+    out.between = spread(means, nt);
+    if (o_.measure == ConsistencyMeasure::kRobust || want_all_) {
+      double med[3];
+      std::vector<double> tmp(static_cast<std::size_t>(nt));
+      for (int c2 = 0; c2 < 3; ++c2) {
+        for (int i = 0; i < nt; ++i) tmp[static_cast<std::size_t>(i)] = means[i].c[c2];
+        std::nth_element(tmp.begin(), tmp.begin() + nt / 2, tmp.end());
+        med[c2] = tmp[static_cast<std::size_t>(nt / 2)];
+      }
+      std::sort(means, means + nt, [&](const ViewMean& a, const ViewMean& b) {
         auto dist = [&](const ViewMean& m) {
           return std::abs(m.c[0] - med[0]) + std::abs(m.c[1] - med[1]) + std::abs(m.c[2] - med[2]);
         };
         return dist(a) < dist(b);
       });
-      out.robust = spread(means, std::max(2, (3 * nm + 3) / 4));
+      out.robust = spread(means, std::max(2, (3 * nt + 3) / 4));
     }
     const double threshold = o_.threshold + (o_.adaptive_threshold ? o_.adaptive_gain * texture : 0.0);
     out.tested = true;

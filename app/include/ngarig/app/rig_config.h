@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "ngarig/planner/reconstruction_options.h"
+
 namespace ngarig::app {
 
 struct RigConfig {
@@ -32,6 +34,7 @@ struct RigConfig {
   std::string layout;                 // board layout file; empty: the session's own
   // reconstruction (flags of `ngarig reconstruct`)
   std::vector<std::string> reconstruct_args;
+  planner::ReconstructionOptions reconstruction;  // the same section, parsed and checked
   // plan (flags of `ngarig plan`)
   std::vector<std::string> plan_args;
   std::string robot_from_table_json;  // {"R": [9], "t": [3]} when given

@@ -149,7 +149,17 @@ struct SelfCheck {
   double silhouette_agreement_min = 1, silhouette_agreement_mean = 1;
   std::string least_agreeing_view;
   bool silhouettes_disagree = false;
-  bool degraded() const { return fell_back || silhouettes_disagree; }
+  // With ground_plane: how far the visual hull's lowest voxel lies above the plate. An object on a
+  // turntable stands on it, and cameras above the plate see its hull reach down to it; a hull that
+  // floats higher than self_check_max_plate_gap_voxels voxels is missing its lower part (the
+  // silhouettes took it for background), and the reconstruction is degraded. -1: not checked.
+  double hull_above_plate_mm = -1;
+  bool floats_above_plate = false;
+  // The result in more than one piece (after the small floating ones are dropped): one object stands
+  // on the turntable, so the silhouettes cut it apart (a part coloured like the background in the
+  // views that see it) or something else stands there. Degraded.
+  bool several_pieces = false;
+  bool degraded() const { return fell_back || silhouettes_disagree || floats_above_plate || several_pieces; }
 };
 
 struct ReconstructionResult {

@@ -142,6 +142,13 @@ struct ReconstructionOptions {
   // view) instead of raw RGB: on a turntable the light does not turn with the object, so a surface
   // point's shading changes from view to view. false = the paper's test on raw RGB.
   bool normalise_shading = true;
+  // Leave views that see a specular highlight on the voxel (its colour brighter than the views'
+  // median by about the same amount in every channel; at most a quarter of the views) out of the
+  // test: the light stays with the room while the object turns, so a highlight is on a surface point
+  // in some views only, and carving then digs pits into true, glossy surface. Measured on the suite
+  // (glaze, 2 mm): sphere observed p90 6.92 -> 0.96 mm (hull 1.04), dumbbell 4.30 -> 1.00 (hull 1.04),
+  // teapot 2.94 -> 2.87; mug 7.59 -> 8.35 and torus/patches 7.18 -> 8.05 worse; the rest within 0.3 mm.
+  bool exclude_highlights = true;
   double max_view_angle_deg = 75;   // views seeing the surface more obliquely than this (from the voxels'
                                     // normal) colour the voxel but are not tested (90 = every view): at
                                     // grazing angles a footprint smears the texture and carving tunnels in
@@ -182,6 +189,9 @@ struct ReconstructionOptions {
   // makes the reconstruction degraded (SelfCheck::silhouettes_disagree). The background path's masks
   // include the shadow band the hull then rules out: 0.81 - 0.90 measured on good suite cases.
   double self_check_min_silhouette_agreement = 0.70;  // 0..1
+  // With ground_plane: a visual hull whose lowest voxel lies more than this many voxels above the
+  // plate does not stand on it (SelfCheck::floats_above_plate): degraded.
+  int self_check_max_plate_gap_voxels = 3;  // 0..1000
 
   // ---- surface ------------------------------------------------------------------------------
   SurfaceMethod surface = SurfaceMethod::kMarchingCubes;
