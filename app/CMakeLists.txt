@@ -30,6 +30,7 @@ ngarig_module(ngarig_app
     ngarig_sim
     ngarig_eval
   PRIVATE_LINKS
+    ngarig_util
     CLI11::CLI11
     spdlog::spdlog
     nlohmann_json::nlohmann_json

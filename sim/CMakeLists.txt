@@ -31,6 +31,7 @@ ngarig_module(ngarig_sim
     ngarig_mesh
     opencv_core
   PRIVATE_LINKS
+    ngarig_util
     spdlog::spdlog
     nlohmann_json::nlohmann_json
     opencv_imgproc

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::acq {
 
@@ -27,7 +28,7 @@ Frame RecordedCamera::Capture() {
                                   view_.index),
                       "replay a complete session, or scan with as many steps as it has");
   const auto path = ConfinedPath(dir_, v->file, "file");
-  const cv::Mat m = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat m = util::ReadImage(path.string(), cv::IMREAD_UNCHANGED);
   if (m.empty()) throw CameraError(fmt::format("recorded frame {} cannot be read", path.string()), "check the file");
   if (m.depth() != CV_8U)
     throw CameraError(fmt::format("recorded frame {} is not 8-bit", path.string()), "convert it to 8-bit PNG");

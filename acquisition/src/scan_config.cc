@@ -10,6 +10,7 @@
 
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/yaml_config.h"
+#include "ngarig/util/read_file.h"
 
 namespace ngarig::acq {
 
@@ -107,11 +108,9 @@ ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
 #undef NG_MS
 
 ScanConfig LoadScanConfig(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("cannot read the configuration file {}", path.string()));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ParseScanConfig(ss.str(), path.string());
+  const util::FileText f = util::ReadWholeFile(path, 16 << 20);
+  if (!f.ok()) throw InputError(fmt::format("the configuration file {} {}", path.string(), f.error));
+  return ParseScanConfig(f.text, path.string());
 }
 
 }  // namespace ngarig::acq

@@ -17,6 +17,7 @@
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/frame_checks.h"
 #include "ngarig/firmware_iface/error.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::acq {
 
@@ -344,7 +345,7 @@ ScanResult ScanController::Execute(Session session, bool resumed,
     const ViewRecord* prev = LastGood(session, Pass::kObject);
     if (!prev) prev = LastGood(session, Pass::kBackground);
     if (prev) {
-      const cv::Mat img = cv::imread((options_.out_dir / prev->file).string(), cv::IMREAD_COLOR);
+      const cv::Mat img = util::ReadImage((options_.out_dir / prev->file).string(), cv::IMREAD_COLOR);
       if (!img.empty()) checker.SeedPrevious(img);
     }
     std::vector<Pass> passes;

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::acq {
 
@@ -440,7 +441,7 @@ ViewRecord ParseView(const json& jv, const std::string& path, Pass pass, const S
   v.sharpness = o.OptNum("sharpness", 0, 1e12);
   if (o.Has("camera")) v.camera = ParseViewCamera(o, "camera", s.camera.width_px, s.camera.height_px);
   if (opt.decode_images && v.status == ViewStatus::kOk) {
-    const cv::Mat img = cv::imread(ConfinedPath(dir, v.file, o.Field("file")).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat img = util::ReadImage(ConfinedPath(dir, v.file, o.Field("file")).string(), cv::IMREAD_UNCHANGED);
     if (img.empty()) Bad(o.Field("file"), "'" + v.file + "' cannot be decoded as an image");
     if (img.depth() != CV_8U || (img.channels() != 1 && img.channels() != 3))
       Bad(o.Field("file"), fmt::format("'{}' is not an 8-bit gray or BGR image (depth {}, {} channels)", v.file,

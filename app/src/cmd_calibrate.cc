@@ -16,6 +16,7 @@
 #include "ngarig/app/cli.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::app {
 namespace {
@@ -135,7 +136,7 @@ int RunCalibrateIntrinsics(CalibrateArgs& a) {
     target.Check();
   }
   for (const auto& file : a.images) {
-    cv::Mat img = cv::imread(file, cv::IMREAD_UNCHANGED);
+    cv::Mat img = util::ReadImage(file, cv::IMREAD_UNCHANGED);
     if (img.empty()) throw std::invalid_argument("cannot read image " + file);
     if (w == 0) {
       w = img.cols;
@@ -208,7 +209,7 @@ int RunCalibrateDetect(CalibrateArgs& a) {
   if (!a.pictures_dir.empty()) fs::create_directories(a.pictures_dir);
   int total = 0;
   for (const auto& file : a.images) {
-    const cv::Mat img = cv::imread(file, cv::IMREAD_UNCHANGED);
+    const cv::Mat img = util::ReadImage(file, cv::IMREAD_UNCHANGED);
     if (img.empty()) throw std::invalid_argument("cannot read image " + file);
     calib::PhotoDetections p;
     p.file = file;

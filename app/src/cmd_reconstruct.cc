@@ -22,6 +22,7 @@
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/reconstruction_io.h"
 #include "ngarig/planner/silhouette.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::app {
 namespace {
@@ -115,10 +116,10 @@ std::vector<CalibratedView> SessionViews(const fs::path& dir, acq::Session& sess
   }
   if (views.empty()) throw planner::InputError(dir.string() + ": the session has no usable view");
   ForEachParallel(static_cast<int>(views.size()), [&](int k) {
-    views[k].image = cv::imread(files[k].image.string(), cv::IMREAD_COLOR);
+    views[k].image = util::ReadImage(files[k].image.string(), cv::IMREAD_COLOR);
     if (views[k].image.empty()) throw planner::InputError(files[k].image_error);
     if (!files[k].background.empty()) {
-      views[k].background = cv::imread(files[k].background.string(), cv::IMREAD_COLOR);
+      views[k].background = util::ReadImage(files[k].background.string(), cv::IMREAD_COLOR);
       if (views[k].background.empty()) throw planner::InputError(files[k].background_error);
     }
   });
@@ -219,7 +220,7 @@ int RunReconstruct(const ReconstructArgs& a) {
       double sum = 0, mn = 1;
       int n = 0;
       for (std::size_t i = 0; i < views.size(); ++i) {
-        const cv::Mat m = cv::imread((gt / (views[i].name + ".png")).string(), cv::IMREAD_GRAYSCALE);
+        const cv::Mat m = util::ReadImage((gt / (views[i].name + ".png")).string(), cv::IMREAD_GRAYSCALE);
         if (m.empty() || m.size() != r.masks[i].size()) continue;
         const double iou = planner::MaskIoU(m, r.masks[i]);
         sum += iou;

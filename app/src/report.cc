@@ -16,6 +16,7 @@
 
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/acquisition/session.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::app {
 namespace {
@@ -67,7 +68,7 @@ std::string Base64(const std::vector<uchar>& data) {
 // An <img> with the picture embedded; photographs as JPEG (smaller), drawings as PNG. Empty when
 // the file cannot be read.
 std::string Img(const fs::path& file, const std::string& caption, int max_width_px = 640, bool photo = false) {
-  cv::Mat im = cv::imread(file.string(), cv::IMREAD_COLOR);
+  cv::Mat im = util::ReadImage(file.string(), cv::IMREAD_COLOR);
   if (im.empty()) return {};
   if (im.cols > max_width_px) {
     const double s = static_cast<double>(max_width_px) / im.cols;
@@ -132,7 +133,7 @@ std::vector<fs::path> DrawAxesOnFrames(const fs::path& dir, int views, const fs:
   const int n = std::min<int>(views, static_cast<int>(calibrated.size()));
   for (int k = 0; k < n; ++k) {
     const acq::ViewRecord& v = *calibrated[static_cast<std::size_t>(k * static_cast<int>(calibrated.size()) / n)];
-    cv::Mat im = cv::imread(acq::ConfinedPath(dir, v.file, "view").string(), cv::IMREAD_COLOR);
+    cv::Mat im = util::ReadImage(acq::ConfinedPath(dir, v.file, "view").string(), cv::IMREAD_COLOR);
     if (im.empty()) continue;
     const auto& c = *v.camera;
     const auto& p = *c.table_from_camera;

@@ -16,6 +16,7 @@
 #include "ngarig/acquisition/yaml_config.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/util/read_file.h"
 
 namespace ngarig::app {
 namespace {
@@ -240,11 +241,9 @@ RigConfig ParseRigConfig(const std::string& text, const std::string& source) {
 }
 
 RigConfig LoadRigConfig(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("cannot read the rig configuration {}", path.string()));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ParseRigConfig(ss.str(), path.string());
+  const util::FileText f = util::ReadWholeFile(path, 16 << 20);
+  if (!f.ok()) throw InputError(fmt::format("the rig configuration {} {}", path.string(), f.error));
+  return ParseRigConfig(f.text, path.string());
 }
 
 std::string DefaultRigConfigYaml() {
@@ -332,6 +331,7 @@ reconstruction:              # docs/reconstruction.md
   preserve_topology: true    # carving keeps the visual hull's topology (false: the paper, tunnels may open)
   silhouette_rule: true      # carving keeps every silhouette pixel's last voxel (false: the paper)
   self_check: true           # worse than the visual hull -> the hull, exit 4 "degraded" (docs/cli.md)
+  exclude_highlights: true   # views seeing a specular highlight on a voxel are left out of its test
   surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
   silhouette: auto           # auto | background | colour-model | dark | given
 

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "ngarig/calib/board.h"
+#include "ngarig/util/read_file.h"
 #include "ngarig/util/yaml_guard.h"
 
 namespace ngarig::calib {
@@ -199,10 +200,10 @@ BoardLayout FromJson(const json& j, const std::string& source) {
 }  // namespace
 
 std::string ConfigFileToJsonText(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path.string() + ": cannot open (check the path)");
+  const util::FileText file = util::ReadWholeFile(path, 16 << 20);
+  if (!file.ok()) throw InputError(path.string() + ": " + file.error);
   std::stringstream s;
-  s << in.rdbuf();
+  s << file.text;
   const std::string ext = path.extension().string();
   if (ext == ".yaml" || ext == ".yml") {
     if (const std::string problem = util::CheckYamlText(s.str()); !problem.empty())

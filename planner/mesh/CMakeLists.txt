@@ -6,4 +6,6 @@ ngarig_module(ngarig_mesh
     src/mesh_io.cc
     src/marching_cubes.cc
   PUBLIC_LINKS
-    Eigen3::Eigen)
+    Eigen3::Eigen
+  PRIVATE_LINKS
+    ngarig_util)

@@ -23,6 +23,7 @@ ngarig_module(ngarig_reconstruction
     Eigen3::Eigen
     opencv_core
   PRIVATE_LINKS
+    ngarig_util
     spdlog::spdlog
     TBB::tbb
     CGAL::CGAL

@@ -12,6 +12,7 @@
 
 #include "ngarig/planner/mesh_io.h"
 #include "render_impl.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::sim {
 namespace {
@@ -334,7 +335,7 @@ void SceneImpl::Build(const RigConfig& r, planner::TriangleMesh object) {
   const bool has_tex = mesh.HasUvs() && !mesh.texture_path.empty();
   if (m == "texture" || (m == "auto" && has_tex)) {
     if (!has_tex) throw calib::InputError("rig: object.material is \"texture\" but the mesh has no texture coordinates or texture file");
-    cv::Mat img = cv::imread(mesh.texture_path, cv::IMREAD_COLOR);
+    cv::Mat img = util::ReadImage(mesh.texture_path, cv::IMREAD_COLOR);
     if (img.empty()) throw calib::InputError("rig: cannot read the object's texture '" + mesh.texture_path + "'");
     cv::cvtColor(img, img, cv::COLOR_BGR2RGB);
     img.convertTo(texture, CV_32FC3, 1.0 / 255);

@@ -7,6 +7,7 @@
 
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/sim/sim_drive.h"
+#include "ngarig/util/read_file.h"
 
 namespace ngarig::sim {
 namespace {
@@ -180,12 +181,10 @@ SimDriveFaults SimDriveFaults::FromJson(const std::string& json_text) {
 }
 
 SimDriveFaults SimDriveFaults::FromJsonFile(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) Bad("cannot read the faults file " + path.string() + " (check the path)");
-  std::stringstream ss;
-  ss << in.rdbuf();
+  const util::FileText f = util::ReadWholeFile(path, 16 << 20);
+  if (!f.ok()) Bad("the faults file " + path.string() + " " + f.error);
   try {
-    return FromJson(ss.str());
+    return FromJson(f.text);
   } catch (const fw::InputError& e) {
     throw fw::InputError(std::string(e.what()) + " (in " + path.string() + ")");
   }

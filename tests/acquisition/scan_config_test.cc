@@ -125,6 +125,13 @@ TEST(ScanConfig, RefusesAliasesRepeatedKeysAndComplexKeys) {
 
 TEST(ScanConfig, LoadsAFile) {
   test::TempDir dir;
+  // A folder opens and reads as empty with std::ifstream: the scan ran with the defaults (issue #22).
+  try {
+    LoadScanConfig(dir.path());
+    ADD_FAILURE() << "a folder was read as a configuration";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("is a folder"), std::string::npos) << e.what();
+  }
   std::ofstream(dir / "rig.yaml") << "scan:\n  steps: 4\n  step_deg: 90\n";
   EXPECT_EQ(LoadScanConfig(dir / "rig.yaml").scan.steps, 4);
 }

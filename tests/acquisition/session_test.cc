@@ -251,6 +251,24 @@ TEST(Session, PathsStayInsideTheSessionFolder) {
   EXPECT_NE(Error(j, d).find("products.mesh_ply"), std::string::npos);
 }
 
+// Issue #22: a 100-byte PNG whose header claims 100 000 x 100 000 pixels made cv::imread throw
+// (exit 1); it is a frame that cannot be decoded, naming the field.
+TEST(Session, AFrameWhoseHeaderClaimsTooManyPixelsIsBadInput) {
+  test::TempDir dir;
+  const json j = ValidSession(dir.path());
+  // IHDR of a 100000 x 100000 RGB PNG with a valid CRC, then an empty IEND.
+  const unsigned char png[] = {0x89, 'P', 'N', 'G', 0x0d, 0x0a, 0x1a, 0x0a, 0, 0, 0, 13, 'I', 'H', 'D', 'R', 0x00,
+                               0x01, 0x86, 0xa0, 0x00, 0x01, 0x86, 0xa0, 8, 2, 0, 0, 0, 0x27, 0x30, 0x9c, 0x9f,
+                               0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xae, 0x42, 0x60, 0x82};
+  {
+    std::ofstream out(dir / "frames/view_001.png", std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char*>(png), sizeof png);
+  }
+  const std::string e = Error(j, dir.path(), {.check_files = true, .decode_images = true});
+  EXPECT_NE(e.find("cannot be decoded"), std::string::npos) << e;
+  EXPECT_NE(e.find("views[1]"), std::string::npos) << e;
+}
+
 // Issue #22: a number too large for a double ended in an uncaught exception (exit 1).
 TEST(Session, ANumberOutOfRangeIsBadInput) {
   test::TempDir dir;

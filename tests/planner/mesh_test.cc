@@ -338,22 +338,37 @@ TEST(MeshIo, CountsAndPolygonsBeyondTheFileOrTheLimitAreRefused) {
   std::string obj_face = "f";
   for (int i = 0; i < n; ++i) {
     const double a = 6.283185307179586 * i / n;
-    const std::string v = std::to_string(std::cos(a)) + " " + std::to_string(std::sin(a)) + " 0";
-    obj += "v " + v + "\n";
-    off += v + "\n";
-    face += " " + std::to_string(i);
-    obj_face += " " + std::to_string(i + 1);
+    // append(), not "x" + std::string: GCC 12 warns falsely (-Wrestrict) on the latter
+    std::string v = std::to_string(std::cos(a));
+    v.append(" ").append(std::to_string(std::sin(a))).append(" 0");
+    obj.append("v ").append(v).append("\n");
+    off.append(v).append("\n");
+    face.append(" ").append(std::to_string(i));
+    obj_face.append(" ").append(std::to_string(i + 1));
   }
   EXPECT_NE(error([&] { ParseObj(obj + obj_face + "\n", "gon.obj"); }).find("triangulate the mesh first"),
             std::string::npos);
   EXPECT_NE(error([&] { ParseOff(off + face + "\n", "gon.off"); }).find("triangulate the mesh first"),
             std::string::npos);
+  // A float vertex index that is NaN or fractional.
+  const std::string float_index = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                  "property float z\nelement face 1\nproperty list uchar float vertex_indices\n"
+                                  "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 IDX\n";
+  for (const std::string idx : {"nan", "1.5", "-inf"}) {
+    std::string t = float_index;
+    t.replace(t.find("IDX"), 3, idx);
+    const std::string e = error([&] { ParsePly(t, "f.ply"); });
+    EXPECT_TRUE(e.find("not an integer") != std::string::npos || e.find("f.ply:13") != std::string::npos) << idx << ": " << e;
+  }
+  std::string t = float_index;
+  t.replace(t.find("IDX"), 3, "2");
+  EXPECT_EQ(ParsePly(t, "f.ply").faces.size(), 1u);
   // At the limit it still loads.
   std::string ok = "OFF\n" + std::to_string(kMaxPolygonVertices) + " 1 0\n", ok_face = std::to_string(kMaxPolygonVertices);
   for (int i = 0; i < kMaxPolygonVertices; ++i) {
     const double a = 6.283185307179586 * i / kMaxPolygonVertices;
-    ok += std::to_string(std::cos(a)) + " " + std::to_string(std::sin(a)) + " 0\n";
-    ok_face += " " + std::to_string(i);
+    ok.append(std::to_string(std::cos(a))).append(" ").append(std::to_string(std::sin(a))).append(" 0\n");
+    ok_face.append(" ").append(std::to_string(i));
   }
   EXPECT_EQ(ParseOff(ok + ok_face + "\n", "ok.off").faces.size(), static_cast<std::size_t>(kMaxPolygonVertices - 2));
 }

@@ -1,4 +1,5 @@
 #include "ngarig/planner/mesh_io.h"
+#include "ngarig/util/read_file.h"
 
 #include <algorithm>
 #include <array>
@@ -34,12 +35,9 @@ T ByteSwap(T v) {
 }
 
 std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    throw MeshFormatError(path.string() + ": cannot open the mesh file (check the path and its permissions)");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+  util::FileText f = util::ReadWholeFile(path);
+  if (!f.ok()) throw MeshFormatError(path.string() + ": the mesh file " + f.error);
+  return std::move(f.text);
 }
 
 std::string Lower(std::string s) {
@@ -582,6 +580,10 @@ TriangleMesh ParsePlyImpl(const std::string& bytes, const std::string& name, con
           for (long long j = 0; j < n; ++j) {
             const double v = r.Read(p.type, "face " + std::to_string(i) + "'s " + p.name);
             if (k == ifl) {
+              // A float index type is legal PLY; a NaN or fractional one is not an index (a NaN was
+              // cast to vertex -2^63, issue #22).
+              if (!std::isfinite(v) || v != std::floor(v) || std::abs(v) > 9e15)
+                Fail(name, r.ascii() ? r.line() : 0, "face " + std::to_string(i) + " has a vertex index that is not an integer");
               const long long vi = static_cast<long long>(v);
               if (vi < 0 || vi >= static_cast<long long>(m.vertices.size()))
                 Fail(name, r.ascii() ? r.line() : 0,

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/util/image_read.h"
 
 namespace ngarig::planner {
 namespace {
@@ -107,7 +108,7 @@ std::vector<CalibratedView> LoadMiddlebury(const std::filesystem::path& par_file
     const auto file = dir / v.source;
     v.source = file.string();
     if (!options.load_images) continue;
-    cv::Mat img = cv::imread(file.string(), cv::IMREAD_COLOR);
+    cv::Mat img = util::ReadImage(file.string(), cv::IMREAD_COLOR);
     if (img.empty()) throw InputError(file.string() + ": cannot read the image named in " + par_file.string());
     v.image = img;
     v.camera.width_px = img.cols;
