@@ -203,6 +203,18 @@ TEST(NgaPrepare, FlipsAnInsideOutMesh) {
   EXPECT_GT(SignedVolume(p.mesh), 0);
 }
 
+// Issue #22: max_edge_m = 1e-9 passed the range check and the splitting never ended.
+TEST(NgaPrepare, AMaxEdgeThatWouldMakeMillionsOfFacesIsBadInput) {
+  const TriangleMesh m = shapes::Box(0.12, 0.06, 0.04, 1.0);
+  NgaOptions o = Gripper110();
+  o.max_edge_m = 1e-9;
+  const std::string e = ErrorOf([&] { PrepareMesh(m, o); });
+  EXPECT_NE(e.find("max_edge_m"), std::string::npos) << e;
+  EXPECT_NE(e.find("raise max_edge_m"), std::string::npos) << e;
+  o.max_edge_m = 0.005;  // ~2500 faces: fine
+  EXPECT_EQ(ErrorOf([&] { PrepareMesh(m, o); }), "");
+}
+
 TEST(NgaPrepare, SplitsLongEdgesAndStaysClosed) {
   const TriangleMesh m = shapes::Box(0.12, 0.06, 0.04, 1.0);  // one quad per face: 12 triangles
   ASSERT_EQ(m.faces.size(), 12u);

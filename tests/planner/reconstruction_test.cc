@@ -592,6 +592,18 @@ TEST(ReconstructionHull, VoxelsOutsideAnImageAreNotCarvedByIt) {
   EXPECT_TRUE(with.grid.At(t.x(), t.y(), t.z()));
 }
 
+// Issue #22: one view's silhouette is a cone without end; the automatic region grew to metres and
+// the grid ran out of memory. Fewer than two views that see the object is bad input.
+TEST(ReconstructionHull, OneViewIsBadInputNotABadAlloc) {
+  const auto views = RenderRing(Spheres(), Ring(1));
+  try {
+    Reconstruct(views, Fast());
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("1 view(s) see the object"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ReconstructionHull, NoCommonSilhouetteIsAClearError) {
   auto views = RenderRing(Spheres(), Ring(6));
   auto masks = ExactMasks(views);

@@ -235,6 +235,20 @@ PreparedMesh PrepareMesh(const TriangleMesh& input, const NgaOptions& o) {
     p.warnings.push_back("the mesh encloses no positive volume: is it a closed, outward-oriented solid?");
   p.stats.volume_m3 = volume;
 
+  if (o.max_edge_m > 0) {
+    // Splitting to max_edge_m makes about area / (sqrt(3)/4 max_edge^2) faces: a tiny max_edge_m
+    // (1e-9 passed the range check) never ended (issue #22). Bounded before anything is split.
+    constexpr double kMaxFacesAfterSplit = 5e6;
+    double area = 0;
+    for (const auto& f : m.faces)
+      area += 0.5 * (m.vertices[f[1]] - m.vertices[f[0]]).cross(m.vertices[f[2]] - m.vertices[f[0]]).norm();
+    const double faces = std::max<double>(static_cast<double>(m.faces.size()), area / (0.433 * o.max_edge_m * o.max_edge_m));
+    if (faces > kMaxFacesAfterSplit)
+      throw NgaInputError("max_edge_m = " + std::to_string(o.max_edge_m) + " m would split this mesh (" +
+                          std::to_string(area) + " m2) into about " + std::to_string(static_cast<long long>(faces)) +
+                          " faces, more than " + std::to_string(static_cast<long long>(kMaxFacesAfterSplit)) +
+                          ": raise max_edge_m (or 0 to keep the mesh's own edges)");
+  }
   p.stats.edge_splits = SplitLongEdges(m, o.max_edge_m);
   if (p.stats.edge_splits > 0) {
     EdgeAnalysis e2 = AnalyzeEdges(m);

@@ -118,6 +118,10 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
   if (used == 0)
     throw ReconstructionError("every silhouette is empty: no view sees the object (check the silhouette method and "
                               "its threshold, and that the object is in the frames)");
+  if (used < std::max(2, o.min_views))
+    throw InputError("reconstruction: " + std::to_string(used) + " view(s) see the object; a visual hull needs at least " +
+                     std::to_string(std::max(2, o.min_views)) +
+                     " (one view's silhouette is a cone without end: the region grew to metres and ran out of memory)");
   const int min_views =
       std::min(used, std::max(o.min_views, static_cast<int>(std::ceil(o.min_view_fraction * used - 1e-9))));
   const int veto = std::clamp(o.hull_veto_views, 1, std::max(1, used - min_views));
@@ -222,6 +226,15 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
   const int pad = 1 + static_cast<int>(std::ceil(o.bbox_margin_mm * 1e-3 / s - 1e-9));
   const Eigen::Vector3i lo = box.min() - Eigen::Vector3i::Constant(pad);
   const Eigen::Vector3i dims = box.sizes() + Eigen::Vector3i::Constant(1 + 2 * pad);
+  // The dense grid (and colouring's per-voxel arrays, ~20 bytes a voxel) must fit: a hull from a few
+  // views is a long cone (3 Middlebury views: 1.9 x 1.9 x 2.8 m, bad_alloc after 25 s, issue #22).
+  const long long grid_voxels = static_cast<long long>(dims.x()) * dims.y() * dims.z();
+  if (grid_voxels > kMaxGridVoxels)
+    throw InputError("reconstruction: the visual hull spans " + std::to_string(dims.x() * s) + " x " +
+                     std::to_string(dims.y() * s) + " x " + std::to_string(dims.z() * s) + " m, " +
+                     std::to_string(grid_voxels) + " voxels of " + std::to_string(o.voxel_mm) + " mm (at most " +
+                     std::to_string(kMaxGridVoxels) + "): with " + std::to_string(used) +
+                     " views the silhouettes do not bound the object; give more views, a region (--region) or larger voxels");
   VoxelGrid grid(corner + s * (lo.cast<double>() + Eigen::Vector3d::Constant(0.5)), s, dims);
   for (const auto& c : full) {
     const int k = 1 << c.level;

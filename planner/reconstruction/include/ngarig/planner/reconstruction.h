@@ -61,6 +61,10 @@ struct HullStats {
   std::size_t voxels = 0;            // solid voxels of the hull
   std::size_t grid_voxels = 0;       // voxels of the dense grid over the (padded) bbox
 };
+// The most voxels the dense grid over the hull's bounding box may have (about 20 bytes each through
+// colouring: 6 GiB); a larger hull is an InputError naming its size (too few views, no region).
+inline constexpr long long kMaxGridVoxels = 300'000'000;
+
 // The visual hull at options.voxel_mm, coarse to fine over options.region (or the automatic region).
 // A voxel is solid when its centre falls on the silhouette in every view whose image it lies in, and
 // it lies in at least min_views images. Throws ReconstructionError when nothing is left.
