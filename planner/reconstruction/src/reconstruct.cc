@@ -331,7 +331,8 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
       why.push_back(fmt::format("colouring changed the genus from the hull's {} to {}", sc.hull_genus, sc.coloured_genus));
     else if (sc.coloured_genus != sc.hull_genus)
       note = fmt::format("the mesh has one tunnel more than the hull's (genus {} vs {}): within what the marching "
-                         "cubes table reads differently from carving's simple-voxel test; reported, not a fallback",
+                         "cubes table reads differently from carving's simple-voxel test, so the coloured result is "
+                         "kept, but its topology is not the silhouettes'",
                          sc.coloured_genus, sc.hull_genus);
     if (sc.coloured_iou_mean < sc.hull_iou_mean - o.self_check_iou_margin ||
         sc.coloured_iou_min < sc.hull_iou_min - 2 * o.self_check_iou_margin)
@@ -355,8 +356,11 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
       sc.reason = "self-check off; it would have fallen back: " + why.front();
       spdlog::warn("reconstruction: {}", sc.reason);
     } else if (!note.empty()) {
+      // Degraded, not silent: a tunnel the object may not have changes the grasp panel (issue #16's
+      // suite: cylinder and teapot on the colour-model path, teapot glossy).
+      sc.extra_tunnel = true;
       sc.reason = note;
-      spdlog::warn("reconstruction: {}", note);
+      spdlog::warn("reconstruction degraded: {}", note);
     }
   }
   if (sc.silhouette_agreement_min < o.self_check_min_silhouette_agreement) {

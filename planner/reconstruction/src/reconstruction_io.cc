@@ -111,6 +111,7 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                        {"floats_above_plate", sc.floats_above_plate},
                        {"hull_above_plate_mm", sc.hull_above_plate_mm},
                        {"several_pieces", sc.several_pieces},
+                       {"extra_tunnel", sc.extra_tunnel},
                        {"silhouette_agreement", {{"min", sc.silhouette_agreement_min},
                                                  {"mean", sc.silhouette_agreement_mean},
                                                  {"least_agreeing_view", sc.least_agreeing_view}}}};

@@ -163,7 +163,12 @@ struct SelfCheck {
   // on the turntable, so the silhouettes cut it apart (a part coloured like the background in the
   // views that see it) or something else stands there. Degraded.
   bool several_pieces = false;
-  bool degraded() const { return fell_back || silhouettes_disagree || floats_above_plate || several_pieces; }
+  // The coloured mesh has one tunnel more than the hull's (kept: within what the marching cubes
+  // table reads differently from carving's simple-voxel test, but not the silhouettes' topology).
+  bool extra_tunnel = false;
+  bool degraded() const {
+    return fell_back || silhouettes_disagree || floats_above_plate || several_pieces || extra_tunnel;
+  }
 };
 
 struct ReconstructionResult {
