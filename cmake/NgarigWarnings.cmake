@@ -9,6 +9,12 @@ endif()
 if(NGARIG_SANITIZE)
   target_compile_options(ngarig_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(ngarig_build_flags INTERFACE -fsanitize=address,undefined)
+  # Eigen turns its own aligned allocator on when it sees __SANITIZE_ADDRESS__ (Memory.h: glibc's
+  # malloc is then not trusted to align), so an instrumented TU allocates with an offset pointer that
+  # the packaged libceres (built without ASan, plain malloc/free) frees: "attempting free on address
+  # which was not malloc()-ed" in every calibration (issue #22). glibc aligns to 16 bytes on x86-64,
+  # Eigen's alignment here (no AVX): tell every TU so, as libceres was built.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 # ngarig_module(<target> SOURCES ... PUBLIC_LINKS ... PRIVATE_LINKS ...)

@@ -564,6 +564,17 @@ Session ParseSession(std::string_view text, const fs::path& dir, const SessionLo
     }
     s.views = ParseViews(top, "views", Pass::kObject, s, dir, opt, /*required=*/true);
     s.background = ParseViews(top, "background", Pass::kBackground, s, dir, opt, /*required=*/false);
+    // "complete" means every step has its frame (a complete session with 19 of 20 views was accepted,
+    // issue #22; `ngarig scan --resume` completes one that is not).
+    if (s.status == SessionStatus::kComplete) {
+      if (s.GoodViews(Pass::kObject) != s.rig.steps)
+        Bad("status", fmt::format("is 'complete' but {} of the rig's {} steps have a good view (resume the scan, or "
+                                  "set the status to 'incomplete')",
+                                  s.GoodViews(Pass::kObject), s.rig.steps));
+      if (s.rig.background_pass && s.GoodViews(Pass::kBackground) != s.rig.steps)
+        Bad("status", fmt::format("is 'complete' but {} of the rig's {} background views are good",
+                                  s.GoodViews(Pass::kBackground), s.rig.steps));
+    }
     if (top.Has("can_log")) {
       s.can_log = top.Str("can_log", 1024);
       const fs::path p = ConfinedPath(dir, s.can_log, "can_log");

@@ -1,5 +1,7 @@
 #include "axes_records.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -89,6 +91,13 @@ fw::GripperPanel AxesJsonToPanel(const std::string& text, const std::string& sou
   }
   std::stable_sort(panel.axes.begin(), panel.axes.end(),
                    [](const fw::AxisRecord& x, const fw::AxisRecord& y) { return x.rank < y.rank; });
+  // Ranks are 1, 2, 3, ... once each: the gripper controller takes the rank as the axis' identity
+  // (duplicate ranks were accepted, issue #22).
+  for (size_t i = 0; i < panel.axes.size(); ++i)
+    if (panel.axes[i].rank != static_cast<int>(i) + 1)
+      Bad(source, fmt::format("the axes' ranks must be 1..{} once each; rank {} {}", panel.axes.size(),
+                              panel.axes[i].rank,
+                              i > 0 && panel.axes[i].rank == panel.axes[i - 1].rank ? "appears twice" : "is out of sequence"));
   if (o.max_axes > 0 && panel.axes.size() > static_cast<size_t>(o.max_axes))
     panel.axes.resize(static_cast<size_t>(o.max_axes));
   return panel;

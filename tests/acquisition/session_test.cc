@@ -269,6 +269,18 @@ TEST(Session, AFrameWhoseHeaderClaimsTooManyPixelsIsBadInput) {
   EXPECT_NE(e.find("views[1]"), std::string::npos) << e;
 }
 
+// Issue #22: a "complete" session with 19 of 20 views was accepted.
+TEST(Session, CompleteMeansEveryStepHasAGoodView) {
+  test::TempDir dir;
+  json j = ValidSession(dir.path());
+  EXPECT_EQ(Error(j, dir.path()), "");
+  j["views"].erase(1);
+  EXPECT_NE(Error(j, dir.path()).find("1 of the rig's 2 steps"), std::string::npos) << Error(j, dir.path());
+  j["status"] = "incomplete";
+  j["incomplete_reason"] = "interrupted";
+  EXPECT_EQ(Error(j, dir.path()), "");
+}
+
 // Issue #22: a number too large for a double ended in an uncaught exception (exit 1).
 TEST(Session, ANumberOutOfRangeIsBadInput) {
   test::TempDir dir;

@@ -92,6 +92,14 @@ TEST(AxesRecords, BadFilesNameWhatIsWrong) {
   j = nlohmann::json::parse(Box().json);
   j["axes"][0]["checks"]["passed"] = 1;
   expect_bad(j.dump(), "axes[0].checks.passed is not true or false");
+  // Issue #22: duplicate ranks were accepted (the controller takes the rank as the axis' identity).
+  j = nlohmann::json::parse(Box().json);
+  ASSERT_GE(j["axes"].size(), 2u);
+  j["axes"][1]["rank"] = j["axes"][0]["rank"];
+  expect_bad(j.dump(), "appears twice");
+  j = nlohmann::json::parse(Box().json);
+  j["axes"][0]["rank"] = 0;
+  expect_bad(j.dump(), "ranks must be 1..");
 }
 
 TEST(ExportCli, WritesJsonLinesWithoutABus) {
