@@ -435,13 +435,9 @@ ScanResult ScanController::Run() {
   options_.Check();
   const fs::path& dir = options_.out_dir;
   std::error_code ec;
-  // The folder must be new or empty (a can.log the caller opened already for this scan is fine).
-  bool fresh = !fs::exists(dir, ec);
-  if (!fresh && fs::is_directory(dir, ec)) {
-    fresh = true;
-    for (const auto& e : fs::directory_iterator(dir, ec)) fresh = fresh && e.path().filename() == "can.log";
-  }
-  if (!fresh)
+  // The folder must be new or empty (a can.log the caller opened already for this scan, and logs
+  // of earlier failed starts, are fine).
+  if (!IsUnstartedSessionFolder(dir))
     throw InputError(fmt::format("session folder {} exists and is not empty: choose a new --out, or continue that "
                                  "session with --resume {}",
                                  dir.string(), dir.string()));

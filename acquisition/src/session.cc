@@ -603,6 +603,34 @@ Session ParseSession(std::string_view text, const fs::path& dir, const SessionLo
   }
 }
 
+bool IsUnstartedSessionFolder(const fs::path& dir) {
+  std::error_code ec;
+  const auto st = fs::symlink_status(dir, ec);
+  if (ec || st.type() == fs::file_type::not_found) return true;
+  if (st.type() != fs::file_type::directory) return false;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    const bool log = name == "can.log" ||
+                     (name.rfind("can.log.", 0) == 0 && name.size() > 8 &&
+                      std::all_of(name.begin() + 8, name.end(), [](char c) { return c >= '0' && c <= '9'; }));
+    if (!log || it->symlink_status(ec).type() != fs::file_type::regular) return false;
+  }
+  return !ec;
+}
+
+fs::path KeepFailedStartLog(const fs::path& dir) {
+  std::error_code ec;
+  const fs::path log = dir / "can.log";
+  if (fs::symlink_status(log, ec).type() != fs::file_type::regular) return {};
+  for (int n = 1; n < 1000; ++n) {
+    const fs::path kept = dir / ("can.log." + std::to_string(n));
+    if (fs::exists(kept, ec)) continue;
+    fs::rename(log, kept);
+    return kept;
+  }
+  throw InputError(fmt::format("{}: 999 failed starts kept already; remove the old can.log.N files", dir.string()));
+}
+
 Session LoadSession(const fs::path& dir, const SessionLoadOptions& opt) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("session {} is not a folder", dir.string()));

@@ -122,8 +122,7 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   if (!a.from.empty() && scans) throw acq::InputError("ngarig run --from: the session is already scanned; leave 'scan' out of --stages");
   if (!a.resume.empty() || !a.from.empty()) acq::LoadSession(a.resume.empty() ? fs::path(a.from) : fs::path(a.resume));
   if (a.resume.empty() && a.from.empty()) {
-    std::error_code ec;
-    if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
+    if (!acq::IsUnstartedSessionFolder(dir))
       throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out, continue it with --resume {}, "
                                         "or re-run stages with --from {}",
                                         dir.string(), dir.string(), dir.string()));

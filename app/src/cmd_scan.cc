@@ -82,8 +82,7 @@ int RunScan(const ScanArgs& a) {
   options.out_dir = dir;
   if (!resume) {
     options.Check();  // bad options: exit 2 before any device is touched
-    std::error_code ec;
-    if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
+    if (!acq::IsUnstartedSessionFolder(dir))
       throw acq::InputError(fmt::format("session folder {} exists and is not empty: choose a new --out, or continue "
                                         "that session with --resume {}",
                                         dir.string(), dir.string()));
@@ -137,8 +136,13 @@ int RunScan(const ScanArgs& a) {
     bus = std::make_unique<fw::SocketCanBus>(so);
   }
 
-  // The CAN traffic of the scan goes to SESSION/can.log (appended on resume).
+  // The CAN traffic of the scan goes to SESSION/can.log (appended on resume). A folder left by a
+  // start that failed before session.json keeps that start's log as can.log.N.
   fs::create_directories(dir);
+  if (!resume)
+    if (const fs::path kept = acq::KeepFailedStartLog(dir); !kept.empty())
+      spdlog::info("{}: a scan failed here before it began; its CAN log is kept as {}", dir.string(),
+                   kept.filename().string());
   fw::CandumpLoggerOptions lo;
   lo.append = resume;
   fw::CandumpLogger logger(dir / "can.log", lo);

@@ -71,5 +71,32 @@ TEST(ScanCli, ABadFrameStopsTheScanWithExitThree) {
   EXPECT_EQ(s.GoodViews(acq::Pass::kObject), 1);
 }
 
+// Issue #22: a start that fails before the first session.json (the drive refuses to enable) left a
+// folder holding only can.log, which could be neither resumed nor reused. The same command now runs
+// again in it, and the failed start's CAN log is kept as can.log.1.
+TEST(ScanCli, AFailedStartLeavesAFolderTheSameCommandCanUse) {
+  test::TempDir dir;
+  std::ofstream(dir / "short.yaml") << "scan: {steps: 2, step_deg: 18, extra_settle_ms: 20}\n";
+  std::ofstream(dir / "refuse.json") << R"({"refuse_enable": "fault"})";
+  const std::string out = (dir / "s").string(), cfg = (dir / "short.yaml").string();
+  EXPECT_EQ(Ngarig({"scan", "--sim", "--camera", "test", "--out", out, "--config", cfg, "--sim-faults",
+                    (dir / "refuse.json").string()}),
+            kExitHardware);
+  EXPECT_FALSE(fs::exists(dir / "s" / "session.json"));
+  ASSERT_TRUE(fs::exists(dir / "s" / "can.log"));
+  const auto failed_log = fs::file_size(dir / "s" / "can.log");
+  EXPECT_TRUE(acq::IsUnstartedSessionFolder(dir / "s"));
+  EXPECT_EQ(Ngarig({"scan", "--sim", "--camera", "test", "--out", out, "--config", cfg}), kExitOk);
+  EXPECT_EQ(acq::LoadSession(out).status, acq::SessionStatus::kComplete);
+  ASSERT_TRUE(fs::exists(dir / "s" / "can.log.1"));
+  EXPECT_EQ(fs::file_size(dir / "s" / "can.log.1"), failed_log);
+  EXPECT_FALSE(acq::IsUnstartedSessionFolder(dir / "s"));
+  // Anything else in the folder still makes it someone's: not reused.
+  fs::create_directories(dir / "t");
+  std::ofstream(dir / "t" / "notes.txt") << "mine\n";
+  EXPECT_FALSE(acq::IsUnstartedSessionFolder(dir / "t"));
+  EXPECT_EQ(Ngarig({"scan", "--sim", "--camera", "test", "--out", (dir / "t").string(), "--config", cfg}), kExitBadInput);
+}
+
 }  // namespace
 }  // namespace ngarig::app

@@ -105,6 +105,16 @@ struct SessionLoadOptions {
   bool decode_images = false;  // decode each ok view's image; check size and type (8-bit, 1 or 3 channels)
 };
 
+// A folder a new scan may use: absent, empty, or left by a scan that failed before its first
+// session.json (connect refused, an SDO timeout, a full disk at start): nothing in it but CAN logs
+// ("can.log", and "can.log.N" kept from earlier failed starts). Issue #22: such a folder could be
+// neither resumed (no session.json) nor reused (not empty).
+bool IsUnstartedSessionFolder(const std::filesystem::path& dir);
+// Before a new scan reuses an unstarted folder: its can.log becomes can.log.N (the first free N), so
+// the failed start's traffic is kept and the new scan's log starts empty. Returns the new name, or
+// empty when there was no can.log.
+std::filesystem::path KeepFailedStartLog(const std::filesystem::path& dir);
+
 // Loads DIR/session.json; throws InputError naming the field (or the file) on anything wrong.
 Session LoadSession(const std::filesystem::path& dir, const SessionLoadOptions& options = {});
 // Parses session.json text for the session folder `dir` (the paths are checked against it).
