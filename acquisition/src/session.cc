@@ -631,9 +631,36 @@ fs::path KeepFailedStartLog(const fs::path& dir) {
   throw InputError(fmt::format("{}: 999 failed starts kept already; remove the old can.log.N files", dir.string()));
 }
 
+namespace {
+
+// A session folder made by ngarig holds no symbolic links. One inside it (frames/, can.log,
+// calibration/, reconstruction/, ...) would make the next stage read or write outside the folder
+// through it (issue #22: a resume wrote 40 frames elsewhere, a calibration overwrote the link's
+// target), so the folder is refused before anything is read or written. The walk is bounded.
+void RefuseLinksInside(const fs::path& dir) {
+  constexpr int kMaxEntries = 200000;
+  int seen = 0;
+  std::error_code ec;
+  for (fs::recursive_directory_iterator it(dir, fs::directory_options::none, ec), end; !ec && it != end;
+       it.increment(ec)) {
+    if (++seen > kMaxEntries)
+      throw InputError(fmt::format("session {} holds more than {} files: not a session folder", dir.string(), kMaxEntries));
+    if (it->is_symlink(ec)) {
+      std::error_code ec2;
+      const fs::path target = fs::read_symlink(it->path(), ec2);
+      throw InputError(fmt::format("session {}: {} is a symbolic link (to {}): a session folder holds no links, "
+                                   "since ngarig would read and write through it; copy the files in instead",
+                                   dir.string(), it->path().lexically_relative(dir).string(), target.string()));
+    }
+  }
+}
+
+}  // namespace
+
 Session LoadSession(const fs::path& dir, const SessionLoadOptions& opt) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw InputError(fmt::format("session {} is not a folder", dir.string()));
+  if (opt.check_files) RefuseLinksInside(dir);
   const fs::path file = dir / kSessionFileName;
   const auto st = fs::symlink_status(file, ec);
   if (ec || st.type() == fs::file_type::not_found)

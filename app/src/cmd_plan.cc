@@ -20,6 +20,7 @@
 #include "ngarig/planner/nga_json.h"
 #include "ngarig/planner/nga_render.h"
 #include "version.h"
+#include "ngarig/acquisition/session.h"
 
 namespace ngarig::app {
 namespace {
@@ -79,6 +80,9 @@ int RunPlan(const PlanArgs& a) {
     const fs::path session = a.session;
     if (!fs::is_directory(session))
       throw std::invalid_argument("ngarig plan: no session folder " + session.string());
+    // The session is validated as every other stage does (session.json, no links inside: the mesh
+    // was read through a symlinked reconstruction/, issue #22).
+    acq::LoadSession(session);
     mesh_path = session / "reconstruction" / "mesh.ply";
     if (!fs::exists(mesh_path))
       throw std::invalid_argument("ngarig plan: " + mesh_path.string() +

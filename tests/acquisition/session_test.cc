@@ -297,6 +297,33 @@ TEST(Session, ANumberOutOfRangeIsBadInput) {
   }
 }
 
+// Issue #22: writes went outside the session through links inside it (frames/ on resume, can.log,
+// calibration/, reconstruction/). A session folder holds no links: it is refused before any stage
+// reads or writes, naming the link.
+TEST(Session, ALinkAnywhereInsideTheFolderIsRefused) {
+  for (const std::string link : {"frames", "can.log", "calibration", "calibration/calibration.json", "reconstruction",
+                                 "reconstruction/mesh.ply"}) {
+    test::TempDir dir, elsewhere;
+    std::ofstream(dir / "session.json") << ValidSession(dir.path()).dump();
+    ASSERT_NO_THROW(LoadSession(dir.path()));
+    const fs::path at = dir / link;
+    fs::create_directories(at.parent_path());
+    if (link == "frames") {
+      fs::rename(dir / "frames", elsewhere / "frames");
+      fs::create_directory_symlink(elsewhere / "frames", at);
+    } else {
+      std::ofstream(elsewhere / "target") << "x";
+      fs::create_symlink(elsewhere / "target", at);
+    }
+    try {
+      LoadSession(dir.path());
+      ADD_FAILURE() << link << ": accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(link + " is a symbolic link"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Session, SessionJsonItselfMustNotBeASymlink) {
   test::TempDir dir, other;
   const json j = ValidSession(other.path());
