@@ -20,6 +20,7 @@ ngarig_module(ngarig_app
     src/cmd_serve.cc
     src/cmd_bench.cc
     src/cmd_export.cc
+    src/cmd_canlog.cc
     src/axes_records.cc
   PUBLIC_LINKS
     ngarig_firmware_iface

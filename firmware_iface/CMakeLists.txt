@@ -8,6 +8,7 @@ ngarig_module(ngarig_firmware_iface
     src/candump_log.cc
     src/canopen.cc
     src/canopen_error.cc
+    src/canopen_decode.cc
     src/sdo_client.cc
     src/pdo.cc
     src/cia402.cc

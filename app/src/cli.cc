@@ -49,6 +49,7 @@ int RunCli(const std::vector<std::string>& args) {
   RegisterServeCommand(app, action);
   RegisterBenchCommand(app, action);
   RegisterConfigCommand(app, action);
+  RegisterCanlogCommand(app, action);
 
   std::vector<std::string> argv_rest(args.begin() + (args.empty() ? 0 : 1), args.end());
   std::reverse(argv_rest.begin(), argv_rest.end());  // CLI11 parses a reversed vector

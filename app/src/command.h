@@ -24,6 +24,7 @@ class NotBuiltError : public std::runtime_error {
 
 
 void RegisterRunCommand(CLI::App& app, CommandAction& action);
+void RegisterCanlogCommand(CLI::App& app, CommandAction& action);
 void RegisterScanCommand(CLI::App& app, CommandAction& action);
 void RegisterCalibrateCommand(CLI::App& app, CommandAction& action);
 void RegisterReconstructCommand(CLI::App& app, CommandAction& action);

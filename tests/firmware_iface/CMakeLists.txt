@@ -35,3 +35,7 @@ ngarig_add_gtest(firmware_iface_gripper_vcan_test MODULE vcan LABELS vcan TIMEOU
   LINKS ngarig_nga nlohmann_json::nlohmann_json)
 target_compile_definitions(firmware_iface_gripper_vcan_test PRIVATE NGARIG_BIN="$<TARGET_FILE:ngarig>")
 add_dependencies(firmware_iface_gripper_vcan_test ngarig)
+# `ngarig canlog decode`: CiA 301/402 reading of a candump log (issue #22).
+ngarig_add_gtest(firmware_iface_canopen_decode_test MODULE firmware_iface LABELS unit
+  SOURCES canopen_decode_test.cc
+  LINKS ngarig_firmware_iface)
