@@ -552,14 +552,18 @@ class Colouring {
     // and a shading difference scales the colour, so neither looks like a highlight unless the
     // surface is grey.
     int nt = nm;
+    // Per channel, the median of n view means.
+    auto channel_medians = [](const ViewMean* mv, int n, double med[3]) {
+      std::vector<double> tmp(static_cast<std::size_t>(n));
+      for (int c2 = 0; c2 < 3; ++c2) {
+        for (int i = 0; i < n; ++i) tmp[static_cast<std::size_t>(i)] = mv[i].c[c2];
+        std::nth_element(tmp.begin(), tmp.begin() + n / 2, tmp.end());
+        med[c2] = tmp[static_cast<std::size_t>(n / 2)];
+      }
+    };
     if (o_.exclude_highlights && nm >= 4) {
       double med[3];
-      std::vector<double> tmp(static_cast<std::size_t>(nm));
-      for (int c2 = 0; c2 < 3; ++c2) {
-        for (int i = 0; i < nm; ++i) tmp[static_cast<std::size_t>(i)] = raw[i].c[c2];
-        std::nth_element(tmp.begin(), tmp.begin() + nm / 2, tmp.end());
-        med[c2] = tmp[static_cast<std::size_t>(nm / 2)];
-      }
+      channel_medians(raw, nm, med);
       std::vector<std::pair<double, int>> lit;
       for (int i = 0; i < nm; ++i) {
         double lo = 1e9, hi = -1e9, sum = 0;
@@ -586,12 +590,7 @@ class Colouring {
     out.between = spread(means, nt);
     if (o_.measure == ConsistencyMeasure::kRobust || want_all_) {
       double med[3];
-      std::vector<double> tmp(static_cast<std::size_t>(nt));
-      for (int c2 = 0; c2 < 3; ++c2) {
-        for (int i = 0; i < nt; ++i) tmp[static_cast<std::size_t>(i)] = means[i].c[c2];
-        std::nth_element(tmp.begin(), tmp.begin() + nt / 2, tmp.end());
-        med[c2] = tmp[static_cast<std::size_t>(nt / 2)];
-      }
+      channel_medians(means, nt, med);
       std::sort(means, means + nt, [&](const ViewMean& a, const ViewMean& b) {
         auto dist = [&](const ViewMean& m) {
           return std::abs(m.c[0] - med[0]) + std::abs(m.c[1] - med[1]) + std::abs(m.c[2] - med[2]);
