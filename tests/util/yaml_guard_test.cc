@@ -24,11 +24,12 @@ TEST(YamlGuard, AcceptsPlainConfigurationFiles) {
 TEST(YamlGuard, RefusesAliasesBeforeAnythingExpandsThem) {
   // 9 levels of 9 aliases: 9^9 = 387 million scalars if yaml-cpp built the nodes.
   std::string bomb = "l0: &l0 [x, x, x, x, x, x, x, x, x]\n";
+  // append(), not "literal" + std::string: GCC 12 warns falsely (-Wrestrict) on the latter at -O3
   for (int level = 1; level <= 9; ++level) {
-    const std::string prev = "*l" + std::to_string(level - 1);
-    bomb += "l" + std::to_string(level) + ": &l" + std::to_string(level) + " [";
-    for (int k = 0; k < 9; ++k) bomb += (k ? ", " : "") + prev;
-    bomb += "]\n";
+    const std::string n = std::to_string(level), prev = std::to_string(level - 1);
+    bomb.append("l").append(n).append(": &l").append(n).append(" [");
+    for (int k = 0; k < 9; ++k) bomb.append(k ? ", *l" : "*l").append(prev);
+    bomb.append("]\n");
   }
   EXPECT_LT(bomb.size(), 600u);
   const std::string p = CheckYamlText(bomb);
