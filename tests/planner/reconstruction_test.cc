@@ -721,6 +721,21 @@ TEST(ReconstructionSelfCheck, AHullThatFloatsAbovePlateIsDegraded) {
   EXPECT_FALSE(Reconstruct(views, o).self_check.floats_above_plate);
 }
 
+// A tunnel the silhouettes show (the flat torus' hole, seen through from above) is not flagged; the
+// suite's cases where carving from several views made tunnels nobody saw through are (cylinder and
+// mug with flat patches, teapot glossy: docs/reconstruction.md).
+TEST(ReconstructionSelfCheck, ATunnelTheSilhouettesShowIsNotFlagged) {
+  ReconstructionOptions o = Fast();
+  o.voxel_mm = 2.5;
+  const ReconstructionResult r = Reconstruct(RenderRing(FlatTorus(), Ring(20)), o);
+  EXPECT_EQ(r.topology.genus, 1);
+  EXPECT_GE(r.self_check.max_silhouette_holes, 1);
+  EXPECT_FALSE(r.self_check.unseen_tunnels) << r.self_check.reason;
+  const ReconstructionResult box = Reconstruct(RenderRing(RestingBox(0.0), Ring(12)), Fast());
+  EXPECT_EQ(box.self_check.max_silhouette_holes, 0);
+  EXPECT_FALSE(box.self_check.unseen_tunnels);
+}
+
 TEST(ReconstructionSelfCheck, SeveralPiecesAreDegraded) {
   ReconstructionOptions o = Fast();
   o.colouring = false;

@@ -69,6 +69,20 @@ cv::Mat ToOriginalGeometry(const cv::Mat& undistorted, const calib::CameraIntrin
   return out;
 }
 
+// Holes of a mask: background components (4-connected) that do not touch the image border.
+int CountHoles(const cv::Mat& mask) {
+  cv::Mat labels, stats, centroids;
+  const cv::Mat inv = mask == 0;
+  const int n = cv::connectedComponentsWithStats(inv, labels, stats, centroids, 4, CV_32S);
+  int holes = 0;
+  for (int i = 1; i < n; ++i) {
+    const int x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
+    const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+    holes += !(x0 == 0 || y0 == 0 || x0 + w == mask.cols || y0 + h == mask.rows);
+  }
+  return holes;
+}
+
 // The silhouettes' filled outline: the convex hull of each blob of the mask (undistorted geometry).
 cv::Mat ConvexOutline(const cv::Mat& mask) {
   std::vector<std::vector<cv::Point>> contours;
@@ -213,6 +227,8 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     int agreeing_views = 0;
     for (std::size_t k = 0; k < views.size(); ++k) {
       if (set.UsedForHull(static_cast<int>(k))) {
+        r.self_check.max_silhouette_holes =
+            std::max(r.self_check.max_silhouette_holes, CountHoles(set.impl().views[k].mask));
         const double a = MaskIoU(set.impl().views[k].mask, covered[k]);
         agreement_sum += a;
         ++agreeing_views;
@@ -396,6 +412,21 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
         sc.reason += (sc.reason.empty() ? "" : "; ") + why;
         spdlog::warn("reconstruction degraded: {}", why);
       }
+    }
+  }
+  // A tunnel through the object is seen through by the views that look along it: their silhouettes
+  // have a hole there. A hull with more tunnels than any one view's silhouette has holes made them by
+  // carving from several views together (a missed patch under the spout), not from a hole anyone saw.
+  {
+    const int genus = sc.fell_back || !o.colouring ? r.topology.genus : sc.hull_genus;
+    if (genus > sc.max_silhouette_holes) {
+      sc.unseen_tunnels = true;
+      const std::string why = fmt::format(
+          "the visual hull has {} tunnel(s) but no view's silhouette has more than {} hole(s): tunnels no camera saw "
+          "through, carved by several views' silhouettes together (an object part coloured like what lies behind it)",
+          genus, sc.max_silhouette_holes);
+      sc.reason += (sc.reason.empty() ? "" : "; ") + why;
+      spdlog::warn("reconstruction degraded: {}", why);
     }
   }
   if (r.topology.components > 1) {

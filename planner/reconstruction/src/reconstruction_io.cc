@@ -112,6 +112,8 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                        {"hull_above_plate_mm", sc.hull_above_plate_mm},
                        {"several_pieces", sc.several_pieces},
                        {"extra_tunnel", sc.extra_tunnel},
+                       {"max_silhouette_holes", sc.max_silhouette_holes},
+                       {"unseen_tunnels", sc.unseen_tunnels},
                        {"silhouette_agreement", {{"min", sc.silhouette_agreement_min},
                                                  {"mean", sc.silhouette_agreement_mean},
                                                  {"least_agreeing_view", sc.least_agreeing_view}}}};

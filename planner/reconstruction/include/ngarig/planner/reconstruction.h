@@ -166,8 +166,12 @@ struct SelfCheck {
   // The coloured mesh has one tunnel more than the hull's (kept: within what the marching cubes
   // table reads differently from carving's simple-voxel test, but not the silhouettes' topology).
   bool extra_tunnel = false;
+  // The most holes any one view's silhouette has, and whether the hull has more tunnels than that
+  // (tunnels no camera saw through, carved by several views together): degraded.
+  int max_silhouette_holes = 0;
+  bool unseen_tunnels = false;
   bool degraded() const {
-    return fell_back || silhouettes_disagree || floats_above_plate || several_pieces || extra_tunnel;
+    return fell_back || silhouettes_disagree || floats_above_plate || several_pieces || extra_tunnel || unseen_tunnels;
   }
 };
 
