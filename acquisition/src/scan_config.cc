@@ -108,7 +108,7 @@ ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
 #undef NG_MS
 
 ScanConfig LoadScanConfig(const std::filesystem::path& path) {
-  const util::FileText f = util::ReadWholeFile(path, 16 << 20);
+  const util::FileText f = util::ReadWholeFile(path, util::kMaxConfigFileBytes);
   if (!f.ok()) throw InputError(fmt::format("the configuration file {} {}", path.string(), f.error));
   return ParseScanConfig(f.text, path.string());
 }

@@ -107,7 +107,8 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
     o.Check();
   } catch (const std::invalid_argument& e) {
     throw InputError(fmt::format("{}: reconstruction: {}", source, e.what()));
-  }  c.reconstruction = o;
+  }
+  c.reconstruction = o;
 }
 
 void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) {
@@ -241,7 +242,7 @@ RigConfig ParseRigConfig(const std::string& text, const std::string& source) {
 }
 
 RigConfig LoadRigConfig(const std::filesystem::path& path) {
-  const util::FileText f = util::ReadWholeFile(path, 16 << 20);
+  const util::FileText f = util::ReadWholeFile(path, util::kMaxConfigFileBytes);
   if (!f.ok()) throw InputError(fmt::format("the rig configuration {} {}", path.string(), f.error));
   return ParseRigConfig(f.text, path.string());
 }

@@ -200,7 +200,7 @@ BoardLayout FromJson(const json& j, const std::string& source) {
 }  // namespace
 
 std::string ConfigFileToJsonText(const std::filesystem::path& path) {
-  const util::FileText file = util::ReadWholeFile(path, 16 << 20);
+  const util::FileText file = util::ReadWholeFile(path, util::kMaxConfigFileBytes);
   if (!file.ok()) throw InputError(path.string() + ": " + file.error);
   std::stringstream s;
   s << file.text;

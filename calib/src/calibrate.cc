@@ -67,6 +67,21 @@ void ProjectT(const T* intr, const T* X, bool same_f, T* uv) {
 // A point of the turntable's frame at angle 0 (x0) seen in a view: undo the axis' tilt and offset
 // (ax), turn by the view's angle (ang), into the camera (cw: angle-axis, translation), project, and the
 // residual against the detected pixel.
+// The reprojection error of point X through a 6-vector pose (angle-axis, translation) and the
+// intrinsics: the tail every residual here shares.
+template <typename T>
+void PoseReprojection(const T* intr, const T* pose, const T* X, const Eigen::Vector2d& px, bool same_f, T* res) {
+  T xc[3];
+  ceres::AngleAxisRotatePoint(pose, X, xc);
+  xc[0] += pose[3];
+  xc[1] += pose[4];
+  xc[2] += pose[5];
+  T uv[2];
+  ProjectT(intr, xc, same_f, uv);
+  res[0] = uv[0] - T(px.x());
+  res[1] = uv[1] - T(px.y());
+}
+
 template <typename T>
 void TurntableReprojection(const T* x0, const T* intr, const T* cw, const T* ax, const T* ang,
                            const Eigen::Vector2d& px, bool same_f, T* res) {
@@ -77,15 +92,7 @@ void TurntableReprojection(const T* x0, const T* intr, const T* cw, const T* ax,
   ceres::AngleAxisRotatePoint(minus_r, d, xt);
   const T c = cos(ang[0]), s = sin(ang[0]);
   const T xw[3] = {c * xt[0] - s * xt[1], s * xt[0] + c * xt[1], xt[2]};
-  T xc[3];
-  ceres::AngleAxisRotatePoint(cw, xw, xc);
-  xc[0] += cw[3];
-  xc[1] += cw[4];
-  xc[2] += cw[5];
-  T uv[2];
-  ProjectT(intr, xc, same_f, uv);
-  res[0] = uv[0] - T(px.x());
-  res[1] = uv[1] - T(px.y());
+  PoseReprojection(intr, cw, xw, px, same_f, res);
 }
 
 // A corner of a turntable view: camera_from_world * Rz(angle) * Delta^-1 * X_table0.
@@ -131,15 +138,7 @@ struct PoseResidual {
   template <typename T>
   bool operator()(const T* intr, const T* pose, T* res) const {
     const T x[3] = {T(X.x()), T(X.y()), T(X.z())};
-    T xc[3];
-    ceres::AngleAxisRotatePoint(pose, x, xc);
-    xc[0] += pose[3];
-    xc[1] += pose[4];
-    xc[2] += pose[5];
-    T uv[2];
-    ProjectT(intr, xc, same_f, uv);
-    res[0] = uv[0] - T(px.x());
-    res[1] = uv[1] - T(px.y());
+    PoseReprojection(intr, pose, x, px, same_f, res);
     return true;
   }
 };

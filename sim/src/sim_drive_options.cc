@@ -181,7 +181,7 @@ SimDriveFaults SimDriveFaults::FromJson(const std::string& json_text) {
 }
 
 SimDriveFaults SimDriveFaults::FromJsonFile(const std::filesystem::path& path) {
-  const util::FileText f = util::ReadWholeFile(path, 16 << 20);
+  const util::FileText f = util::ReadWholeFile(path, util::kMaxConfigFileBytes);
   if (!f.ok()) Bad("the faults file " + path.string() + " " + f.error);
   try {
     return FromJson(f.text);

@@ -379,6 +379,11 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
       spdlog::warn("reconstruction degraded: {}", note);
     }
   }
+  // A check the result fails whatever colouring did: its reason is added, the log warns.
+  auto degrade = [&sc](const std::string& why) {
+    sc.reason += (sc.reason.empty() ? "" : "; ") + why;
+    spdlog::warn("reconstruction degraded: {}", why);
+  };
   if (sc.silhouette_agreement_min < o.self_check_min_silhouette_agreement) {
     sc.silhouettes_disagree = true;
     const std::string why = fmt::format(
@@ -387,21 +392,13 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
         "pass (scan.background_pass: true) or given masks the silhouettes are measured, not guessed",
         sc.least_agreeing_view, sc.silhouette_agreement_min, sc.silhouette_agreement_mean,
         o.self_check_min_silhouette_agreement, SilhouetteMethodName(r.silhouette_method));
-    sc.reason += (sc.reason.empty() ? "" : "; ") + why;
-    spdlog::warn("reconstruction degraded: {}", why);
+    degrade(why);
   }
   if (o.ground_plane) {
     // The hull (the silhouettes' verdict, before colouring) must stand on the plate.
-    const VoxelGrid& h = sc.fell_back || !o.colouring ? r.voxels : hull;
-    int lowest = -1;
-    for (std::size_t i = 0; i < h.occupied.size() && lowest != 0; ++i)
-      if (h.occupied[i]) {
-        const int z = h.Coord(i).z();
-        if (lowest < 0 || z < lowest) lowest = z;
-      }
-    if (lowest >= 0) {
-      const double bottom_m = h.Centre(0, 0, lowest).z() - 0.5 * h.voxel_m;
-      sc.hull_above_plate_mm = std::max(0.0, (bottom_m - o.ground_margin_mm * 1e-3) * 1e3);
+    const Eigen::AlignedBox3d solid = (sc.fell_back || !o.colouring ? r.voxels : hull).SolidBounds();
+    if (!solid.isEmpty()) {
+      sc.hull_above_plate_mm = std::max(0.0, (solid.min().z() - o.ground_margin_mm * 1e-3) * 1e3);
       if (sc.hull_above_plate_mm > o.self_check_max_plate_gap_voxels * o.voxel_mm + 1e-6) {
         sc.floats_above_plate = true;
         const std::string why = fmt::format(
@@ -409,8 +406,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
             "stands on it, so the silhouettes ({}) missed its lower part; with a background pass "
             "(scan.background_pass: true) or given masks the silhouettes are measured, not guessed",
             sc.hull_above_plate_mm, o.self_check_max_plate_gap_voxels, SilhouetteMethodName(r.silhouette_method));
-        sc.reason += (sc.reason.empty() ? "" : "; ") + why;
-        spdlog::warn("reconstruction degraded: {}", why);
+        degrade(why);
       }
     }
   }
@@ -425,8 +421,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
           "the visual hull has {} tunnel(s) but no view's silhouette has more than {} hole(s): tunnels no camera saw "
           "through, carved by several views' silhouettes together (an object part coloured like what lies behind it)",
           genus, sc.max_silhouette_holes);
-      sc.reason += (sc.reason.empty() ? "" : "; ") + why;
-      spdlog::warn("reconstruction degraded: {}", why);
+      degrade(why);
     }
   }
   if (r.topology.components > 1) {
@@ -435,8 +430,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
         "the result is in {} pieces: one object is expected on the turntable, so the silhouettes ({}) cut it apart "
         "(a part coloured like what lies behind it) or something else stands in the scan volume",
         r.topology.components, SilhouetteMethodName(r.silhouette_method));
-    sc.reason += (sc.reason.empty() ? "" : "; ") + why;
-    spdlog::warn("reconstruction degraded: {}", why);
+    degrade(why);
   }
   r.views.resize(views.size());
   for (std::size_t k = 0; k < views.size(); ++k) {

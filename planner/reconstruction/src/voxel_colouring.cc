@@ -552,9 +552,10 @@ class Colouring {
     // and a shading difference scales the colour, so neither looks like a highlight unless the
     // surface is grey.
     int nt = nm;
-    // Per channel, the median of n view means.
+    // Per channel, the median of n view means (a per-thread buffer: this runs for every voxel).
     auto channel_medians = [](const ViewMean* mv, int n, double med[3]) {
-      std::vector<double> tmp(static_cast<std::size_t>(n));
+      thread_local std::vector<double> tmp;
+      tmp.resize(static_cast<std::size_t>(n));
       for (int c2 = 0; c2 < 3; ++c2) {
         for (int i = 0; i < n; ++i) tmp[static_cast<std::size_t>(i)] = mv[i].c[c2];
         std::nth_element(tmp.begin(), tmp.begin() + n / 2, tmp.end());
@@ -564,7 +565,8 @@ class Colouring {
     if (o_.exclude_highlights && nm >= 4) {
       double med[3];
       channel_medians(raw, nm, med);
-      std::vector<std::pair<double, int>> lit;
+      thread_local std::vector<std::pair<double, int>> lit;
+      lit.clear();
       for (int i = 0; i < nm; ++i) {
         double lo = 1e9, hi = -1e9, sum = 0;
         for (int c2 = 0; c2 < 3; ++c2) {
@@ -580,11 +582,10 @@ class Colouring {
       std::sort(lit.begin(), lit.end(), std::greater<>());
       lit.resize(std::min<std::size_t>(lit.size(), static_cast<std::size_t>(nm / 4)));
       if (!lit.empty()) {
-        std::vector<uint8_t> drop(static_cast<std::size_t>(nm), 0);
-        for (const auto& l : lit) drop[static_cast<std::size_t>(l.second)] = 1;
+        // Keep the others in order: at most a quarter of the views go, so a scan of the list is cheap.
         nt = 0;
         for (int i = 0; i < nm; ++i)
-          if (!drop[static_cast<std::size_t>(i)]) means[nt++] = means[i];
+          if (std::none_of(lit.begin(), lit.end(), [i](const auto& l) { return l.second == i; })) means[nt++] = means[i];
       }
     }
     out.between = spread(means, nt);

@@ -12,6 +12,7 @@
 namespace ngarig::util {
 
 inline constexpr std::uintmax_t kMaxInputFileBytes = std::uintmax_t{1} << 31;  // 2 GiB
+inline constexpr std::uintmax_t kMaxConfigFileBytes = std::uintmax_t{16} << 20;  // 16 MiB: rig.yaml, layouts, faults
 
 struct FileText {
   std::string text;
