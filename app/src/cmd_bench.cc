@@ -114,8 +114,9 @@ int RunBenchReconstruction(const SuiteArgs& a) {
   std::vector<planner::SilhouetteMethod> paths;
   for (const auto& p : SplitList(a.paths)) {
     const auto m = planner::SilhouetteMethodFromName(p);
-    if (m != planner::SilhouetteMethod::kBackground && m != planner::SilhouetteMethod::kColourModel)
-      throw std::invalid_argument("--paths: background and colour-model only, got '" + p + "'");
+    if (m != planner::SilhouetteMethod::kBackground && m != planner::SilhouetteMethod::kColourModel &&
+        m != planner::SilhouetteMethod::kPredicted)
+      throw std::invalid_argument("--paths: background, colour-model and predicted only, got '" + p + "'");
     paths.push_back(m);
   }
   for (const auto& m : a.middlebury)
@@ -184,7 +185,7 @@ void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
                                           "bracket,frame,dumbbell,teapot, ycb-* with --ycb)")->capture_default_str();
   rc->add_option("--materials", r->materials, "comma list of glaze, smooth, patches, glossy, texture, dark")
       ->capture_default_str();
-  rc->add_option("--paths", r->paths, "silhouette paths: background, colour-model")->capture_default_str();
+  rc->add_option("--paths", r->paths, "silhouette paths: background, colour-model, predicted")->capture_default_str();
   rc->add_option("--ycb", r->ycb, "the YCB objects' folder (e.g. ../shared/data/ycb)");
   rc->add_option("--middlebury", r->middlebury, "a Middlebury *_par.txt to reconstruct at the defaults (repeatable)");
   rc->add_option("--voxel-mm", r->voxel_mm, "voxel edge, millimetres")->capture_default_str();

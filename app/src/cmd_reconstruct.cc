@@ -315,7 +315,7 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_flag_callback("--keep-highlights", [a] { a->exclude_highlights = false; },
                          "test every view, highlights included");
   cmd->add_option("--surface", a->surface, "marching-cubes (keeps holes) or convex-hull (the paper's Delaunay)")->capture_default_str();
-  cmd->add_option("--silhouette", a->silhouette, "auto, background, colour-model, dark (Middlebury recipe), given")->capture_default_str();
+  cmd->add_option("--silhouette", a->silhouette, "auto, background, predicted (no background pass), colour-model, dark (Middlebury recipe), given")->capture_default_str();
   cmd->add_option("--coarse-levels", a->coarse_levels, "coarse-to-fine levels above the finest (0: the plain pass)")->capture_default_str();
   cmd->add_option("--min-views", a->min_views, "views a voxel must lie in to be kept")->capture_default_str();
   cmd->add_option("--truth", a->truth, "a true mesh to measure the result against (default: SESSION/ground_truth/object.ply)");

@@ -334,7 +334,7 @@ reconstruction:              # docs/reconstruction.md
   self_check: true           # worse than the visual hull -> the hull, exit 4 "degraded" (docs/cli.md)
   exclude_highlights: true   # views seeing a specular highlight on a voxel are left out of its test
   surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
-  silhouette: auto           # auto | background | colour-model | dark | given
+  silhouette: auto           # auto | background | predicted | colour-model | dark | given
 
 plan:                        # the Natural Grasping Axis planner (docs/nga.md); SI units unless named
   max_opening_mm: 250        # the gripper's maximum opening d_max

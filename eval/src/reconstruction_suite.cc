@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -195,7 +196,7 @@ CaseResult RunCase(const RenderedCase& rc, SilhouetteMethod path, const SuiteOpt
   });
 
   std::vector<planner::CalibratedView> views = rc.views;
-  if (path == SilhouetteMethod::kColourModel)
+  if (path == SilhouetteMethod::kColourModel || path == SilhouetteMethod::kPredicted)
     for (auto& v : views) v.background.release();
   planner::ReconstructionOptions ro = o.reconstruction;
   ro.silhouette.method = path;
@@ -276,6 +277,28 @@ CaseResult RunCase(const RenderedCase& rc, SilhouetteMethod path, const SuiteOpt
       if (i % 5 == 0) overlays.push_back(planner::MaskOverlay(views[i].image, r.masks[i], rc.true_masks[i]));
     }
     cv::imwrite((dir / "masks.png").string(), planner::Montage(overlays, 2, 480));
+    // The case's inputs, so that a silhouette method can be studied outside the suite: each view's
+    // image, its empty-turntable image, its true mask, and the cameras (OpenCV's K and distortion,
+    // table_from_camera row-major).
+    fs::create_directories(dir / "inputs");
+    nlohmann::json cams_json = nlohmann::json::array();
+    for (std::size_t i = 0; i < rc.views.size(); ++i) {
+      const auto& v = rc.views[i];
+      cv::imwrite((dir / "inputs" / (v.name + ".png")).string(), v.image);
+      if (!v.background.empty()) cv::imwrite((dir / "inputs" / (v.name + "_bg.png")).string(), v.background);
+      cv::imwrite((dir / "inputs" / (v.name + "_true.png")).string(), rc.true_masks[i]);
+      const Eigen::Matrix4d T = v.table_from_camera.matrix();
+      std::vector<double> t(T.data(), T.data() + 16);  // column-major
+      cams_json.push_back({{"name", v.name},
+                           {"width_px", v.camera.width_px},
+                           {"height_px", v.camera.height_px},
+                           {"K", {v.camera.fx_px, v.camera.fy_px, v.camera.cx_px, v.camera.cy_px}},
+                           {"dist", {v.camera.k1, v.camera.k2, v.camera.p1, v.camera.p2, v.camera.k3}},
+                           {"table_from_camera_colmajor", t}});
+    }
+    std::ofstream cams_out(dir / "inputs" / "cameras.json");
+    cams_out << cams_json.dump(1) << "\n";
+    if (!cams_out) throw std::runtime_error((dir / "inputs" / "cameras.json").string() + ": cannot write");
     cv::imwrite((dir / "mesh_views.png").string(), planner::RenderThreeViews(r.mesh, 360, cr.object + " " + cr.material));
     cv::imwrite((dir / "truth_error.png").string(),
                 planner::RenderThreeViews(planner::TruthErrorMap(r.mesh, truth, cams, o.evaluation), 360,
@@ -323,7 +346,7 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
                    "volV", "IoUmin", "hullIo", "h.p90o", "h.cmpo", "decision", "time", "targets");
   s << std::string(170, '-') << "\n";
   for (const auto& c : cases) {
-    const std::string path = c.path == SilhouetteMethod::kBackground ? "bg" : "model";
+    const std::string path = c.path == SilhouetteMethod::kBackground ? "bg" : c.path == SilhouetteMethod::kPredicted ? "pred" : "model";
     if (!c.error.empty()) {
       s << fmt::format("{:<15} {:<8} {:<6} | ERROR: {}\n", c.object, c.material, path, c.error.substr(0, 120));
       continue;

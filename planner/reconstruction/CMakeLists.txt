@@ -5,6 +5,7 @@ ngarig_module(ngarig_reconstruction
     src/calibrated_view.cc
     src/middlebury.cc
     src/silhouette.cc
+    src/predicted_background.cc
     src/voxel_grid.cc
     src/view_set.cc
     src/visual_hull.cc
@@ -30,7 +31,8 @@ ngarig_module(ngarig_reconstruction
     nlohmann_json::nlohmann_json
     opencv_imgproc
     opencv_imgcodecs
-    opencv_calib3d)
+    opencv_calib3d
+    opencv_photo)
 
 if(NGARIG_BUILD_BENCHMARKS)
   add_subdirectory(bench)

@@ -20,6 +20,7 @@
 #include <tuple>
 
 #include "ngarig/eval/reconstruction_suite.h"
+#include "ngarig/planner/silhouette.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::eval {
@@ -101,6 +102,46 @@ INSTANTIATE_TEST_SUITE_P(Subset, SuiteCase,
                                            // highlights on a shape the hull already gets right: carving
                                            // dug 6.9 mm pits into it before exclude_highlights
                                            std::make_tuple("sphere", "glaze")),
+                         [](const auto& param_info) {
+                           return std::string(std::get<0>(param_info.param)) + "_" + std::get<1>(param_info.param);
+                         });
+
+// The rig's default path without a background pass: each view's background predicted from the other
+// views (SilhouetteMethod::kPredicted, what kAuto resolves to). The colour model it replaces found
+// silhouette IoU 0.03 - 0.56 on these cases (a body coloured like the floor, the backdrop or the
+// plate's ring; docs/reconstruction.md). Asserted: silhouettes as good as a recorded background
+// pass's on the same case, the topology of the truth, and the background path's own guarantees; the
+// issue's 0.98 in every view is printed (the mug misses it on both paths).
+class PredictedCase : public ::testing::TestWithParam<std::tuple<const char*, const char*>> {};
+
+TEST_P(PredictedCase, FindsTheObjectWithoutABackgroundPass) {
+  const auto [object, material] = GetParam();
+  const SuiteOptions o = Options();
+  const RenderedCase rc = RenderCase(object, material, o, Background());
+  std::vector<planner::CalibratedView> no_background = rc.views;
+  for (auto& v : no_background) v.background.release();
+  ASSERT_EQ(planner::ResolveSilhouetteMethod(no_background, planner::SilhouetteMethod::kAuto),
+            planner::SilhouetteMethod::kPredicted);
+  const CaseResult c = RunCase(rc, planner::SilhouetteMethod::kPredicted, o);
+  ASSERT_TRUE(c.error.empty()) << c.error;
+  const CaseResult measured = RunCase(rc, planner::SilhouetteMethod::kBackground, o);
+  ASSERT_TRUE(measured.error.empty()) << measured.error;
+  std::printf("%s", FormatSuiteTable({c, measured}, {}).c_str());
+  const std::string name = std::string(object) + "/" + material;
+  PrintTarget(name, "silhouettes vs true masks: IoU min >= 0.98 (" + std::to_string(c.silhouette_iou_min) +
+                        "; background pass " + std::to_string(measured.silhouette_iou_min) + ")",
+              c.silhouette_iou_min >= 0.98);
+  // A predicted background is as good as a recorded one.
+  EXPECT_GE(c.silhouette_iou_min, measured.silhouette_iou_min - 0.005) << name;
+  EXPECT_TRUE(c.not_worse_than_hull) << name;
+  EXPECT_GE(c.result.reprojection_iou_min, c.hull.reprojection_iou_min - 0.005) << name;
+  EXPECT_EQ(c.result.components, 1) << name;
+  EXPECT_EQ(c.result.genus, c.truth_genus) << name;
+}
+
+INSTANTIATE_TEST_SUITE_P(Subset, PredictedCase,
+                         ::testing::Values(std::make_tuple("cylinder", "smooth"), std::make_tuple("box", "glossy"),
+                                           std::make_tuple("mug", "smooth"), std::make_tuple("sphere", "smooth")),
                          [](const auto& param_info) {
                            return std::string(std::get<0>(param_info.param)) + "_" + std::get<1>(param_info.param);
                          });

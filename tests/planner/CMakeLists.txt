@@ -20,7 +20,7 @@ ngarig_add_gtest(planner_nga_ycb_test MODULE planner LABELS unit
 # loudly without ../shared/data).
 ngarig_add_gtest(planner_reconstruction_eval_test MODULE planner LABELS integration TIMEOUT 600
   SOURCES reconstruction_eval_test.cc
-  LINKS ngarig_reconstruction ngarig_sim nlohmann_json::nlohmann_json)
+  LINKS ngarig_reconstruction ngarig_sim nlohmann_json::nlohmann_json opencv_imgproc)
 ngarig_add_gtest(planner_nga_scan_profile_test MODULE planner LABELS unit
   SOURCES nga_scan_profile_test.cc
   LINKS ngarig_nga ngarig_sim)

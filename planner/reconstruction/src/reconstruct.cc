@@ -83,6 +83,26 @@ int CountHoles(const cv::Mat& mask) {
   return holes;
 }
 
+// The blobs (8-connected) of `mask` that share at least one pixel with `reach`.
+cv::Mat BlobsTouching(const cv::Mat& mask, const cv::Mat& reach) {
+  cv::Mat labels;
+  const int n = cv::connectedComponents(mask, labels, 8, CV_32S);
+  std::vector<uint8_t> keep(static_cast<std::size_t>(std::max(n, 1)), 0);
+  for (int y = 0; y < mask.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    const uint8_t* r = reach.ptr<uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x)
+      if (l[x] && r[x]) keep[static_cast<std::size_t>(l[x])] = 1;
+  }
+  cv::Mat out(mask.size(), CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < mask.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x) o[x] = keep[static_cast<std::size_t>(l[x])] ? 255 : 0;
+  }
+  return out;
+}
+
 // The silhouettes' filled outline: the convex hull of each blob of the mask (undistorted geometry).
 cv::Mat ConvexOutline(const cv::Mat& mask) {
   std::vector<std::vector<cv::Point>> contours;
@@ -227,9 +247,11 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     int agreeing_views = 0;
     for (std::size_t k = 0; k < views.size(); ++k) {
       if (set.UsedForHull(static_cast<int>(k))) {
-        r.self_check.max_silhouette_holes =
-            std::max(r.self_check.max_silhouette_holes, CountHoles(set.impl().views[k].mask));
-        const double a = MaskIoU(set.impl().views[k].mask, covered[k]);
+        // A blob of the mask the hull does not reach at all (a board standing behind the region, which
+        // the other views rule out) is clutter, not a disagreement about the object.
+        const cv::Mat object_blobs = BlobsTouching(set.impl().views[k].mask, covered[k]);
+        r.self_check.max_silhouette_holes = std::max(r.self_check.max_silhouette_holes, CountHoles(object_blobs));
+        const double a = MaskIoU(object_blobs, covered[k]);
         agreement_sum += a;
         ++agreeing_views;
         if (a < r.self_check.silhouette_agreement_min) {

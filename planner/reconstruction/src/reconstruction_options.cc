@@ -28,15 +28,16 @@ const char* SilhouetteMethodName(SilhouetteMethod m) {
     case SilhouetteMethod::kBackground: return "background";
     case SilhouetteMethod::kDarkThreshold: return "dark";
     case SilhouetteMethod::kColourModel: return "colour-model";
+    case SilhouetteMethod::kPredicted: return "predicted";
   }
   return "?";
 }
 
 SilhouetteMethod SilhouetteMethodFromName(const std::string& name) {
   for (auto m : {SilhouetteMethod::kAuto, SilhouetteMethod::kGiven, SilhouetteMethod::kBackground,
-                 SilhouetteMethod::kDarkThreshold, SilhouetteMethod::kColourModel})
+                 SilhouetteMethod::kDarkThreshold, SilhouetteMethod::kColourModel, SilhouetteMethod::kPredicted})
     if (name == SilhouetteMethodName(m)) return m;
-  throw InputError("unknown silhouette method '" + name + "': use auto, given, background, dark or colour-model");
+  throw InputError("unknown silhouette method '" + name + "': use auto, given, background, dark, colour-model or predicted");
 }
 
 const char* ConsistencyMeasureName(ConsistencyMeasure m) {

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "parallel.h"
+#include "silhouette_impl.h"
 
 namespace ngarig::planner {
 namespace {
@@ -83,6 +84,10 @@ DifferenceNoise MeasureDifferenceNoise(const cv::Mat& img, const cv::Mat& bg, co
   return n;
 }
 
+}  // namespace
+
+namespace detail {
+
 // Background difference, inclusive: a pixel is object when its colour differs from the background
 // frame's (after the measured gain) by more than the measured noise explains. The statistic is the
 // squared, noise-normalised channel differences averaged over the channels (a chi-square per degree
@@ -95,8 +100,9 @@ DifferenceNoise MeasureDifferenceNoise(const cv::Mat& img, const cv::Mat& bg, co
 // overhang every view sees the shadow, so the hull cannot rule it out (measured on the teapot: the
 // band under the bulge, 900 - 1500 px per view); the object pixels the rule loses come back through
 // the other views (RepairSilhouettes in reconstruct.cc).
-cv::Mat BackgroundDifference(const cv::Mat& img, const cv::Mat& bg, const cv::Mat& region, const SilhouetteOptions& o) {
-  const DifferenceNoise n = MeasureDifferenceNoise(img, bg, region);
+cv::Mat BackgroundDifference(const cv::Mat& img, const cv::Mat& bg, const cv::Mat& measured_outside,
+                             const SilhouetteOptions& o) {
+  const DifferenceNoise n = MeasureDifferenceNoise(img, bg, measured_outside);
   cv::Mat d2(img.size(), CV_32FC1);
   cv::Mat expected(img.size(), CV_32FC3);  // the background frame after the gain
   for (int y = 0; y < img.rows; ++y) {
@@ -185,7 +191,7 @@ cv::Mat BackgroundDifference(const cv::Mat& img, const cv::Mat& bg, const cv::Ma
 
 // Pixels the object's region (a cylinder about the table's z axis) can cover: its projection, convex
 // up to distortion, filled and dilated a little.
-cv::Mat RegionMask(const CalibratedView& v, const SilhouetteOptions& o) {
+cv::Mat ObjectRegionMask(const CalibratedView& v, const SilhouetteOptions& o) {
   const Eigen::Isometry3d camera_from_table = v.table_from_camera.inverse();
   std::vector<cv::Point> pts;
   const int n = 96;
@@ -212,10 +218,43 @@ cv::Mat RegionMask(const CalibratedView& v, const SilhouetteOptions& o) {
   return region;
 }
 
-constexpr int kBins = 16;  // per channel
-int Bin(const cv::Vec3b& c) { return (c[0] / 16) + kBins * ((c[1] / 16) + kBins * (c[2] / 16)); }
+ColourDensity::ColourDensity(int levels_per_bin)
+    : shift_(levels_per_bin == 8 ? 3 : 4), bins_(256 >> shift_),
+      counts_(static_cast<std::size_t>(bins_ * bins_ * bins_), 0.0) {}
 
-}  // namespace
+void ColourDensity::Add(const ColourDensity& other) {
+  for (std::size_t k = 0; k < counts_.size(); ++k) counts_[k] += other.counts_[k];
+}
+
+bool ColourDensity::Empty() const {
+  return std::all_of(counts_.begin(), counts_.end(), [](double c) { return c == 0; });
+}
+
+void ColourDensity::Finish(double min_probability) {
+  smooth_.assign(counts_.size(), 0.0);
+  const int kBins = bins_;
+  for (int b2 = 0; b2 < kBins; ++b2)
+    for (int b1 = 0; b1 < kBins; ++b1)
+      for (int b0 = 0; b0 < kBins; ++b0) {
+        double s = 0;
+        for (int d2 = -1; d2 <= 1; ++d2)
+          for (int d1 = -1; d1 <= 1; ++d1)
+            for (int d0 = -1; d0 <= 1; ++d0) {
+              const int c0 = b0 + d0, c1 = b1 + d1, c2 = b2 + d2;
+              if (c0 < 0 || c1 < 0 || c2 < 0 || c0 >= kBins || c1 >= kBins || c2 >= kBins) continue;
+              const double w = (d0 == 0 ? 2 : 1) * (d1 == 0 ? 2 : 1) * (d2 == 0 ? 2 : 1);
+              s += w * counts_[static_cast<std::size_t>(c0 + kBins * (c1 + kBins * c2))];
+            }
+        smooth_[static_cast<std::size_t>(b0 + kBins * (b1 + kBins * b2))] = s;
+      }
+  cut_ = *std::max_element(smooth_.begin(), smooth_.end()) * min_probability;
+}
+
+}  // namespace detail
+
+using detail::BackgroundDifference;
+using detail::ColourDensity;
+using detail::ObjectRegionMask;
 
 SilhouetteMethod ResolveSilhouetteMethod(const std::vector<CalibratedView>& views, SilhouetteMethod m) {
   if (m != SilhouetteMethod::kAuto) return m;
@@ -223,7 +262,7 @@ SilhouetteMethod ResolveSilhouetteMethod(const std::vector<CalibratedView>& view
   if (masks) return SilhouetteMethod::kGiven;
   const bool bgs =
       !views.empty() && std::all_of(views.begin(), views.end(), [](auto& v) { return !v.background.empty(); });
-  return bgs ? SilhouetteMethod::kBackground : SilhouetteMethod::kColourModel;
+  return bgs ? SilhouetteMethod::kBackground : SilhouetteMethod::kPredicted;
 }
 
 cv::Mat MiddleburySilhouette(const cv::Mat& bgr, double threshold, int dilate_px, int erode_px) {
@@ -286,8 +325,8 @@ cv::Mat ComputeSilhouette(const CalibratedView& view, const SilhouetteOptions& o
       if (view.background.empty())
         throw InputError("view '" + view.name +
                          "': silhouette method 'background' needs the empty-turntable image of this pose "
-                         "(scan with a background pass, or use --silhouette colour-model)");
-      cv::Mat m = BackgroundDifference(view.image, view.background, RegionMask(view, o), o);
+                         "(scan with a background pass, or use --silhouette predicted)");
+      cv::Mat m = BackgroundDifference(view.image, view.background, ObjectRegionMask(view, o), o);
       CleanMask(m, o);
       return m;
     }
@@ -300,6 +339,7 @@ cv::Mat ComputeSilhouette(const CalibratedView& view, const SilhouetteOptions& o
       return m;
     }
     case SilhouetteMethod::kColourModel:
+    case SilhouetteMethod::kPredicted:
       return ComputeSilhouettes({view}, o, 1).front();
     case SilhouetteMethod::kAuto: {
       SilhouetteOptions r = o;
@@ -317,6 +357,7 @@ std::vector<cv::Mat> ComputeSilhouettes(const std::vector<CalibratedView>& views
   o.method = ResolveSilhouetteMethod(views, o.method);
   std::vector<cv::Mat> masks(views.size());
   const int n = static_cast<int>(views.size());
+  if (o.method == SilhouetteMethod::kPredicted) return detail::PredictedBackgroundSilhouettes(views, o, threads);
   if (o.method != SilhouetteMethod::kColourModel) {
     ParallelFor(threads, n, [&](int i) { masks[static_cast<std::size_t>(i)] = ComputeSilhouette(views[static_cast<std::size_t>(i)], o); });
     return masks;
@@ -325,10 +366,10 @@ std::vector<cv::Mat> ComputeSilhouettes(const std::vector<CalibratedView>& views
   // views, with darker copies (shadows on the plate) added; a pixel inside the region whose colour
   // is rare in that model is object.
   std::vector<cv::Mat> regions(views.size());
-  std::vector<std::vector<double>> hists(views.size(), std::vector<double>(kBins * kBins * kBins, 0.0));
+  std::vector<ColourDensity> hists(views.size());
   ParallelFor(threads, n, [&](int i) {
     const auto& v = views[static_cast<std::size_t>(i)];
-    regions[static_cast<std::size_t>(i)] = RegionMask(v, o);
+    regions[static_cast<std::size_t>(i)] = ObjectRegionMask(v, o);
     auto& h = hists[static_cast<std::size_t>(i)];
     for (int y = 0; y < v.image.rows; y += 2) {
       const auto* p = v.image.ptr<cv::Vec3b>(y);
@@ -338,30 +379,14 @@ std::vector<cv::Mat> ComputeSilhouettes(const std::vector<CalibratedView>& views
         for (const float s : {1.0f, 0.8f, 0.6f, 0.45f, 0.3f}) {
           const cv::Vec3b c(static_cast<uint8_t>(p[x][0] * s), static_cast<uint8_t>(p[x][1] * s),
                             static_cast<uint8_t>(p[x][2] * s));
-          h[static_cast<std::size_t>(Bin(c))] += s == 1.0f ? 1.0 : 0.5;
+          h.Add(c, s == 1.0f ? 1.0 : 0.5);
         }
       }
     }
   });
-  std::vector<double> hist(kBins * kBins * kBins, 0.0), smooth(hist.size(), 0.0);
-  for (const auto& h : hists)
-    for (std::size_t k = 0; k < h.size(); ++k) hist[k] += h[k];
-  for (int b2 = 0; b2 < kBins; ++b2)
-    for (int b1 = 0; b1 < kBins; ++b1)
-      for (int b0 = 0; b0 < kBins; ++b0) {
-        double s = 0;
-        for (int d2 = -1; d2 <= 1; ++d2)
-          for (int d1 = -1; d1 <= 1; ++d1)
-            for (int d0 = -1; d0 <= 1; ++d0) {
-              const int c0 = b0 + d0, c1 = b1 + d1, c2 = b2 + d2;
-              if (c0 < 0 || c1 < 0 || c2 < 0 || c0 >= kBins || c1 >= kBins || c2 >= kBins) continue;
-              const double w = (d0 == 0 ? 2 : 1) * (d1 == 0 ? 2 : 1) * (d2 == 0 ? 2 : 1);
-              s += w * hist[static_cast<std::size_t>(c0 + kBins * (c1 + kBins * c2))];
-            }
-        smooth[static_cast<std::size_t>(b0 + kBins * (b1 + kBins * b2))] = s;
-      }
-  const double peak = *std::max_element(smooth.begin(), smooth.end());
-  const double cut = peak * o.colour_model_min_probability;
+  ColourDensity model;
+  for (const auto& h : hists) model.Add(h);
+  model.Finish(o.colour_model_min_probability);
   ParallelFor(threads, n, [&](int i) {
     const auto& v = views[static_cast<std::size_t>(i)];
     cv::Mat m(v.image.size(), CV_8UC1, cv::Scalar(0));
@@ -370,7 +395,7 @@ std::vector<cv::Mat> ComputeSilhouettes(const std::vector<CalibratedView>& views
       const auto* r = regions[static_cast<std::size_t>(i)].ptr<uint8_t>(y);
       auto* mm = m.ptr<uint8_t>(y);
       for (int x = 0; x < v.image.cols; ++x)
-        if (r[x] && smooth[static_cast<std::size_t>(Bin(p[x]))] < cut) mm[x] = 255;
+        if (r[x] && !model.Common(p[x])) mm[x] = 255;
     }
     // The classification leaves specks of dark glaze inside the object; an opening would widen them
     // into holes and eat thin parts (the handle), so the colour model's masks get no opening (the

@@ -19,15 +19,17 @@ class InputError : public std::invalid_argument {
 // How the silhouettes (object masks) are made.
 enum class SilhouetteMethod {
   kAuto,           // kGiven when every view carries a mask, else kBackground when every view has a
-                   // background image, else kColourModel
+                   // background image, else kPredicted
   kGiven,          // the views' own masks (CalibratedView::mask)
   kBackground,     // difference from the empty-turntable image of the same pose, shadow-aware
   kDarkThreshold,  // the Middlebury recipe: grey level above a threshold on a dark background, then
                    // dilate and erode (dinoSparseRing/README.txt)
   kColourModel,    // a colour model of plate and background learnt from pixels whose rays miss the
                    // object's region (known geometry), then per-pixel classification
+  kPredicted,      // each view's background predicted from the other views (the plate is fixed to
+                   // the table frame, the room to the camera), then the background difference
 };
-const char* SilhouetteMethodName(SilhouetteMethod m);  // "auto", "given", "background", "dark", "colour-model"
+const char* SilhouetteMethodName(SilhouetteMethod m);  // "auto", "given", "background", "dark", "colour-model", "predicted"
 SilhouetteMethod SilhouetteMethodFromName(const std::string& name);  // throws InputError listing the names
 
 struct SilhouetteOptions {

@@ -1,0 +1,361 @@
+// The predicted background (SilhouetteMethod::kPredicted): each view's empty-turntable image is
+// predicted from the other views, then the background difference runs against it as it does against a
+// recorded background pass.
+//
+// What lies behind the object is of two kinds. The plate turns with the table: a point of it keeps its
+// table-frame position, so every view that sees it sees the same colour (a plane under fixed lights,
+// seen from one ring of directions). The room stands still: a pixel whose ray misses the plate shows
+// the same colour in every view of the same camera. The object also turns with the table, but a plate
+// point that it hides is hidden behind different points of the object in different views, and those
+// are shaded differently (the lights stand still while the object turns), so they rarely agree.
+// The prediction of a plate point is therefore the colour most of the views that see it agree on
+// (the mode: the sample with the most others within the tolerance); a point fewer than
+// kMinAgreeingFraction of its views agree on is not predicted.
+//
+// Two cases this cannot tell apart: a plate point under the object seen through an object of one
+// colour whose shading does not change as it turns (a centred cylinder of one colour looks the same
+// in every view), and a room pixel that such an object hides in every view. A prediction inside the
+// object's region is therefore kept only when its colour is common in the same kind of background
+// seen where the object cannot be (plate points outside the region's disc, room pixels outside the
+// region's image): an object coloured like neither is found even then. Pixels without a prediction
+// are object (the hull of the other views rules them out).
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+#include <tuple>
+
+#include <opencv2/photo.hpp>
+
+#include <spdlog/spdlog.h>
+
+#include "parallel.h"
+#include "ngarig/planner/silhouette.h"
+#include "silhouette_impl.h"
+
+namespace ngarig::planner::detail {
+namespace {
+
+// A colour sample of one view agrees with another when no channel differs by more than this many
+// 8-bit levels: at least kMinAgreeLevels (the plate's edges resampled at different scales in
+// different views: measured on the simulated rig, whose sensor noise alone would allow 5), more
+// where the camera is noisier: kNoiseSigmas standard deviations of the difference between two views
+// of the room (MeasureAgreeLevels).
+constexpr int kMinAgreeLevels = 14;
+constexpr double kNoiseSigmas = 4.0;
+// A plate point or a room pixel is predicted when at least this fraction of the views that see it
+// (and at least kMinAgreeing of them) agree on its colour: a plate point near the object is hidden
+// behind it from up to about half the ring.
+constexpr double kMinAgreeingFraction = 0.4;
+constexpr int kMinAgreeing = 3;
+// The plate is assumed to reach this multiple of the region's radius at least (its prediction grid);
+// rays that meet the plate's plane farther out use the room's prediction.
+constexpr double kPlateRadiusOverRegion = 1.5;
+// Plate points this far outside the region's disc (relative) train the plate's colour density.
+constexpr double kPlateTrainingFrom = 1.03;
+
+// A colour is common in a kind of background when its smoothed count reaches this fraction of the
+// densest colour's: the plate's few colours pass (a dark plate, a white ring, black tags), the greys
+// that edges between them blend do not.
+constexpr double kCommonFraction = 0.1;
+// The plate's colours are binned finer than the room's: the object's own colour under its footprint
+// must be told from the plate's next to it (a light grey object against the white ring: 25 levels).
+constexpr int kPlateLevelsPerBin = 8;
+
+struct Mode {
+  cv::Vec3b colour;
+  int count = 0;  // samples within kAgreeLevels of it
+  int seen = 0;   // samples in all
+};
+
+// The mode of n colour samples (those with valid[k]).
+Mode ColourMode(const cv::Vec3b* s, const uint8_t* valid, int n, int kAgreeLevels) {
+  Mode m;
+  for (int k = 0; k < n; ++k) m.seen += valid[k] != 0;
+  int best = -1;
+  for (int k = 0; k < n; ++k) {
+    if (!valid[k]) continue;
+    int c = 0;
+    for (int l = 0; l < n; ++l)
+      if (valid[l] && std::abs(s[k][0] - s[l][0]) <= kAgreeLevels && std::abs(s[k][1] - s[l][1]) <= kAgreeLevels &&
+          std::abs(s[k][2] - s[l][2]) <= kAgreeLevels)
+        ++c;
+    if (c > m.count) {
+      m.count = c;
+      best = k;
+    }
+  }
+  if (best < 0) return m;
+  int sum[3] = {0, 0, 0};
+  for (int l = 0; l < n; ++l)
+    if (valid[l] && std::abs(s[best][0] - s[l][0]) <= kAgreeLevels && std::abs(s[best][1] - s[l][1]) <= kAgreeLevels &&
+        std::abs(s[best][2] - s[l][2]) <= kAgreeLevels)
+      for (int c = 0; c < 3; ++c) sum[c] += s[l][c];
+  for (int c = 0; c < 3; ++c) m.colour[c] = static_cast<uint8_t>((sum[c] + m.count / 2) / m.count);
+  return m;
+}
+
+// The agreement tolerance for these views: the robust spread of the difference between consecutive
+// views of one camera at pixels outside the region (the room, and the plate where it is uniform).
+int MeasureAgreeLevels(const std::vector<CalibratedView>& views, const std::vector<cv::Mat>& regions,
+                       const std::vector<int>& group) {
+  std::vector<int> diff;
+  for (std::size_t k = 0; k + 1 < views.size(); ++k) {
+    if (group[k] != group[k + 1]) continue;
+    const cv::Mat& a = views[k].image;
+    const cv::Mat& b = views[k + 1].image;
+    for (int y = 0; y < a.rows; y += 4)
+      for (int x = 0; x < a.cols; x += 4) {
+        if (regions[k].at<uint8_t>(y, x) || regions[k + 1].at<uint8_t>(y, x)) continue;
+        for (int c = 0; c < 3; ++c) diff.push_back(std::abs(a.at<cv::Vec3b>(y, x)[c] - b.at<cv::Vec3b>(y, x)[c]));
+      }
+  }
+  if (diff.size() < 1000) return kMinAgreeLevels;
+  auto mid = diff.begin() + static_cast<long>(diff.size() / 2);
+  std::nth_element(diff.begin(), mid, diff.end());
+  // The difference of two frames: MAD -> sigma (1.4826), at least one level of quantisation.
+  const double sigma = std::max(1.0, 1.4826 * *mid);
+  return std::max(kMinAgreeLevels, static_cast<int>(std::ceil(kNoiseSigmas * sigma)));
+}
+
+bool Agreed(const Mode& m) {
+  return m.count >= kMinAgreeing && m.count >= kMinAgreeingFraction * m.seen;
+}
+
+cv::Vec3b Bilinear(const cv::Mat& img, double x, double y) {
+  const int x0 = std::clamp(static_cast<int>(std::floor(x)), 0, img.cols - 2);
+  const int y0 = std::clamp(static_cast<int>(std::floor(y)), 0, img.rows - 2);
+  const double fx = std::clamp(x - x0, 0.0, 1.0), fy = std::clamp(y - y0, 0.0, 1.0);
+  const auto& a = img.at<cv::Vec3b>(y0, x0);
+  const auto& b = img.at<cv::Vec3b>(y0, x0 + 1);
+  const auto& c = img.at<cv::Vec3b>(y0 + 1, x0);
+  const auto& d = img.at<cv::Vec3b>(y0 + 1, x0 + 1);
+  cv::Vec3b r;
+  for (int k = 0; k < 3; ++k)
+    r[k] = static_cast<uint8_t>(std::lround((1 - fy) * ((1 - fx) * a[k] + fx * b[k]) + fy * ((1 - fx) * c[k] + fx * d[k])));
+  return r;
+}
+
+// The plate's prediction: a square grid of points on the table's plane z = 0.
+struct PlateGrid {
+  double step_m = 0, extent_m = 0;  // the grid spans [-extent, extent]^2
+  int n = 0;                        // points per side
+  std::vector<cv::Vec3b> colour;
+  std::vector<uint8_t> predicted;
+  // The point nearest to (x, y), or -1 off the grid.
+  long Index(double x, double y) const {
+    const long ix = std::lround((x + extent_m) / step_m), iy = std::lround((y + extent_m) / step_m);
+    if (ix < 0 || iy < 0 || ix >= n || iy >= n) return -1;
+    return iy * n + ix;
+  }
+};
+
+PlateGrid PredictPlate(const std::vector<CalibratedView>& views, double region_radius_m, int agree_levels, int threads) {
+  PlateGrid g;
+  g.extent_m = kPlateRadiusOverRegion * region_radius_m;
+  // About 1.5 image pixels per grid step at the default rig's far side; finer adds nothing.
+  g.step_m = region_radius_m / 110;
+  g.n = static_cast<int>(std::ceil(2 * g.extent_m / g.step_m)) + 1;
+  const std::size_t points = static_cast<std::size_t>(g.n) * static_cast<std::size_t>(g.n);
+  g.colour.assign(points, cv::Vec3b(0, 0, 0));
+  g.predicted.assign(points, 0);
+  const int nv = static_cast<int>(views.size());
+  std::vector<Eigen::Isometry3d> camera_from_table(views.size());
+  for (std::size_t j = 0; j < views.size(); ++j) camera_from_table[j] = views[j].table_from_camera.inverse();
+  ParallelFor(threads, g.n, [&](int iy) {
+    std::vector<cv::Vec3b> s(views.size());
+    std::vector<uint8_t> valid(views.size());
+    for (int ix = 0; ix < g.n; ++ix) {
+      const double x = -g.extent_m + ix * g.step_m, y = -g.extent_m + iy * g.step_m;
+      if (std::hypot(x, y) > g.extent_m) continue;
+      for (int j = 0; j < nv; ++j) {
+        const auto& v = views[static_cast<std::size_t>(j)];
+        valid[static_cast<std::size_t>(j)] = 0;
+        const Eigen::Vector3d q = camera_from_table[static_cast<std::size_t>(j)] * Eigen::Vector3d(x, y, 0);
+        if (q.z() < 1e-3) continue;
+        const auto px = v.camera.Project(q);
+        if (!px || !v.camera.InImage(*px)) continue;
+        s[static_cast<std::size_t>(j)] = Bilinear(v.image, px->x(), px->y());
+        valid[static_cast<std::size_t>(j)] = 1;
+      }
+      const Mode m = ColourMode(s.data(), valid.data(), nv, agree_levels);
+      const std::size_t i = static_cast<std::size_t>(iy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(ix);
+      if (Agreed(m)) {
+        g.colour[i] = m.colour;
+        g.predicted[i] = 1;
+      }
+    }
+  });
+  return g;
+}
+
+// The plate under and next to the object: a point inside the region's disc whose agreed colour is not
+// common among the plate's colours outside the disc is taken for the object seen in most views (an
+// object that looks the same from every direction), and is, with the points no views agree on,
+// filled in from the predicted points around it (the plate continues under the object).
+void CompletePlate(PlateGrid& g, double region_radius_m, double common_fraction) {
+  ColourDensity outside(kPlateLevelsPerBin);
+  for (int iy = 0; iy < g.n; ++iy)
+    for (int ix = 0; ix < g.n; ++ix) {
+      const std::size_t i = static_cast<std::size_t>(iy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(ix);
+      const double r = std::hypot(-g.extent_m + ix * g.step_m, -g.extent_m + iy * g.step_m);
+      if (g.predicted[i] && r > kPlateTrainingFrom * region_radius_m) outside.Add(g.colour[i]);
+    }
+  if (outside.Empty()) return;  // nothing to learn from: keep what the views agree on
+  outside.Finish(common_fraction);
+  cv::Mat colour(g.n, g.n, CV_8UC3, g.colour.data()), missing(g.n, g.n, CV_8UC1, cv::Scalar(0));
+  for (int iy = 0; iy < g.n; ++iy)
+    for (int ix = 0; ix < g.n; ++ix) {
+      const std::size_t i = static_cast<std::size_t>(iy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(ix);
+      const double r = std::hypot(-g.extent_m + ix * g.step_m, -g.extent_m + iy * g.step_m);
+      if (r <= kPlateTrainingFrom * region_radius_m && g.predicted[i] && !outside.Common(g.colour[i])) g.predicted[i] = 0;
+      if (!g.predicted[i]) missing.at<uint8_t>(iy, ix) = 255;
+    }
+  cv::Mat filled;
+  cv::inpaint(colour, missing, filled, 3, cv::INPAINT_TELEA);
+  for (int iy = 0; iy < g.n; ++iy)
+    for (int ix = 0; ix < g.n; ++ix) {
+      const std::size_t i = static_cast<std::size_t>(iy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(ix);
+      const double r = std::hypot(-g.extent_m + ix * g.step_m, -g.extent_m + iy * g.step_m);
+      if (!g.predicted[i] && r <= g.extent_m) {
+        g.colour[i] = filled.at<cv::Vec3b>(iy, ix);
+        g.predicted[i] = 1;
+      }
+    }
+}
+
+// Views taken by the same camera standing still in the room (the table turns under it): same
+// intrinsics and the same distance from the axis and height (to 5 mm).
+std::vector<int> CameraGroups(const std::vector<CalibratedView>& views) {
+  std::map<std::tuple<long, long, long, long, long, long>, int> ids;
+  std::vector<int> group(views.size());
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const auto& v = views[i];
+    const Eigen::Vector3d c = v.table_from_camera.translation();
+    const auto key = std::make_tuple(std::lround(v.camera.fx_px * 10), std::lround(v.camera.cx_px * 10),
+                                     std::lround(v.camera.cy_px * 10), static_cast<long>(v.camera.width_px),
+                                     std::lround(std::hypot(c.x(), c.y()) / 0.005), std::lround(c.z() / 0.005));
+    const auto it = ids.emplace(key, static_cast<int>(ids.size())).first;
+    group[i] = it->second;
+  }
+  return group;
+}
+
+}  // namespace
+
+std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<CalibratedView>& views, const SilhouetteOptions& o,
+                                                    int threads) {
+  const int nv = static_cast<int>(views.size());
+  std::vector<cv::Mat> regions(views.size());
+  ParallelFor(threads, nv, [&](int i) { regions[static_cast<std::size_t>(i)] = ObjectRegionMask(views[static_cast<std::size_t>(i)], o); });
+  const std::vector<int> group = CameraGroups(views);
+  const int agree_levels = MeasureAgreeLevels(views, regions, group);
+  PlateGrid plate = PredictPlate(views, o.region_radius_m, agree_levels, threads);
+  CompletePlate(plate, o.region_radius_m, kCommonFraction);
+  spdlog::info("predicted background: views agree within {} levels; {} camera position(s)", agree_levels,
+               1 + *std::max_element(group.begin(), group.end()));
+
+  // The room's prediction per camera: per pixel, the mode over that camera's views.
+  const int groups = 1 + *std::max_element(group.begin(), group.end());
+  std::vector<cv::Mat> room(static_cast<std::size_t>(groups)), room_ok(static_cast<std::size_t>(groups));
+  for (int gi = 0; gi < groups; ++gi) {
+    std::vector<const CalibratedView*> members;
+    for (int i = 0; i < nv; ++i)
+      if (group[static_cast<std::size_t>(i)] == gi) members.push_back(&views[static_cast<std::size_t>(i)]);
+    const cv::Size size = members.front()->image.size();
+    cv::Mat& col = room[static_cast<std::size_t>(gi)];
+    cv::Mat& ok = room_ok[static_cast<std::size_t>(gi)];
+    col = cv::Mat(size, CV_8UC3, cv::Scalar::all(0));
+    ok = cv::Mat(size, CV_8UC1, cv::Scalar(0));
+    if (members.size() < 2 * kMinAgreeing) continue;  // too few views of one standing camera
+    const int nm = static_cast<int>(members.size());
+    ParallelFor(threads, size.height, [&](int y) {
+      std::vector<cv::Vec3b> s(members.size());
+      std::vector<uint8_t> valid(members.size(), 1);
+      for (int x = 0; x < size.width; ++x) {
+        for (int k = 0; k < nm; ++k) s[static_cast<std::size_t>(k)] = members[static_cast<std::size_t>(k)]->image.at<cv::Vec3b>(y, x);
+        const Mode m = ColourMode(s.data(), valid.data(), nm, agree_levels);
+        if (!Agreed(m)) continue;
+        col.at<cv::Vec3b>(y, x) = m.colour;
+        ok.at<uint8_t>(y, x) = 255;
+      }
+    });
+  }
+
+  // Each pixel's prediction: the plate's where its ray meets the plate's plane within the grid, else
+  // the room's (kn: 0 none, 1 plate, 2 room). The room's colours outside the region are what a room
+  // prediction inside it must look like.
+  std::vector<cv::Mat> predicted(views.size()), known(views.size());
+  std::vector<ColourDensity> room_density(views.size());
+  ParallelFor(threads, nv, [&](int i) {
+    const auto& v = views[static_cast<std::size_t>(i)];
+    const cv::Mat& region = regions[static_cast<std::size_t>(i)];
+    const cv::Mat& rc = room[static_cast<std::size_t>(group[static_cast<std::size_t>(i)])];
+    const cv::Mat& rk = room_ok[static_cast<std::size_t>(group[static_cast<std::size_t>(i)])];
+    cv::Mat pred(v.image.size(), CV_8UC3, cv::Scalar::all(0)), kn(v.image.size(), CV_8UC1, cv::Scalar(0));
+    const Eigen::Matrix3d R = v.table_from_camera.linear();
+    const Eigen::Vector3d c = v.table_from_camera.translation();
+    for (int y = 0; y < v.image.rows; ++y) {
+      auto* P = pred.ptr<cv::Vec3b>(y);
+      auto* K = kn.ptr<uint8_t>(y);
+      for (int x = 0; x < v.image.cols; ++x) {
+        const Eigen::Vector3d d = R * v.camera.Unproject(Eigen::Vector2d(x, y));
+        long gi = -1;
+        if (d.z() < -1e-9) {
+          const Eigen::Vector3d X = c + (-c.z() / d.z()) * d;
+          if (std::hypot(X.x(), X.y()) <= plate.extent_m) gi = plate.Index(X.x(), X.y());
+        }
+        if (gi >= 0) {
+          if (plate.predicted[static_cast<std::size_t>(gi)]) {
+            P[x] = plate.colour[static_cast<std::size_t>(gi)];
+            K[x] = 1;
+          }
+        } else if (rk.at<uint8_t>(y, x)) {
+          P[x] = rc.at<cv::Vec3b>(y, x);
+          K[x] = 2;
+          if (!region.at<uint8_t>(y, x)) room_density[static_cast<std::size_t>(i)].Add(P[x]);
+        }
+      }
+    }
+    predicted[static_cast<std::size_t>(i)] = pred;
+    known[static_cast<std::size_t>(i)] = kn;
+  });
+  ColourDensity room_common;
+  for (const auto& d : room_density) room_common.Add(d);
+  const bool room_trained = !room_common.Empty();
+  if (room_trained) room_common.Finish(kCommonFraction);
+
+  // First pass: in every view, the pixels their prediction does not explain.
+  std::vector<cv::Mat> unexplained(views.size());
+  ParallelFor(threads, nv, [&](int i) {
+    const auto& v = views[static_cast<std::size_t>(i)];
+    const cv::Mat& region = regions[static_cast<std::size_t>(i)];
+    cv::Mat& pred = predicted[static_cast<std::size_t>(i)];
+    cv::Mat& kn = known[static_cast<std::size_t>(i)];
+    // Inside the region a room prediction stands only when its colour is common in the room seen
+    // outside it (the plate's were checked on the grid).
+    for (int y = 0; y < v.image.rows; ++y)
+      for (int x = 0; x < v.image.cols; ++x) {
+        uint8_t& k = kn.at<uint8_t>(y, x);
+        if (k == 2 && region.at<uint8_t>(y, x) && !(room_trained && room_common.Common(pred.at<cv::Vec3b>(y, x)))) k = 0;
+      }
+    // Noise and gain are measured on the predicted pixels outside the region.
+    const cv::Mat unmeasured = region | (kn == 0);
+    v.image.copyTo(pred, kn == 0);  // no prediction: no difference (decided below)
+    cv::Mat m = BackgroundDifference(v.image, pred, unmeasured, o);
+    m |= kn == 0;
+    unexplained[static_cast<std::size_t>(i)] = m;
+  });
+  std::vector<cv::Mat> masks(views.size());
+  ParallelFor(threads, nv, [&](int i) {
+    const cv::Mat& region = regions[static_cast<std::size_t>(i)];
+    cv::Mat m = unexplained[static_cast<std::size_t>(i)] & region;
+    CleanMask(m, o);
+    masks[static_cast<std::size_t>(i)] = m;
+  });
+  return masks;
+}
+
+}  // namespace ngarig::planner::detail
