@@ -19,6 +19,11 @@
 // seen where the object cannot be (plate points outside the region's disc, room pixels outside the
 // region's image): an object coloured like neither is found even then. Pixels without a prediction
 // are object (the hull of the other views rules them out).
+//
+// Where the prediction itself can be off (on the plate's texture, a pixel or two through two
+// calibrated poses; next to the object's outline, where blur or JPEG ringing spills its contrast onto
+// the plate), a plate pixel that the prediction does not explain is background when its colour is one
+// of the plate's own.
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -27,6 +32,7 @@
 #include <map>
 #include <tuple>
 
+#include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
 #include <spdlog/spdlog.h>
@@ -63,6 +69,13 @@ constexpr double kCommonFraction = 0.1;
 // The plate's colours are binned finer than the room's: the object's own colour under its footprint
 // must be told from the plate's next to it (a light grey object against the white ring: 25 levels).
 constexpr int kPlateLevelsPerBin = 8;
+// The prediction's slack on the plate's texture: grid points (8 mm) around a texture edge.
+constexpr int kPlateSlackPoints = 4;
+// The rim around what a prediction does not explain in which a plate-coloured pixel is background:
+// JPEG's 8 x 8 blocks spread an edge's ringing up to 7 px. Measured on the recorded JPEG session
+// (calibrated cameras): genus 6 without the rim, 3 with 3 px, 1 (the truth's) with 6 px; on the
+// suite's flat patches it costs silhouette IoU 0.02 - 0.05 (plate-coloured patches at the outline).
+constexpr int kPeelPx = 6;
 
 struct Mode {
   cv::Vec3b colour;
@@ -144,6 +157,9 @@ struct PlateGrid {
   int n = 0;                        // points per side
   std::vector<cv::Vec3b> colour;
   std::vector<uint8_t> predicted;
+  ColourDensity colours{kPlateLevelsPerBin};  // the plate's colours outside the region's disc
+  bool colours_known = false;
+  std::vector<uint8_t> textured;  // the colour changes within kPlateSlackPoints (an edge of the texture)
   // The point nearest to (x, y), or -1 off the grid.
   long Index(double x, double y) const {
     const long ix = std::lround((x + extent_m) / step_m), iy = std::lround((y + extent_m) / step_m);
@@ -195,16 +211,45 @@ PlateGrid PredictPlate(const std::vector<CalibratedView>& views, double region_r
 // common among the plate's colours outside the disc is taken for the object seen in most views (an
 // object that looks the same from every direction), and is, with the points no views agree on,
 // filled in from the predicted points around it (the plate continues under the object).
-void CompletePlate(PlateGrid& g, double region_radius_m, double common_fraction) {
-  ColourDensity outside(kPlateLevelsPerBin);
+// Points whose neighbourhood (kPlateSlackPoints) holds colours further apart than the agreement
+// tolerance: there the prediction can land a pixel or two off in a view (two calibrated poses and a
+// resampling lie between the views that made it and the view that uses it).
+void MarkTextured(PlateGrid& g, int agree_levels) {
+  g.textured.assign(g.colour.size(), 0);
+  for (int iy = 0; iy < g.n; ++iy)
+    for (int ix = 0; ix < g.n; ++ix) {
+      int lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
+      for (int dy = -kPlateSlackPoints; dy <= kPlateSlackPoints; ++dy)
+        for (int dx = -kPlateSlackPoints; dx <= kPlateSlackPoints; ++dx) {
+          const int qx = ix + dx, qy = iy + dy;
+          if (qx < 0 || qy < 0 || qx >= g.n || qy >= g.n) continue;
+          const std::size_t q = static_cast<std::size_t>(qy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(qx);
+          if (!g.predicted[q]) continue;
+          for (int c = 0; c < 3; ++c) {
+            lo[c] = std::min(lo[c], static_cast<int>(g.colour[q][c]));
+            hi[c] = std::max(hi[c], static_cast<int>(g.colour[q][c]));
+          }
+        }
+      const int range = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+      g.textured[static_cast<std::size_t>(iy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(ix)] =
+          range > agree_levels;
+    }
+}
+
+void CompletePlate(PlateGrid& g, double region_radius_m, double common_fraction, int agree_levels) {
+  ColourDensity& outside = g.colours;
   for (int iy = 0; iy < g.n; ++iy)
     for (int ix = 0; ix < g.n; ++ix) {
       const std::size_t i = static_cast<std::size_t>(iy) * static_cast<std::size_t>(g.n) + static_cast<std::size_t>(ix);
       const double r = std::hypot(-g.extent_m + ix * g.step_m, -g.extent_m + iy * g.step_m);
       if (g.predicted[i] && r > kPlateTrainingFrom * region_radius_m) outside.Add(g.colour[i]);
     }
-  if (outside.Empty()) return;  // nothing to learn from: keep what the views agree on
+  if (outside.Empty()) {  // nothing to learn from: keep what the views agree on
+    MarkTextured(g, agree_levels);
+    return;
+  }
   outside.Finish(common_fraction);
+  g.colours_known = true;
   cv::Mat colour(g.n, g.n, CV_8UC3, g.colour.data()), missing(g.n, g.n, CV_8UC1, cv::Scalar(0));
   for (int iy = 0; iy < g.n; ++iy)
     for (int ix = 0; ix < g.n; ++ix) {
@@ -224,6 +269,7 @@ void CompletePlate(PlateGrid& g, double region_radius_m, double common_fraction)
         g.predicted[i] = 1;
       }
     }
+  MarkTextured(g, agree_levels);
 }
 
 // Views taken by the same camera standing still in the room (the table turns under it): same
@@ -253,7 +299,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
   const std::vector<int> group = CameraGroups(views);
   const int agree_levels = MeasureAgreeLevels(views, regions, group);
   PlateGrid plate = PredictPlate(views, o.region_radius_m, agree_levels, threads);
-  CompletePlate(plate, o.region_radius_m, kCommonFraction);
+  CompletePlate(plate, o.region_radius_m, kCommonFraction, agree_levels);
   spdlog::info("predicted background: views agree within {} levels; {} camera position(s)", agree_levels,
                1 + *std::max_element(group.begin(), group.end()));
 
@@ -287,7 +333,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
   // Each pixel's prediction: the plate's where its ray meets the plate's plane within the grid, else
   // the room's (kn: 0 none, 1 plate, 2 room). The room's colours outside the region are what a room
   // prediction inside it must look like.
-  std::vector<cv::Mat> predicted(views.size()), known(views.size());
+  std::vector<cv::Mat> predicted(views.size()), known(views.size()), grid_index(views.size());
   std::vector<ColourDensity> room_density(views.size());
   ParallelFor(threads, nv, [&](int i) {
     const auto& v = views[static_cast<std::size_t>(i)];
@@ -295,11 +341,13 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
     const cv::Mat& rc = room[static_cast<std::size_t>(group[static_cast<std::size_t>(i)])];
     const cv::Mat& rk = room_ok[static_cast<std::size_t>(group[static_cast<std::size_t>(i)])];
     cv::Mat pred(v.image.size(), CV_8UC3, cv::Scalar::all(0)), kn(v.image.size(), CV_8UC1, cv::Scalar(0));
+    cv::Mat gidx(v.image.size(), CV_32SC1, cv::Scalar(-1));
     const Eigen::Matrix3d R = v.table_from_camera.linear();
     const Eigen::Vector3d c = v.table_from_camera.translation();
     for (int y = 0; y < v.image.rows; ++y) {
       auto* P = pred.ptr<cv::Vec3b>(y);
       auto* K = kn.ptr<uint8_t>(y);
+      auto* G = gidx.ptr<int>(y);
       for (int x = 0; x < v.image.cols; ++x) {
         const Eigen::Vector3d d = R * v.camera.Unproject(Eigen::Vector2d(x, y));
         long gi = -1;
@@ -311,6 +359,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
           if (plate.predicted[static_cast<std::size_t>(gi)]) {
             P[x] = plate.colour[static_cast<std::size_t>(gi)];
             K[x] = 1;
+            G[x] = static_cast<int>(gi);
           }
         } else if (rk.at<uint8_t>(y, x)) {
           P[x] = rc.at<cv::Vec3b>(y, x);
@@ -321,6 +370,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
     }
     predicted[static_cast<std::size_t>(i)] = pred;
     known[static_cast<std::size_t>(i)] = kn;
+    grid_index[static_cast<std::size_t>(i)] = gidx;
   });
   ColourDensity room_common;
   for (const auto& d : room_density) room_common.Add(d);
@@ -346,6 +396,32 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
     v.image.copyTo(pred, kn == 0);  // no prediction: no difference (decided below)
     cv::Mat m = BackgroundDifference(v.image, pred, unmeasured, o);
     m |= kn == 0;
+    // Where the prediction can be off, a plate pixel it does not explain but whose colour is one of the
+    // plate's is background: on the plate's texture (the ring's tags), where the prediction can land a
+    // pixel or two off, and in a rim of kPeelPx around what stays unexplained (an edge blurred or
+    // ringing after JPEG compression spills the object's contrast onto the plate next to it).
+    const cv::Mat& gidx = grid_index[static_cast<std::size_t>(i)];
+    auto plate_coloured = [&](int x, int y) {
+      const int gi = gidx.at<int>(y, x);
+      return gi >= 0 && plate.colours.Common(v.image.at<cv::Vec3b>(y, x)) ? gi : -1;
+    };
+    if (plate.colours_known) {
+      for (int y = 0; y < m.rows; ++y)
+        for (int x = 0; x < m.cols; ++x) {
+          if (!m.at<uint8_t>(y, x)) continue;
+          const int gi = plate_coloured(x, y);
+          if (gi >= 0 && plate.textured[static_cast<std::size_t>(gi)]) m.at<uint8_t>(y, x) = 0;
+        }
+      const cv::Mat cross = cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3));
+      for (int k = 0; k < kPeelPx; ++k) {
+        cv::Mat inner;
+        cv::erode(m, inner, cross);
+        const cv::Mat rim = m & ~inner;
+        for (int y = 0; y < m.rows; ++y)
+          for (int x = 0; x < m.cols; ++x)
+            if (rim.at<uint8_t>(y, x) && plate_coloured(x, y) >= 0) m.at<uint8_t>(y, x) = 0;
+      }
+    }
     unexplained[static_cast<std::size_t>(i)] = m;
   });
   std::vector<cv::Mat> masks(views.size());
