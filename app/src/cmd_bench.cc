@@ -3,7 +3,7 @@
 //     The compute of a recorded session -> axes: calibrate, reconstruct and plan on a copy of the
 //     session (default: a 20-view session rendered by `ngarig sim render` first, not timed),
 //     per stage wall time, the total, and the peak memory. Target (issue #9): <= 3 s, <= 1 GiB.
-//   ngarig bench reconstruction [--objects all|a,b] [--materials a,b] [--paths background,colour-model]
+//   ngarig bench reconstruction [--objects all|a,b] [--materials a,b] [--paths background,predicted,colour-model]
 //                               [--ycb DIR] [--middlebury PAR]... [--out DIR] [--json FILE]
 //     The reconstruction suite (issue #16): ground-truth objects x materials x silhouette paths on the
 //     simulated rig at the default options, each against its truth, and the real Middlebury sets;
@@ -77,7 +77,7 @@ int RunBenchPipeline(const BenchArgs& a) {
 }
 
 struct SuiteArgs {
-  std::string objects = "all", materials = "glaze,smooth,patches,glossy,texture", paths = "background,colour-model";
+  std::string objects = "all", materials = "glaze,smooth,patches,glossy,texture", paths = "background,predicted";
   std::string ycb, out, json, config;
   std::vector<std::string> middlebury;
   bool voxel_given = false;
@@ -185,7 +185,7 @@ void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
                                           "bracket,frame,dumbbell,teapot, ycb-* with --ycb)")->capture_default_str();
   rc->add_option("--materials", r->materials, "comma list of glaze, smooth, patches, glossy, texture, dark")
       ->capture_default_str();
-  rc->add_option("--paths", r->paths, "silhouette paths: background, colour-model, predicted")->capture_default_str();
+  rc->add_option("--paths", r->paths, "silhouette paths: background, predicted (the default without a background pass), colour-model")->capture_default_str();
   rc->add_option("--ycb", r->ycb, "the YCB objects' folder (e.g. ../shared/data/ycb)");
   rc->add_option("--middlebury", r->middlebury, "a Middlebury *_par.txt to reconstruct at the defaults (repeatable)");
   rc->add_option("--voxel-mm", r->voxel_mm, "voxel edge, millimetres")->capture_default_str();

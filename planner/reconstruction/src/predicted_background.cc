@@ -273,16 +273,19 @@ void CompletePlate(PlateGrid& g, double region_radius_m, double common_fraction,
 }
 
 // Views taken by the same camera standing still in the room (the table turns under it): same
-// intrinsics and the same distance from the axis and height (to 5 mm).
+// intrinsics (distortion included) and the same distance from the axis and height (to 5 mm).
 std::vector<int> CameraGroups(const std::vector<CalibratedView>& views) {
-  std::map<std::tuple<long, long, long, long, long, long>, int> ids;
+  std::map<std::array<long, 12>, int> ids;
   std::vector<int> group(views.size());
   for (std::size_t i = 0; i < views.size(); ++i) {
     const auto& v = views[i];
+    const auto& K = v.camera;
     const Eigen::Vector3d c = v.table_from_camera.translation();
-    const auto key = std::make_tuple(std::lround(v.camera.fx_px * 10), std::lround(v.camera.cx_px * 10),
-                                     std::lround(v.camera.cy_px * 10), static_cast<long>(v.camera.width_px),
-                                     std::lround(std::hypot(c.x(), c.y()) / 0.005), std::lround(c.z() / 0.005));
+    const std::array<long, 12> key = {std::lround(K.fx_px * 10), std::lround(K.fy_px * 10), std::lround(K.cx_px * 10),
+                                      std::lround(K.cy_px * 10), K.width_px, K.height_px,
+                                      std::lround(K.k1 * 1e4), std::lround(K.k2 * 1e4), std::lround(K.p1 * 1e5),
+                                      std::lround(K.p2 * 1e5), std::lround(std::hypot(c.x(), c.y()) / 0.005),
+                                      std::lround(c.z() / 0.005)};
     const auto it = ids.emplace(key, static_cast<int>(ids.size())).first;
     group[i] = it->second;
   }
@@ -335,6 +338,20 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
   // prediction inside it must look like.
   std::vector<cv::Mat> predicted(views.size()), known(views.size()), grid_index(views.size());
   std::vector<ColourDensity> room_density(views.size());
+  // Each pixel's ray in the camera frame, once per camera (a group shares its intrinsics).
+  std::vector<cv::Mat> rays(static_cast<std::size_t>(groups));
+  for (int gi = 0; gi < groups; ++gi) {
+    const auto* v = &views[static_cast<std::size_t>(std::find(group.begin(), group.end(), gi) - group.begin())];
+    cv::Mat& r = rays[static_cast<std::size_t>(gi)];
+    r.create(v->image.size(), CV_64FC3);
+    ParallelFor(threads, r.rows, [&](int y) {
+      auto* d = r.ptr<cv::Vec3d>(y);
+      for (int x = 0; x < r.cols; ++x) {
+        const Eigen::Vector3d u = v->camera.Unproject(Eigen::Vector2d(x, y));
+        d[x] = cv::Vec3d(u.x(), u.y(), u.z());
+      }
+    });
+  }
   ParallelFor(threads, nv, [&](int i) {
     const auto& v = views[static_cast<std::size_t>(i)];
     const cv::Mat& region = regions[static_cast<std::size_t>(i)];
@@ -342,6 +359,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
     const cv::Mat& rk = room_ok[static_cast<std::size_t>(group[static_cast<std::size_t>(i)])];
     cv::Mat pred(v.image.size(), CV_8UC3, cv::Scalar::all(0)), kn(v.image.size(), CV_8UC1, cv::Scalar(0));
     cv::Mat gidx(v.image.size(), CV_32SC1, cv::Scalar(-1));
+    const cv::Mat& ray = rays[static_cast<std::size_t>(group[static_cast<std::size_t>(i)])];
     const Eigen::Matrix3d R = v.table_from_camera.linear();
     const Eigen::Vector3d c = v.table_from_camera.translation();
     for (int y = 0; y < v.image.rows; ++y) {
@@ -349,7 +367,8 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
       auto* K = kn.ptr<uint8_t>(y);
       auto* G = gidx.ptr<int>(y);
       for (int x = 0; x < v.image.cols; ++x) {
-        const Eigen::Vector3d d = R * v.camera.Unproject(Eigen::Vector2d(x, y));
+        const cv::Vec3d& u = ray.at<cv::Vec3d>(y, x);
+        const Eigen::Vector3d d = R * Eigen::Vector3d(u[0], u[1], u[2]);
         long gi = -1;
         if (d.z() < -1e-9) {
           const Eigen::Vector3d X = c + (-c.z() / d.z()) * d;
