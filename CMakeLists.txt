@@ -13,6 +13,7 @@ endif()
 
 option(NGARIG_WARNINGS_AS_ERRORS "Treat compiler warnings as errors (CI builds)" OFF)
 option(NGARIG_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(NGARIG_TSAN "Build with ThreadSanitizer (the threaded suites: scripts/sanitize)" OFF)
 option(NGARIG_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(NGARIG_BUILD_TESTS "Build the tests" ON)
 option(NGARIG_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)

@@ -17,6 +17,14 @@ if(NGARIG_SANITIZE)
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
+if(NGARIG_TSAN)
+  if(NGARIG_SANITIZE)
+    message(FATAL_ERROR "NGARIG_TSAN and NGARIG_SANITIZE (ASan) cannot be combined: use two build folders")
+  endif()
+  target_compile_options(ngarig_build_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(ngarig_build_flags INTERFACE -fsanitize=thread)
+endif()
+
 # ngarig_module(<target> SOURCES ... PUBLIC_LINKS ... PRIVATE_LINKS ...)
 # One static library per module; public headers live in <module>/include/ngarig/<module>/.
 function(ngarig_module target)

@@ -784,7 +784,10 @@ TEST(SimDriveProfilePosition, SetPointHandshakeAndTargetReached) {
   EXPECT_EQ(rig.LastTpdoStatus(), 0x0737);
   EXPECT_NEAR(rig.drive->PositionCounts(), 10240, 5.5);
   EXPECT_NEAR(rig.drive->PositionDeg(), 18.0, 0.01);
-  EXPECT_EQ(static_cast<int32_t>(rig.ReadValue(0x6064)), std::lround(rig.drive->PositionCounts()));
+  // 0x6064 is the actual position rounded to counts. The SDO read takes simulated time in which the
+  // settling drive still moves by a fraction of a count, so the two may round to neighbours (seen
+  // under clang's floating-point contraction in the sanitizer build: 10240 against 10239).
+  EXPECT_LE(std::abs(static_cast<double>(static_cast<int32_t>(rig.ReadValue(0x6064))) - rig.drive->PositionCounts()), 1.0);
   // TPDOs during the move carried a growing position.
   auto t = rig.Frames(0x181, mark);
   ASSERT_GT(t.size(), 30u);

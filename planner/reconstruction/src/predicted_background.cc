@@ -79,22 +79,24 @@ constexpr int kPeelPx = 6;
 
 struct Mode {
   cv::Vec3b colour;
-  int count = 0;  // samples within kAgreeLevels of it
+  int count = 0;  // samples that agree with it
   int seen = 0;   // samples in all
 };
 
+// Two colours agree when no channel differs by more than `levels`.
+bool Agree(const cv::Vec3b& a, const cv::Vec3b& b, int levels) {
+  return std::abs(a[0] - b[0]) <= levels && std::abs(a[1] - b[1]) <= levels && std::abs(a[2] - b[2]) <= levels;
+}
+
 // The mode of n colour samples (those with valid[k]).
-Mode ColourMode(const cv::Vec3b* s, const uint8_t* valid, int n, int kAgreeLevels) {
+Mode ColourMode(const cv::Vec3b* s, const uint8_t* valid, int n, int agree_levels) {
   Mode m;
   for (int k = 0; k < n; ++k) m.seen += valid[k] != 0;
   int best = -1;
   for (int k = 0; k < n; ++k) {
     if (!valid[k]) continue;
     int c = 0;
-    for (int l = 0; l < n; ++l)
-      if (valid[l] && std::abs(s[k][0] - s[l][0]) <= kAgreeLevels && std::abs(s[k][1] - s[l][1]) <= kAgreeLevels &&
-          std::abs(s[k][2] - s[l][2]) <= kAgreeLevels)
-        ++c;
+    for (int l = 0; l < n; ++l) c += valid[l] && Agree(s[k], s[l], agree_levels);
     if (c > m.count) {
       m.count = c;
       best = k;
@@ -103,8 +105,7 @@ Mode ColourMode(const cv::Vec3b* s, const uint8_t* valid, int n, int kAgreeLevel
   if (best < 0) return m;
   int sum[3] = {0, 0, 0};
   for (int l = 0; l < n; ++l)
-    if (valid[l] && std::abs(s[best][0] - s[l][0]) <= kAgreeLevels && std::abs(s[best][1] - s[l][1]) <= kAgreeLevels &&
-        std::abs(s[best][2] - s[l][2]) <= kAgreeLevels)
+    if (valid[l] && Agree(s[best], s[l], agree_levels))
       for (int c = 0; c < 3; ++c) sum[c] += s[l][c];
   for (int c = 0; c < 3; ++c) m.colour[c] = static_cast<uint8_t>((sum[c] + m.count / 2) / m.count);
   return m;
