@@ -179,6 +179,32 @@ double VisibleTruthVolume(const planner::TriangleMesh& truth, const std::vector<
   return static_cast<double>(kept.load()) * step * step * step;
 }
 
+void WriteCaseInputs(const RenderedCase& rc, const fs::path& dir) {
+  for (const char* sub : {"views", "background", "masks"}) fs::create_directories(dir / sub);
+  auto write_png = [](const fs::path& file, const cv::Mat& image) {
+    if (!image.empty() && !cv::imwrite(file.string(), image)) throw std::runtime_error(file.string() + ": cannot write");
+  };
+  nlohmann::json cams = nlohmann::json::array();
+  for (std::size_t i = 0; i < rc.views.size(); ++i) {
+    const auto& v = rc.views[i];
+    write_png(dir / "views" / (v.name + ".png"), v.image);
+    write_png(dir / "background" / (v.name + ".png"), v.background);
+    write_png(dir / "masks" / (v.name + ".png"), rc.true_masks[i]);
+    const auto& c = v.camera;
+    const Eigen::Matrix4d T = v.table_from_camera.matrix();
+    nlohmann::json t = nlohmann::json::array();
+    for (int r = 0; r < 4; ++r)
+      for (int k = 0; k < 4; ++k) t.push_back(T(r, k));
+    cams.push_back({{"name", v.name}, {"fx", c.fx_px}, {"fy", c.fy_px}, {"cx", c.cx_px}, {"cy", c.cy_px},
+                    {"dist", {c.k1, c.k2, c.p1, c.p2, c.k3}}, {"w", c.width_px}, {"h", c.height_px},
+                    {"table_from_camera", t}});
+  }
+  const fs::path file = dir / "cameras.json";
+  std::ofstream out(file);
+  out << cams.dump(1) << "\n";
+  if (!out) throw std::runtime_error(file.string() + ": cannot write");
+}
+
 CaseResult RunCase(const RenderedCase& rc, SilhouetteMethod path, const SuiteOptions& o) {
   CaseResult cr;
   cr.object = rc.object.name;
@@ -277,28 +303,7 @@ CaseResult RunCase(const RenderedCase& rc, SilhouetteMethod path, const SuiteOpt
       if (i % 5 == 0) overlays.push_back(planner::MaskOverlay(views[i].image, r.masks[i], rc.true_masks[i]));
     }
     cv::imwrite((dir / "masks.png").string(), planner::Montage(overlays, 2, 480));
-    // The case's inputs, so that a silhouette method can be studied outside the suite: each view's
-    // image, its empty-turntable image, its true mask, and the cameras (OpenCV's K and distortion,
-    // table_from_camera row-major).
-    fs::create_directories(dir / "inputs");
-    nlohmann::json cams_json = nlohmann::json::array();
-    for (std::size_t i = 0; i < rc.views.size(); ++i) {
-      const auto& v = rc.views[i];
-      cv::imwrite((dir / "inputs" / (v.name + ".png")).string(), v.image);
-      if (!v.background.empty()) cv::imwrite((dir / "inputs" / (v.name + "_bg.png")).string(), v.background);
-      cv::imwrite((dir / "inputs" / (v.name + "_true.png")).string(), rc.true_masks[i]);
-      const Eigen::Matrix4d T = v.table_from_camera.matrix();
-      std::vector<double> t(T.data(), T.data() + 16);  // column-major
-      cams_json.push_back({{"name", v.name},
-                           {"width_px", v.camera.width_px},
-                           {"height_px", v.camera.height_px},
-                           {"K", {v.camera.fx_px, v.camera.fy_px, v.camera.cx_px, v.camera.cy_px}},
-                           {"dist", {v.camera.k1, v.camera.k2, v.camera.p1, v.camera.p2, v.camera.k3}},
-                           {"table_from_camera_colmajor", t}});
-    }
-    std::ofstream cams_out(dir / "inputs" / "cameras.json");
-    cams_out << cams_json.dump(1) << "\n";
-    if (!cams_out) throw std::runtime_error((dir / "inputs" / "cameras.json").string() + ": cannot write");
+    WriteCaseInputs(rc, dir / "inputs");
     cv::imwrite((dir / "mesh_views.png").string(), planner::RenderThreeViews(r.mesh, 360, cr.object + " " + cr.material));
     cv::imwrite((dir / "truth_error.png").string(),
                 planner::RenderThreeViews(planner::TruthErrorMap(r.mesh, truth, cams, o.evaluation), 360,

@@ -39,9 +39,7 @@ int main(int argc, char** argv) {
   if (argc > 5) o.ycb_dir = argv[5];
   const eval::BackgroundPass bg(o.rig);
   const eval::RenderedCase rc = eval::RenderCase(object, material, o, bg);
-  fs::create_directories(out / "views");
-  fs::create_directories(out / "background");
-  fs::create_directories(out / "masks");
+  eval::WriteCaseInputs(rc, out);
   fs::create_directories(out / "raw_masks");
   {
     // The silhouette step's own masks (before the hull), for comparison with the true ones.
@@ -49,22 +47,6 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < raw.size(); ++i)
       cv::imwrite((out / "raw_masks" / (rc.views[i].name + ".png")).string(), raw[i]);
   }
-  nlohmann::json cams = nlohmann::json::array();
-  for (std::size_t i = 0; i < rc.views.size(); ++i) {
-    const auto& v = rc.views[i];
-    cv::imwrite((out / "views" / (v.name + ".png")).string(), v.image);
-    cv::imwrite((out / "background" / (v.name + ".png")).string(), v.background);
-    cv::imwrite((out / "masks" / (v.name + ".png")).string(), rc.true_masks[i]);
-    const auto& c = v.camera;
-    const Eigen::Matrix4d T = v.table_from_camera.matrix();
-    nlohmann::json t = nlohmann::json::array();
-    for (int r = 0; r < 4; ++r)
-      for (int k = 0; k < 4; ++k) t.push_back(T(r, k));
-    cams.push_back({{"name", v.name}, {"fx", c.fx_px}, {"fy", c.fy_px}, {"cx", c.cx_px}, {"cy", c.cy_px},
-                    {"dist", {c.k1, c.k2, c.p1, c.p2, c.k3}}, {"w", c.width_px}, {"h", c.height_px},
-                    {"table_from_camera", t}});
-  }
-  std::ofstream(out / "cameras.json") << cams.dump(1);
   // Shells around the truth.
   const Eigen::AlignedBox3d b = planner::BoundingBox(rc.object.mesh);
   const int pad = 8;

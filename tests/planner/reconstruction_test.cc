@@ -457,6 +457,45 @@ TEST(ReconstructionSilhouette, ColourModelSeparatesObjectFromPlateAndBackground)
   for (std::size_t i = 0; i < views.size(); ++i) EXPECT_GT(MaskIoU(masks[i], views[i].mask), 0.97) << views[i].name;
 }
 
+TEST(ReconstructionSilhouette, PredictedBackgroundSeparatesObjectFromPlateAndBackground) {
+  // Without background frames: each view's background predicted from the others (what kAuto picks).
+  // A turntable's geometry: the cameras on a ring about the table's axis, so the backdrop stands still
+  // in every view's image (Ring() aims 1 cm off the axis).
+  RingOptions ring = Ring(8);
+  ring.target.x() = 0;
+  auto views = RenderRing(Spheres(), ring);
+  std::vector<cv::Mat> truth;
+  for (auto& v : views) {
+    truth.push_back(v.mask);
+    v.mask = cv::Mat();
+    v.background = cv::Mat();
+  }
+  ASSERT_EQ(ResolveSilhouetteMethod(views, SilhouetteMethod::kAuto), SilhouetteMethod::kPredicted);
+  SilhouetteOptions o;
+  o.region_radius_m = 0.12;
+  o.region_height_m = 0.15;
+  const auto masks = ComputeSilhouettes(views, o, 2);
+  for (std::size_t i = 0; i < views.size(); ++i) EXPECT_GT(MaskIoU(masks[i], truth[i]), 0.97) << views[i].name;
+}
+
+TEST(ReconstructionSilhouette, PredictedBackgroundFallsBackToTheColourModelWithTooFewViews) {
+  // Four views cannot agree on a background (at least 3 of them must, in 40 %): the colour model's
+  // masks, not a region full of object.
+  auto views = RenderRing(Spheres(), Ring(4));
+  for (auto& v : views) v.background = cv::Mat();
+  SilhouetteOptions o;
+  o.region_radius_m = 0.12;
+  o.region_height_m = 0.15;
+  o.method = SilhouetteMethod::kPredicted;
+  const auto predicted = ComputeSilhouettes(views, o, 2);
+  o.method = SilhouetteMethod::kColourModel;
+  const auto colour_model = ComputeSilhouettes(views, o, 2);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    EXPECT_EQ(MaskIoU(predicted[i], colour_model[i]), 1.0) << views[i].name;
+    EXPECT_GT(MaskIoU(predicted[i], views[i].mask), 0.97) << views[i].name;
+  }
+}
+
 TEST(ReconstructionSilhouette, MiddleburyRecipeThresholdsDilatesAndErodes) {
   cv::Mat img(60, 80, CV_8UC3, cv::Scalar(10, 10, 10));
   cv::rectangle(img, cv::Rect(20, 20, 30, 20), cv::Scalar(200, 200, 200), cv::FILLED);

@@ -56,6 +56,9 @@ constexpr double kNoiseSigmas = 4.0;
 // behind it from up to about half the ring.
 constexpr double kMinAgreeingFraction = 0.4;
 constexpr int kMinAgreeing = 3;
+// Fewer views than this (2 x kMinAgreeing) from one standing camera cannot predict a background: the
+// colour model is used.
+constexpr int kMinViews = 2 * kMinAgreeing;
 // The plate is assumed to reach this multiple of the region's radius at least (its prediction grid);
 // rays that meet the plate's plane farther out use the room's prediction.
 constexpr double kPlateRadiusOverRegion = 1.5;
@@ -208,10 +211,6 @@ PlateGrid PredictPlate(const std::vector<CalibratedView>& views, double region_r
   return g;
 }
 
-// The plate under and next to the object: a point inside the region's disc whose agreed colour is not
-// common among the plate's colours outside the disc is taken for the object seen in most views (an
-// object that looks the same from every direction), and is, with the points no views agree on,
-// filled in from the predicted points around it (the plate continues under the object).
 // Points whose neighbourhood (kPlateSlackPoints) holds colours further apart than the agreement
 // tolerance: there the prediction can land a pixel or two off in a view (two calibrated poses and a
 // resampling lie between the views that made it and the view that uses it).
@@ -237,6 +236,10 @@ void MarkTextured(PlateGrid& g, int agree_levels) {
     }
 }
 
+// The plate under and next to the object: a point inside the region's disc whose agreed colour is not
+// common among the plate's colours outside the disc is taken for the object seen in most views (an
+// object that looks the same from every direction), and is, with the points no views agree on,
+// filled in from the predicted points around it (the plate continues under the object).
 void CompletePlate(PlateGrid& g, double region_radius_m, double common_fraction, int agree_levels) {
   ColourDensity& outside = g.colours;
   for (int iy = 0; iy < g.n; ++iy)
@@ -298,17 +301,28 @@ std::vector<int> CameraGroups(const std::vector<CalibratedView>& views) {
 std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<CalibratedView>& views, const SilhouetteOptions& o,
                                                     int threads) {
   const int nv = static_cast<int>(views.size());
+  const std::vector<int> group = CameraGroups(views);
+  int largest_group = 0;
+  for (const int g : group) largest_group = std::max(largest_group, static_cast<int>(std::count(group.begin(), group.end(), g)));
+  if (largest_group < kMinViews) {
+    // Too few views of one standing camera (too few views, or a camera that moves around the object
+    // instead of a table turning under it): every room pixel of the region would be object.
+    spdlog::warn("predicted background: at most {} view(s) from one camera position, at least {} needed (a turntable "
+                 "scan); using the colour model instead",
+                 largest_group, kMinViews);
+    SilhouetteOptions colour_model = o;
+    colour_model.method = SilhouetteMethod::kColourModel;
+    return ComputeSilhouettes(views, colour_model, threads);
+  }
   std::vector<cv::Mat> regions(views.size());
   ParallelFor(threads, nv, [&](int i) { regions[static_cast<std::size_t>(i)] = ObjectRegionMask(views[static_cast<std::size_t>(i)], o); });
-  const std::vector<int> group = CameraGroups(views);
   const int agree_levels = MeasureAgreeLevels(views, regions, group);
   PlateGrid plate = PredictPlate(views, o.region_radius_m, agree_levels, threads);
   CompletePlate(plate, o.region_radius_m, kCommonFraction, agree_levels);
-  spdlog::info("predicted background: views agree within {} levels; {} camera position(s)", agree_levels,
-               1 + *std::max_element(group.begin(), group.end()));
+  const int groups = 1 + *std::max_element(group.begin(), group.end());
+  spdlog::info("predicted background: views agree within {} levels; {} camera position(s)", agree_levels, groups);
 
   // The room's prediction per camera: per pixel, the mode over that camera's views.
-  const int groups = 1 + *std::max_element(group.begin(), group.end());
   std::vector<cv::Mat> room(static_cast<std::size_t>(groups)), room_ok(static_cast<std::size_t>(groups));
   for (int gi = 0; gi < groups; ++gi) {
     std::vector<const CalibratedView*> members;
@@ -319,7 +333,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
     cv::Mat& ok = room_ok[static_cast<std::size_t>(gi)];
     col = cv::Mat(size, CV_8UC3, cv::Scalar::all(0));
     ok = cv::Mat(size, CV_8UC1, cv::Scalar(0));
-    if (members.size() < 2 * kMinAgreeing) continue;  // too few views of one standing camera
+    if (static_cast<int>(members.size()) < kMinViews) continue;  // too few views of one standing camera
     const int nm = static_cast<int>(members.size());
     ParallelFor(threads, size.height, [&](int y) {
       std::vector<cv::Vec3b> s(members.size());
@@ -397,8 +411,8 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
   const bool room_trained = !room_common.Empty();
   if (room_trained) room_common.Finish(kCommonFraction);
 
-  // First pass: in every view, the pixels their prediction does not explain.
-  std::vector<cv::Mat> unexplained(views.size());
+  // In every view, the pixels their prediction does not explain; inside the region they are object.
+  std::vector<cv::Mat> masks(views.size());
   ParallelFor(threads, nv, [&](int i) {
     const auto& v = views[static_cast<std::size_t>(i)];
     const cv::Mat& region = regions[static_cast<std::size_t>(i)];
@@ -442,12 +456,7 @@ std::vector<cv::Mat> PredictedBackgroundSilhouettes(const std::vector<Calibrated
             if (rim.at<uint8_t>(y, x) && plate_coloured(x, y) >= 0) m.at<uint8_t>(y, x) = 0;
       }
     }
-    unexplained[static_cast<std::size_t>(i)] = m;
-  });
-  std::vector<cv::Mat> masks(views.size());
-  ParallelFor(threads, nv, [&](int i) {
-    const cv::Mat& region = regions[static_cast<std::size_t>(i)];
-    cv::Mat m = unexplained[static_cast<std::size_t>(i)] & region;
+    m &= region;
     CleanMask(m, o);
     masks[static_cast<std::size_t>(i)] = m;
   });

@@ -57,6 +57,12 @@ class BackgroundPass {
 RenderedCase RenderCase(const std::string& object, const std::string& material, const SuiteOptions& options,
                         const BackgroundPass& background);
 
+// A case's inputs, for study outside the suite: dir/views/ (the frames), dir/background/ (the empty
+// turntable), dir/masks/ (the true masks), PNG named after the views, and dir/cameras.json (per view:
+// name, fx fy cx cy, dist [k1 k2 p1 p2 k3], w, h, table_from_camera as 16 numbers, row-major).
+// Throws std::runtime_error naming the file it cannot write.
+void WriteCaseInputs(const RenderedCase& rendered, const std::filesystem::path& dir);
+
 // One mesh against the truth.
 struct MeshFigures {
   bool measured = false;
