@@ -64,9 +64,6 @@ void ProjectT(const T* intr, const T* X, bool same_f, T* uv) {
   uv[1] = fy * yd + intr[3];
 }
 
-// A point of the turntable's frame at angle 0 (x0) seen in a view: undo the axis' tilt and offset
-// (ax), turn by the view's angle (ang), into the camera (cw: angle-axis, translation), project, and the
-// residual against the detected pixel.
 // The reprojection error of point X through a 6-vector pose (angle-axis, translation) and the
 // intrinsics: the tail every residual here shares.
 template <typename T>
@@ -82,6 +79,9 @@ void PoseReprojection(const T* intr, const T* pose, const T* X, const Eigen::Vec
   res[1] = uv[1] - T(px.y());
 }
 
+// A point of the turntable's frame at angle 0 (x0) seen in a view: undo the axis' tilt and offset
+// (ax), turn by the view's angle (ang), into the camera (cw: angle-axis, translation), project, and the
+// residual against the detected pixel.
 template <typename T>
 void TurntableReprojection(const T* x0, const T* intr, const T* cw, const T* ax, const T* ang,
                            const Eigen::Vector2d& px, bool same_f, T* res) {
