@@ -684,6 +684,84 @@ TEST(ReconstructionColouring, FineHighContrastCheckerDefeatsThePaperTestWithACle
   EXPECT_THROW(Reconstruct(views, o), ReconstructionError);
 }
 
+// Per view, the mask pixels (undistorted) whose ray through the pixel centre crosses a solid voxel's
+// cube: an exact ray-box test written here, independent of the library's traversal.
+std::vector<cv::Mat> CoveredMaskPixels(const VoxelGrid& g, const ViewSet& set, const std::vector<CalibratedView>& views) {
+  std::vector<cv::Mat> out;
+  for (int k = 0; k < set.size(); ++k) {
+    const auto& cam = views[static_cast<std::size_t>(k)].camera;
+    const Eigen::Isometry3d table_from_camera = views[static_cast<std::size_t>(k)].table_from_camera;
+    const Eigen::Isometry3d camera_from_table = table_from_camera.inverse();
+    const cv::Mat& mask = set.UndistortedMask(k);
+    cv::Mat cov(mask.size(), CV_8UC1, cv::Scalar(0));
+    const Eigen::Vector3d o = table_from_camera.translation();
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      if (!g.occupied[i]) continue;
+      const Eigen::Vector3i c = g.Coord(i);
+      const Eigen::Vector3d lo = g.Centre(c.x(), c.y(), c.z()) - Eigen::Vector3d::Constant(0.5 * g.voxel_m);
+      const Eigen::Vector3d hi = lo + Eigen::Vector3d::Constant(g.voxel_m);
+      double u0 = 1e9, u1 = -1e9, v0 = 1e9, v1 = -1e9;
+      for (int q = 0; q < 8; ++q) {
+        const Eigen::Vector3d x = camera_from_table * Eigen::Vector3d((q & 1) ? hi.x() : lo.x(), (q & 2) ? hi.y() : lo.y(),
+                                                                      (q & 4) ? hi.z() : lo.z());
+        const double u = cam.fx_px * x.x() / x.z() + cam.cx_px, v = cam.fy_px * x.y() / x.z() + cam.cy_px;
+        u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+      }
+      for (int y = std::max(0, static_cast<int>(std::floor(v0))); y <= std::min(mask.rows - 1, static_cast<int>(std::ceil(v1))); ++y)
+        for (int x = std::max(0, static_cast<int>(std::floor(u0))); x <= std::min(mask.cols - 1, static_cast<int>(std::ceil(u1))); ++x) {
+          if (!mask.at<uint8_t>(y, x) || cov.at<uint8_t>(y, x)) continue;
+          const Eigen::Vector3d d =
+              table_from_camera.linear() * Eigen::Vector3d((x - cam.cx_px) / cam.fx_px, (y - cam.cy_px) / cam.fy_px, 1.0);
+          double t0 = 0, t1 = 1e30;
+          bool hit = true;
+          for (int a = 0; a < 3 && hit; ++a) {
+            double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta), t1 = std::min(t1, tb);
+            hit = t0 <= t1;
+          }
+          if (hit) cov.at<uint8_t>(y, x) = 255;
+        }
+    }
+    out.push_back(cov);
+  }
+  return out;
+}
+
+TEST(ReconstructionColouring, SilhouetteRuleKeepsEveryMaskPixelTheHullCovers) {
+  // A threshold low enough that colouring carves deep: with the rule, every mask pixel the hull
+  // covered is still covered (zero lost, checked by an independent ray-box test); without it, pixels
+  // are lost (so the check can see a violation).
+  const auto views = RenderRing(Spheres(), Ring(12));
+  const ViewSet set(views, ExactMasks(views), 2);
+  ReconstructionOptions o = Fast();
+  o.threshold = 8;
+  o.max_carved_fraction = 0.9;
+  VoxelGrid hull = VisualHull(set, o);
+  CropToSolid(hull, 2);
+  const auto before = CoveredMaskPixels(hull, set, views);
+  std::size_t hull_pixels = 0;
+  for (const auto& m : before) hull_pixels += static_cast<std::size_t>(cv::countNonZero(m));
+  auto lost = [&](const VoxelGrid& g) {
+    const auto after = CoveredMaskPixels(g, set, views);
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < after.size(); ++k) n += static_cast<std::size_t>(cv::countNonZero(before[k] & ~after[k]));
+    return n;
+  };
+  VoxelGrid with_rule = hull;
+  const ColouringStats st = ColourVoxels(with_rule, set, o);
+  EXPECT_GT(st.carved, hull.Count() / 20) << "the test needs deep carving";
+  EXPECT_GT(st.kept_for_silhouettes, 0u) << "the rule never acted";
+  EXPECT_EQ(lost(with_rule), 0u) << "of " << hull_pixels << " covered mask pixels";
+  o.silhouette_rule = false;
+  VoxelGrid without = hull;
+  ColourVoxels(without, set, o);
+  EXPECT_GT(lost(without), 0u) << "without the rule carving should lose mask pixels here";
+  std::printf("[figures] silhouette rule: carved %zu of %zu voxels, %zu kept by the rule; mask pixels lost of %zu: "
+              "%zu with the rule, %zu without\n",
+              st.carved, hull.Count(), st.kept_for_silhouettes, hull_pixels, lost(with_rule), lost(without));
+}
+
 TEST(ReconstructionColouring, ThresholdSoLowThatEverythingIsCarvedIsAnError) {
   const auto views = RenderRing(Spheres(), Ring(12));
   ReconstructionOptions o = Fast();

@@ -127,6 +127,24 @@ void Colouring(benchmark::State& state) {
 }
 BENCHMARK(Colouring)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The same without the silhouette rule (issue #16): the difference is the rule's cost (its ray counts
+// and the test of each voxel to carve).
+void ColouringWithoutSilhouetteRule(benchmark::State& state) {
+  const auto& w = Get();
+  ReconstructionOptions o = w.options;
+  o.silhouette_rule = false;
+  ColouringStats st;
+  for (auto _ : state) {
+    state.PauseTiming();
+    VoxelGrid g = w.hull;
+    state.ResumeTiming();
+    st = ColourVoxels(g, *w.set, o);
+  }
+  state.counters["passes"] = st.iterations;
+  state.counters["carved"] = static_cast<double>(st.carved);
+}
+BENCHMARK(ColouringWithoutSilhouetteRule)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 void Surface(benchmark::State& state) {
   const auto& w = Get();
   for (auto _ : state) benchmark::DoNotOptimize(VoxelSurface(w.hull, w.options));

@@ -277,7 +277,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     set.SetMasks(refined);
     spdlog::info("silhouettes made consistent with the hull: {} -> {} pixels", before, after);
   }
-  SilhouetteRays rays(r.voxels, set.impl().views, o.threads);
+  const SilhouetteRays rays(r.voxels, set.impl().views);
   // The hull as the colouring found it, kept for the self-check (and the fallback).
   VoxelGrid hull = r.voxels;
   std::string colouring_failed;  // ColourVoxels gave up (carved too much): the result is the hull

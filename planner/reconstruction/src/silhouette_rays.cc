@@ -1,7 +1,6 @@
 #include "silhouette_rays.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <opencv2/core.hpp>
@@ -49,110 +48,139 @@ bool ProjectBox(const PreparedView& pv, const Eigen::Vector3d& lo, const Eigen::
 
 }  // namespace
 
-SilhouetteRays::SilhouetteRays(const VoxelGrid& grid, const std::vector<PreparedView>& views, int threads)
-    : grid_(grid), views_(views), count_(views.size()), table_from_camera_R_(views.size()), K_inv_(views.size()) {
-  const double s = grid.voxel_m;
-  const Eigen::Vector3d lo = grid.origin - Eigen::Vector3d::Constant(0.5 * s);
-  const Eigen::Vector3d hi = lo + s * grid.dims.cast<double>();
-  std::atomic<std::size_t> uncovered{0};
+SilhouetteRays::SilhouetteRays(const VoxelGrid& grid, const std::vector<PreparedView>& views)
+    : grid_(grid), views_(views), ray_from_pixel_(views.size()) {
   for (std::size_t v = 0; v < views.size(); ++v) {
     const PreparedView& pv = views[v];
-    table_from_camera_R_[v] = pv.camera_from_table_R.transpose();
     Eigen::Matrix3d K;
     K << pv.camera.fx_px, 0, pv.camera.cx_px, 0, pv.camera.fy_px, pv.camera.cy_px, 0, 0, 1;
-    K_inv_[v] = K.inverse();
+    ray_from_pixel_[v] = pv.camera_from_table_R.transpose() * K.inverse();
   }
-  ParallelFor(threads, static_cast<int>(views.size()), [&](int vi) {
-    const auto v = static_cast<std::size_t>(vi);
-    const PreparedView& pv = views[v];
-    auto& cnt = count_[v];
-    cnt.assign(static_cast<std::size_t>(pv.w) * static_cast<std::size_t>(pv.h), 0);
-    if (!pv.used) return;
-    std::size_t local_uncovered = 0;
-    const Eigen::Vector3d o = pv.centre;
-    for (int y = 0; y < pv.h; ++y) {
-      const uint8_t* m = pv.mask.ptr<uint8_t>(y);
-      for (int x = 0; x < pv.w; ++x) {
-        if (!m[x]) continue;
-        const Eigen::Vector3d d = table_from_camera_R_[v] * (K_inv_[v] * Eigen::Vector3d(x, y, 1.0));
-        double t0, t1;
-        int n = 0;
-        if (Slabs(o, d, lo, hi, t0, t1)) {
-          // Amanatides & Woo's traversal from the entry point.
-          const Eigen::Vector3d p = (o + (t0 + 1e-9 * (t1 - t0)) * d - lo) / s;
-          Eigen::Vector3i c(std::clamp(static_cast<int>(std::floor(p.x())), 0, grid.dims.x() - 1),
-                            std::clamp(static_cast<int>(std::floor(p.y())), 0, grid.dims.y() - 1),
-                            std::clamp(static_cast<int>(std::floor(p.z())), 0, grid.dims.z() - 1));
-          int step[3];
-          double t_max[3], t_delta[3];
-          for (int a = 0; a < 3; ++a) {
-            if (d[a] > 0) {
-              step[a] = 1;
-              t_delta[a] = s / d[a];
-              t_max[a] = t0 + ((c[a] + 1) - p[a]) * t_delta[a];
-            } else if (d[a] < 0) {
-              step[a] = -1;
-              t_delta[a] = -s / d[a];
-              t_max[a] = t0 + (p[a] - c[a]) * t_delta[a];
-            } else {
-              step[a] = 0;
-              t_delta[a] = t_max[a] = std::numeric_limits<double>::infinity();
-            }
-          }
-          while (true) {
-            if (grid.occupied[grid.Index(c.x(), c.y(), c.z())] && n < 65535) ++n;
-            const int a = t_max[0] < t_max[1] ? (t_max[0] < t_max[2] ? 0 : 2) : (t_max[1] < t_max[2] ? 1 : 2);
-            if (t_max[a] > t1) break;
-            c[a] += step[a];
-            if (c[a] < 0 || c[a] >= grid.dims[a]) break;
-            t_max[a] += t_delta[a];
-          }
-        }
-        cnt[static_cast<std::size_t>(y) * static_cast<std::size_t>(pv.w) + static_cast<std::size_t>(x)] =
-            static_cast<uint16_t>(n);
-        local_uncovered += n == 0;
-      }
-    }
-    uncovered += local_uncovered;
-  });
-  uncovered_ = uncovered;
 }
 
-template <typename F>
-void SilhouetteRays::ForEachRay(int x, int y, int z, F&& f) const {
+namespace {
+
+// Amanatides & Woo's traversal on the grid's linear index, from a cell along a direction, up to the
+// grid's face or a ray parameter limit.
+struct Walk {
+  std::ptrdiff_t idx;
+  std::ptrdiff_t step[3];
+  int remaining[3];
+  double u_max[3], u_delta[3];
+  double u_limit;
+  bool done = false;
+
+  // p: a point in the cell, in cell units from the grid's corner; e: the direction (metres per unit u).
+  Walk(const Eigen::Vector3i& cell, const Eigen::Vector3d& p, const Eigen::Vector3d& e, double s, const int dims[3],
+       const std::ptrdiff_t stride[3], double limit)
+      : idx(cell.x() + cell.y() * stride[1] + cell.z() * stride[2]), u_limit(limit) {
+    for (int a = 0; a < 3; ++a) {
+      const int c = cell[a];
+      if (e[a] > 0) {
+        step[a] = stride[a];
+        remaining[a] = dims[a] - 1 - c;
+        u_delta[a] = s / e[a];
+        u_max[a] = std::max(0.0, ((c + 1) - p[a]) * u_delta[a]);
+      } else if (e[a] < 0) {
+        step[a] = -stride[a];
+        remaining[a] = c;
+        u_delta[a] = -s / e[a];
+        u_max[a] = std::max(0.0, (p[a] - c) * u_delta[a]);
+      } else {
+        step[a] = 0;
+        remaining[a] = 0;
+        u_delta[a] = u_max[a] = std::numeric_limits<double>::infinity();
+      }
+    }
+  }
+  // Into the next cell; false (and done) when the walk has left the grid or passed its limit.
+  bool Next() {
+    const int a = u_max[0] < u_max[1] ? (u_max[0] < u_max[2] ? 0 : 2) : (u_max[1] < u_max[2] ? 1 : 2);
+    if (u_max[a] > u_limit || remaining[a] == 0) return !(done = true);
+    --remaining[a];
+    idx += step[a];
+    u_max[a] += u_delta[a];
+    return true;
+  }
+};
+
+}  // namespace
+
+bool SilhouetteRays::AnotherSolidOnRay(const Eigen::Vector3i& cell, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                                       double t_mid) const {
   const double s = grid_.voxel_m;
-  // The cube, a hair larger than the traversal's cells: every ray the traversal counted is found here.
-  const Eigen::Vector3d c = grid_.Centre(x, y, z);
+  const int dims[3] = {grid_.dims.x(), grid_.dims.y(), grid_.dims.z()};
+  const std::ptrdiff_t stride[3] = {1, dims[0], static_cast<std::ptrdiff_t>(dims[0]) * dims[1]};
+  const uint8_t* occ = grid_.occupied.data();
+  // The point of the ray inside the cell, in cell units from the grid's corner.
+  const Eigen::Vector3d p = (o + t_mid * d - (grid_.origin - Eigen::Vector3d::Constant(0.5 * s))) / s;
+  // Away from the camera and towards it (up to the camera centre), a step each in turn: next to a
+  // solid interior one of the two meets a solid cell within a step or two.
+  Walk away(cell, p, d, s, dims, stride, std::numeric_limits<double>::infinity());
+  Walk towards(cell, p, -d, s, dims, stride, t_mid);
+  while (!away.done || !towards.done) {
+    if (!away.done && away.Next() && occ[away.idx]) return true;
+    if (!towards.done && towards.Next() && occ[towards.idx]) return true;
+  }
+  return false;
+}
+
+bool SilhouetteRays::NeighboursCatchEveryRay(const Eigen::Vector3i& cell, const Eigen::Vector3d& o,
+                                             const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) const {
+  // A ray from o through the cube leaves it into a neighbour whose offset on each axis is 0 or the
+  // sign of the ray's direction there (both signs where the directions from o to the cube's corners
+  // differ in sign). If every such neighbour is solid, on the far side or on the near side (towards
+  // the camera), every ray of the view through the cube crosses another solid voxel.
+  int range[3][2];  // per axis, the offsets away from the camera: [first, last]
+  for (int a = 0; a < 3; ++a) {
+    const double e0 = lo[a] - o[a], e1 = hi[a] - o[a];
+    if (e0 > 0) range[a][0] = 0, range[a][1] = 1;
+    else if (e1 < 0) range[a][0] = -1, range[a][1] = 0;
+    else range[a][0] = -1, range[a][1] = 1;
+  }
+  for (const int side : {1, -1}) {
+    bool all = true;
+    for (int dz = range[2][0]; dz <= range[2][1] && all; ++dz)
+      for (int dy = range[1][0]; dy <= range[1][1] && all; ++dy)
+        for (int dx = range[0][0]; dx <= range[0][1] && all; ++dx)
+          if (dx || dy || dz) all = grid_.At(cell.x() + side * dx, cell.y() + side * dy, cell.z() + side * dz);
+    if (all) return true;
+  }
+  return false;
+}
+
+bool SilhouetteRays::MayRemove(uint32_t id) const {
+  const Eigen::Vector3i cell = grid_.Coord(id);
+  const double s = grid_.voxel_m;
+  // The cube, a hair larger than the traversal's cells: every ray that crosses the cell is tested.
+  const Eigen::Vector3d c = grid_.Centre(cell.x(), cell.y(), cell.z());
   const Eigen::Vector3d lo = c - Eigen::Vector3d::Constant(0.5 * s * (1 + 1e-6));
   const Eigen::Vector3d hi = c + Eigen::Vector3d::Constant(0.5 * s * (1 + 1e-6));
+  // A ray through a pixel centre meets the cube only if the centre lies inside the cube's projection:
+  // the integer pixels of its bounding rectangle, widened by far more than the float projection's error.
+  constexpr float kMargin_px = 0.01f;
   for (std::size_t v = 0; v < views_.size(); ++v) {
     const PreparedView& pv = views_[v];
     if (!pv.used) continue;
+    if (NeighboursCatchEveryRay(cell, pv.centre, lo, hi)) continue;
     float umin, umax, vmin, vmax;
     if (!ProjectBox(pv, lo, hi, umin, umax, vmin, vmax)) continue;
-    const int x0 = std::max(0, static_cast<int>(std::floor(umin)) - 1);
-    const int x1 = std::min(pv.w - 1, static_cast<int>(std::ceil(umax)) + 1);
-    const int y0 = std::max(0, static_cast<int>(std::floor(vmin)) - 1);
-    const int y1 = std::min(pv.h - 1, static_cast<int>(std::ceil(vmax)) + 1);
+    const int x0 = std::max(0, static_cast<int>(std::ceil(umin - kMargin_px)));
+    const int x1 = std::min(pv.w - 1, static_cast<int>(std::floor(umax + kMargin_px)));
+    const int y0 = std::max(0, static_cast<int>(std::ceil(vmin - kMargin_px)));
+    const int y1 = std::min(pv.h - 1, static_cast<int>(std::floor(vmax + kMargin_px)));
+    const Eigen::Matrix3d& M = ray_from_pixel_[v];
     for (int py = y0; py <= y1; ++py) {
       const uint8_t* m = pv.mask.ptr<uint8_t>(py);
-      for (int px = x0; px <= x1; ++px) {
+      Eigen::Vector3d d = M * Eigen::Vector3d(x0, py, 1.0);
+      for (int px = x0; px <= x1; ++px, d += M.col(0)) {
         if (!m[px]) continue;
-        const Eigen::Vector3d d = table_from_camera_R_[v] * (K_inv_[v] * Eigen::Vector3d(px, py, 1.0));
         double t0, t1;
         if (!Slabs(pv.centre, d, lo, hi, t0, t1)) continue;
-        f(v, static_cast<std::size_t>(py) * static_cast<std::size_t>(pv.w) + static_cast<std::size_t>(px));
+        if (!AnotherSolidOnRay(cell, pv.centre, d, 0.5 * (t0 + t1))) return false;
       }
     }
   }
-}
-
-bool SilhouetteRays::TryRemove(uint32_t id) {
-  const Eigen::Vector3i c = grid_.Coord(id);
-  bool ok = true;
-  ForEachRay(c.x(), c.y(), c.z(), [&](std::size_t v, std::size_t p) { ok = ok && count_[v][p] >= 2; });
-  if (!ok) return false;
-  ForEachRay(c.x(), c.y(), c.z(), [&](std::size_t v, std::size_t p) { --count_[v][p]; });
   return true;
 }
 
@@ -186,20 +214,6 @@ std::vector<cv::Mat> Reprojection(const VoxelGrid& grid, const std::vector<Prepa
       }
     }
   });
-  return out;
-}
-
-std::vector<cv::Mat> SilhouetteRays::Covered(int min_voxels) const {
-  std::vector<cv::Mat> out(views_.size());
-  for (std::size_t v = 0; v < views_.size(); ++v) {
-    const PreparedView& pv = views_[v];
-    out[v] = cv::Mat(pv.h, pv.w, CV_8UC1, cv::Scalar(0));
-    for (int y = 0; y < pv.h; ++y) {
-      auto* o = out[v].ptr<uint8_t>(y);
-      const uint16_t* n = count_[v].data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(pv.w);
-      for (int x = 0; x < pv.w; ++x) o[x] = n[x] >= min_voxels ? 255 : 0;
-    }
-  }
   return out;
 }
 

@@ -615,7 +615,7 @@ class Colouring {
   // Of the voxels to carve, the ones whose removal, one after the other in this order, keeps the
   // solid's topology (with `topology`) and leaves every silhouette pixel's ray a solid voxel (with
   // `rays`); the others stay (coloured) and are tried again after the next pass.
-  std::vector<uint32_t> Admissible(const std::vector<uint32_t>& bad, bool topology, SilhouetteRays* rays,
+  std::vector<uint32_t> Admissible(const std::vector<uint32_t>& bad, bool topology, const SilhouetteRays* rays,
                                    std::size_t& kept_topology, std::size_t& kept_silhouettes) {
     std::vector<uint32_t> out;
     out.reserve(bad.size());
@@ -624,7 +624,7 @@ class Colouring {
       if (topology && !IsSimpleVoxel(g_, c.x(), c.y(), c.z())) {
         g_.colour[i] = pending_colour_[i];
         ++kept_topology;
-      } else if (rays && !rays->TryRemove(i)) {
+      } else if (rays && !rays->MayRemove(i)) {
         g_.colour[i] = pending_colour_[i];
         ++kept_silhouettes;
       } else {
@@ -731,11 +731,12 @@ class Colouring {
 
 ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o) {
   if (!o.silhouette_rule) return ColourVoxels(grid, set, o, nullptr);
-  SilhouetteRays rays(grid, set.impl().views, o.threads);
+  const SilhouetteRays rays(grid, set.impl().views);
   return ColourVoxels(grid, set, o, &rays);
 }
 
-ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o, SilhouetteRays* rays) {
+ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const ReconstructionOptions& o,
+                             const SilhouetteRays* rays) {
   o.Check();
   ColouringStats st;
   const std::size_t start = grid.Count();
