@@ -30,4 +30,10 @@ if(NGARIG_PYTHON_CAN)
     COMMAND ${NGARIG_PYTHON_CAN} ${CMAKE_CURRENT_SOURCE_DIR}/supervision_kill_test.py $<TARGET_FILE:ngarig>)
   set_tests_properties(vcan/SupervisionKill.TheDriveQuickStopsWithinTwoHeartbeatPeriodsOfAKilledNgarig
     PROPERTIES SKIP_RETURN_CODE 77)
+  # The camera through a real kernel V4L2 driver (vivid, which the harness loads in the VM), the drive
+  # over the vcan, python-can on the wire: a clean scan and vivid's fault controls (issue #21).
+  ngarig_add_script_test(vcan/V4l2Vivid.ScansAndSurvivesEveryVividFault
+    LABELS vcan v4l2 TIMEOUT 900
+    COMMAND ${NGARIG_PYTHON_CAN} ${CMAKE_CURRENT_SOURCE_DIR}/v4l2_vivid_test.py $<TARGET_FILE:ngarig>)
+  set_tests_properties(vcan/V4l2Vivid.ScansAndSurvivesEveryVividFault PROPERTIES SKIP_RETURN_CODE 77)
 endif()
