@@ -22,6 +22,7 @@
 
 #include "command.h"
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/file_system.h"
 #include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/app/report.h"
@@ -152,8 +153,10 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
     scan_yaml = YAML::Dump(n);
   }
   TempFile scan_cfg("scan-config", scan_yaml);
-  std::unique_ptr<TempFile> robot;
-  if (!cfg.robot_from_table_json.empty()) robot = std::make_unique<TempFile>("robot-from-table", cfg.robot_from_table_json);
+  // The robot transform goes into the session (written before the plan stage), so that the plan
+  // command recorded in run.json names a file that is still there.
+  const bool robot = !cfg.robot_from_table_json.empty();
+  const fs::path robot_file = dir / "robot-from-table.json";
 
   // ---- the stages ----
   RunRecord run;
@@ -184,7 +187,7 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
     } else if (stage == "plan") {
       v.insert(v.end(), {"plan", d, "--out", (dir / "axes.json").string(), "--render", (dir / "plan" / "axes.png").string()});
       v.insert(v.end(), cfg.plan_args.begin(), cfg.plan_args.end());
-      if (robot) v.insert(v.end(), {"--robot-from-table", robot->path().string()});
+      if (robot) v.insert(v.end(), {"--robot-from-table", robot_file.string()});
     } else if (stage == "export") {
       v.insert(v.end(), {"export", (dir / "axes.json").string()});
       if (export_target == "jsonl") v.insert(v.end(), {"--jsonl", (dir / cfg.export_file).string()});
@@ -209,7 +212,10 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
       run.stages.push_back(rec);
       continue;
     }
-    if (stage == "plan") fs::create_directories(dir / "plan");
+    if (stage == "plan") {
+      fs::create_directories(dir / "plan");
+      if (robot) acq::PosixFileSystem().WriteFileAtomic(robot_file, cfg.robot_from_table_json);
+    }
     const auto args = args_for(stage);
     rec.command = Joined(std::vector<std::string>(args.begin(), args.end()));
     std::cout << fmt::format("[{}/{}] {}: {}\n", k, stages.size(), stage, rec.command) << std::flush;

@@ -244,5 +244,46 @@ TEST_F(RecordedRun, ReplayIsDeterministic) {
   EXPECT_EQ(sa.str(), sb.str());
 }
 
+// issue #17: the plan command run.json records re-runs as it is. With robot_from_table in rig.yaml
+// the transform used to go to a temporary file that the recorded command named after it was gone;
+// it is now in the session.
+TEST_F(RecordedRun, TheRecordedPlanCommandReRunsWithItsRobotTransform) {
+  ASSERT_TRUE(exit_ == 0 || exit_ == 4) << exit_;
+  const fs::path out = dir_->path() / "robot";
+  const fs::path cfg = dir_->path() / "rig-robot.yaml";
+  {
+    std::ofstream f(cfg);
+    f << "plan:\n  robot_from_table: {R: [0, -1, 0, 1, 0, 0, 0, 0, 1], t: [0.5, 0.1, 0.02]}\n";
+  }
+  ASSERT_EQ(Ngarig({"run", "--from", Run().string(), "--out", out.string(), "--config", cfg.string(), "--stages",
+                    "plan,export", "--export", "jsonl"}),
+            0);
+  const json run = ReadJson(out / "run.json");
+  std::string plan_cmd;
+  for (const auto& s : run["stages"])
+    if (s["name"] == "plan") plan_cmd = s["command"].get<std::string>();
+  ASSERT_FALSE(plan_cmd.empty()) << run.dump();
+  const fs::path robot_file = out / "robot-from-table.json";
+  EXPECT_NE(plan_cmd.find(robot_file.string()), std::string::npos) << plan_cmd;
+  ASSERT_TRUE(fs::exists(robot_file));
+  // The recorded command, run again by hand, gives the same axes (its words split at spaces: no path
+  // here has one).
+  std::vector<std::string> words;
+  std::istringstream in(plan_cmd);
+  for (std::string w; in >> w;) words.push_back(w);
+  ASSERT_GE(words.size(), 2u);
+  ASSERT_EQ(words[0], "ngarig");
+  const fs::path again = dir_->path() / "robot-again.json";
+  for (std::size_t i = 0; i + 1 < words.size(); ++i)
+    if (words[i] == "--out") words[i + 1] = again.string();
+  ASSERT_EQ(Ngarig(std::vector<std::string>(words.begin() + 1, words.end())), 0) << plan_cmd;
+  const json a = ReadJson(out / "axes.json"), b = ReadJson(again);
+  ASSERT_EQ(a["axes"].size(), b["axes"].size());
+  ASSERT_FALSE(a["axes"].empty());
+  EXPECT_EQ(a["axes"][0].dump(), b["axes"][0].dump());
+  // The transform was applied: the grasp in the robot's frame is not the table's.
+  EXPECT_NE(a["axes"][0]["grasp"]["robot"].dump(), a["axes"][0]["grasp"]["table"].dump()) << a["axes"][0].dump();
+}
+
 }  // namespace
 }  // namespace ngarig::test
