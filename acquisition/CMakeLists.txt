@@ -23,8 +23,7 @@ ngarig_module(ngarig_acquisition
     spdlog::spdlog
     nlohmann_json::nlohmann_json
     opencv_imgproc
-    opencv_imgcodecs
-    opencv_videoio)
+    opencv_imgcodecs)
 
 # Google Benchmark programs (scan wall time on the simulated rig).
 if(NGARIG_BUILD_BENCHMARKS)

@@ -320,6 +320,7 @@ camera:                      # the webcam (V4L2)
   gain: 0
   white_balance_k: 4600
   buffer_size: 1
+  frame_timeout_ms: 2000     # longest wait for one frame before the camera counts as stalled
   require_locked: false      # true: a setting that does not stick is an error, not a warning
 
 calibration:

@@ -10,19 +10,17 @@ Cases:
 - a clean scan: 20 views, exit 0, every frame decodes at the size the device reports, what the device
   offered in place of the requested format/resolution/controls recorded as warnings in session.json,
   frame timestamps strictly increasing;
-- the vivid faults that stop the stream, injected once the session holds 5 object views
-  (disconnect, inject_fatal_streaming_error), and inject_vidioc_streamon_error before a scan starts:
-  exit 3 with a message naming the device, the motor seen stopped on the wire after the fault (the
-  drive's statusword leaves "operation enabled" within 2 s and stays out of it), the session whole
-  (every listed frame decodes at its listed size, no temporaries, no unlisted files in frames/), and
+- each vivid fault, injected once the session holds 5 object views (disconnect,
+  inject_vidioc_qbuf_error, inject_fatal_streaming_error), and inject_vidioc_streamon_error before
+  a scan starts: exit 3 with a message naming the device and the fault (ENODEV, VIDIOC_QBUF, the
+  streaming error, VIDIOC_STREAMON), the motor seen stopped on the wire after the fault (the drive's
+  statusword leaves "operation enabled" within 2 s and stays out of it), the session whole (every
+  listed frame decodes at its listed size, no temporaries, no unlisted files in frames/), and
   `scan --resume` completing it to 20 views once the fault is gone (for disconnect: the module
   reloaded; after the streamon error, which fails before the first session.json, a second scan into
   the same folder);
-- the one-shot faults (inject_vidioc_qbuf_error, inject_v4l2_buf_flag_error): ngarig's backend reads
-  the camera through OpenCV's V4L2 capture, which re-queues after a failed QBUF and does not pass
-  V4L2_BUF_FLAG_ERROR on, so ngarig cannot see them (issue #21 asks for exit 3: NOT MET, printed).
-  What is asserted is what still holds: the scan ends, the session is whole and complete, and the
-  motor is stopped at its end.
+- inject_v4l2_buf_flag_error: one buffer flagged corrupt by the driver is dropped and replaced, with
+  a warning naming the device and the flag; the scan completes (exit 0) with a whole session.
 
 Usage: v4l2_vivid_test.py <ngarig> [interface]   (exit 0 pass, 1 fail, 77 skip)
 Environment: NGARIG_V4L2_CASES (comma list, default all), NGARIG_V4L2_KEEP (keep the folders).
@@ -59,8 +57,14 @@ if not shutil.which("v4l2-ctl"):
 
 NODE = 1
 failures = []
-# Faults the OpenCV V4L2 capture under ngarig's backend absorbs (see above).
-UNSEEN_FAULTS = ("inject_vidioc_qbuf_error", "inject_v4l2_buf_flag_error")
+# Per fault: the exit status expected, and what the output must say about it.
+EXPECTED = {
+    "disconnect": (3, "ENODEV"),
+    "inject_vidioc_qbuf_error": (3, "VIDIOC_QBUF"),
+    "inject_fatal_streaming_error": (3, "streaming error"),
+    "inject_vidioc_streamon_error": (3, "VIDIOC_STREAMON"),
+    "inject_v4l2_buf_flag_error": (0, "V4L2_BUF_FLAG_ERROR"),
+}
 
 
 def vivid_capture_device():
@@ -224,6 +228,11 @@ def clean_scan(dev, work, cfg):
         expect(case, "fourcc did not stick" in warnings, f"no fourcc warning although vivid offers no MJPG: {warnings}")
     expect(case, "exposure" in warnings, f"no exposure warning (vivid has no exposure control): {warnings}")
     expect(case, "white" in warnings or "wb" in warnings, f"no white balance warning: {warnings}")
+    # The fastest frame rate vivid's webcam input offers at 640x480 (25 fps; it starts at 5).
+    expect(case, cam.get("fps", 0) >= 24.9, f"frame rate {cam.get('fps')}, expected the fastest offered (25)")
+    # vivid has a gain with an automatic mode: ngarig turns the automatic gain off, and the gain sticks.
+    expect(case, cam.get("gain") == 50, f"gain not locked at 50: {cam}")
+    expect(case, "gain did not stick" not in warnings, f"gain warning: {warnings}")
     # The frames have the size the camera reports; the size asked for is one vivid's webcam input offers.
     expect(case, (cam.get("width_px"), cam.get("height_px")) == (640, 480), f"size {cam}")
     # The driver's buffer timestamps (CLOCK_MONOTONIC): increasing, and each frame exposed after its
@@ -269,15 +278,13 @@ def fault_case(dev, work, cfg, wire, control):
     print(f"[{case}] exit {rc}; {' / '.join(last)}")
     if not before_streamon:
         expect(case, t_fault is not None, "the scan ended before the session held 5 views")
-    unseen = control in UNSEEN_FAULTS
-    if unseen:
-        expect(case, rc in (0, 3), f"exit {rc}, expected 0 (fault unseen) or 3:\n{out[-3000:]}")
-        if rc == 0:
-            print(f"[{case}] NOT MET (issue #21): the fault went unnoticed, exit 0 (OpenCV's V4L2 capture hides it)")
-    else:
-        expect(case, rc == 3, f"exit {rc}, expected 3:\n{out[-3000:]}")
-    if rc != 0:
-        expect(case, dev in out, f"the message does not name {dev}:\n{out[-1500:]}")
+    want_rc, want_text = EXPECTED[control]
+    expect(case, rc == want_rc, f"exit {rc}, expected {want_rc}:\n{out[-3000:]}")
+    said = [l for l in out.splitlines() if want_text in l]
+    expect(case, said and dev in said[0], f"no line names {dev} and '{want_text}':\n{out[-1500:]}")
+    if said:
+        print(f"[{case}] said: {said[0][:300]}")
+    unseen = want_rc == 0
     # The motor: after the fault, the drive's statusword leaves "operation enabled" and never
     # returns to it (judged by python-can).
     if t_fault is not None:

@@ -1,9 +1,14 @@
 #pragma once
-// A V4L2 camera through cv::VideoCapture (CAP_V4L2): device path or index, resolution, MJPG/YUYV, manual
-// exposure, gain and white balance locked where the device supports it. Each property is read back after
-// it is set; one that does not stick is logged as a warning naming it and listed in Settings().warnings.
-// Stale frames are flushed after every move (grab until a frame exposed after the settle time, or N grabs),
-// using the V4L2 buffer timestamps (CLOCK_MONOTONIC, the clock of fw::SteadyClock).
+// A V4L2 camera on the kernel's interface (memory-mapped streaming I/O): device path or index, resolution,
+// the pixel format asked for (MJPG/YUYV) or else the best the device offers (MJPG, YUYV, UYVY, BGR3, RGB3,
+// GREY), manual exposure, gain and white balance locked where the device supports it. Each property is
+// read back after it is set; one that does not stick is logged as a warning naming it and listed in
+// Settings().warnings. Stale frames are flushed after every move (grab until a frame exposed after the
+// settle time, or N grabs), using the V4L2 buffer timestamps (CLOCK_MONOTONIC, the clock of
+// fw::SteadyClock). A buffer the driver flags V4L2_BUF_FLAG_ERROR, or one that does not decode, is
+// dropped with a warning and replaced (more than 3 in a row: CameraError); a failing ioctl, a vanished
+// device (ENODEV), a streaming error (EIO) or no frame within frame_timeout_ms is a CameraError naming
+// the device, the call and the fault.
 #include <memory>
 #include <optional>
 #include <string>
@@ -22,6 +27,7 @@ struct V4l2CameraOptions {
   std::optional<double> gain;          // manual gain, device units; unset: leave as is
   std::optional<double> white_balance_k;  // manual white balance, kelvin (2000..10000); unset: auto
   int buffer_size = 1;                 // driver buffers requested (1..32); fewer means fewer stale frames
+  int frame_timeout_ms = 2000;         // longest wait for one frame (50..60000 ms) before the camera counts as stalled
   bool require_locked = false;         // true: a setting that does not stick is an error, not a warning
 
   // Throws InputError naming the field.
@@ -51,6 +57,7 @@ class V4l2Camera final : public Camera {
   std::unique_ptr<Impl> impl_;
   CameraSettings settings_;
   int64_t sequence_ = 0;
+  bool fresh_ = false;  // Flush dequeued a frame new enough: Capture takes it
 };
 
 }  // namespace ngarig::acq
