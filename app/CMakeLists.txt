@@ -6,6 +6,7 @@ ngarig_module(ngarig_app
     src/cmd_run.cc
     src/cmd_board.cc
     src/cmd_sim_render.cc
+    src/cmd_sim_camera.cc
     src/cmd_scan.cc
     src/cmd_drive.cc
     src/cmd_sim.cc

@@ -288,9 +288,13 @@ void V4l2Camera::Open() {
           break;
         }
       if (!want)
-        throw CameraError(fmt::format("camera {} offers no pixel format ngarig can read (offers: {}; reads MJPG, "
-                                      "YUYV, UYVY, BGR3, RGB3, GREY)",
-                                      path, offered_text),
+        throw CameraError(offered.empty()
+                              ? fmt::format("camera {} offers no pixel format at all (a loopback device nothing "
+                                            "writes into yet?)",
+                                            path)
+                              : fmt::format("camera {} offers no pixel format ngarig can read (offers: {}; reads "
+                                            "MJPG, YUYV, UYVY, BGR3, RGB3, GREY)",
+                                            path, offered_text),
                           kListHint);
     }
     v4l2_format fmt{};

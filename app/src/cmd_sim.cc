@@ -1,6 +1,8 @@
 // ngarig sim: parts of the simulated rig as processes of their own.
 //   sim drive    the simulated CiA 402 turntable drive on a CAN interface (docs/sim-drive.md)
 //   sim render   a rendered sweep of the simulated rig with ground truth (cmd_sim_render.cc, docs/sim-rig.md)
+//   sim camera   the rendered rig fed into a V4L2 output device (v4l2loopback) at the angle the drive
+//                reports on CAN (cmd_sim_camera.cc, docs/vcan.md)
 //   sim gripper  the gripper controller: receives, verifies and stores the panel of `ngarig export`
 //                (docs/gripper-export.md)
 #include <fmt/format.h>
@@ -197,7 +199,7 @@ int RunSimGripper(const SimGripperArgs& a) {
 }  // namespace
 
 void RegisterSimCommand(CLI::App& app, CommandAction& action) {
-  auto* sim = app.add_subcommand("sim", "Simulated rig parts as their own processes: sim drive | sim render | sim gripper");
+  auto* sim = app.add_subcommand("sim", "Simulated rig parts as their own processes: sim drive | sim render | sim camera | sim gripper");
   sim->require_subcommand(1);
 
   auto args = std::make_shared<SimDriveArgs>();
@@ -217,6 +219,7 @@ void RegisterSimCommand(CLI::App& app, CommandAction& action) {
   drive->callback([&action, args] { action = [args] { return RunSimDrive(*args); }; });
 
   RegisterSimRenderSubcommand(*sim, action);
+  RegisterSimCameraSubcommand(*sim, action);
   auto gargs = std::make_shared<SimGripperArgs>();
   auto* gripper = sim->add_subcommand(
       "gripper",

@@ -33,6 +33,7 @@ void RegisterExportCommand(CLI::App& app, CommandAction& action);
 void RegisterSimCommand(CLI::App& app, CommandAction& action);
 // `sim render` (cmd_sim_render.cc), added to the `sim` subcommand by RegisterSimCommand.
 void RegisterSimRenderSubcommand(CLI::App& sim, CommandAction& action);
+void RegisterSimCameraSubcommand(CLI::App& sim, CommandAction& action);
 void RegisterDriveCommand(CLI::App& app, CommandAction& action);
 void RegisterBoardCommand(CLI::App& app, CommandAction& action);
 void RegisterServeCommand(CLI::App& app, CommandAction& action);

@@ -36,4 +36,12 @@ if(NGARIG_PYTHON_CAN)
     LABELS vcan v4l2 TIMEOUT 900
     COMMAND ${NGARIG_PYTHON_CAN} ${CMAKE_CURRENT_SOURCE_DIR}/v4l2_vivid_test.py $<TARGET_FILE:ngarig>)
   set_tests_properties(vcan/V4l2Vivid.ScansAndSurvivesEveryVividFault PROPERTIES SKIP_RETURN_CODE 77)
+  # The whole rig over kernel interfaces: the drive, the rendered camera feeding v4l2loopback
+  # (`ngarig sim camera`) and `ngarig run --camera /dev/videoN` as three processes, held to the same
+  # run with the rendered camera inside ngarig (issue #21).
+  ngarig_add_script_test(vcan/V4l2Loopback.TheOneButtonOverKernelInterfacesMatchesTheInProcessCamera
+    LABELS vcan v4l2 TIMEOUT 1200
+    COMMAND ${NGARIG_PYTHON_CAN} ${CMAKE_CURRENT_SOURCE_DIR}/v4l2loopback_run_test.py $<TARGET_FILE:ngarig>)
+  set_tests_properties(vcan/V4l2Loopback.TheOneButtonOverKernelInterfacesMatchesTheInProcessCamera
+    PROPERTIES SKIP_RETURN_CODE 77)
 endif()

@@ -35,6 +35,9 @@ import tempfile
 import threading
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import vcan_helpers  # noqa: E402
+
 try:
     import can
 except ImportError:
@@ -47,10 +50,7 @@ except ImportError:
     sys.exit(77)
 
 ngarig = sys.argv[1]
-iface = sys.argv[2] if len(sys.argv) > 2 else os.environ.get("NGARIG_VCAN_IFACE", "vcan0")
-if not os.path.exists(f"/sys/class/net/{iface}"):
-    print(f"SKIP: no interface {iface} (run tests/vcan/run-vcan-suite)")
-    sys.exit(77)
+iface = vcan_helpers.interface_or_skip(sys.argv)
 if not shutil.which("v4l2-ctl"):
     print("SKIP: v4l2-ctl is not installed (apt-get install v4l-utils)")
     sys.exit(77)
@@ -146,14 +146,15 @@ def operation_enabled(sw):
 
 
 def write_config(path, dev_width=640, dev_height=480):
-    # Generous timeouts: the VM emulates the CPU (TCG). MJPG, exposure and white balance are asked for
+    # Generous timeouts: the VM emulates the CPU (TCG); the drive's consumer of ngarig's heartbeat 5
+    # periods (the default 1.5 trips when an emulated thread wakes 50 ms late). MJPG, exposure and white balance are asked for
     # on purpose: vivid offers none of them, and the scan must record that, not fail.
     with open(path, "w") as f:
         f.write(
             "camera: {width_px: %d, height_px: %d, fourcc: MJPG, exposure: 150, gain: 50, white_balance_k: 4600,"
             " buffer_size: 1}\n"
             "drive: {node_id: %d, boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 5,"
-            " profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
+            " drive_consumer_factor: 5, profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
             "scan: {extra_settle_ms: 50}\n" % (dev_width, dev_height, NODE))
 
 
@@ -346,19 +347,13 @@ def main():
                 dev = fault_case(dev, work, cfg, wire, c)
         print(f"{len(cases.split(','))} cases in {time.time() - t0:.1f} s")
     finally:
-        drive.terminate()
-        drive.wait(10)
+        vcan_helpers.stop(drive)
         wire.close()
         if not os.environ.get("NGARIG_V4L2_KEEP"):
             shutil.rmtree(work, ignore_errors=True)
         else:
             print(f"kept {work}")
-    for f in failures:
-        print("FAIL:", f)
-    if failures:
-        return 1
-    print("PASS")
-    return 0
+    return vcan_helpers.finish(failures)
 
 
 sys.exit(main())
