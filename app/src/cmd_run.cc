@@ -163,9 +163,12 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   run.version = VersionString();
   run.title = "ngarig run " + (a.sim ? std::string("--sim") : !can.empty() ? "--can " + can : "--from " + a.from);
   const std::string d = dir.string();
+  // The stages log at --stage-log-level, else at the level `ngarig --log-level` set for the run (each
+  // stage's own command line would otherwise set its default, info).
+  const std::string stage_log_level =
+      a.log_level.size() ? a.log_level : std::string(spdlog::level::to_string_view(spdlog::get_level()).data());
   auto args_for = [&](const std::string& stage) -> std::vector<std::string> {
-    std::vector<std::string> v = {"ngarig"};
-    if (a.log_level.size()) v.insert(v.end(), {"--log-level", a.log_level});
+    std::vector<std::string> v = {"ngarig", "--log-level", stage_log_level};
     if (stage == "scan") {
       v.push_back("scan");
       if (a.sim) {

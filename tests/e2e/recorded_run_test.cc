@@ -244,6 +244,23 @@ TEST_F(RecordedRun, ReplayIsDeterministic) {
   EXPECT_EQ(sa.str(), sb.str());
 }
 
+// issue #17: `ngarig --log-level debug run` logs its stages at debug (each stage's command line used
+// to set the default, info, again).
+TEST_F(RecordedRun, TheRunsLogLevelReachesItsStages) {
+  ASSERT_TRUE(exit_ == 0 || exit_ == 4) << exit_;
+  const fs::path out = dir_->path() / "debug";
+  testing::internal::CaptureStderr();
+  const int rc = Ngarig({"--log-level", "debug", "run", "--from", Run().string(), "--out", out.string(), "--stages",
+                         "plan", "--export", "none"});
+  const std::string printed = testing::internal::GetCapturedStderr();
+  ASSERT_EQ(rc, 0);
+  const json run = ReadJson(out / "run.json");
+  ASSERT_FALSE(run["stages"].empty());
+  const std::string cmd = run["stages"][0]["command"].get<std::string>();
+  EXPECT_NE(cmd.find("--log-level debug"), std::string::npos) << cmd;
+  EXPECT_NE(printed.find("[debug]"), std::string::npos) << "no debug line from the plan stage";
+}
+
 // issue #17: the plan command run.json records re-runs as it is. With robot_from_table in rig.yaml
 // the transform used to go to a temporary file that the recorded command named after it was gone;
 // it is now in the session.
