@@ -63,7 +63,7 @@ ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
     V4l2CameraOptions& o = c.camera;
     Section(root, "camera", source,
             {NG_STR(device), NG_INT(width_px), NG_INT(height_px), NG_STR(fourcc), NG_OPT(exposure), NG_OPT(gain),
-             NG_OPT(white_balance_k), NG_INT(buffer_size), NG_INT(frame_timeout_ms), NG_BOOL(require_locked)});
+             NG_OPT(white_balance_k), NG_INT(buffer_size), NG_INT(frame_timeout_ms), NG_INT(flagged_frames_tolerated), NG_BOOL(require_locked)});
   }
   {
     fw::TurntableOptions& o = c.drive;

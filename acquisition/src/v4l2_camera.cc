@@ -31,8 +31,8 @@ namespace {
 constexpr const char* kListHint =
     "check which cameras exist with `v4l2-ctl --list-devices` (package v4l-utils), that the camera is plugged "
     "in, and that this user may open it (group 'video')";
-// Flagged buffers in a row before the camera counts as failed (a single one is dropped and replaced).
-constexpr int kMaxFlaggedInARow = 3;
+// Frames in a row that do not decode (short, or not a JPEG) before the camera counts as failed.
+constexpr int kMaxUndecodableInARow = 3;
 
 std::string FourccText(uint32_t c) {
   std::string s;
@@ -75,6 +75,8 @@ void V4l2CameraOptions::Check() const {
   if (buffer_size < 1 || buffer_size > 32) bad(fmt::format("buffer_size must be in 1..32, got {}", buffer_size));
   if (frame_timeout_ms < 50 || frame_timeout_ms > 60000)
     bad(fmt::format("frame_timeout_ms must be in 50..60000 ms, got {}", frame_timeout_ms));
+  if (flagged_frames_tolerated < 0 || flagged_frames_tolerated > 100)
+    bad(fmt::format("flagged_frames_tolerated must be in 0..100, got {}", flagged_frames_tolerated));
 }
 
 std::optional<int> V4l2CameraOptions::Index() const {
@@ -97,6 +99,7 @@ struct V4l2Camera::Impl {
   int width = 0, height = 0, bytes_per_line = 0;
   bool streaming = false;
   bool holding = false;  // `held` is dequeued (Flush found it fresh, or Capture is decoding it)
+  int flagged_tolerated = 0;
   v4l2_buffer held{};
   int flagged_in_a_row = 0;
   int64_t flagged_total = 0;
@@ -139,14 +142,19 @@ struct V4l2Camera::Impl {
       if (b.index >= buffers.size()) Fail("VIDIOC_DQBUF (a buffer index out of range)", EINVAL);
       if (b.flags & V4L2_BUF_FLAG_ERROR) {
         ++flagged_total;
-        if (++flagged_in_a_row > kMaxFlaggedInARow)
-          throw CameraError(fmt::format("camera {}: {} frames in a row flagged V4L2_BUF_FLAG_ERROR by the driver "
-                                        "(corrupt data)",
-                                        path, flagged_in_a_row),
-                            kListHint, EIO);
-        spdlog::warn("camera {}: frame {} flagged V4L2_BUF_FLAG_ERROR by the driver (corrupt data): dropped", path,
-                     b.sequence);
         Queue(b);
+        if (++flagged_in_a_row > flagged_tolerated)
+          throw CameraError(
+              fmt::format("camera {}: frame {} flagged V4L2_BUF_FLAG_ERROR by the driver (corrupt data){}", path,
+                          b.sequence,
+                          flagged_in_a_row > 1 ? fmt::format(", {} in a row", flagged_in_a_row) : std::string()),
+              fmt::format("check the cable and the USB bandwidth (a lower resolution or MJPG), then resume; "
+                          "flagged_frames_tolerated: N drops up to N such frames in a row (now {})",
+                          flagged_tolerated),
+              EIO);
+        spdlog::warn("camera {}: frame {} flagged V4L2_BUF_FLAG_ERROR by the driver (corrupt data): dropped "
+                     "({} of {} tolerated in a row)",
+                     path, b.sequence, flagged_in_a_row, flagged_tolerated);
         continue;
       }
       flagged_in_a_row = 0;
@@ -236,6 +244,7 @@ void V4l2Camera::Open() {
   const std::string path = index ? "/dev/video" + std::to_string(*index) : options_.device;
   Impl& im = *impl_;
   im.path = path;
+  im.flagged_tolerated = options_.flagged_frames_tolerated;
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
     const int e = errno;
@@ -478,7 +487,7 @@ Frame V4l2Camera::Capture() {
   cv::Mat image = im.Decode();
   // A frame whose data cannot be whole (short, or not a JPEG) is replaced, as a flagged one is.
   for (int tries = 0; image.empty(); ++tries) {
-    if (tries >= kMaxFlaggedInARow)
+    if (tries >= kMaxUndecodableInARow)
       throw CameraError(fmt::format("camera {}: {} frames in a row could not be decoded ({} bytes of {})", im.path,
                                     tries + 1, im.held.bytesused, settings_.fourcc),
                         kListHint, EIO);

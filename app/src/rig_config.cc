@@ -321,6 +321,7 @@ camera:                      # the webcam (V4L2)
   white_balance_k: 4600
   buffer_size: 1
   frame_timeout_ms: 2000     # longest wait for one frame before the camera counts as stalled
+  flagged_frames_tolerated: 0  # frames the driver flags corrupt dropped in a row; 0: the first stops the scan
   require_locked: false      # true: a setting that does not stick is an error, not a warning
 
 calibration:

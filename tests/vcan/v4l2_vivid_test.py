@@ -11,16 +11,16 @@ Cases:
   offered in place of the requested format/resolution/controls recorded as warnings in session.json,
   frame timestamps strictly increasing;
 - each vivid fault, injected once the session holds 5 object views (disconnect,
-  inject_vidioc_qbuf_error, inject_fatal_streaming_error), and inject_vidioc_streamon_error before
-  a scan starts: exit 3 with a message naming the device and the fault (ENODEV, VIDIOC_QBUF, the
-  streaming error, VIDIOC_STREAMON), the motor seen stopped on the wire after the fault (the drive's
-  statusword leaves "operation enabled" within 2 s and stays out of it), the session whole (every
-  listed frame decodes at its listed size, no temporaries, no unlisted files in frames/), and
-  `scan --resume` completing it to 20 views once the fault is gone (for disconnect: the module
-  reloaded; after the streamon error, which fails before the first session.json, a second scan into
-  the same folder);
-- inject_v4l2_buf_flag_error: one buffer flagged corrupt by the driver is dropped and replaced, with
-  a warning naming the device and the flag; the scan completes (exit 0) with a whole session.
+  inject_vidioc_qbuf_error, inject_fatal_streaming_error, inject_v4l2_buf_flag_error), and
+  inject_vidioc_streamon_error before a scan starts: exit 3 with a message naming the device and the
+  fault (ENODEV, VIDIOC_QBUF, the streaming error, V4L2_BUF_FLAG_ERROR, VIDIOC_STREAMON), the motor
+  seen stopped on the wire after the fault (the drive's statusword leaves "operation enabled" within
+  2 s and stays out of it), the session whole (every listed frame decodes at its listed size, no
+  temporaries, no unlisted files in frames/), and `scan --resume` completing it to 20 views once the
+  fault is gone (for disconnect: the module reloaded; after the streamon error, which fails before
+  the first session.json, a second scan into the same folder);
+- inject_v4l2_buf_flag_error with `flagged_frames_tolerated: 1`: the flagged buffer is dropped with a
+  warning naming the device and the flag; the scan completes (exit 0) with a whole session.
 
 Usage: v4l2_vivid_test.py <ngarig> [interface]   (exit 0 pass, 1 fail, 77 skip)
 Environment: NGARIG_V4L2_CASES (comma list, default all), NGARIG_V4L2_KEEP (keep the folders).
@@ -63,7 +63,8 @@ EXPECTED = {
     "inject_vidioc_qbuf_error": (3, "VIDIOC_QBUF"),
     "inject_fatal_streaming_error": (3, "streaming error"),
     "inject_vidioc_streamon_error": (3, "VIDIOC_STREAMON"),
-    "inject_v4l2_buf_flag_error": (0, "V4L2_BUF_FLAG_ERROR"),
+    "inject_v4l2_buf_flag_error": (3, "V4L2_BUF_FLAG_ERROR"),
+    "tolerated_buf_flag_error": (0, "V4L2_BUF_FLAG_ERROR"),  # the same, with flagged_frames_tolerated: 1
 }
 
 
@@ -145,17 +146,18 @@ def operation_enabled(sw):
     return (sw & 0x6F) == 0x27
 
 
-def write_config(path, dev_width=640, dev_height=480):
+def write_config(path, dev_width=640, dev_height=480, tolerated=0):
     # Generous timeouts: the VM emulates the CPU (TCG); the drive's consumer of ngarig's heartbeat 5
-    # periods (the default 1.5 trips when an emulated thread wakes 50 ms late). MJPG, exposure and white balance are asked for
-    # on purpose: vivid offers none of them, and the scan must record that, not fail.
+    # periods (the default 1.5 trips when an emulated thread wakes 50 ms late). MJPG, exposure and
+    # white balance are asked for on purpose: vivid offers none of them, and the scan must record that,
+    # not fail.
     with open(path, "w") as f:
         f.write(
             "camera: {width_px: %d, height_px: %d, fourcc: MJPG, exposure: 150, gain: 50, white_balance_k: 4600,"
-            " buffer_size: 1}\n"
+            " buffer_size: 1, flagged_frames_tolerated: %d}\n"
             "drive: {node_id: %d, boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 5,"
             " drive_consumer_factor: 5, profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
-            "scan: {extra_settle_ms: 50}\n" % (dev_width, dev_height, NODE))
+            "scan: {extra_settle_ms: 50}\n" % (dev_width, dev_height, tolerated, NODE))
 
 
 def run_scan(args, timeout=240):
@@ -248,9 +250,12 @@ def clean_scan(dev, work, cfg):
               f"max {max(c - t for c, t in zip(stamps, settled)) / 1e6:.1f} ms")
 
 
-def fault_case(dev, work, cfg, wire, control):
-    case = control
-    session = os.path.join(work, control)
+def fault_case(dev, work, cfg, wire, case):
+    control = "inject_v4l2_buf_flag_error" if case == "tolerated_buf_flag_error" else case
+    if case == "tolerated_buf_flag_error":
+        cfg = os.path.join(work, "rig-tolerant.yaml")
+        write_config(cfg, tolerated=1)
+    session = os.path.join(work, case)
     before_streamon = control == "inject_vidioc_streamon_error"
     if before_streamon:
         ctl(dev, control)
@@ -279,7 +284,7 @@ def fault_case(dev, work, cfg, wire, control):
     print(f"[{case}] exit {rc}; {' / '.join(last)}")
     if not before_streamon:
         expect(case, t_fault is not None, "the scan ended before the session held 5 views")
-    want_rc, want_text = EXPECTED[control]
+    want_rc, want_text = EXPECTED[case]
     expect(case, rc == want_rc, f"exit {rc}, expected {want_rc}:\n{out[-3000:]}")
     said = [l for l in out.splitlines() if want_text in l]
     expect(case, said and dev in said[0], f"no line names {dev} and '{want_text}':\n{out[-1500:]}")
@@ -331,7 +336,8 @@ def main():
         return 77
     print(f"vivid capture device: {dev}")
     cases = os.environ.get("NGARIG_V4L2_CASES", "clean,disconnect,inject_vidioc_qbuf_error,"
-                           "inject_fatal_streaming_error,inject_v4l2_buf_flag_error,inject_vidioc_streamon_error")
+                           "inject_fatal_streaming_error,inject_v4l2_buf_flag_error,tolerated_buf_flag_error,"
+                           "inject_vidioc_streamon_error")
     work = tempfile.mkdtemp(prefix="ngarig-v4l2-")
     cfg = os.path.join(work, "rig.yaml")
     write_config(cfg)
@@ -349,10 +355,7 @@ def main():
     finally:
         vcan_helpers.stop(drive)
         wire.close()
-        if not os.environ.get("NGARIG_V4L2_KEEP"):
-            shutil.rmtree(work, ignore_errors=True)
-        else:
-            print(f"kept {work}")
+        vcan_helpers.remove_work(work)
     return vcan_helpers.finish(failures)
 
 

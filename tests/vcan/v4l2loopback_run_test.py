@@ -23,7 +23,6 @@ import glob
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -158,10 +157,7 @@ def main():
             expect(d <= 10.0, f"top axis {d:.2f} deg from the reference's: not the same axis (limit 10)")
     finally:
         vcan_helpers.stop(feeder, drive)
-        if not os.environ.get("NGARIG_V4L2_KEEP"):
-            shutil.rmtree(work, ignore_errors=True)
-        else:
-            print(f"kept {work}")
+        vcan_helpers.remove_work(work)
     return vcan_helpers.finish(failures)
 
 

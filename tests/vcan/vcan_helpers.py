@@ -1,5 +1,6 @@
 """Shared by the vcan suite's python tests (tests/vcan/*_test.py): the skip rules and the ending."""
 import os
+import shutil
 import subprocess
 import sys
 
@@ -26,6 +27,14 @@ def stop(*procs):
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+
+
+def remove_work(work):
+    """Removes the test's folder, or keeps it (and says where) with NGARIG_V4L2_KEEP set."""
+    if os.environ.get("NGARIG_V4L2_KEEP"):
+        print(f"kept {work}")
+    else:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def finish(failures):

@@ -5,10 +5,11 @@
 // read back after it is set; one that does not stick is logged as a warning naming it and listed in
 // Settings().warnings. Stale frames are flushed after every move (grab until a frame exposed after the
 // settle time, or N grabs), using the V4L2 buffer timestamps (CLOCK_MONOTONIC, the clock of
-// fw::SteadyClock). A buffer the driver flags V4L2_BUF_FLAG_ERROR, or one that does not decode, is
-// dropped with a warning and replaced (more than 3 in a row: CameraError); a failing ioctl, a vanished
-// device (ENODEV), a streaming error (EIO) or no frame within frame_timeout_ms is a CameraError naming
-// the device, the call and the fault.
+// fw::SteadyClock). A buffer the driver flags V4L2_BUF_FLAG_ERROR is a CameraError (the scan stops,
+// exit 3, and resumes) unless flagged_frames_tolerated allows dropping it and taking the next; a
+// frame that does not decode is dropped and replaced (more than 3 in a row: CameraError); a failing
+// ioctl, a vanished device (ENODEV), a streaming error (EIO) or no frame within frame_timeout_ms is a
+// CameraError naming the device, the call and the fault.
 #include <memory>
 #include <optional>
 #include <string>
@@ -28,6 +29,8 @@ struct V4l2CameraOptions {
   std::optional<double> white_balance_k;  // manual white balance, kelvin (2000..10000); unset: auto
   int buffer_size = 1;                 // driver buffers requested (1..32); fewer means fewer stale frames
   int frame_timeout_ms = 2000;         // longest wait for one frame (50..60000 ms) before the camera counts as stalled
+  int flagged_frames_tolerated = 0;    // buffers flagged V4L2_BUF_FLAG_ERROR in a row dropped with a warning (0..100);
+                                       // one more is an error. 0: the first one stops the scan
   bool require_locked = false;         // true: a setting that does not stick is an error, not a warning
 
   // Throws InputError naming the field.
