@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "command.h"
+#include "stop_signals.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/sim/sim_drive.h"
@@ -33,33 +34,6 @@ struct SimDriveArgs {
   std::string faults;
   std::string profile = "default";
   int64_t counts_per_rev = sim::SimDriveOptions{}.counts_per_rev;
-};
-
-volatile std::sig_atomic_t g_stop_signal = 0;
-extern "C" void OnStopSignal(int sig) { g_stop_signal = sig; }
-
-// Installs SIGINT/SIGTERM handlers for the lifetime of the object and restores the old ones.
-class StopSignals {
- public:
-  StopSignals() {
-    g_stop_signal = 0;
-    struct sigaction sa {};
-    sa.sa_handler = OnStopSignal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~StopSignals() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-  StopSignals(const StopSignals&) = delete;
-  StopSignals& operator=(const StopSignals&) = delete;
-  int received() const { return g_stop_signal; }
-
- private:
-  struct sigaction old_int_ {};
-  struct sigaction old_term_ {};
 };
 
 int RunSimDrive(const SimDriveArgs& a) {

@@ -29,6 +29,7 @@
 #include <thread>
 
 #include "command.h"
+#include "stop_signals.h"
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
@@ -46,9 +47,6 @@ struct SimCameraArgs {
   double fps = 25;
   int threads = -1;  // renderer threads; -1: the rig's
 };
-
-volatile std::sig_atomic_t g_camera_stop = 0;
-extern "C" void OnCameraStop(int sig) { g_camera_stop = sig; }
 
 // A V4L2 output device (v4l2loopback) fed with write(): BGR24 frames of a fixed size.
 class V4l2Output {
@@ -130,14 +128,17 @@ int RunSimCamera(const SimCameraArgs& a) {
   bus.SetFilters({fw::CanFilter{tpdo1, 0x7FF, false}});
   V4l2Output out(a.device, rig.camera.width_px, rig.camera.height_px);
 
-  g_camera_stop = 0;
-  struct sigaction sa {}, old_int {}, old_term {};
-  sa.sa_handler = OnCameraStop;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
+  StopSignals signals;
   std::atomic<bool> done{false};
-  std::thread listener([&] {
+  // Joined on every way out (the listener reads `m` and `reported_deg` below).
+  struct Joiner {
+    std::atomic<bool>& done;
+    std::thread t;
+    ~Joiner() {
+      done = true;
+      if (t.joinable()) t.join();
+    }
+  } listener{done, std::thread([&] {
     while (!done) {
       auto f = bus.Receive(std::chrono::milliseconds(50));
       if (!f || f->id != tpdo1 || f->dlc < 6) continue;
@@ -151,7 +152,7 @@ int RunSimCamera(const SimCameraArgs& a) {
       reported_deg = deg;
       target_reached = (statusword & 0x0400) != 0;
     }
-  });
+  })};
   // The angle to show, once it holds (nullopt while the table moves).
   auto settled = [&]() -> std::optional<double> {
     std::lock_guard lock(m);
@@ -171,47 +172,34 @@ int RunSimCamera(const SimCameraArgs& a) {
   std::optional<double> shown_deg;
   cv::Mat frame;
   int64_t renders = 0, written = 0;
-  int rc = kExitOk;
-  try {
-    auto next = std::chrono::steady_clock::now();
-    while (g_camera_stop == 0) {
-      const double now_deg = reported();
-      if (!shown_deg || std::abs(*shown_deg - now_deg) > 1e-9) {
-        // Moving: no frame shows the table where it is.
-        if (!settled()) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(10));
-          continue;
-        }
-        // The table is elsewhere than the frame shows: render it there (nothing is written meanwhile).
-        sim::SimCameraOptions co;
-        co.seed = rig.seed + static_cast<uint64_t>(std::llround(std::abs(now_deg) * 1000.0));
-        co.motion_subframes = 1;
-        sim::SimCamera cam(scene, sim::SimCamera::Constant([now_deg] { return now_deg; }), co);
-        frame = cam.Capture();
-        shown_deg = now_deg;
-        ++renders;
-        if (std::abs(reported() - now_deg) > 1e-9) continue;  // it moved on while rendering
-        next = std::chrono::steady_clock::now();
+  auto next = std::chrono::steady_clock::now();
+  while (signals.received() == 0) {
+    const double now_deg = reported();
+    if (!shown_deg || std::abs(*shown_deg - now_deg) > 1e-9) {
+      // Moving: no frame shows the table where it is.
+      if (!settled()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        continue;
       }
-      out.Write(frame);
-      ++written;
-      next += period;
-      std::this_thread::sleep_until(next);
+      // The table is elsewhere than the frame shows: render it there (nothing is written meanwhile).
+      sim::SimCameraOptions co;
+      co.seed = rig.seed + static_cast<uint64_t>(std::llround(std::abs(now_deg) * 1000.0));
+      co.motion_subframes = 1;
+      sim::SimCamera cam(scene, sim::SimCamera::Constant([now_deg] { return now_deg; }), co);
+      frame = cam.Capture();
+      shown_deg = now_deg;
+      ++renders;
+      if (std::abs(reported() - now_deg) > 1e-9) continue;  // it moved on while rendering
+      next = std::chrono::steady_clock::now();
     }
-  } catch (...) {
-    done = true;
-    listener.join();
-    sigaction(SIGINT, &old_int, nullptr);
-    sigaction(SIGTERM, &old_term, nullptr);
-    throw;
+    out.Write(frame);
+    ++written;
+    next += period;
+    std::this_thread::sleep_until(next);
   }
-  done = true;
-  listener.join();
-  sigaction(SIGINT, &old_int, nullptr);
-  sigaction(SIGTERM, &old_term, nullptr);
-  spdlog::info("sim camera: stopped by signal {} ({} renders, {} frames written)", static_cast<int>(g_camera_stop),
-               renders, written);
-  return rc;
+  spdlog::info("sim camera: stopped by signal {} ({} renders, {} frames written)", signals.received(), renders,
+               written);
+  return kExitOk;
 }
 
 }  // namespace
