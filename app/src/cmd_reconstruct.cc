@@ -36,6 +36,7 @@ struct ReconstructArgs {
   std::string out;
   std::string truth;
   double voxel_mm = planner::ReconstructionOptions{}.voxel_mm;
+  double max_voxel_px = planner::ReconstructionOptions{}.max_voxel_px;
   double threshold = planner::ReconstructionOptions{}.threshold;
   bool adaptive = false;
   double adaptive_gain = planner::ReconstructionOptions{}.adaptive_gain;
@@ -131,6 +132,7 @@ int RunReconstruct(const ReconstructArgs& a) {
     throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
   planner::ReconstructionOptions o;
   o.voxel_mm = a.voxel_mm;
+  o.max_voxel_px = a.max_voxel_px;
   o.threshold = a.threshold;
   o.adaptive_threshold = a.adaptive;
   o.adaptive_gain = a.adaptive_gain;
@@ -190,7 +192,7 @@ int RunReconstruct(const ReconstructArgs& a) {
     out = a.out.empty() ? fs::path(a.session) / "reconstruction" : fs::path(a.out);
   }
   o.Check();
-  spdlog::info("reconstruct: {} views, {} mm voxels, silhouettes '{}', {}", views.size(), o.voxel_mm,
+  spdlog::info("reconstruct: {} views, {} mm voxels, silhouettes '{}', {}", views.size(), planner::EffectiveVoxelMm(views, o),
                planner::SilhouetteMethodName(planner::ResolveSilhouetteMethod(views, o.silhouette.method)),
                o.colouring ? "voxel colouring (threshold " + std::to_string(o.threshold) + ")" : "visual hull only");
   const planner::ReconstructionResult r = planner::Reconstruct(views, o);
@@ -286,6 +288,10 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--middlebury", a->middlebury, "a Middlebury *_par.txt file instead of a session (needs --out)");
   cmd->add_option("--out", a->out, "output folder (default SESSION/reconstruction)");
   cmd->add_option("--voxel-mm", a->voxel_mm, "finest voxel edge, millimetres")->capture_default_str();
+  cmd->add_option("--max-voxel-px", a->max_voxel_px,
+                  "make the voxels finer than --voxel-mm where they would project to more than this many pixels in "
+                  "the typical view (0: off)")
+      ->capture_default_str();
   cmd->add_option("--threshold", a->threshold, "colour consistency threshold: dR+dG+dB, 8-bit levels")->capture_default_str();
   cmd->add_flag("--adaptive", a->adaptive, "adaptive threshold: + gain x the footprints' own texture");
   cmd->add_option("--adaptive-gain", a->adaptive_gain, "weight of the texture term of --adaptive")->capture_default_str();

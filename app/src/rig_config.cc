@@ -69,6 +69,7 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
   };
   Section(root, "reconstruction", source,
           {{"voxel_mm", number("--voxel-mm", o.voxel_mm)},
+           {"max_voxel_px", number("--max-voxel-px", o.max_voxel_px)},
            {"threshold", number("--threshold", o.threshold)},
            {"adaptive", flag("--adaptive", [&](bool b) { o.adaptive_threshold = b; })},
            {"adaptive_gain", number("--adaptive-gain", o.adaptive_gain)},
@@ -329,6 +330,7 @@ calibration:
 
 reconstruction:              # docs/reconstruction.md
   voxel_mm: 2                # finest voxel edge
+  max_voxel_px: 3            # ... made finer where it would be more pixels than this in the typical view (0: off)
   threshold: 15              # colour consistency, eq. (4): dR + dG + dB in 8-bit levels
   adaptive: false            # adaptive threshold (the footprint's own texture raises it)
   preserve_topology: true    # carving keeps the visual hull's topology (false: the paper, tunnels may open)

@@ -354,6 +354,37 @@ std::optional<MiddleburyRun> RunMiddlebury(const std::string& set, const std::st
   return m;
 }
 
+// Issue #16's target for real photographs, at the defaults `ngarig reconstruct --middlebury PAR` uses
+// (the data set's good-silhouette list and README box, its dark recipe, no plate; every other option
+// the library's default, the voxel edge included): one component, reprojection IoU >= 0.95 in every
+// view. Until max_voxel_px, the default 2 mm (10 px in the dino's images) gave the dino min 0.927.
+void ExpectMiddleburyDefaultsMeetTheTarget(const std::string& set, const std::string& prefix) {
+  const auto par = test::SharedDataDir() / ("middlebury_" + set) / set / (prefix + "_par.txt");
+  if (!std::filesystem::exists(par)) GTEST_SKIP() << "NOT RUN: no Middlebury data at " << par << " (set NGARIG_SHARED_DATA)";
+  MiddleburySet data = LoadMiddleburySet(par);
+  ReconstructionOptions o;
+  o.threads = 2;
+  o.ground_plane = false;
+  o.silhouette.method = SilhouetteMethod::kDarkThreshold;
+  if (data.region) o.region = *data.region;
+  const ReconstructionResult r = Reconstruct(data.views, o);
+  std::printf("[figures] %s at the defaults: %.3f mm voxels (voxel_mm %.1f, max_voxel_px %.1f): %d component(s), "
+              "genus %d, reprojection IoU mean %.4f min %.4f (target >= %.2f), self-check %s\n",
+              set.c_str(), r.voxel_mm, o.voxel_mm, o.max_voxel_px, r.topology.components, r.topology.genus,
+              r.mean_reprojection_iou, r.min_reprojection_iou, kMiddleburyIoU,
+              r.self_check.degraded() ? r.self_check.reason.c_str() : "ok");
+  EXPECT_EQ(r.topology.components, 1);
+  EXPECT_GE(r.min_reprojection_iou, kMiddleburyIoU);
+}
+
+TEST(ReconstructionEvalMiddlebury, DinoAtTheDefaultsMeetsTheRealPhotographTarget) {
+  ExpectMiddleburyDefaultsMeetTheTarget("dinoSparseRing", "dinoSR");
+}
+
+TEST(ReconstructionEvalMiddlebury, TempleAtTheDefaultsMeetsTheRealPhotographTarget) {
+  ExpectMiddleburyDefaultsMeetTheTarget("templeSparseRing", "templeSR");
+}
+
 TEST(ReconstructionEvalMiddlebury, DinoSparseRingReprojectsOntoItsSilhouettes) {
   const auto m = RunMiddlebury("dinoSparseRing", "dinoSR", 0.5);
   if (!m) GTEST_SKIP() << "NOT RUN: no Middlebury data under " << test::SharedDataDir() << " (set NGARIG_SHARED_DATA)";

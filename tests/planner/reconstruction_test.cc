@@ -106,6 +106,91 @@ TEST(ReconstructionOptions, NestedSilhouetteOptionsAreChecked) {
   EXPECT_THROW(SilhouetteMethodFromName("magic"), InputError);
 }
 
+// ---- the voxel edge and the images' resolution (issue #16) ---------------------------------------
+
+// How many pixels a segment of `edge_m` at `p` spans in a view, through the view's own projection
+// (independent of EffectiveVoxelMm's depth/focal reasoning): the longest of the three axis segments.
+double ProjectedPx(const CalibratedView& v, const Eigen::Vector3d& p, double edge_m) {
+  const Eigen::Matrix<double, 3, 4> P = v.PinholeProjection();
+  auto pix = [&](const Eigen::Vector3d& x) {
+    const Eigen::Vector3d h = P * x.homogeneous();
+    return Eigen::Vector2d(h.x() / h.z(), h.y() / h.z());
+  };
+  double most = 0;
+  for (int k = 0; k < 3; ++k) most = std::max(most, (pix(p + edge_m * Eigen::Vector3d::Unit(k)) - pix(p)).norm());
+  return most;
+}
+
+SyntheticScene SmallSphere() {
+  SyntheticScene s;
+  SyntheticSolid a;
+  a.kind = SyntheticSolid::Kind::kSphere;
+  a.centre = {0.0, 0.0, 0.012};
+  a.size = {0.012, 0, 0};
+  a.texture_m = 0.004;
+  s.solids = {a};
+  s.noise = 1.0;
+  return s;
+}
+
+// A long lens on a small object (a 24 mm sphere, 3000 px focal length at 0.6 m: 2 mm is ~10 px):
+// the default voxel edge follows the images (at most max_voxel_px in every view), and the result
+// reprojects onto the silhouettes far better than at the fixed 2 mm. A short lens keeps voxel_mm.
+TEST(ReconstructionVoxelSize, FollowsTheImagesResolutionOnALongLens) {
+  RingOptions ring;
+  ring.views = 12;
+  ring.distance_m = 0.6;
+  ring.elevation_deg = 30;
+  ring.target = {0, 0, 0.012};
+  ring.camera.width_px = 640;
+  ring.camera.height_px = 480;
+  ring.camera.fx_px = ring.camera.fy_px = 3000;
+  ring.camera.cx_px = 319.5;
+  ring.camera.cy_px = 239.5;
+  const auto views = RenderRing(SmallSphere(), ring);
+  ReconstructionOptions o;
+  o.threads = 2;
+  o.silhouette.method = SilhouetteMethod::kGiven;  // the exact masks: only the voxel edge differs
+  const double e = EffectiveVoxelMm(views, o);
+  EXPECT_LT(e, o.voxel_mm);
+  EXPECT_GE(e, o.voxel_mm / 10);
+  for (const auto& v : views) {
+    EXPECT_LE(ProjectedPx(v, ring.target, e * 1e-3), o.max_voxel_px * 1.01) << v.name;
+    EXPECT_GE(ProjectedPx(v, ring.target, e * 1e-3), o.max_voxel_px * 0.9) << v.name << ": not much finer than needed";
+  }
+  const ReconstructionResult fine = Reconstruct(views, o);
+  EXPECT_DOUBLE_EQ(fine.voxel_mm, e);
+  ReconstructionOptions fixed = o;
+  fixed.max_voxel_px = 0;
+  EXPECT_DOUBLE_EQ(EffectiveVoxelMm(views, fixed), 2.0);
+  const ReconstructionResult coarse = Reconstruct(views, fixed);
+  const double truth = 4.0 / 3.0 * 3.14159265358979 * std::pow(0.012, 3);
+  const double v_fine = SignedVolume(fine.mesh), v_coarse = SignedVolume(coarse.mesh);
+  std::printf("[figures] 24 mm sphere, f 3000 px at 0.6 m: %.3f mm voxels: IoU min %.4f, volume %.3f of the truth; "
+              "2 mm voxels: IoU min %.4f, volume %.3f\n", e, fine.min_reprojection_iou, v_fine / truth,
+              coarse.min_reprojection_iou, v_coarse / truth);
+  EXPECT_GE(fine.min_reprojection_iou, 0.97);
+  EXPECT_GT(fine.min_reprojection_iou, coarse.min_reprojection_iou);
+  EXPECT_NEAR(v_fine / truth, 1.0, 0.1);
+  EXPECT_EQ(fine.topology.components, 1);
+  EXPECT_EQ(fine.topology.genus, 0);
+
+  // The short lens of the other tests (330 px at 0.5 m: 2 mm is 1.3 px) keeps the asked edge.
+  EXPECT_DOUBLE_EQ(EffectiveVoxelMm(RenderRing(Spheres(), Ring(4)), o), o.voxel_mm);
+  // Never finer than a tenth of voxel_mm, however long the lens.
+  ReconstructionOptions tiny = o;
+  tiny.max_voxel_px = 0.5;
+  EXPECT_DOUBLE_EQ(EffectiveVoxelMm(views, tiny), 0.2);
+  // With a region given, its centre is where the pixels are counted (here the same point).
+  ReconstructionOptions far = o;
+  far.region = Eigen::AlignedBox3d(Eigen::Vector3d(-0.01, -0.01, 0.0), Eigen::Vector3d(0.01, 0.01, 0.024));
+  const double at_target = EffectiveVoxelMm(views, far);
+  EXPECT_NEAR(at_target, e, 0.01 * e + 0.001);
+  tiny = o;
+  tiny.max_voxel_px = 60;
+  EXPECT_THROW(tiny.Check(), InputError);
+}
+
 // ---- Middlebury importer ------------------------------------------------------------------------
 
 TEST(ReconstructionMiddlebury, ParsesParLinesIntoCamerasThatReproduceKRt) {

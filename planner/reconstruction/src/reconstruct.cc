@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <optional>
 #include <string>
 #include <tuple>
 #include <utility>
@@ -157,11 +158,44 @@ std::size_t RepairSilhouettes(ViewSet& set, std::vector<cv::Mat>& masks, const s
 
 }  // namespace
 
-ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const ReconstructionOptions& o) {
-  o.Check();
+double EffectiveVoxelMm(const std::vector<CalibratedView>& views, const ReconstructionOptions& o) {
+  if (o.max_voxel_px == 0 || views.empty()) return o.voxel_mm;
+  std::vector<Eigen::Vector3d> centres, axes;
+  for (const auto& v : views) {
+    centres.push_back(v.table_from_camera.translation());
+    axes.push_back(v.table_from_camera.linear().col(2).normalized());
+  }
+  std::optional<Eigen::Vector3d> p;
+  if (!o.region.isEmpty()) p = o.region.center();
+  else p = PointNearestAxes(centres, axes);
+  if (!p) return o.voxel_mm;
+  // Millimetres per pixel at p, each view (depth along its optical axis over its focal length).
+  std::vector<double> mm_per_px;
+  for (std::size_t k = 0; k < views.size(); ++k) {
+    const double depth = axes[k].dot(*p - centres[k]);
+    const double f = 0.5 * (views[k].camera.fx_px + views[k].camera.fy_px);
+    if (depth > 0 && f > 0) mm_per_px.push_back(1e3 * depth / f);
+  }
+  if (mm_per_px.empty()) return o.voxel_mm;
+  std::nth_element(mm_per_px.begin(), mm_per_px.begin() + static_cast<long>(mm_per_px.size() / 2), mm_per_px.end());
+  const double limit = o.max_voxel_px * mm_per_px[mm_per_px.size() / 2];
+  if (limit >= o.voxel_mm) return o.voxel_mm;
+  // Three significant digits, so that the log and quality.json show the edge used.
+  const double e = std::max(o.voxel_mm / 10, limit);
+  const double scale = std::pow(10.0, 2 - std::floor(std::log10(e)));
+  return std::floor(e * scale) / scale;
+}
+
+ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const ReconstructionOptions& options) {
+  options.Check();
   if (views.empty()) throw InputError("reconstruction: no views given");
   for (const auto& v : views) v.Check();
   ReconstructionResult r;
+  ReconstructionOptions o = options;
+  o.voxel_mm = r.voxel_mm = EffectiveVoxelMm(views, options);
+  if (o.voxel_mm != options.voxel_mm)
+    spdlog::info("voxels: {} mm, finer than voxel_mm = {} mm, which would be more than max_voxel_px = {} px in the "
+                 "typical view", o.voxel_mm, options.voxel_mm, options.max_voxel_px);
   const auto start = std::chrono::steady_clock::now();
   auto t = start;
 

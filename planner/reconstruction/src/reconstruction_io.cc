@@ -49,7 +49,9 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
   j["mesh"] = TopologyJson(r.topology, r.mesh);
   const Eigen::AlignedBox3d b = BoundingBox(r.mesh);
   j["mesh"]["bbox_m"] = {{"min", {b.min().x(), b.min().y(), b.min().z()}}, {"max", {b.max().x(), b.max().y(), b.max().z()}}};
-  j["options"] = {{"voxel_mm", o.voxel_mm},
+  j["options"] = {{"voxel_mm", r.voxel_mm > 0 ? r.voxel_mm : o.voxel_mm},  // the edge used
+                  {"voxel_mm_asked", o.voxel_mm},
+                  {"max_voxel_px", o.max_voxel_px},
                   {"coarse_levels", o.coarse_levels},
                   {"colouring", o.colouring},
                   {"threshold", o.threshold},

@@ -84,6 +84,7 @@ void SilhouetteOptions::Check() const {
 void ReconstructionOptions::Check() const {
   if (!(voxel_mm >= 0.1 && voxel_mm <= 100))
     Bad("voxel_mm must be in [0.1, 100] mm, got " + Num(voxel_mm) + (voxel_mm > 0 && voxel_mm < 0.1 ? " (metres? the option is in millimetres)" : ""));
+  if (max_voxel_px != 0) Range("max_voxel_px", max_voxel_px, 0.5, 50, " px (or 0: off)");
   if (coarse_levels < 0 || coarse_levels > 8) Bad("coarse_levels must be in 0..8, got " + std::to_string(coarse_levels));
   if (!region.isEmpty() && !(region.sizes().array() > 0).all()) Bad("region must have a positive size on every axis");
   Range("ground_margin_mm", ground_margin_mm, -100, 100, " mm");

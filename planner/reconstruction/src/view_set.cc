@@ -147,30 +147,38 @@ bool ViewSet::UsedForHull(int view) const { return impl_->views.at(static_cast<s
 const cv::Mat& ViewSet::UndistortedImage(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).image; }
 const cv::Mat& ViewSet::UndistortedMask(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).mask; }
 
+std::optional<Eigen::Vector3d> PointNearestAxes(const std::vector<Eigen::Vector3d>& centres,
+                                                const std::vector<Eigen::Vector3d>& axes) {
+  if (axes.empty()) return std::nullopt;
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < axes.size(); ++k) {
+    const Eigen::Matrix3d Q = Eigen::Matrix3d::Identity() - axes[k] * axes[k].transpose();
+    A += Q;
+    b += Q * centres[k];
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(A);
+  if (eig.eigenvalues()(0) < 1e-3 * std::max(1.0, eig.eigenvalues()(2))) return std::nullopt;
+  return Eigen::Vector3d(A.ldlt().solve(b));
+}
+
 Eigen::AlignedBox3d ViewSet::AutomaticRegion(bool ground_plane, double ground_z) const {
   // The point nearest every optical axis (least squares), then a cube about it as large as the
   // typical view's frustum allows.
-  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d b = Eigen::Vector3d::Zero();
-  std::vector<Eigen::Vector3d> axes;
+  std::vector<Eigen::Vector3d> axes, centres;
   for (const auto& v : impl_->views) {
     if (!v.used) continue;
     // The optical axis: the camera's z axis in the table frame, the third row of camera_from_table.
-    const Eigen::Vector3d a = v.camera_from_table_R.row(2).transpose().normalized();
-    axes.push_back(a);
-    const Eigen::Matrix3d Q = Eigen::Matrix3d::Identity() - a * a.transpose();
-    A += Q;
-    b += Q * v.centre;
+    axes.push_back(v.camera_from_table_R.row(2).transpose().normalized());
+    centres.push_back(v.centre);
   }
   if (axes.empty()) throw ReconstructionError("every silhouette is empty: no view sees the object");
   Eigen::Vector3d p;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(A);
-  if (eig.eigenvalues()(0) < 1e-3 * std::max(1.0, eig.eigenvalues()(2))) {
-    // Axes (nearly) parallel: half a metre in front of the first camera.
-    const auto& v0 = *std::find_if(impl_->views.begin(), impl_->views.end(), [](auto& v) { return v.used; });
-    p = v0.centre + 0.5 * axes.front();
+  if (const auto q = PointNearestAxes(centres, axes)) {
+    p = *q;
   } else {
-    p = A.ldlt().solve(b);
+    // Axes (nearly) parallel: half a metre in front of the first camera.
+    p = centres.front() + 0.5 * axes.front();
   }
   std::vector<double> radii;
   double nearest = 1e30;

@@ -1,4 +1,5 @@
 #pragma once
+#include <optional>
 // ViewSet's insides, shared by the hull, the colouring and the pipeline (not a public header).
 #include <Eigen/Core>
 #include <array>
@@ -51,5 +52,10 @@ struct ViewSet::Impl {
 
 // The pixel a point projects to (OpenCV convention: pixel i covers [i - 0.5, i + 0.5)).
 inline int PixelIndex(float u) { return static_cast<int>(std::floor(u + 0.5f)); }
+
+// The point nearest every optical axis (least squares) of cameras at `centres` looking along `axes`
+// (unit vectors, the table frame), or std::nullopt when the axes are (nearly) parallel.
+std::optional<Eigen::Vector3d> PointNearestAxes(const std::vector<Eigen::Vector3d>& centres,
+                                                const std::vector<Eigen::Vector3d>& axes);
 
 }  // namespace ngarig::planner

@@ -151,7 +151,7 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
     if (fine_total > 4'000'000'000LL)
       throw InputError("reconstruction: the region " + std::to_string(region.sizes().x()) + " x " +
                        std::to_string(region.sizes().y()) + " x " + std::to_string(region.sizes().z()) +
-                       " m at " + std::to_string(o.voxel_mm) + " mm voxels is too large; give a smaller region or larger voxels");
+                       " m at " + std::to_string(o.voxel_mm) + " mm voxels is too large; give a smaller region or larger voxels (--voxel-mm, and --max-voxel-px 0 to keep them)");
     spdlog::debug("hull: region ({:.3f} {:.3f} {:.3f})..({:.3f} {:.3f} {:.3f}), {} levels, {}x{}x{} top cells",
                   region.min().x(), region.min().y(), region.min().z(), region.max().x(), region.max().y(),
                   region.max().z(), L, n.x(), n.y(), n.z());
@@ -234,7 +234,7 @@ VoxelGrid VisualHull(const ViewSet& set, const ReconstructionOptions& o, HullSta
                      std::to_string(dims.y() * s) + " x " + std::to_string(dims.z() * s) + " m, " +
                      std::to_string(grid_voxels) + " voxels of " + std::to_string(o.voxel_mm) + " mm (at most " +
                      std::to_string(kMaxGridVoxels) + "): with " + std::to_string(used) +
-                     " views the silhouettes do not bound the object; give more views, a region (--region) or larger voxels");
+                     " views the silhouettes do not bound the object; give more views, a region (--region) or larger voxels (--voxel-mm, and --max-voxel-px 0 to keep them)");
   VoxelGrid grid(corner + s * (lo.cast<double>() + Eigen::Vector3d::Constant(0.5)), s, dims);
   for (const auto& c : full) {
     const int k = 1 << c.level;

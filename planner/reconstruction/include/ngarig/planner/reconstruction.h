@@ -193,7 +193,13 @@ struct ReconstructionResult {
   double min_reprojection_iou = 0;
   TriangleMesh hull_mesh;           // the visual hull's mesh (after the same clean-up), for the self-check
   SelfCheck self_check;
+  double voxel_mm = 0;              // the voxel edge used (EffectiveVoxelMm)
 };
+
+// The voxel edge Reconstruct uses (millimetres): options.voxel_mm, made finer where it would project
+// to more than options.max_voxel_px pixels in the median view (at the region's centre, or the point
+// nearest every optical axis), never finer than voxel_mm / 10. See ReconstructionOptions::max_voxel_px.
+double EffectiveVoxelMm(const std::vector<CalibratedView>& views, const ReconstructionOptions& options);
 
 // The whole reconstruction. Throws InputError for bad views or options, ReconstructionError when
 // it fails on them.

@@ -101,7 +101,14 @@ SurfaceMethod SurfaceMethodFromName(const std::string& name);  // throws InputEr
 
 struct ReconstructionOptions {
   // ---- volume -------------------------------------------------------------------------------
-  double voxel_mm = 2.0;            // finest voxel edge, millimetres
+  double voxel_mm = 2.0;            // finest voxel edge, millimetres (the paper's; see max_voxel_px)
+  // The voxel edge is made finer than voxel_mm where voxel_mm would project to more than this many
+  // pixels in the typical view (the median over the views, at the point the cameras look at: the
+  // region's centre when a region is given): a small object seen close by a long lens (the Middlebury
+  // dino: 2 mm is 10 px there) is then reconstructed at its images' resolution, not at a size chosen
+  // for another rig. Never finer than voxel_mm / 10. 0 = off (always voxel_mm). The edge used is
+  // ReconstructionResult::voxel_mm, in quality.json and the log. Range 0 or [0.5, 50] px.
+  double max_voxel_px = 3.0;
   int coarse_levels = 3;            // coarse-to-fine levels above the finest (each doubles the edge);
                                     // 0 = the plain single-resolution pass over the whole region
   // The region searched for the object, metres, in the views' frame (table or world). Empty (the
