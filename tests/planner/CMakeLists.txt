@@ -27,3 +27,7 @@ ngarig_add_gtest(planner_nga_scan_profile_test MODULE planner LABELS unit
 ngarig_add_gtest(planner_reconstruction_observed_test MODULE planner LABELS unit
   SOURCES reconstruction_observed_test.cc
   LINKS ngarig_reconstruction)
+# Issue #18: the same shape in several tessellations gives the same flags and top axis.
+ngarig_add_gtest(planner_nga_tessellation_test MODULE planner LABELS unit
+  SOURCES nga_tessellation_test.cc
+  LINKS ngarig_nga ngarig_reconstruction)

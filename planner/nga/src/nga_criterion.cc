@@ -86,10 +86,11 @@ std::vector<FacingCouple> FindFacingCouples(const std::vector<MegaSurface>& s, c
     }
   }
 
-  std::vector<int> count(n, 0);  // N_i
+  // The normaliser of eq. (3)'s inner sum: N_i (the paper), or the partners' area sum_j S_j.
+  std::vector<double> count(n, 0.0);
   for (const auto& [i, j] : pairs) {
-    ++count[i];
-    ++count[j];
+    count[i] += o.partner_area_weights ? s[j].area_m2 : 1.0;
+    count[j] += o.partner_area_weights ? s[i].area_m2 : 1.0;
   }
   // Initial influences zeta_i (influence_area_power: 0 -> 1, the paper; 1 -> S_i / pad).
   std::vector<double> zeta0(n, 1.0);

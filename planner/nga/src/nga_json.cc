@@ -50,6 +50,7 @@ json Options(const NgaOptions& o) {
           {"normal_radius_m", o.normal_radius_m},
           {"pad_area_m2", o.pad_area_m2},
           {"influence_area_power", o.influence_area_power},
+          {"partner_area_weights", o.partner_area_weights},
           {"max_patch_radius_m", o.max_patch_radius_m > 0 ? o.max_patch_radius_m
                                                           : 1.2 * std::sqrt(o.pad_area_m2 / std::numbers::pi)},
           {"min_patch_fraction", o.min_patch_fraction},

@@ -62,6 +62,8 @@ void NgaOptions::Check() const {
   range("duplicate_angle_deg", duplicate_angle_deg, 0, 90, false, false);
   range("duplicate_distance_m", duplicate_distance_m, 0, 1, false, false);
   range("ill_defined_rank_factor", ill_defined_rank_factor, 0, 1, false, false);
+  if (partner_area_weights != 0 && partner_area_weights != 1)
+    bad("partner_area_weights must be 0 or 1, got " + std::to_string(partner_area_weights));
   if (rank_failed_last != 0 && rank_failed_last != 1)
     bad("rank_failed_last must be 0 or 1, got " + std::to_string(rank_failed_last));
   range("finger_width_m", finger_width_m, 0, 0.5, true, false);
@@ -124,6 +126,7 @@ constexpr IntField kInts[] = {
     {"max_iterations", &NgaOptions::max_iterations},     {"closing_samples", &NgaOptions::closing_samples},
     {"rank_failed_last", &NgaOptions::rank_failed_last},
     {"position_samples", &NgaOptions::position_samples},
+    {"partner_area_weights", &NgaOptions::partner_area_weights},
 };
 
 }  // namespace

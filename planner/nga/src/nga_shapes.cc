@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 #include <numbers>
+#include <random>
 #include <stdexcept>
 
 namespace ngarig::planner::shapes {
@@ -41,6 +42,60 @@ void Grid(TriangleMesh& m, int nu, int nv, F corner, bool flip) {
 }
 
 }  // namespace
+
+TriangleMesh UvSphere(double r, int segments, int rings) {
+  if (!(r > 0) || segments < 3 || rings < 2) throw std::invalid_argument("shapes::UvSphere: r > 0, segments >= 3, rings >= 2");
+  TriangleMesh m;
+  m.vertices.emplace_back(0, 0, 2 * r);  // north pole
+  for (int k = 1; k < rings; ++k) {
+    const double theta = kPi * k / rings;
+    for (int i = 0; i < segments; ++i) {
+      const double phi = 2 * kPi * i / segments;
+      m.vertices.emplace_back(r * std::sin(theta) * std::cos(phi), r * std::sin(theta) * std::sin(phi),
+                              r + r * std::cos(theta));
+    }
+  }
+  m.vertices.emplace_back(0, 0, 0);  // south pole
+  const int south = static_cast<int>(m.vertices.size()) - 1;
+  auto id = [&](int ring, int i) { return 1 + (ring - 1) * segments + (i % segments); };
+  for (int i = 0; i < segments; ++i) m.faces.emplace_back(0, id(1, i), id(1, i + 1));
+  for (int k = 1; k + 1 < rings; ++k)
+    for (int i = 0; i < segments; ++i) {
+      m.faces.emplace_back(id(k, i), id(k + 1, i), id(k + 1, i + 1));
+      m.faces.emplace_back(id(k, i), id(k + 1, i + 1), id(k, i + 1));
+    }
+  for (int i = 0; i < segments; ++i) m.faces.emplace_back(south, id(rings - 1, i + 1), id(rings - 1, i));
+  return Finish(std::move(m));
+}
+
+TriangleMesh SplitAtRandomPoints(const TriangleMesh& in, double fraction, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  TriangleMesh m = in;
+  m.faces.clear();
+  m.face_uvs.clear();  // the test shapes have no texture; a split face would need its own
+  m.uvs.clear();
+  for (const auto& f : in.faces) {
+    if (u(rng) >= fraction) {
+      m.faces.push_back(f);
+      continue;
+    }
+    // A random point well inside (barycentric weights of at least 0.05 each).
+    double a = 0.05 + 0.85 * u(rng), b = 0.05 + 0.85 * u(rng);
+    if (a + b > 0.95) {
+      a = 0.95 - a + 0.05;
+      b = 0.95 - b + 0.05;
+    }
+    const double c = 1 - a - b;
+    const int p = static_cast<int>(m.vertices.size());
+    m.vertices.push_back(a * in.vertices[f[0]] + b * in.vertices[f[1]] + c * in.vertices[f[2]]);
+    if (!m.colors.empty()) m.colors.push_back(m.colors[f[0]]);
+    m.faces.emplace_back(f[0], f[1], p);
+    m.faces.emplace_back(f[1], f[2], p);
+    m.faces.emplace_back(f[2], f[0], p);
+  }
+  return m;
+}
 
 TriangleMesh Box(double sx, double sy, double sz, double cell) {
   if (!(sx > 0 && sy > 0 && sz > 0 && cell > 0)) throw std::invalid_argument("shapes::Box: sizes must be > 0");

@@ -54,6 +54,15 @@ struct NgaOptions {
   // than the same area in one piece. 1: proportional to its area, so the criterion no longer depends
   // on how the surface was cut (the scan profile). [0, 1].
   double influence_area_power = 0.0;
+  // How eq. (3)'s inner sum over a mega-surface's partners is normalised. 0 (default, the paper): by
+  // their number N_i, so a surface facing many small partners weighs as much as one facing one large
+  // one, and the criterion follows how the far side was cut (a UV sphere's pole fans, issue #18). 1:
+  // by their area sum_j S_j, the area-weighted mean of (u' d_ij)^2 over what surface i faces. With
+  // influence_area_power 1 (the scan profile) this makes every sphere tessellation of
+  // tests/planner/nga_tessellation_test.cc ill-defined, but it tilts the teapot's body axis (2.2 deg
+  // on the true mesh, 6.8 on a reconstruction, against 0.4 and 1.3): not the default (docs/nga.md,
+  // "Tessellation"). 0 or 1.
+  int partner_area_weights = 0;
 
   // ---- step 2: facing couples (eq. 2) --------------------------------------------------------
   double friction = 0.5;           // Coulomb friction mu of the finger pads

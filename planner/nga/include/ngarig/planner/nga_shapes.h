@@ -14,6 +14,12 @@ TriangleMesh Cylinder(double r, double h, int segments = 64);
 // An icosphere of radius r resting on the plate (centre (0, 0, r)); `subdivisions` >= 0 gives
 // 20 * 4^subdivisions triangles.
 TriangleMesh Sphere(double r, int subdivisions = 3);
+// The same sphere as a latitude/longitude ("UV") sphere: `segments` around, `rings` from pole to
+// pole (triangle fans at the poles, long thin triangles near them).
+TriangleMesh UvSphere(double r, int segments = 32, int rings = 16);
+// The same surface with every triangle cut at a random interior point into three (`fraction` of the
+// triangles, chosen at random from `seed`): the geometry unchanged, the tessellation not.
+TriangleMesh SplitAtRandomPoints(const TriangleMesh& m, double fraction, unsigned seed);
 // A solid torus segment: centre circle of radius R in the xz plane around `centre`, from angle a0 to
 // a1 (radians, measured from +x towards +z), tube radius rt; the two ends capped flat.
 TriangleMesh TorusSegment(const Eigen::Vector3d& centre, double R, double rt, double a0, double a1, int along = 48,

@@ -1,0 +1,198 @@
+// Issue #18: the panel must not depend on how the object was meshed. Each shape comes in several
+// tessellations of the same surface (CAD-like, UV and icosahedral spheres, random re-triangulations
+// that leave the geometry exactly as it is, marching cubes of the signed distance at 1 and 2 mm); every
+// tessellation must give the same ill-defined flag and a top axis within 2 degrees of the reference
+// one. The table is printed ([figures] lines) for docs/nga.md.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "ngarig/planner/nga.h"
+#include "ngarig/planner/nga_shapes.h"
+#include "ngarig/planner/synthetic_scene.h"
+
+namespace ngarig::planner {
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+double LineAngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::clamp(std::abs(a.normalized().dot(b.normalized())), 0.0, 1.0)) / kDeg;
+}
+
+struct Tessellation {
+  std::string name;
+  TriangleMesh mesh;
+};
+
+// Marching cubes of an analytic solid (the reconstruction's own surface extraction, as a scan gives).
+TriangleMesh MarchingCubes(const SyntheticSolid& solid, double step_m) {
+  SyntheticScene s;
+  s.solids = {solid};
+  s.plate = false;
+  return s.TruthMesh(step_m);
+}
+
+struct Family {
+  std::string shape;
+  NgaOptions options;
+  // The expected answer: ill-defined (no direction to compare), or the top axis's direction.
+  bool ill_defined = false;
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();
+  std::vector<Tessellation> tessellations;
+};
+
+NgaOptions Opening(double m) {
+  NgaOptions o;
+  o.max_opening_m = m;
+  return o;
+}
+
+std::vector<Family> Families() {
+  std::vector<Family> out;
+  {
+    Family f{"sphere r 40 mm", Opening(0.11), true, Eigen::Vector3d::UnitZ(), {}};
+    SyntheticSolid s;
+    s.kind = SyntheticSolid::Kind::kSphere;
+    s.centre = {0, 0, 0.04};
+    s.size = {0.04, 0, 0};
+    f.tessellations = {{"icosphere 5120", shapes::Sphere(0.04, 4)},
+                       {"icosphere 320", shapes::Sphere(0.04, 2)},
+                       {"UV 32x16", shapes::UvSphere(0.04, 32, 16)},
+                       {"UV 64x32", shapes::UvSphere(0.04, 64, 32)},
+                       {"UV 24x48", shapes::UvSphere(0.04, 24, 48)},
+                       {"icosphere, 50 % split", shapes::SplitAtRandomPoints(shapes::Sphere(0.04, 3), 0.5, 7)},
+                       {"marching cubes 2 mm", MarchingCubes(s, 0.002)},
+                       {"marching cubes 1 mm", MarchingCubes(s, 0.001)}};
+    out.push_back(f);
+    // The same at the default opening (250 mm), as `ngarig plan --mesh` plans it, and larger.
+    f.shape = "sphere r 40 mm, opening 250 mm";
+    f.options = NgaOptions{};
+    f.tessellations.push_back({"UV 16x8", shapes::UvSphere(0.04, 16, 8)});
+    f.tessellations.push_back({"UV 48x24", shapes::UvSphere(0.04, 48, 24)});
+    f.tessellations.push_back({"UV 128x64", shapes::UvSphere(0.04, 128, 64)});
+    out.push_back(f);
+    out.push_back({"sphere r 30 mm", NgaOptions{}, true, Eigen::Vector3d::UnitZ(),
+                   {{"icosphere 5120", shapes::Sphere(0.03, 4)},
+                    {"UV 20x10", shapes::UvSphere(0.03, 20, 10)},
+                    {"UV 40x20", shapes::UvSphere(0.03, 40, 20)},
+                    {"UV 64x32", shapes::UvSphere(0.03, 64, 32)}}});
+    SyntheticSolid big = s;
+    big.centre = {0, 0, 0.1};
+    big.size = {0.1, 0, 0};
+    out.push_back({"sphere r 100 mm", NgaOptions{}, true, Eigen::Vector3d::UnitZ(),
+                   {{"icosphere 5120", shapes::Sphere(0.1, 4)},
+                    {"UV 32x16", shapes::UvSphere(0.1, 32, 16)},
+                    {"UV 64x32", shapes::UvSphere(0.1, 64, 32)},
+                    {"marching cubes 2 mm", MarchingCubes(big, 0.002)}}});
+  }
+  {
+    Family f{"box 120x60x40 mm", Opening(0.11), false, Eigen::Vector3d::UnitX(), {}};
+    SyntheticSolid s;
+    s.kind = SyntheticSolid::Kind::kBox;
+    s.centre = {0, 0, 0.02};
+    s.size = {0.06, 0.03, 0.02};
+    f.tessellations = {{"grid 5 mm", shapes::Box(0.12, 0.06, 0.04, 0.005)},
+                       {"12 triangles", shapes::Box(0.12, 0.06, 0.04, 1.0)},
+                       {"grid 2 mm", shapes::Box(0.12, 0.06, 0.04, 0.002)},
+                       {"grid 20 mm", shapes::Box(0.12, 0.06, 0.04, 0.02)},
+                       {"grid 5 mm, 50 % split", shapes::SplitAtRandomPoints(shapes::Box(0.12, 0.06, 0.04, 0.005), 0.5, 3)},
+                       {"12 triangles, all split", shapes::SplitAtRandomPoints(shapes::Box(0.12, 0.06, 0.04, 1.0), 1.0, 5)},
+                       {"marching cubes 2 mm", MarchingCubes(s, 0.002)},
+                       {"marching cubes 1 mm", MarchingCubes(s, 0.001)}};
+    out.push_back(std::move(f));
+  }
+  {
+    Family f{"cylinder r 35 h 150 mm", Opening(0.11), false, Eigen::Vector3d::UnitZ(), {}};
+    f.tessellations = {{"64 segments", shapes::Cylinder(0.035, 0.15, 64)},
+                       {"16 segments", shapes::Cylinder(0.035, 0.15, 16)},
+                       {"256 segments", shapes::Cylinder(0.035, 0.15, 256)},
+                       {"64 segments, 50 % split", shapes::SplitAtRandomPoints(shapes::Cylinder(0.035, 0.15, 64), 0.5, 11)}};
+    out.push_back(std::move(f));
+  }
+  return out;
+}
+
+struct Row {
+  bool ill_defined = false;
+  double gap = 0;
+  Eigen::Vector3d direction = Eigen::Vector3d::Zero();
+  std::size_t faces = 0, surfaces = 0;
+};
+
+Row PlanRow(const TriangleMesh& m, const NgaOptions& o) {
+  const NgaResult r = NgaPlanner(o).Plan(m);
+  Row row;
+  row.faces = m.faces.size();
+  row.surfaces = r.surfaces.size();
+  // The top axis as a user gets it (it may come from a later iteration than the first solve).
+  if (!r.axes.empty()) {
+    row.ill_defined = r.axes[0].ill_defined;
+    row.gap = r.axes[0].eigen_gap;
+    row.direction = r.axes[0].direction;
+  }
+  return row;
+}
+
+// Plans every tessellation of every family with `profile` (and partner_area_weights `w`). Rows that
+// miss the target fail the test when `assert_all`, else print TARGET NOT MET (the defaults' known
+// gap, issue #18); returns the number of rows missed.
+int CheckFamilies(NgaProfile profile, int w, bool assert_all) {
+  int missed = 0;
+  for (const Family& fam : Families()) {
+    NgaOptions o = fam.options;
+    ApplyNgaProfile(o, profile);
+    o.max_opening_m = fam.options.max_opening_m;
+    o.partner_area_weights = w;
+    for (const Tessellation& t : fam.tessellations) {
+      const Row row = PlanRow(t.mesh, o);
+      const double angle = LineAngleDeg(row.direction, fam.direction);
+      const bool ok = row.ill_defined == fam.ill_defined && (fam.ill_defined || angle < 2.0);
+      missed += !ok;
+      std::printf("[figures] %s profile, partner_area_weights %d | %s | %s | %zu faces | %zu surfaces | gap %.3f | %s | "
+                  "top axis %.2f deg from the shape's%s\n",
+                  NgaProfileName(profile), w, fam.shape.c_str(), t.name.c_str(), row.faces, row.surfaces, row.gap,
+                  row.ill_defined ? "ill-defined" : "defined", angle, ok ? "" : " | TARGET NOT MET");
+      if (assert_all) {
+        EXPECT_EQ(row.ill_defined, fam.ill_defined) << fam.shape << ", " << t.name << ": eigen-gap " << row.gap;
+        if (!fam.ill_defined) {
+          EXPECT_LT(angle, 2.0) << fam.shape << ", " << t.name;
+        }
+      } else if (!fam.ill_defined || t.name.rfind("UV", 0) != 0) {
+        // Boxes, cylinders, icospheres, random splits and marching cubes hold with the defaults too.
+        EXPECT_TRUE(ok) << fam.shape << ", " << t.name << ": gap " << row.gap << ", " << angle << " deg";
+      }
+    }
+  }
+  return missed;
+}
+
+// The defaults: every shape but the UV spheres holds; the UV spheres' pole fans still give a
+// confident pole axis on some (printed TARGET NOT MET: the issue's gap, counted here).
+TEST(NgaTessellation, DefaultProfilesHoldOnEveryTessellationButUvSpheres) {
+  const int cad = CheckFamilies(NgaProfile::kCad, 0, false);
+  const int scan = CheckFamilies(NgaProfile::kScan, 0, false);
+  std::printf("[figures] rows missing the target with the defaults: cad %d, scan %d (target 0)\n", cad, scan);
+}
+
+// Area-normalised partners with area influences (scan profile + partner_area_weights 1): every row
+// of the table holds, UV spheres included.
+TEST(NgaTessellation, AreaWeightedCriterionHoldsOnEveryTessellation) {
+  EXPECT_EQ(CheckFamilies(NgaProfile::kScan, 1, true), 0);
+}
+
+TEST(NgaTessellation, RandomSplitsLeaveTheGeometryAsItIs) {
+  const TriangleMesh a = shapes::Box(0.12, 0.06, 0.04, 1.0);
+  const TriangleMesh b = shapes::SplitAtRandomPoints(a, 1.0, 5);
+  EXPECT_EQ(b.faces.size(), 3 * a.faces.size());
+  EXPECT_NEAR(SignedVolume(b), SignedVolume(a), 1e-12);
+  const TriangleMesh uv = shapes::UvSphere(0.04, 64, 32);
+  EXPECT_NEAR(SignedVolume(uv), 4.0 / 3.0 * 3.14159265358979 * std::pow(0.04, 3), 0.01 * SignedVolume(uv));
+}
+
+}  // namespace
+}  // namespace ngarig::planner
