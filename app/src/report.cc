@@ -293,6 +293,8 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
     if (q->contains("mesh"))
       for (const char* key : {"vertices", "faces", "components", "genus", "euler_characteristic", "boundary_edges", "closed", "manifold"})
         if ((*q)["mesh"].contains(key)) h << "<tr><th class=\"l\">mesh " << key << "</th><td>" << Num((*q)["mesh"][key], 0) << "</td></tr>";
+    if (q->contains("options") && (*q)["options"].contains("voxel_mm") && (*q)["options"]["voxel_mm"].is_number())
+      h << "<tr><th class=\"l\">voxel edge (mm)</th><td>" << Num((*q)["options"]["voxel_mm"], 3) << "</td></tr>";
     if (q->contains("voxels"))
       for (const char* key : {"hull_voxels", "carved", "final_voxels"})
         if ((*q)["voxels"].contains(key)) h << "<tr><th class=\"l\">" << key << "</th><td>" << Num((*q)["voxels"][key], 0) << "</td></tr>";
