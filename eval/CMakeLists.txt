@@ -9,6 +9,7 @@ ngarig_module(ngarig_eval
     ngarig_reconstruction
     opencv_core
   PRIVATE_LINKS
+    ngarig_nga
     fmt::fmt
     TBB::tbb
     nlohmann_json::nlohmann_json

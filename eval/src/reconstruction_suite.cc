@@ -1,12 +1,15 @@
 // The reconstruction suite (reconstruction_suite.h).
 #include "ngarig/eval/reconstruction_suite.h"
 
+#include "ngarig/planner/nga.h"
+
 #include <fmt/format.h>
 #include <sys/resource.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <numbers>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -205,6 +208,60 @@ void WriteCaseInputs(const RenderedCase& rc, const fs::path& dir) {
   if (!out) throw std::runtime_error(file.string() + ": cannot write");
 }
 
+namespace {
+
+double LineAngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::clamp(std::abs(a.normalized().dot(b.normalized())), 0.0, 1.0)) * 180.0 / std::numbers::pi;
+}
+
+// Distance of point p from the line q + t u.
+double PointLineDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Eigen::Vector3d& u) {
+  const Eigen::Vector3d d = p - q;
+  return (d - d.dot(u.normalized()) * u.normalized()).norm();
+}
+
+}  // namespace
+
+PanelComparison ComparePanels(const planner::TriangleMesh& scan, const planner::TriangleMesh& truth) {
+  PanelComparison c;
+  planner::NgaOptions o;
+  planner::ApplyNgaProfile(o, planner::NgaProfile::kScan);
+  planner::NgaResult s, t;
+  try {
+    const planner::NgaPlanner planner(o);
+    t = planner.Plan(truth);
+    s = planner.Plan(scan);
+  } catch (const std::exception& e) {
+    c.error = e.what();
+    return c;
+  }
+  if (t.axes.empty() || s.axes.empty()) {
+    c.error = t.axes.empty() ? "no axis on the true mesh" : "no axis on the reconstruction";
+    return c;
+  }
+  c.measured = true;
+  const planner::NgaAxis& ta = t.axes[0];
+  const planner::NgaAxis& sa = s.axes[0];
+  c.truth_ill_defined = ta.ill_defined;
+  c.scan_ill_defined = sa.ill_defined;
+  c.top_angle_deg = LineAngleDeg(ta.direction, sa.direction);
+  c.top_distance_mm = 1e3 * PointLineDistance(ta.point, sa.point, sa.direction);
+  const std::size_t k = 4;
+  for (std::size_t i = 0; i < std::min(k, t.axes.size()); ++i) {
+    if (t.axes[i].ill_defined) continue;  // its direction is arbitrary within a plane: nothing to match
+    ++c.truth_top;
+    for (std::size_t j = 0; j < std::min(k, s.axes.size()); ++j)
+      if (LineAngleDeg(t.axes[i].direction, s.axes[j].direction) <= 10 &&
+          1e3 * PointLineDistance(t.axes[i].point, s.axes[j].point, s.axes[j].direction) <= 10) {
+        ++c.matched_top;
+        break;
+      }
+  }
+  c.ok = c.truth_ill_defined == c.scan_ill_defined &&
+         (c.truth_ill_defined || (c.top_angle_deg <= 5 && c.top_distance_mm <= 3)) && c.matched_top == c.truth_top;
+  return c;
+}
+
 CaseResult RunCase(const RenderedCase& rc, SilhouetteMethod path, const SuiteOptions& o) {
   CaseResult cr;
   cr.object = rc.object.name;
@@ -285,6 +342,7 @@ CaseResult RunCase(const RenderedCase& rc, SilhouetteMethod path, const SuiteOpt
   cr.result = measure(r.mesh);
   cr.hull = r.self_check.fell_back ? cr.result : measure(r.hull_mesh.faces.empty() ? r.mesh : r.hull_mesh);
 
+  InArena(o.threads, [&] { cr.panel = ComparePanels(r.mesh, truth); });
   cr.topology_ok = cr.result.components == cr.truth_components && cr.result.genus == cr.truth_genus;
   auto in_range = [](double x) { return x >= 0.9 && x <= 1.15; };
   cr.volume_ok = in_range(cr.result.volume_ratio) || in_range(cr.result.volume_ratio_visible);
@@ -346,10 +404,10 @@ RealSetResult RunMiddlebury(const fs::path& par, const SuiteOptions& o) {
 std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::vector<RealSetResult>& real) {
   std::ostringstream s;
   s << fmt::format("{:<15} {:<8} {:<6} | {:>6} | {:>6} {:>6} {:>6} {:>6} | {:>7} | {:>5} {:>5} | {:>6} {:>6} | "
-                   "{:>6} {:>6} | {:<9} {:>5} | {}\n",
+                   "{:>6} {:>6} | {:<9} {:>5} | {:>15} | {}\n",
                    "object", "material", "path", "silIoU", "p90obs", "cmpobs", "p90all", "cmpall", "c/g(tr)", "vol",
-                   "volV", "IoUmin", "hullIo", "h.p90o", "h.cmpo", "decision", "time", "targets");
-  s << std::string(170, '-') << "\n";
+                   "volV", "IoUmin", "hullIo", "h.p90o", "h.cmpo", "decision", "time", "NGA deg/mm top4", "targets");
+  s << std::string(188, '-') << "\n";
   for (const auto& c : cases) {
     const std::string path = c.path == SilhouetteMethod::kBackground ? "bg" : c.path == SilhouetteMethod::kPredicted ? "pred" : "model";
     if (!c.error.empty()) {
@@ -362,10 +420,15 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
     targets += c.volume_ok ? "vol " : "VOL ";
     targets += c.not_worse_than_hull ? "hull " : "HULL ";
     targets += c.silhouette_iou_min >= 0.98 ? "sil" : "SIL";
+    targets += c.panel.ok ? " nga" : " NGA";
+    const std::string nga =
+        !c.panel.measured ? "-"
+                          : fmt::format("{}{:.1f}/{:.1f} {}/{}", c.panel.truth_ill_defined == c.panel.scan_ill_defined ? "" : "flag ",
+                                        c.panel.top_angle_deg, c.panel.top_distance_mm, c.panel.matched_top, c.panel.truth_top);
     // A result that misses a target while the self-check says "ok" is the failure users cannot see.
     if ((!c.topology_ok || !c.volume_ok || !c.not_worse_than_hull) && !c.self_check.degraded()) targets += " UNDETECTED";
     s << fmt::format("{:<15} {:<8} {:<6} | {:6.3f} | {:6.2f} {:6.1f} {:6.2f} {:6.1f} | {:>7} | {:5.2f} {:5.2f} | {:6.3f} "
-                     "{:6.3f} | {:6.2f} {:6.1f} | {:<9} {:5.1f} | {}\n",
+                     "{:6.3f} | {:6.2f} {:6.1f} | {:<9} {:5.1f} | {:>15} | {}\n",
                      c.object, c.material, path, c.silhouette_iou_min, f.accuracy_p90_observed_mm,
                      100 * f.completeness_observed, f.accuracy_p90_mm, 100 * f.completeness,
                      fmt::format("{}/{}({}/{})", f.components, f.genus, c.truth_components, c.truth_genus),
@@ -373,7 +436,7 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
                      c.hull.accuracy_p90_observed_mm, 100 * c.hull.completeness_observed,
                      std::string(c.self_check.fell_back ? "hull" : (c.self_check.colouring_run ? "coloured" : "hull-only")) +
                          (c.self_check.degraded() ? "!" : ""),
-                     c.reconstruct_s, targets);
+                     c.reconstruct_s, nga, targets);
   }
   if (!real.empty()) {
     s << "\nreal photographs (defaults)\n";
@@ -428,7 +491,14 @@ std::string SuiteToJsonText(const std::vector<CaseResult>& cases, const std::vec
       e["fell_back"] = c.self_check.fell_back;
       e["status"] = c.self_check.degraded() ? "degraded" : "ok";
       e["reason"] = c.self_check.reason;
-      e["targets"] = {{"topology", c.topology_ok}, {"volume", c.volume_ok}, {"not_worse_than_hull", c.not_worse_than_hull}};
+      e["targets"] = {{"topology", c.topology_ok}, {"volume", c.volume_ok}, {"not_worse_than_hull", c.not_worse_than_hull},
+                      {"panel", c.panel.ok}};
+      if (c.panel.measured)
+        e["panel"] = {{"truth_ill_defined", c.panel.truth_ill_defined}, {"scan_ill_defined", c.panel.scan_ill_defined},
+                      {"top_angle_deg", c.panel.top_angle_deg}, {"top_distance_mm", c.panel.top_distance_mm},
+                      {"truth_top", c.panel.truth_top}, {"matched_top", c.panel.matched_top}};
+      else if (!c.panel.error.empty())
+        e["panel"] = {{"error", c.panel.error}};
     }
     j["cases"].push_back(e);
   }

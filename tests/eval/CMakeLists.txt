@@ -2,4 +2,4 @@
 # properties every case must hold; the targets printed per case (~3 min on 2 cores).
 ngarig_add_gtest(eval_reconstruction_suite_test MODULE eval LABELS integration TIMEOUT 900
   SOURCES reconstruction_suite_test.cc
-  LINKS ngarig_eval)
+  LINKS ngarig_eval fmt::fmt)

@@ -14,6 +14,9 @@
 // and docs/reconstruction.md and the issue say which are not met. A target not met is printed, never
 // asserted at today's level.
 #include <gtest/gtest.h>
+#include <fmt/format.h>
+
+#include <numbers>
 
 #include <cstdio>
 #include <string>
@@ -46,6 +49,27 @@ void PrintTarget(const std::string& name, const std::string& what, bool met) {
   std::printf("[target] %-22s %-58s %s\n", name.c_str(), what.c_str(), met ? "met" : "NOT MET");
 }
 
+// The panel comparison itself (issue #18): a mesh against itself agrees exactly; the same mesh turned
+// 20 degrees about (1, 1, 1) (and lifted clear of the plate) does not (its axes move 16-20 degrees).
+TEST(PanelComparison, AgreesWithItselfAndSeesATurn) {
+  const RenderedCase rc = RenderCase("box", "glaze", Options(), Background());
+  const PanelComparison same = ComparePanels(rc.object.mesh, rc.object.mesh);
+  ASSERT_TRUE(same.measured) << same.error;
+  EXPECT_TRUE(same.ok);
+  EXPECT_NEAR(same.top_angle_deg, 0, 1e-9);
+  EXPECT_NEAR(same.top_distance_mm, 0, 1e-9);
+  EXPECT_EQ(same.matched_top, same.truth_top);
+  EXPECT_GE(same.truth_top, 1);
+  planner::TriangleMesh turned = rc.object.mesh;
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(20 * std::numbers::pi / 180, Eigen::Vector3d(1, 1, 1).normalized()).toRotationMatrix();
+  for (auto& v : turned.vertices) v = R * v + Eigen::Vector3d(0, 0, 0.05);
+  const PanelComparison off = ComparePanels(turned, rc.object.mesh);
+  ASSERT_TRUE(off.measured) << off.error;
+  EXPECT_FALSE(off.ok);
+  EXPECT_GT(off.top_angle_deg, 10);
+}
+
 class SuiteCase : public ::testing::TestWithParam<std::tuple<const char*, const char*>> {};
 
 TEST_P(SuiteCase, NeverWorseThanTheHullAndOnEverySilhouette) {
@@ -56,6 +80,12 @@ TEST_P(SuiteCase, NeverWorseThanTheHullAndOnEverySilhouette) {
   ASSERT_TRUE(c.error.empty()) << c.error;
   std::printf("%s", FormatSuiteTable({c}, {}).c_str());
   const std::string name = std::string(object) + "/" + material;
+
+  PrintTarget(name, fmt::format("NGA panel = the truth's (top {:.1f} deg / {:.1f} mm, top 4: {} of {}{})",
+                                 c.panel.top_angle_deg, c.panel.top_distance_mm, c.panel.matched_top, c.panel.truth_top,
+                                 c.panel.truth_ill_defined == c.panel.scan_ill_defined ? "" : ", flags differ"),
+              c.panel.ok);
+  EXPECT_TRUE(c.panel.measured) << name << ": " << c.panel.error;
 
   // Asserted: never worse than the hull, on every silhouette, one piece.
   EXPECT_GE(c.result.truth_mask_iou_mean, c.hull.truth_mask_iou_mean - 0.005) << name;

@@ -75,6 +75,23 @@ struct MeshFigures {
   double truth_mask_iou_mean = 0, truth_mask_iou_min = 0;      // mesh reprojected vs the true masks
 };
 
+// Issue #18's scan-vs-truth check: the NGA panel planned on the reconstruction against the panel
+// planned on the true mesh, both with the scan profile (what `ngarig plan SESSION` uses), so only the
+// mesh differs. Target: the same ill-defined flag on the top axis, the top axis within 5 degrees and
+// 3 mm (where the truth's is defined), and every well-defined axis of the truth's top 4 present in
+// the scan's top 4 (within 10 degrees and 10 mm).
+struct PanelComparison {
+  bool measured = false;
+  std::string error;                   // a planner failed: its message
+  bool truth_ill_defined = false, scan_ill_defined = false;
+  double top_angle_deg = 0;            // between the two top axes' directions
+  double top_distance_mm = 0;          // of the truth's top axis point from the scan's top axis line
+  int truth_top = 0, matched_top = 0;  // the truth's well-defined top-4 axes, how many the scan's top 4 has
+  bool ok = false;
+};
+
+PanelComparison ComparePanels(const planner::TriangleMesh& scan, const planner::TriangleMesh& truth);
+
 struct CaseResult {
   std::string object, material;
   planner::SilhouetteMethod path = planner::SilhouetteMethod::kBackground;
@@ -85,6 +102,7 @@ struct CaseResult {
   MeshFigures result;                // the reconstruction's final mesh
   MeshFigures hull;                  // its visual hull's mesh (the self-check's baseline)
   planner::SelfCheck self_check;     // what the reconstruction decided
+  PanelComparison panel;             // the NGA panel on the result against the panel on the truth
   double reconstruct_s = 0;
   // The issue's targets for this case (TargetsFor): topology, volume, never worse than the hull.
   bool topology_ok = false, volume_ok = false, not_worse_than_hull = false;
