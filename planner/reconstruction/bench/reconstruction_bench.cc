@@ -5,6 +5,8 @@
 #include <benchmark/benchmark.h>
 #include <spdlog/spdlog.h>
 
+#include <sys/resource.h>
+
 #include <memory>
 
 #include "ngarig/planner/reconstruction.h"
@@ -166,6 +168,69 @@ void PaperWorkload(benchmark::State& state) {
   }
 }
 BENCHMARK(PaperWorkload)->Arg(0)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Issue #16's large workload: 36 views of 1280 x 960 (the default webcam at twice the resolution,
+// 10 degrees apart) at 1 mm voxels, the whole Reconstruct() (background silhouettes, repair, hull,
+// colouring, mesh, self-check). Target: <= 10 s wall on 2 cores and <= 1.5 GiB. peak_rss_MiB is the
+// process's peak resident memory after the run (the rendered inputs, ~270 MB, and the benchmark's
+// other workloads included: an upper bound).
+struct LargeWorkload {
+  std::vector<CalibratedView> views;
+  ReconstructionOptions options;
+};
+
+const LargeWorkload& GetLarge() {
+  static const LargeWorkload w = [] {
+    spdlog::set_level(spdlog::level::warn);
+    LargeWorkload x;
+    sim::RigConfig rig;
+    rig.quality.threads = 0;
+    const auto d = sim::RigConfig::DefaultWebcam();
+    rig.camera.width_px = 1280;
+    rig.camera.height_px = 960;
+    rig.camera.fx_px = d.fx_px * 2;
+    rig.camera.fy_px = d.fy_px * 2;
+    rig.camera.cx_px = (d.cx_px + 0.5) * 2 - 0.5;
+    rig.camera.cy_px = (d.cy_px + 0.5) * 2 - 0.5;
+    rig.views = 36;
+    rig.step_deg = 10;
+    auto scene = std::make_shared<const sim::Scene>(rig);
+    sim::Renderer r(scene);
+    for (int k = 0; k < rig.views; ++k) {
+      const double deg = k * rig.step_deg;
+      CalibratedView v;
+      v.name = "view_" + std::to_string(k);
+      v.camera = rig.camera;
+      v.table_from_camera = r.Truth(deg).table_from_camera;
+      v.image = r.Render(deg, rig.seed + static_cast<uint64_t>(k));
+      v.background = r.Expose(r.RenderBackground(deg).radiance, rig.seed + 1000 + static_cast<uint64_t>(k));
+      x.views.push_back(v);
+    }
+    x.options.threads = kThreads;
+    x.options.voxel_mm = 1.0;
+    return x;
+  }();
+  return w;
+}
+
+void LargeWorkload36x1280x960At1mm(benchmark::State& state) {
+  const auto& w = GetLarge();
+  ReconstructionResult r;
+  for (auto _ : state) r = Reconstruct(w.views, w.options);
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  state.counters["peak_rss_MiB"] = static_cast<double>(u.ru_maxrss) / 1024.0;
+  state.counters["voxel_mm"] = r.voxel_mm;
+  state.counters["hull_voxels"] = static_cast<double>(r.hull.voxels);
+  state.counters["min_iou"] = r.min_reprojection_iou;
+  state.counters["genus"] = r.topology.genus;
+  state.counters["s_silhouettes"] = r.timings.silhouettes;
+  state.counters["s_prepare"] = r.timings.prepare;
+  state.counters["s_hull"] = r.timings.hull;
+  state.counters["s_colouring"] = r.timings.colouring;
+  state.counters["s_surface"] = r.timings.surface;
+}
+BENCHMARK(LargeWorkload36x1280x960At1mm)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);
 
 }  // namespace
 }  // namespace ngarig::planner
