@@ -14,6 +14,7 @@
 #include "calibrate_stage.h"
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
 #include "ngarig/util/image_read.h"
@@ -169,7 +170,7 @@ int RunCalibrateIntrinsics(CalibrateArgs& a) {
     if (v.used) per_view.push_back(v.rms_px);
   calib::WriteOpenCvCameraYaml(out / "camera.yaml", c.camera, c.rms_px, per_view, a.stage.calibration.fix_aspect);
   calib::WriteRosCameraInfo(out / "camera_info.yaml", c.camera);
-  std::ofstream(out / "calibration.json") << calib::IntrinsicsCalibrationJson(c);
+  util::WriteFileAtomic(out / "calibration.json", calib::IntrinsicsCalibrationJson(c));
   if (!a.no_pictures) {
     fs::create_directories(out / "pictures");
     std::vector<std::string> labels;

@@ -14,6 +14,7 @@
 #include "axes_records.h"
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/gripper_export.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
@@ -37,10 +38,7 @@ void WriteJsonLines(const std::string& path, const std::string& text) {
   }
   const std::filesystem::path p = path;
   if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
-  std::ofstream f(p, std::ios::binary);
-  if (!f) throw std::runtime_error("cannot write " + path + ": check the folder exists and is writable");
-  f << text;
-  if (!f) throw std::runtime_error("writing " + path + " failed (disk full?)");
+  util::WriteFileAtomic(p, text);
 }
 
 int RunExport(const ExportArgs& a) {

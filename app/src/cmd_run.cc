@@ -22,6 +22,7 @@
 
 #include "command.h"
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
@@ -283,7 +284,7 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   j["peak_memory_mib"] = run.peak_memory_mib;
   fs::path report;
   if (fs::is_directory(dir)) {
-    std::ofstream(dir / "run.json") << j.dump(2) << "\n";
+    util::WriteFileAtomic(dir / "run.json", j.dump(2) + "\n");
     try {
       report = WriteReport(dir, run);
     } catch (const std::exception& e) {

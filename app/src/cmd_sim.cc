@@ -21,6 +21,7 @@
 #include "command.h"
 #include "stop_signals.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/sim/sim_gripper.h"
@@ -107,23 +108,10 @@ class LossyBus final : public fw::CanBus {
 // Writes the panel as JSON lines, atomically (a temporary file renamed over the target), so a
 // reader never sees half a panel.
 bool StorePanel(const std::filesystem::path& path, const fw::GripperPanel& panel) {
-  const std::filesystem::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) {
-      spdlog::error("sim gripper: cannot write {}", tmp.string());
-      return false;
-    }
-    f << fw::PanelToJsonLines(panel);
-    if (!f.flush()) {
-      spdlog::error("sim gripper: writing {} failed", tmp.string());
-      return false;
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    spdlog::error("sim gripper: cannot rename {} to {}: {}", tmp.string(), path.string(), ec.message());
+  try {
+    util::WriteFileAtomic(path, fw::PanelToJsonLines(panel));
+  } catch (const util::WriteError& e) {
+    spdlog::error("sim gripper: {}", e.what());
     return false;
   }
   return true;

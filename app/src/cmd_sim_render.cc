@@ -7,6 +7,7 @@
 
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/sim/render_session.h"
 
 namespace ngarig::app {
@@ -39,7 +40,7 @@ int RunSimRender(const SimRenderArgs& a) {
   if (a.noise_free) rig.sensor.noise = false;
   rig.Check();
   if (!a.write_rig.empty()) {
-    std::ofstream(a.write_rig) << sim::RigToJsonText(rig);
+    util::WriteFileAtomic(a.write_rig, sim::RigToJsonText(rig));
     std::cout << "wrote the rig to " << a.write_rig << "\n";
   }
   if (a.out.empty()) {

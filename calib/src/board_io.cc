@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "ngarig/calib/board.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/util/read_file.h"
 #include "ngarig/util/yaml_guard.h"
 
@@ -263,9 +264,7 @@ std::string BoardLayoutToJsonText(const BoardLayout& L) {
 }
 
 void SaveBoardLayout(const BoardLayout& layout, const std::filesystem::path& path) {
-  std::ofstream o(path);
-  if (!o) throw InputError(path.string() + ": cannot write the layout file");
-  o << BoardLayoutToJsonText(layout);
+  util::WriteFileAtomic(path, BoardLayoutToJsonText(layout));
 }
 
 }  // namespace ngarig::calib

@@ -1,5 +1,6 @@
 // camera.yaml (OpenCV FileStorage), camera_info.yaml (ROS), calibration.json and the pictures.
 #include "ngarig/calib/calib_output.h"
+#include "ngarig/util/atomic_write.h"
 
 #include <spdlog/spdlog.h>
 
@@ -60,11 +61,7 @@ std::string UtcNow() {
   return buf;
 }
 
-void WriteText(const std::filesystem::path& path, const std::string& text) {
-  std::ofstream f(path);
-  f << text;
-  if (!f) throw InputError("could not write " + path.string());
-}
+void WriteText(const std::filesystem::path& path, const std::string& text) { util::WriteFileAtomic(path, text); }
 
 
 json DetectorJson(const DetectorOptions& d) {

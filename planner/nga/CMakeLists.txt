@@ -15,6 +15,7 @@ ngarig_module(ngarig_nga
     Eigen3::Eigen
     ngarig_mesh
   PRIVATE_LINKS
+    ngarig_util
     spdlog::spdlog
     nlohmann_json::nlohmann_json)
 

@@ -1,4 +1,5 @@
 #include "ngarig/sim/render_session.h"
+#include "ngarig/util/atomic_write.h"
 
 #include <chrono>
 #include <cmath>
@@ -201,12 +202,7 @@ SimSessionResult WriteSimSession(const Renderer& renderer, const fs::path& out, 
   }
   session.extensions["x_sim"] = json{{"ground_truth", "ground_truth.json"}, {"rig", gt["rig"]}}.dump();
 
-  {
-    std::ofstream g(out / "ground_truth.json");
-    if (!g) throw std::runtime_error("sim render: cannot write " + (out / "ground_truth.json").string());
-    g << gt.dump(1) << "\n";
-    if (!g) throw std::runtime_error("sim render: writing ground_truth.json failed (disk full?)");
-  }
+  util::WriteFileAtomic(out / "ground_truth.json", gt.dump(1) + "\n");
   acq::SaveSession(session, out);
   return {out / acq::kSessionFileName, out / "ground_truth.json", o.views};
 }

@@ -31,6 +31,28 @@ TEST(Cli, BadUsageExitsTwo) {
   EXPECT_EQ(Ngarig({"run", "--out", dir.path().string()}), kExitBadInput);  // neither --sim nor --can
 }
 
+// Result files are written whole or not at all (issue #17): a plan leaves axes.json and nothing else
+// in its folder; when axes.json cannot be written (a folder of that name in the way) the job fails
+// with exit 1 (not 2, "bad input") and what was there is left alone.
+TEST(Cli, APlanIsWrittenWholeAndAFailedWriteIsExitOne) {
+  test::TempDir dir;
+  std::ofstream(dir.path() / "cube.obj") << "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\n"
+                                            "v 0 0 0.05\nv 0.05 0 0.05\nv 0.05 0.05 0.05\nv 0 0.05 0.05\n"
+                                            "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\n"
+                                            "f 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n";
+  const auto out = dir.path() / "plan";
+  ASSERT_EQ(Ngarig({"plan", "--mesh", (dir.path() / "cube.obj").string(), "--out", (out / "axes.json").string()}),
+            kExitOk);
+  std::vector<std::string> names;
+  for (const auto& e : std::filesystem::directory_iterator(out)) names.push_back(e.path().filename().string());
+  EXPECT_EQ(names, std::vector<std::string>{"axes.json"});
+  const auto blocked = dir.path() / "blocked";
+  std::filesystem::create_directories(blocked / "axes.json" / "keep");
+  EXPECT_EQ(Ngarig({"plan", "--mesh", (dir.path() / "cube.obj").string(), "--out", (blocked / "axes.json").string()}),
+            kExitJobFailed);
+  EXPECT_TRUE(std::filesystem::is_directory(blocked / "axes.json" / "keep"));
+}
+
 TEST(Cli, RunChecksEverythingBeforeAnyStage) {
   test::TempDir dir;
   const auto out = dir.path() / "s";

@@ -1,4 +1,5 @@
 #include "ngarig/planner/mesh_io.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/util/read_file.h"
 
 #include <algorithm>
@@ -862,8 +863,7 @@ TriangleMesh LoadMesh(const fs::path& path, const MeshLoadOptions& options) {
 void SaveMesh(const TriangleMesh& mesh, const fs::path& path, const MeshSaveOptions& options) {
   mesh.Validate();
   const MeshFileFormat f = options.format == MeshFileFormat::kAuto ? MeshFormatFromPath(path) : options.format;
-  std::ofstream o(path, std::ios::binary);
-  if (!o) throw MeshFormatError(path.string() + ": cannot write the mesh file (does the folder exist?)");
+  std::ostringstream o(std::ios::binary);
   switch (f) {
     case MeshFileFormat::kPly: WritePly(mesh, o, options.binary); break;
     case MeshFileFormat::kObj: WriteObj(mesh, o); break;
@@ -871,7 +871,7 @@ void SaveMesh(const TriangleMesh& mesh, const fs::path& path, const MeshSaveOpti
     case MeshFileFormat::kOff: WriteOff(mesh, o); break;
     case MeshFileFormat::kAuto: break;
   }
-  if (!o) throw MeshFormatError(path.string() + ": write failed (disk full?)");
+  util::WriteFileAtomic(path, o.view());
 }
 
 TriangleMesh ParseObj(const std::string& text, const std::string& name) { return ParseObjImpl(text, name, {}); }

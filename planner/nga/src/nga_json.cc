@@ -1,4 +1,5 @@
 #include "ngarig/planner/nga_json.h"
+#include "ngarig/util/atomic_write.h"
 
 #include <algorithm>
 #include <cmath>
@@ -188,10 +189,7 @@ void WriteAxesJson(const std::filesystem::path& path, const NgaResult& r, const 
                    const AxesJsonContext& ctx) {
   const std::string text = AxesToJson(r, o, ctx);
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
-  std::ofstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error("cannot write " + path.string() + ": check the folder exists and is writable");
-  f << text;
-  if (!f) throw std::runtime_error("writing " + path.string() + " failed (disk full?)");
+  util::WriteFileAtomic(path, text);  // a controller polling axes.json never reads half of it
 }
 
 }  // namespace ngarig::planner

@@ -1,4 +1,5 @@
 #include "ngarig/planner/reconstruction_io.h"
+#include "ngarig/util/atomic_write.h"
 
 #include <algorithm>
 #include <fstream>
@@ -212,15 +213,7 @@ void WriteReconstruction(const fs::path& dir, const ReconstructionResult& r, con
   ParallelFor(o.threads, static_cast<int>(tasks.size()), [&](int k) { tasks[static_cast<std::size_t>(k)](); });
   if (!hull_topology.is_null()) quality["convex_hull_comparison"] = hull_topology;
   // Written whole or not at all: a reader never sees half a quality report.
-  const fs::path path = dir / "quality.json", tmp = dir / ".quality.json.tmp";
-  {
-    std::ofstream q(tmp);
-    q << quality.dump(2) << "\n";
-    q.flush();
-    if (!q) throw InputError(path.string() + ": cannot write the quality report");
-  }
-  fs::rename(tmp, path, ec);
-  if (ec) throw InputError(path.string() + ": cannot write the quality report: " + ec.message());
+  util::WriteFileAtomic(dir / "quality.json", quality.dump(2) + "\n");
 }
 
 }  // namespace ngarig::planner

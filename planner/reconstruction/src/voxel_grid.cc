@@ -1,4 +1,5 @@
 #include "ngarig/planner/voxel_grid.h"
+#include "ngarig/util/atomic_write.h"
 
 #include <algorithm>
 #include <bit>
@@ -294,8 +295,7 @@ void CropToSolid(VoxelGrid& g, int pad) {
 
 void SaveVoxelsPly(const VoxelGrid& g, const std::filesystem::path& path) {
   const auto surface = g.SurfaceVoxels();
-  std::ofstream o(path, std::ios::binary);
-  if (!o) throw InputError(path.string() + ": cannot write the voxel file (check the folder exists and is writable)");
+  std::ostringstream o(std::ios::binary);
   o << "ply\nformat binary_little_endian 1.0\ncomment ngarig surface voxels, table frame, metres; voxel edge "
     << g.voxel_m << " m\nelement vertex " << surface.size()
     << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\n"
@@ -314,7 +314,7 @@ void SaveVoxelsPly(const VoxelGrid& g, const std::filesystem::path& path) {
                          static_cast<char>(col & 255)};
     o.write(rgb, 3);
   }
-  if (!o) throw InputError(path.string() + ": writing the voxel file failed (disk full?)");
+  util::WriteFileAtomic(path, o.view());
 }
 
 }  // namespace ngarig::planner
