@@ -344,6 +344,90 @@ TEST(ReconstructionPipeline, SilhouettesAreClearedOutsideAGivenRegion) {
   EXPECT_NEAR(raw.mean_reprojection_iou, r.mean_reprojection_iou, 0.01);
 }
 
+// FillCavities and RemoveSmallComponents against plain reference flood fills (written here, with a
+// bounds check per neighbour) on random grids: thin boxes, one-voxel grids, hollow shells.
+TEST(ReconstructionVoxels, FloodFillsMatchAReferenceOnRandomGrids) {
+  std::mt19937 rng(5);
+  auto reference_outside = [](const VoxelGrid& g) {
+    std::vector<uint8_t> out(g.size(), 0);
+    std::vector<Eigen::Vector3i> st;
+    const Eigen::Vector3i d = g.dims;
+    for (int z = 0; z < d.z(); ++z)
+      for (int y = 0; y < d.y(); ++y)
+        for (int x = 0; x < d.x(); ++x)
+          if ((x == 0 || y == 0 || z == 0 || x == d.x() - 1 || y == d.y() - 1 || z == d.z() - 1) &&
+              !g.occupied[g.Index(x, y, z)]) {
+            out[g.Index(x, y, z)] = 1;
+            st.emplace_back(x, y, z);
+          }
+    while (!st.empty()) {
+      const Eigen::Vector3i c = st.back();
+      st.pop_back();
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const Eigen::Vector3i q = c + Eigen::Vector3i(dx, dy, dz);
+            if (!g.Inside(q.x(), q.y(), q.z())) continue;
+            const std::size_t j = g.Index(q.x(), q.y(), q.z());
+            if (!g.occupied[j] && !out[j]) {
+              out[j] = 1;
+              st.push_back(q);
+            }
+          }
+    }
+    return out;
+  };
+  auto reference_components = [](const VoxelGrid& g) {
+    std::vector<int> label(g.size(), -1);
+    int n = 0;
+    for (std::size_t s = 0; s < g.size(); ++s) {
+      if (!g.occupied[s] || label[s] >= 0) continue;
+      std::vector<Eigen::Vector3i> st{g.Coord(s)};
+      label[s] = n;
+      while (!st.empty()) {
+        const Eigen::Vector3i c = st.back();
+        st.pop_back();
+        for (int k = 0; k < 6; ++k) {
+          Eigen::Vector3i q = c;
+          q(k / 2) += k % 2 ? -1 : 1;
+          if (!g.At(q.x(), q.y(), q.z())) continue;
+          const std::size_t j = g.Index(q.x(), q.y(), q.z());
+          if (label[j] < 0) {
+            label[j] = n;
+            st.push_back(q);
+          }
+        }
+      }
+      ++n;
+    }
+    return n;
+  };
+  for (int trial = 0; trial < 300; ++trial) {
+    const Eigen::Vector3i d(1 + static_cast<int>(rng() % 12), 1 + static_cast<int>(rng() % 12), 1 + static_cast<int>(rng() % 12));
+    VoxelGrid g(Eigen::Vector3d::Zero(), 0.001, d);
+    const double p = (rng() % 100) / 100.0;
+    for (std::size_t i = 0; i < g.size(); ++i) g.occupied[i] = (rng() % 1000) < p * 1000 ? 1 : 0;
+    if (trial % 3 == 0 && d.minCoeff() >= 3) {  // a hollow shell: a cavity to fill
+      for (int z = 0; z < d.z(); ++z)
+        for (int y = 0; y < d.y(); ++y)
+          for (int x = 0; x < d.x(); ++x)
+            g.occupied[g.Index(x, y, z)] =
+                x == 0 || y == 0 || z == 0 || x == d.x() - 1 || y == d.y() - 1 || z == d.z() - 1;
+    }
+    const std::vector<uint8_t> before = g.occupied;
+    int components = -1;
+    VoxelGrid c = g;
+    RemoveSmallComponents(c, 0.0, &components);
+    EXPECT_EQ(components, reference_components(g)) << "trial " << trial;
+    EXPECT_EQ(c.occupied, before);  // min_fraction 0 removes nothing
+    const std::vector<uint8_t> outside = reference_outside(g);
+    std::size_t want = 0;
+    for (std::size_t i = 0; i < g.size(); ++i) want += !before[i] && !outside[i];
+    EXPECT_EQ(FillCavities(g), want) << "trial " << trial;
+    for (std::size_t i = 0; i < g.size(); ++i) ASSERT_EQ(g.occupied[i], before[i] || !outside[i]) << "trial " << trial;
+  }
+}
+
 TEST(ReconstructionMarchingCubes, VoxelisedTorusIsClosedManifoldGenusOne) {
   const double step = 0.002;
   const Eigen::Vector3i n(60, 60, 24);

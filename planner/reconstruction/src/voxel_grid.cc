@@ -89,13 +89,59 @@ bool IsSimpleVoxel(const VoxelGrid& g, int x, int y, int z) {
   return empties == 1;
 }
 
+namespace {
+
+// Flood fills over a grid (x fastest, then y, then z) without a division or a bounds check per
+// neighbour for the voxels off the box's faces: their neighbours are at fixed index offsets.
+struct GridSteps {
+  int X, Y, Z;
+  explicit GridSteps(const Eigen::Vector3i& d) : X(d.x()), Y(d.y()), Z(d.z()) {}
+  // Calls f(neighbour index) for the neighbours of i (6: faces, 26: faces, edges and corners).
+  template <int kConnectivity, typename F>
+  void ForNeighbours(std::size_t i, F&& f) const {
+    const std::size_t sx = 1, sy = static_cast<std::size_t>(X), sz = static_cast<std::size_t>(X) * static_cast<std::size_t>(Y);
+    const int x = static_cast<int>(i % sy);
+    const std::size_t r = i / sy;
+    const int y = static_cast<int>(r % static_cast<std::size_t>(Y)), z = static_cast<int>(r / static_cast<std::size_t>(Y));
+    const bool interior = x > 0 && y > 0 && z > 0 && x + 1 < X && y + 1 < Y && z + 1 < Z;
+    if constexpr (kConnectivity == 6) {
+      if (interior) {
+        f(i + sx), f(i - sx), f(i + sy), f(i - sy), f(i + sz), f(i - sz);
+        return;
+      }
+      if (x + 1 < X) f(i + sx);
+      if (x > 0) f(i - sx);
+      if (y + 1 < Y) f(i + sy);
+      if (y > 0) f(i - sy);
+      if (z + 1 < Z) f(i + sz);
+      if (z > 0) f(i - sz);
+    } else {
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            if (!(dx || dy || dz)) continue;
+            if (!interior && (x + dx < 0 || y + dy < 0 || z + dz < 0 || x + dx >= X || y + dy >= Y || z + dz >= Z))
+              continue;
+            // i + dx + X (dy + Y dz), in unsigned arithmetic (wraps back into range)
+            f(i + static_cast<std::size_t>(static_cast<std::ptrdiff_t>(dx)) +
+              sy * static_cast<std::size_t>(static_cast<std::ptrdiff_t>(dy)) +
+              sz * static_cast<std::size_t>(static_cast<std::ptrdiff_t>(dz)));
+          }
+    }
+  }
+};
+
+}  // namespace
+
 std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* components) {
   const std::size_t n = g.size();
+  const GridSteps steps(g.dims);
   std::vector<int32_t> label(n, -1);
   std::vector<std::size_t> sizes;
   std::vector<uint32_t> stack;
+  const uint8_t* solid = g.occupied.data();
   for (std::size_t s = 0; s < n; ++s) {
-    if (!g.occupied[s] || label[s] >= 0) continue;
+    if (!solid[s] || label[s] >= 0) continue;
     const int id = static_cast<int>(sizes.size());
     std::size_t count = 0;
     stack.assign(1, static_cast<uint32_t>(s));
@@ -104,18 +150,13 @@ std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* compon
       const uint32_t i = stack.back();
       stack.pop_back();
       ++count;
-      const Eigen::Vector3i c = g.Coord(i);
       // Face neighbours (6-connectivity, as the marching cubes surface joins voxels).
-      static const int kN6[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-      for (const auto& k : kN6) {
-        const int x = c.x() + k[0], y = c.y() + k[1], z = c.z() + k[2];
-        if (!g.Inside(x, y, z)) continue;
-        const std::size_t j = g.Index(x, y, z);
-        if (g.occupied[j] && label[j] < 0) {
+      steps.ForNeighbours<6>(i, [&](std::size_t j) {
+        if (solid[j] && label[j] < 0) {
           label[j] = id;
           stack.push_back(static_cast<uint32_t>(j));
         }
-      }
+      });
     }
     sizes.push_back(count);
   }
@@ -134,34 +175,35 @@ std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* compon
 
 std::size_t FillCavities(VoxelGrid& g) {
   const std::size_t n = g.size();
+  const GridSteps steps(g.dims);
   std::vector<uint8_t> outside(n, 0);
   std::vector<uint32_t> stack;
-  auto seed = [&](int x, int y, int z) {
-    const std::size_t i = g.Index(x, y, z);
-    if (!g.occupied[i] && !outside[i]) {
+  const uint8_t* solid = g.occupied.data();
+  auto seed = [&](std::size_t i) {
+    if (!solid[i] && !outside[i]) {
       outside[i] = 1;
       stack.push_back(static_cast<uint32_t>(i));
     }
   };
   const Eigen::Vector3i d = g.dims;
   for (int z = 0; z < d.z(); ++z)
-    for (int y = 0; y < d.y(); ++y)
-      for (int x = 0; x < d.x(); ++x)
-        if (x == 0 || y == 0 || z == 0 || x == d.x() - 1 || y == d.y() - 1 || z == d.z() - 1) seed(x, y, z);
+    for (int y = 0; y < d.y(); ++y) {
+      if (z == 0 || y == 0 || z == d.z() - 1 || y == d.y() - 1) {
+        for (int x = 0; x < d.x(); ++x) seed(g.Index(x, y, z));
+      } else {
+        seed(g.Index(0, y, z));
+        seed(g.Index(d.x() - 1, y, z));
+      }
+    }
   // The empty space is 26-connected (the dual of the solid's 6-connectivity).
   while (!stack.empty()) {
-    const Eigen::Vector3i c = g.Coord(stack.back());
+    const uint32_t i = stack.back();
     stack.pop_back();
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int x = c.x() + dx, y = c.y() + dy, z = c.z() + dz;
-          if ((dx || dy || dz) && g.Inside(x, y, z)) seed(x, y, z);
-        }
+    steps.ForNeighbours<26>(i, seed);
   }
   std::size_t filled = 0;
   for (std::size_t i = 0; i < n; ++i)
-    if (!g.occupied[i] && !outside[i]) {
+    if (!solid[i] && !outside[i]) {
       g.occupied[i] = 1;
       ++filled;
     }
