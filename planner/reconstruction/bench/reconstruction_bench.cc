@@ -19,6 +19,24 @@ namespace {
 
 constexpr int kThreads = 2;
 
+// The rig's sweep rendered with its true cameras and a background frame per view.
+std::vector<CalibratedView> RenderViews(const sim::RigConfig& rig) {
+  auto scene = std::make_shared<const sim::Scene>(rig);
+  sim::Renderer r(scene);
+  std::vector<CalibratedView> views;
+  for (int k = 0; k < rig.views; ++k) {
+    const double deg = k * rig.step_deg;
+    CalibratedView v;
+    v.name = "view_" + std::to_string(k);
+    v.camera = rig.camera;
+    v.table_from_camera = r.Truth(deg).table_from_camera;
+    v.image = r.Render(deg, rig.seed + static_cast<uint64_t>(k));
+    v.background = r.Expose(r.RenderBackground(deg).radiance, rig.seed + 1000 + static_cast<uint64_t>(k));
+    views.push_back(v);
+  }
+  return views;
+}
+
 struct Workload {
   std::vector<CalibratedView> views;
   std::vector<cv::Mat> masks;
@@ -34,18 +52,7 @@ const Workload& Get() {
     Workload x;
     sim::RigConfig rig;
     rig.quality.threads = 0;
-    auto scene = std::make_shared<const sim::Scene>(rig);
-    sim::Renderer r(scene);
-    for (int k = 0; k < rig.views; ++k) {
-      const double deg = k * rig.step_deg;
-      CalibratedView v;
-      v.name = "view_" + std::to_string(k);
-      v.camera = rig.camera;
-      v.table_from_camera = r.Truth(deg).table_from_camera;
-      v.image = r.Render(deg, rig.seed + static_cast<uint64_t>(k));
-      v.background = r.Expose(r.RenderBackground(deg).radiance, rig.seed + 1000 + static_cast<uint64_t>(k));
-      x.views.push_back(v);
-    }
+    x.views = RenderViews(rig);
     x.options.threads = kThreads;
     x.masks = ComputeSilhouettes(x.views, x.options.silhouette, kThreads);
     x.set = std::make_unique<ViewSet>(x.views, x.masks, kThreads);
@@ -194,18 +201,7 @@ const LargeWorkload& GetLarge() {
     rig.camera.cy_px = (d.cy_px + 0.5) * 2 - 0.5;
     rig.views = 36;
     rig.step_deg = 10;
-    auto scene = std::make_shared<const sim::Scene>(rig);
-    sim::Renderer r(scene);
-    for (int k = 0; k < rig.views; ++k) {
-      const double deg = k * rig.step_deg;
-      CalibratedView v;
-      v.name = "view_" + std::to_string(k);
-      v.camera = rig.camera;
-      v.table_from_camera = r.Truth(deg).table_from_camera;
-      v.image = r.Render(deg, rig.seed + static_cast<uint64_t>(k));
-      v.background = r.Expose(r.RenderBackground(deg).radiance, rig.seed + 1000 + static_cast<uint64_t>(k));
-      x.views.push_back(v);
-    }
+    x.views = RenderViews(rig);
     x.options.threads = kThreads;
     x.options.voxel_mm = 1.0;
     return x;
