@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/image_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
 
@@ -122,11 +123,11 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
     ForEachParallel(static_cast<int>(drawn.size()), [&](int k) {
       const auto& v = c.views[drawn[k]];
       const std::string cap = fmt::format("view {} ({:.2f} deg, commanded {:.2f})", v.index, v.angle_deg, v.commanded_deg);
-      cv::imwrite((pics / fmt::format("reprojection_{:03d}.png", v.index)).string(),
-                  calib::DrawReprojection(frames[drawn[k]].image, v.residuals, cap));
+      util::WriteImage(pics / fmt::format("reprojection_{:03d}.png", v.index),
+                       calib::DrawReprojection(frames[drawn[k]].image, v.residuals, cap));
     });
-    cv::imwrite((pics / "errors.png").string(), calib::DrawErrorPlot(labels, rms, mx, ae));
-    cv::imwrite((pics / "camera_ring.png").string(), calib::DrawCameraRing(c, layout));
+    util::WriteImage(pics / "errors.png", calib::DrawErrorPlot(labels, rms, mx, ae));
+    util::WriteImage(pics / "camera_ring.png", calib::DrawCameraRing(c, layout));
   }
   if (o.write_session) {
     // every used view gets its calibrated camera; a view excluded from the calibration (no boards) gets the

@@ -14,6 +14,7 @@
 #include "calibrate_stage.h"
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/util/image_write.h"
 #include "ngarig/util/atomic_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
@@ -178,13 +179,13 @@ int RunCalibrateIntrinsics(CalibrateArgs& a) {
     for (std::size_t i = 0; i < views.size(); ++i) {
       const auto& v = c.views[i];
       if (!v.used) continue;
-      cv::imwrite((out / "pictures" / ("reprojection_" + fs::path(v.name).stem().string() + ".png")).string(),
-                  calib::DrawReprojection(images[i], v.residuals, v.name));
+      util::WriteImage(out / "pictures" / ("reprojection_" + fs::path(v.name).stem().string() + ".png"),
+                       calib::DrawReprojection(images[i], v.residuals, v.name));
       labels.push_back(fs::path(v.name).stem().string());
       rms.push_back(v.rms_px);
       mx.push_back(v.max_px);
     }
-    cv::imwrite((out / "pictures" / "errors.png").string(), calib::DrawErrorPlot(labels, rms, mx));
+    util::WriteImage(out / "pictures" / "errors.png", calib::DrawErrorPlot(labels, rms, mx));
   }
   PrintSummary(c.camera, c.sigma, c.rms_px, c.views_used, c.cross_validation, c.warnings);
   for (const auto& v : c.views)
@@ -239,8 +240,8 @@ int RunCalibrateDetect(CalibrateArgs& a) {
                                v.kept ? (layout ? "kept" : "found") : "rejected: " + v.reason);
     }
     if (!a.pictures_dir.empty())
-      cv::imwrite((fs::path(a.pictures_dir) / ("detections_" + fs::path(file).stem().string() + ".png")).string(),
-                  calib::DrawDetections(img, verdicts, fs::path(file).filename().string()));
+      util::WriteImage(fs::path(a.pictures_dir) / ("detections_" + fs::path(file).stem().string() + ".png"),
+                       calib::DrawDetections(img, verdicts, fs::path(file).filename().string()));
     photos.push_back(std::move(p));
   }
   const fs::path out = a.out.empty() ? fs::path("detections.json") : fs::path(a.out);

@@ -14,6 +14,7 @@
 #include "command.h"
 #include "parallel_io.h"
 #include "ngarig/acquisition/session.h"
+#include "ngarig/util/image_write.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/planner/mesh_io.h"
 #include "ngarig/planner/mesh_preview.h"
@@ -247,8 +248,7 @@ int RunReconstruct(const ReconstructArgs& a) {
     const cv::Mat map = planner::RenderThreeViews(
         planner::TruthErrorMap(r.mesh, truth_mesh, cameras), 420,
         "truth vs reconstruction: green <= 2 mm, yellow 4 mm, red >= 6 mm, blue unobserved");
-    if (!cv::imwrite((out / "pictures" / "truth_error.png").string(), map))
-      throw planner::InputError((out / "pictures" / "truth_error.png").string() + ": cannot write the picture");
+    util::WriteImage(out / "pictures" / "truth_error.png", map);
   }
   if (!a.session.empty()) {
     const fs::path rel = fs::relative(out, a.session);

@@ -1,4 +1,5 @@
 #include "ngarig/app/report.h"
+#include "ngarig/util/image_write.h"
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -164,7 +165,7 @@ std::vector<fs::path> DrawAxesOnFrames(const fs::path& dir, int views, const fs:
                   cv::LINE_AA);
     }
     const fs::path out = folder / fmt::format("axes_view_{:03d}.png", v.index);
-    cv::imwrite(out.string(), im);
+    util::WriteImage(out, im);
     written.push_back(out);
   }
   return written;

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "ngarig/calib/board.h"
+#include "ngarig/util/image_write.h"
 
 namespace ngarig::calib {
 namespace {
@@ -239,7 +240,7 @@ class PngCanvas : public Canvas {
   void Finish(const fs::path& path) override {
     const int dpm = static_cast<int>(std::lround(dpi_ / 0.0254));
     (void)dpm;  // OpenCV 4.6 cannot write pHYs; the dpi is in the file name's caption
-    if (!cv::imwrite(path.string(), im_)) throw InputError(path.string() + ": cannot write the PNG");
+    util::WriteImage(path, im_);
   }
 
  private:

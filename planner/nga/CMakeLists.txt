@@ -25,6 +25,7 @@ ngarig_module(ngarig_nga_render
   PUBLIC_LINKS
     ngarig_nga
   PRIVATE_LINKS
+    ngarig_util
     opencv_core
     opencv_imgproc
     opencv_imgcodecs)

@@ -1,4 +1,5 @@
 #include "ngarig/sim/render_session.h"
+#include "ngarig/util/image_write.h"
 #include "ngarig/util/atomic_write.h"
 
 #include <chrono>
@@ -75,8 +76,7 @@ std::string UtcNow() {
 
 void WriteImage(const fs::path& path, const cv::Mat& image, const std::vector<int>& params = {}) {
   fs::create_directories(path.parent_path());
-  if (!cv::imwrite(path.string(), image, params))
-    throw std::runtime_error("sim render: cannot write " + path.string() + " (disk full? permissions?)");
+  util::WriteImage(path, image, params);
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // A small software rasteriser for the plan's pictures (OpenCV for drawing lines/text and PNG).
 #include "ngarig/planner/nga_render.h"
+#include "ngarig/util/image_write.h"
 
 #include <algorithm>
 #include <cmath>
@@ -195,13 +196,7 @@ void RenderAxesPng(const TriangleMesh& mesh, const NgaResult& r, const std::file
   BgrImage img = RenderAxes(mesh, r, o);
   const cv::Mat m(img.height, img.width, CV_8UC3, img.data.data());
   if (png.has_parent_path()) std::filesystem::create_directories(png.parent_path());
-  bool ok = false;
-  try {
-    ok = cv::imwrite(png.string(), m);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error("cannot write " + png.string() + ": " + e.what());
-  }
-  if (!ok) throw std::runtime_error("cannot write " + png.string() + " (is the extension .png and the folder writable?)");
+  util::WriteImage(png, m);
 }
 
 }  // namespace ngarig::planner

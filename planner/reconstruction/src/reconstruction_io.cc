@@ -1,4 +1,5 @@
 #include "ngarig/planner/reconstruction_io.h"
+#include "ngarig/util/image_write.h"
 #include "ngarig/util/atomic_write.h"
 
 #include <algorithm>
@@ -38,10 +39,7 @@ nlohmann::json TopologyJson(const MeshTopology& t, const TriangleMesh& m) {
           {"area_m2", SurfaceArea(m)}};
 }
 
-void WriteImage(const fs::path& path, const cv::Mat& img) {
-  if (!cv::imwrite(path.string(), img))
-    throw InputError(path.string() + ": cannot write the image (check the folder is writable)");
-}
+void WriteImage(const fs::path& path, const cv::Mat& img) { util::WriteImage(path, img); }
 
 }  // namespace
 
