@@ -439,7 +439,7 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
                      c.reconstruct_s, nga, targets);
   }
   if (!real.empty()) {
-    s << "\nreal photographs (defaults)\n";
+    s << "\nreal photographs (defaults; target: one component, reprojection IoU >= 0.95 in every view)\n";
     for (const auto& r : real) {
       if (!r.error.empty()) {
         s << fmt::format("{:<14} ERROR: {}\n", r.name, r.error);
@@ -451,7 +451,7 @@ std::string FormatSuiteTable(const std::vector<CaseResult>& cases, const std::ve
                        r.reprojection_iou_min, r.hull_iou_mean, r.hull_iou_min, r.hull_components, r.hull_genus,
                        r.self_check.fell_back ? "fell back to the hull: " + r.self_check.reason : "coloured",
                        r.seconds, r.peak_rss_mib,
-                       r.topology.components == 1 && r.reprojection_iou_mean >= 0.95 ? "ok" : "TARGET MISSED");
+                       r.topology.components == 1 && r.reprojection_iou_min >= 0.95 ? "ok" : "TARGET MISSED");
     }
   }
   return s.str();
