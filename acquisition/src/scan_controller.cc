@@ -183,6 +183,7 @@ ScanController::ScanController(ScanOptions options, RigDescription rig, RotarySt
 std::string ScanController::UtcNow() const { return hooks_.utc_now ? hooks_.utc_now() : SystemUtcNow(); }
 
 void ScanController::CheckCancel() const {
+  if (hooks_.check_storage) hooks_.check_storage();
   if (!hooks_.cancel_requested) return;
   if (auto reason = hooks_.cancel_requested()) throw ScanCancelled(*reason);
 }
@@ -380,6 +381,7 @@ ScanResult ScanController::Execute(Session session, bool resumed,
     result.persist_time = writer->busy_time();
     writer.reset();
     session.rig.last_drive_deg = stage_.PositionDeg();
+    if (hooks_.check_storage) hooks_.check_storage();  // the CAN log whole up to here too
     session.status = SessionStatus::kComplete;
     session.incomplete_reason.clear();
     Persist(session);

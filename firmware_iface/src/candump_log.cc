@@ -1,7 +1,10 @@
 #include "ngarig/firmware_iface/candump_log.h"
 
+#include <fcntl.h>
 #include <spdlog/spdlog.h>
+#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
@@ -37,17 +40,92 @@ void CandumpLoggerOptions::Check() const {
 CandumpLogger::CandumpLogger(std::filesystem::path path, Options options)
     : path_(std::move(path)), options_(options), last_flush_(std::chrono::steady_clock::now()) {
   options_.Check();
-  file_ = std::fopen(path_.c_str(), options_.append ? "ae" : "we");
-  if (file_ == nullptr) {
+  const int flags = (options_.append ? O_RDWR : O_WRONLY | O_TRUNC) | O_CREAT | O_CLOEXEC;  // RDWR: the tail is read back
+  fd_ = ::open(path_.c_str(), flags, 0644);
+  if (fd_ < 0) {
     const int e = errno;
     throw InputError("candump logger: cannot open '" + path_.string() + "' for writing: " + std::strerror(e) +
                      " (does the directory exist and is it writable?)");
   }
+  struct stat st {};
+  if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd_);
+    fd_ = -1;
+    throw InputError("candump logger: '" + path_.string() + "' is not a regular file");
+  }
+  uint64_t size = static_cast<uint64_t>(st.st_size);
+  if (options_.append && size > 0) {
+    // Keep whole lines only: the last '\n' in the file's last 4 KiB (a log line is < 100 bytes; a file
+    // without one there is not a candump log and is left alone, as is one that cannot be read back).
+    const uint64_t begin = size > 4096 ? size - 4096 : 0;
+    std::string tail(static_cast<size_t>(size - begin), '\0');
+    uint64_t keep = size;
+    if (::pread(fd_, tail.data(), tail.size(), static_cast<off_t>(begin)) == static_cast<ssize_t>(tail.size())) {
+      const size_t nl = tail.rfind('\n');
+      if (nl != std::string::npos)
+        keep = begin + nl + 1;
+      else if (begin == 0)
+        keep = 0;  // one torn line and nothing else
+    }
+    if (keep < size) {
+      if (::ftruncate(fd_, static_cast<off_t>(keep)) == 0) {
+        torn_removed_ = size - keep;
+        spdlog::warn("candump logger: '{}' ended in a torn line ({} bytes, left by an interrupted run); removed it",
+                     path_.string(), torn_removed_);
+        size = keep;
+      }
+    }
+  }
+  committed_bytes_ = size;
 }
 
 CandumpLogger::~CandumpLogger() {
   std::lock_guard lk(mu_);
-  if (file_ != nullptr) std::fclose(file_);
+  if (fd_ >= 0) {
+    WritePendingLocked();
+    ::close(fd_);
+  }
+}
+
+bool CandumpLogger::WritePendingLocked() {
+  if (pending_.empty()) return true;
+  if (!error_.empty()) {  // after a failure nothing more is written: the file stays an exact prefix
+    failed_ += pending_lines_;
+    pending_.clear();
+    pending_lines_ = 0;
+    return false;
+  }
+  size_t done = 0;
+  int err = 0;
+  while (done < pending_.size()) {
+    const ssize_t n = ::pwrite(fd_, pending_.data() + done, pending_.size() - done,
+                               static_cast<off_t>(committed_bytes_ + done));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      err = n < 0 ? errno : ENOSPC;
+      break;
+    }
+    done += static_cast<size_t>(n);
+  }
+  if (err == 0) {
+    committed_bytes_ += pending_.size();
+    lines_ += pending_lines_;
+    pending_.clear();
+    pending_lines_ = 0;
+    return true;
+  }
+  // Cut the partial write back to the last whole line.
+  if (done > 0 && ::ftruncate(fd_, static_cast<off_t>(committed_bytes_)) != 0)
+    spdlog::error("candump logger: cutting '{}' back to its last whole line failed: {}", path_.string(),
+                  std::strerror(errno));
+  error_ = std::strerror(err);
+  failed_ += pending_lines_;
+  pending_.clear();
+  pending_lines_ = 0;
+  spdlog::error("candump logger: writing '{}' failed: {}; CAN traffic continues, the log ends at its last whole line "
+                "and nothing more is written to it",
+                path_.string(), error_);
+  return false;
 }
 
 void CandumpLogger::Log(const CanFrame& frame, std::string_view iface) {
@@ -56,26 +134,18 @@ void CandumpLogger::Log(const CanFrame& frame, std::string_view iface) {
   std::string line = FormatCandumpLogLine(f, iface);
   line += '\n';
   std::lock_guard lk(mu_);
-  bool ok = std::fwrite(line.data(), 1, line.size(), file_) == line.size();
+  pending_ += line;
+  ++pending_lines_;
   const auto now = std::chrono::steady_clock::now();
-  if (ok && (options_.flush_interval.count() == 0 || now - last_flush_ >= options_.flush_interval)) {
-    ok = std::fflush(file_) == 0;
+  if (options_.flush_interval.count() == 0 || now - last_flush_ >= options_.flush_interval) {
+    WritePendingLocked();
     last_flush_ = now;
   }
-  if (ok) {
-    ++lines_;
-    return;
-  }
-  if (failed_++ == 0)
-    spdlog::error("candump logger: writing '{}' failed: {}; CAN traffic continues but is no longer fully logged",
-                  path_.string(), std::strerror(errno));
-  std::clearerr(file_);
 }
 
 void CandumpLogger::Flush() {
   std::lock_guard lk(mu_);
-  if (std::fflush(file_) != 0 && failed_++ == 0)
-    spdlog::error("candump logger: flushing '{}' failed: {}", path_.string(), std::strerror(errno));
+  WritePendingLocked();
   last_flush_ = std::chrono::steady_clock::now();
 }
 
@@ -87,6 +157,11 @@ uint64_t CandumpLogger::lines_written() const {
 uint64_t CandumpLogger::failed_writes() const {
   std::lock_guard lk(mu_);
   return failed_;
+}
+
+std::string CandumpLogger::last_error() const {
+  std::lock_guard lk(mu_);
+  return error_;
 }
 
 bool IsCandumpIfaceName(std::string_view name) {

@@ -388,6 +388,43 @@ TEST(ScanController, AFullDiskFailsTheJobAndLosesNothingWritten) {
   ExpectSameViews(dir / "ref", dir / "s");
 }
 
+// The CAN log beside the session could not be written (ngarig scan's check_storage hook): the scan
+// stops as on a failed frame write: StorageError (exit 1), motor stopped, session incomplete with the
+// reason and the hint, and resume completes it. Also when the log fails after the last view.
+TEST(ScanController, AFailedLogBesideTheSessionStopsTheScanResumably) {
+  for (const int fail_after : {6, 20}) {
+    SCOPED_TRACE("the log fails after view " + std::to_string(fail_after));
+    test::TempDir dir;
+    ReferenceScan(dir / "ref");
+    FakeRig rig;
+    bool log_failed = false;
+    ScanHooks hooks = FakeRig::Hooks();
+    hooks.on_view = [&](const ScanProgress& p) {
+      if (p.index + 1 == fail_after) log_failed = true;
+    };
+    hooks.check_storage = [&] {
+      if (log_failed) throw StorageError("writing the CAN log failed: File too large", "free disk space, then resume");
+    };
+    try {
+      rig.Controller(Options(dir / "s"), hooks).Run();
+      ADD_FAILURE() << "the failed log went unnoticed";
+    } catch (const StorageError& e) {
+      EXPECT_EQ(ExitCodeFor(e), 1);
+    }
+    EXPECT_GE(rig.stage->stops(), 1);
+    const Session s = LoadSession(dir / "s", {.check_files = true, .decode_images = true});
+    EXPECT_EQ(s.status, SessionStatus::kIncomplete);
+    EXPECT_NE(s.incomplete_reason.find("CAN log"), std::string::npos) << s.incomplete_reason;
+    EXPECT_NE(s.incomplete_reason.find("free disk space"), std::string::npos) << s.incomplete_reason;
+    EXPECT_EQ(s.GoodViews(Pass::kObject), fail_after);
+    FakeStageOptions same;
+    same.start_deg = rig.stage->PositionDeg();
+    rig.Rebuild(same);
+    rig.Controller(Options(dir / "s")).Resume();
+    ExpectSameViews(dir / "ref", dir / "s");
+  }
+}
+
 TEST(ScanController, SigintAtARandomViewThenResumeEqualsAnUninterruptedScan) {
   test::TempDir dir;
   ReferenceScan(dir / "ref");

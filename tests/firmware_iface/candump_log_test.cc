@@ -2,6 +2,9 @@
 #include "ngarig/firmware_iface/candump_log.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+
+#include <csignal>
 
 #include <deque>
 #include <fstream>
@@ -119,6 +122,71 @@ TEST(CandumpLogger, FlushesEveryLineByDefaultAndStampsUntimedFrames) {
   EXPECT_EQ(recs[0].frame, Frame(0x123, {0xAB}));
   const auto now = std::chrono::system_clock::now().time_since_epoch();
   EXPECT_LT(std::chrono::abs(now - recs[0].frame.timestamp), 1min) << "an untimed frame gets the wall-clock time";
+}
+
+// A full disk (here: a file size limit, so the write fails with EFBIG part-way through a line): the
+// file keeps whole lines only, nothing is written after the first failure (no log with holes when
+// space comes back), and every line not written is counted.
+TEST(CandumpLogger, AFailedWriteLeavesWholeLinesAndNothingAfterIt) {
+  test::TempDir dir;
+  const auto path = dir / "can.log";
+  constexpr rlim_t kLimit = 1000;  // bytes; a line is ~35
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+  if (old.rlim_max != RLIM_INFINITY && old.rlim_max < kLimit) GTEST_SKIP() << "hard RLIMIT_FSIZE below 1000 bytes";
+  auto* old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  uint64_t written = 0, failed = 0;
+  std::string error;
+  {
+    CandumpLogger log(path);
+    rlimit lim = old;
+    lim.rlim_cur = kLimit;
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &lim), 0);
+    for (int i = 0; i < 100; ++i) log.Log(Frame(0x181, {static_cast<uint8_t>(i), 0x06, 0, 0, 0, 0}), "can0");
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &old), 0);  // space again: still nothing more is written
+    log.Log(Frame(0x181, {0xFF}), "can0");
+    written = log.lines_written();
+    failed = log.failed_writes();
+    error = log.last_error();
+  }
+  std::signal(SIGXFSZ, old_handler);
+  const std::string text = ReadAll(path);
+  EXPECT_LE(text.size(), kLimit);
+  ASSERT_FALSE(text.empty());
+  EXPECT_EQ(text.back(), '\n') << "a torn last line";
+  const auto recs = ReadCandumpLog(path);  // throws on a torn line
+  EXPECT_EQ(recs.size(), written);
+  EXPECT_GT(written, 20u);
+  EXPECT_LT(written, 100u);
+  EXPECT_EQ(written + failed, 101u);
+  for (size_t i = 0; i < recs.size(); ++i) EXPECT_EQ(recs[i].frame.data[0], i) << "a hole in the log at " << i;
+  EXPECT_FALSE(error.empty());
+}
+
+// A process killed while writing can leave a torn last line; appending (a resumed scan) removes it
+// first, so the log stays readable to its end.
+TEST(CandumpLogger, AppendingRemovesATornLastLine) {
+  test::TempDir dir;
+  const auto path = dir / "can.log";
+  {
+    std::ofstream out(path);
+    out << "(1700000000.000000) can0 181#01\n(1700000000.100000) can0 181#02\n(1700000000.2";
+  }
+  CandumpLoggerOptions o;
+  o.append = true;
+  {
+    CandumpLogger log(path, o);
+    EXPECT_EQ(log.torn_bytes_removed(), 13u);
+    log.Log(Frame(0x181, {3}), "can0");
+  }
+  const auto recs = ReadCandumpLog(path);
+  ASSERT_EQ(recs.size(), 3u);
+  EXPECT_EQ(recs[2].frame.data[0], 3);
+  {
+    CandumpLogger log(path, o);  // a whole file: nothing removed
+    EXPECT_EQ(log.torn_bytes_removed(), 0u);
+  }
+  EXPECT_EQ(ReadCandumpLog(path).size(), 3u);
 }
 
 TEST(CandumpLogger, AppendKeepsTheOldLinesAndTruncateDropsThem) {

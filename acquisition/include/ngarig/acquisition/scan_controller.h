@@ -39,6 +39,10 @@ struct ScanHooks {
   std::function<void(const std::filesystem::path&)> between_passes;
   // Polled between steps and during waits; a reason ("interrupted by SIGINT") cancels the scan.
   std::function<std::optional<std::string>()> cancel_requested;
+  // Called with cancel_requested and once more before the session is marked complete: throws a
+  // StorageError when something the scan keeps beside the session (its CAN log) can no longer be
+  // written, so the scan stops as on a failed frame write (motor stopped, session resumable).
+  std::function<void()> check_storage;
   // Wall-clock time for the records (ISO 8601 UTC); unset: the system clock.
   std::function<std::string()> utc_now;
 };

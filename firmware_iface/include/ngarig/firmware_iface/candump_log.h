@@ -25,12 +25,18 @@ struct CandumpLoggerOptions {
   void Check() const;
 };
 
-// Writes candump log lines to a file. Thread-safe. Write errors (a full disk) do not throw: the
-// bus must keep working; the first one is logged with spdlog and all are counted.
+// Writes candump log lines to a file. Thread-safe. The file only ever holds whole lines: a write that
+// fails part-way (a full disk, a file size limit) is cut back to the last whole line, and from the
+// first failure on nothing more is written, so the log is an exact prefix of the traffic, never a log
+// with holes or a torn last line. Write errors do not throw (the bus must keep working): the first
+// one is logged with spdlog, all are counted, and failed_writes()/last_error() let the owner stop
+// the job that needs the log (ngarig scan stops with a StorageError, resumable).
 class CandumpLogger {
  public:
   using Options = CandumpLoggerOptions;
-  // Creates (or truncates, or appends to) `path`. Throws InputError when it cannot be opened.
+  // Creates (or truncates, or appends to) `path`. Throws InputError when it cannot be opened. When
+  // appending to a file whose last line is torn (a process killed while writing), the torn part is
+  // removed first (a warning says how many bytes).
   explicit CandumpLogger(std::filesystem::path path, Options options = {});
   ~CandumpLogger();
   CandumpLogger(const CandumpLogger&) = delete;
@@ -42,17 +48,25 @@ class CandumpLogger {
   void Flush();
 
   const std::filesystem::path& path() const { return path_; }
-  uint64_t lines_written() const;
-  uint64_t failed_writes() const;
+  uint64_t lines_written() const;  // lines in the file from this logger
+  uint64_t failed_writes() const;  // lines not written (every line after the first failure counts)
+  std::string last_error() const;  // the first failure ("File too large"); empty when none
+  uint64_t torn_bytes_removed() const { return torn_removed_; }
 
  private:
+  bool WritePendingLocked();  // false on failure (the file is cut back to its last whole line)
   std::filesystem::path path_;
   Options options_;
   mutable std::mutex mu_;
-  std::FILE* file_ = nullptr;
+  int fd_ = -1;
+  std::string pending_;           // whole lines not yet written (flush_interval > 0)
+  uint64_t pending_lines_ = 0;
+  uint64_t committed_bytes_ = 0;  // the file's size in whole lines
   std::chrono::steady_clock::time_point last_flush_;
   uint64_t lines_ = 0;
   uint64_t failed_ = 0;
+  uint64_t torn_removed_ = 0;
+  std::string error_;
 };
 
 // True for a name candump/canplayer can carry in a log line: 1..15 characters, none of them
