@@ -23,6 +23,7 @@ ngarig_module(ngarig_sim
     src/sim_drive_profile.cc
     src/sim_drive_runner.cc
     src/sim_drive_sdo.cc
+    src/sim_faults.cc
     src/sim_gripper.cc
   PUBLIC_LINKS
     ngarig_firmware_iface

@@ -17,6 +17,7 @@
 #include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_drive.h"
+#include "ngarig/sim/sim_faults.h"
 #include "ngarig/sim/virtual_bus.h"
 
 namespace ngarig::app {
@@ -42,7 +43,8 @@ struct DriveArgs {
 struct DriveRig {
   std::unique_ptr<fw::CanBus> bus;
   std::unique_ptr<sim::VirtualBus> sim_bus;
-  std::unique_ptr<sim::SimDriveRunner> sim_drive;  // destroyed first: its thread stops before the buses go
+  std::unique_ptr<sim::SimDriveRunner> sim_drive;  // its thread stops before the buses go
+  std::unique_ptr<sim::BusOffSchedule> bus_off;    // destroyed first: a timed bus-off (--sim-faults bus_off)
 };
 
 fw::TurntableOptions Options(const DriveArgs& a) {
@@ -74,12 +76,18 @@ DriveRig MakeRig(const DriveArgs& a, const fw::TurntableOptions& o) {
     so.node_id = static_cast<uint8_t>(o.node_id);
     so.counts_per_rev = static_cast<int32_t>(o.CountsPerRev());
     so.profile = sim::ParseSimDriveProfile(a.sim_profile);
-    if (!a.sim_faults.empty()) so.faults = sim::SimDriveFaults::FromJsonFile(a.sim_faults);
+    sim::SimFaults faults;
+    if (!a.sim_faults.empty()) faults = sim::SimFaults::FromJsonFile(a.sim_faults);
+    so.faults = faults.drive;
     so.Check();  // exit 2 before anything starts
     const std::string channel = "ngarig-drive-sim";
-    auto master = std::make_unique<sim::VirtualBus>(channel);
-    rig.sim_bus = std::make_unique<sim::VirtualBus>(channel);
+    sim::VirtualBusOptions to_master, to_drive;
+    to_master.faults = faults.bus_to_master;
+    to_drive.faults = faults.bus_to_drive;
+    auto master = std::make_unique<sim::VirtualBus>(channel, to_master);
+    rig.sim_bus = std::make_unique<sim::VirtualBus>(channel, to_drive);
     rig.sim_drive = std::make_unique<sim::SimDriveRunner>(*rig.sim_bus, so);
+    rig.bus_off = std::make_unique<sim::BusOffSchedule>(*rig.sim_bus, faults);
     rig.bus = std::move(master);
     std::cout << "simulated drive: node " << o.node_id << ", " << o.CountsPerRev()
               << " counts per table turn, on an in-process virtual bus\n";
@@ -206,7 +214,7 @@ void RegisterDriveCommand(CLI::App& app, CommandAction& action) {
                   "use the drive's own RPDO1/TPDO1 mapping (drives whose PDOs cannot be remapped)");
   drive->add_flag("--sdo-only", a->sdo_only, "no PDOs: controlword/target by SDO, status polled by SDO");
   drive->add_flag("--no-reset", a->no_reset, "do not send NMT reset communication on connect (wait for a heartbeat)");
-  drive->add_option("--sim-faults", a->sim_faults, "with --sim: fault injection for the simulated drive (JSON, "
+  drive->add_option("--sim-faults", a->sim_faults, "with --sim: fault injection for the simulated drive and its virtual bus (JSON, "
                                                    "keys in docs/sim-drive.md)");
   drive->add_option("--sim-profile", a->sim_profile,
                     "with --sim: the kind of simulated drive (default, no_optional_pp_objects, no_homing, "

@@ -32,6 +32,7 @@
 #include "ngarig/sim/render.h"
 #include "ngarig/sim/sim_camera_adapter.h"
 #include "ngarig/sim/sim_drive.h"
+#include "ngarig/sim/sim_faults.h"
 #include "ngarig/sim/virtual_bus.h"
 
 namespace ngarig::app {
@@ -95,17 +96,24 @@ int RunScan(const ScanArgs& a) {
   std::unique_ptr<fw::CanBus> bus;
   std::unique_ptr<sim::VirtualBus> sim_bus;
   std::unique_ptr<sim::SimDriveRunner> sim_drive;  // declared after the buses: stops first
+  std::unique_ptr<sim::BusOffSchedule> bus_off;    // a timed bus-off of the channel (--sim-faults bus_off)
   std::unique_ptr<fw::Turntable> turntable;        // set below; the camera may ask it for the angle
   std::function<double()> angle;
   if (a.sim) {
     const std::string channel = "ngarig-scan-sim";
-    bus = std::make_unique<sim::VirtualBus>(channel);
-    sim_bus = std::make_unique<sim::VirtualBus>(channel);
+    sim::SimFaults faults;
+    if (!a.sim_faults.empty()) faults = sim::SimFaults::FromJsonFile(a.sim_faults);
+    sim::VirtualBusOptions to_master, to_drive;
+    to_master.faults = faults.bus_to_master;
+    to_drive.faults = faults.bus_to_drive;
+    bus = std::make_unique<sim::VirtualBus>(channel, to_master);
+    sim_bus = std::make_unique<sim::VirtualBus>(channel, to_drive);
     sim::SimDriveOptions so;
     so.node_id = static_cast<uint8_t>(cfg.drive.node_id);
     so.counts_per_rev = static_cast<int32_t>(cfg.drive.CountsPerRev());
-    if (!a.sim_faults.empty()) so.faults = sim::SimDriveFaults::FromJsonFile(a.sim_faults);
+    so.faults = faults.drive;
     sim_drive = std::make_unique<sim::SimDriveRunner>(*sim_bus, so);
+    bus_off = std::make_unique<sim::BusOffSchedule>(*sim_bus, faults);
     sim::SimDriveRunner* runner = sim_drive.get();
     angle = [runner] { return runner->Snapshot().shaft_deg; };
   } else {
@@ -165,6 +173,17 @@ int RunScan(const ScanArgs& a) {
     if (sig == 0) return std::nullopt;
     return std::string(sig == SIGINT ? "interrupted by SIGINT" : sig == SIGTERM ? "terminated by SIGTERM"
                                                                                : "stopped by a signal");
+  };
+  hooks.check_storage = [&logger, dir] {
+    if (logger.failed_writes() == 0) return;
+    const std::string e = logger.last_error();
+    throw acq::StorageError(fmt::format("writing the CAN log {} failed: {} (it holds the traffic up to its last whole "
+                                        "line)",
+                                        (dir / "can.log").string(), e),
+                            e.find("space") != std::string::npos || e.find("too large") != std::string::npos ||
+                                    e.find("quota") != std::string::npos
+                                ? "free disk space (or lift the file size limit), then `ngarig scan --resume SESSION`"
+                                : "check the disk and the folder, then `ngarig scan --resume SESSION`");
   };
   hooks.on_view = [](const acq::ScanProgress& p) {
     std::cout << fmt::format("{:<10} view {:>3}/{}  commanded {:8.3f} deg  reached {:8.3f} deg  {:5.2f} s{}\n",
