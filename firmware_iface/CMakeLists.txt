@@ -18,6 +18,7 @@ ngarig_module(ngarig_firmware_iface
   PUBLIC_LINKS
     Threads::Threads
   PRIVATE_LINKS
+    ngarig_util
     spdlog::spdlog
     fmt::fmt
     PkgConfig::SOCKETCAN)

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "ngarig/firmware_iface/error.h"
+#include "ngarig/util/read_file.h"
 
 namespace ngarig::fw {
 namespace {
@@ -253,12 +254,11 @@ std::vector<CandumpRecord> ParseCandumpLog(std::string_view text, std::string_vi
 }
 
 std::vector<CandumpRecord> ReadCandumpLog(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("cannot read candump log '" + path.string() + "': " + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw InputError("cannot read candump log '" + path.string() + "': read error");
-  return ParseCandumpLog(ss.str(), path.string());
+  // util::ReadWholeFile: a folder is not read as an empty log (it was: "0 frames", exit 0), nor a FIFO
+  // waited on forever.
+  const util::FileText f = util::ReadWholeFile(path);
+  if (!f.ok()) throw InputError("candump log '" + path.string() + "' " + f.error);
+  return ParseCandumpLog(f.text, path.string());
 }
 
 }  // namespace ngarig::fw

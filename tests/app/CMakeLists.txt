@@ -42,3 +42,17 @@ target_compile_definitions(app_calibrate_stage_test PRIVATE NGARIG_SOURCE_DIR_FO
 ngarig_add_gtest(app_degraded_test MODULE app LABELS integration TIMEOUT 300
   SOURCES degraded_test.cc
   LINKS ngarig_app nlohmann_json::nlohmann_json)
+
+# The fault matrix (issue #22), one seed of every row: each a real `ngarig scan --sim` process with a
+# drive, bus, camera, signal or write fault; crash, hang, stop on the wire, session, resume and lost frames
+# judged (python3 on the bench's JSON). The scans wait on the simulated rig's real time (~70 s wall).
+ngarig_add_script_test(app/ngarig_bench_faults_one_seed_of_every_row LABELS integration slow faults TIMEOUT 900
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bench_faults_check.py $<TARGET_FILE:ngarig>
+          ${CMAKE_CURRENT_BINARY_DIR}/bench_faults_work)
+
+# The bad-input corpus (issue #22): every command that reads a file x the classes of bad input that apply
+# to its format -> exit 2 naming the file (and the field where one is at fault) within 30 s and 4 GiB.
+# The corpus's small session, mesh and CAN-log inputs are also the fuzz targets' seeds (tests/fuzz/corpus).
+ngarig_add_script_test(app/ngarig_bad_input_corpus_exits_2_naming_the_file LABELS integration TIMEOUT 600
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_corpus.py $<TARGET_FILE:ngarig>
+          ${CMAKE_CURRENT_BINARY_DIR}/bad_input_corpus_work)

@@ -189,6 +189,21 @@ TEST(CandumpLogger, AppendingRemovesATornLastLine) {
   EXPECT_EQ(ReadCandumpLog(path).size(), 3u);
 }
 
+// A folder given as the log is named, not read as an empty log (`ngarig canlog decode FOLDER` printed
+// "0 frames" with exit 0).
+TEST(ReadCandumpLog, AFolderOrAMissingFileIsNamed) {
+  test::TempDir dir;
+  std::filesystem::create_directories(dir / "can.log");
+  for (const auto& p : {dir / "can.log", dir / "missing.log"}) {
+    try {
+      ReadCandumpLog(p);
+      ADD_FAILURE() << p << " was read";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(CandumpLogger, AppendKeepsTheOldLinesAndTruncateDropsThem) {
   test::TempDir dir;
   const auto path = dir / "a.log";
