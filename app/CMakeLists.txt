@@ -20,6 +20,7 @@ ngarig_module(ngarig_app
     src/appliance.cc
     src/cmd_serve.cc
     src/cmd_bench.cc
+    src/cmd_bench_faults.cc
     src/cmd_export.cc
     src/cmd_canlog.cc
     src/axes_records.cc

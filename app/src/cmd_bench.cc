@@ -8,6 +8,8 @@
 //     The reconstruction suite (issue #16): ground-truth objects x materials x silhouette paths on the
 //     simulated rig at the default options, each against its truth, and the real Middlebury sets;
 //     prints the table (docs/reconstruction.md explains the columns).
+//   ngarig bench faults [--seeds N] [--rows ...] [--jobs J] [--out DIR] [--json FILE]
+//     The fault matrix (issue #22, cmd_bench_faults.cc; docs/testing.md).
 // The module benchmarks (Google Benchmark) are separate programs under build/<preset>/*/bench/.
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -198,6 +200,7 @@ void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
     r->voxel_given = rc->count("--voxel-mm") > 0;
     action = [r] { return RunBenchReconstruction(*r); };
   });
+  RegisterBenchFaultsSubcommand(*cmd, action);
 }
 
 }  // namespace ngarig::app

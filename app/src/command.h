@@ -38,6 +38,8 @@ void RegisterDriveCommand(CLI::App& app, CommandAction& action);
 void RegisterBoardCommand(CLI::App& app, CommandAction& action);
 void RegisterServeCommand(CLI::App& app, CommandAction& action);
 void RegisterBenchCommand(CLI::App& app, CommandAction& action);
+// `bench faults` (cmd_bench_faults.cc), added to the `bench` subcommand by RegisterBenchCommand.
+void RegisterBenchFaultsSubcommand(CLI::App& bench, CommandAction& action);
 void RegisterConfigCommand(CLI::App& app, CommandAction& action);
 
 }  // namespace ngarig::app
