@@ -1,5 +1,17 @@
 # ngarig_app: the command line (a library so tests can call it) and the `ngarig` executable.
 configure_file(src/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/version.h @ONLY)
+# The appliance loop of `ngarig serve` (its own threads) on its own: the CAN interface to the cell and
+# the pipeline behind a callback, so its tests (and ThreadSanitizer, scripts/sanitize) need none of the
+# reconstruction or calibration libraries.
+ngarig_module(ngarig_appliance
+  SOURCES
+    src/appliance.cc
+  PUBLIC_LINKS
+    ngarig_firmware_iface
+  PRIVATE_LINKS
+    ngarig_acquisition
+    spdlog::spdlog
+    fmt::fmt)
 ngarig_module(ngarig_app
   SOURCES
     src/cli.cc
@@ -17,7 +29,6 @@ ngarig_module(ngarig_app
     src/cmd_config.cc
     src/rig_config.cc
     src/report.cc
-    src/appliance.cc
     src/cmd_serve.cc
     src/cmd_bench.cc
     src/cmd_bench_faults.cc
@@ -25,6 +36,7 @@ ngarig_module(ngarig_app
     src/cmd_canlog.cc
     src/axes_records.cc
   PUBLIC_LINKS
+    ngarig_appliance
     ngarig_firmware_iface
     ngarig_acquisition
     ngarig_calib

@@ -18,7 +18,7 @@ ngarig_add_script_test(app/ngarig_drive_exit3_says_what_the_drive_confirmed LABE
 # The appliance loop of `ngarig serve` on the virtual bus (fake pipeline, ManualClock).
 ngarig_add_gtest(app_appliance_test MODULE app LABELS unit
   SOURCES appliance_test.cc
-  LINKS ngarig_app ngarig_sim ngarig_firmware_iface)
+  LINKS ngarig_appliance ngarig_sim ngarig_firmware_iface)
 
 # report.html of a real (rendered) session, loaded in headless Chromium.
 ngarig_add_gtest(app_report_test MODULE app LABELS integration TIMEOUT 300
