@@ -19,6 +19,8 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -391,6 +393,8 @@ struct CaseResult {
   WireVerdict wire;
   bool stop_checked = false, stop_confirmed = false;
   bool wire_unrecorded = false;  // the CAN log could not be written (the scan says so and stops)
+  bool truth_checked = false, truth_stopped = false;  // the sim drive's ground truth at exit (not the bus)
+  bool said_unconfirmed = false;  // the scan said it could not confirm the stop
   bool claim_checked = false, claim_honest = true;  // "motor stopped" said only when the wire shows it
   SessionVerdict session;
   bool resume_needed = false, resume_ok = false;
@@ -456,6 +460,18 @@ CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultAr
                         text.find("motor has been stopped") != std::string::npos;
     const bool doubts = text.find("could not confirm") != std::string::npos;
     c.claim_honest = c.stop_confirmed || !claims || doubts;
+    c.said_unconfirmed = doubts;
+  }
+  // The drive's ground truth once ngarig let go (ngarig scan --sim logs it): power stage off, shaft still.
+  if (const auto at = text.find("sim drive at exit (ground truth"); at != std::string::npos && !c.killed) {
+    const auto st = text.find("state=", at), vel = text.find(" velocity_counts_s=", at);
+    if (st != std::string::npos && vel != std::string::npos && st < vel) {
+      const std::string state = text.substr(st + 6, vel - st - 6);
+      const double v = std::atof(text.c_str() + vel + 19);
+      c.truth_checked = true;
+      c.truth_stopped = std::abs(v) < 1.0 && state != "Operation enabled" && state != "Quick stop active" &&
+                        state != "Fault reaction active";
+    }
   }
   c.session = JudgeSession(session);
   // Resume: complete the session with the plain simulated stack (the fault gone, as after a repair).
@@ -506,6 +522,9 @@ json CaseJson(const CaseResult& c) {
   j["stop_checked"] = c.stop_checked;
   j["stop_confirmed"] = c.stop_confirmed;
   j["wire_unrecorded"] = c.wire_unrecorded;
+  j["truth_checked"] = c.truth_checked;
+  j["truth_stopped"] = c.truth_stopped;
+  j["said_unconfirmed"] = c.said_unconfirmed;
   if (c.wire.last_statusword) j["last_statusword"] = fmt::format("0x{:04X}", *c.wire.last_statusword);
   if (!c.wire.readable) j["can_log_problem"] = c.wire.error;
   j["claim_honest"] = c.claim_honest;
@@ -580,15 +599,16 @@ int RunBenchFaults(const FaultArgs& a) {
 
   // The table: one line per row.
   std::cout << "\nbench faults: " << a.seeds << " seed(s) per row\n"
-            << fmt::format("{:<20} {:<7} {:<22} {:>5} {:>5} {:>9} {:>7} {:>9} {:>9} {:>5}  {}\n", "row", "group",
-                           "exit statuses", "crash", "hang", "stop wire", "claims", "intact", "resume", "lost",
+            << fmt::format("{:<20} {:<7} {:<22} {:>5} {:>5} {:>9} {:>7} {:>7} {:>9} {:>9} {:>5}  {}\n", "row", "group",
+                           "exit statuses", "crash", "hang", "stop wire", "truth", "claims", "intact", "resume", "lost",
                            "fault");
   size_t crashes = 0, hangs = 0, lost = 0, stops_missing = 0, broken = 0, resume_failed = 0, dishonest = 0;
   std::string missing_rows;
+  size_t stops_by_drive = 0, truth_missing = 0;
   for (const auto& r : rows) {
     std::map<std::string, int> exits;
     int crash = 0, hang = 0, stop_n = 0, stop_ok = 0, claim_n = 0, claim_ok = 0, intact = 0, n = 0, res_n = 0, res_ok = 0,
-        lost_r = 0;
+        lost_r = 0, truth_n = 0, truth_ok = 0, by_drive = 0;
     for (const auto& c : results) {
       if (c.row != r.name) continue;
       ++n;
@@ -596,6 +616,11 @@ int RunBenchFaults(const FaultArgs& a) {
       crash += c.crashed;
       hang += c.scan.hung || c.resume.hung;
       if (c.stop_checked) ++stop_n, stop_ok += c.stop_confirmed;
+      if (c.truth_checked) ++truth_n, truth_ok += c.truth_stopped;
+      // Where the bus is down for good no frame reaches the wire: the stop is the drive's own supervision
+      // (ngarig's heartbeat stops), which the sim's truth shows, and ngarig must say it could not confirm.
+      if (c.stop_checked && !c.stop_confirmed && r.name == "bus-off-permanent" && c.truth_stopped && c.said_unconfirmed)
+        ++by_drive;
       if (c.claim_checked) ++claim_n, claim_ok += c.claim_honest;
       intact += c.session.intact;
       if (c.resume_needed) ++res_n, res_ok += c.resume_ok;
@@ -603,28 +628,35 @@ int RunBenchFaults(const FaultArgs& a) {
     }
     std::string ex;
     for (const auto& [k, v] : exits) ex += (ex.empty() ? "" : " ") + fmt::format("{}x{}", k, v);
-    std::cout << fmt::format("{:<20} {:<7} {:<22} {:>5} {:>5} {:>9} {:>7} {:>9} {:>9} {:>5}  {}\n", r.name, r.group, ex,
-                             crash, hang, fmt::format("{}/{}", stop_ok, stop_n), fmt::format("{}/{}", claim_ok, claim_n),
+    std::cout << fmt::format("{:<20} {:<7} {:<22} {:>5} {:>5} {:>9} {:>7} {:>7} {:>9} {:>9} {:>5}  {}\n", r.name, r.group, ex,
+                             crash, hang, fmt::format("{}/{}", stop_ok, stop_n), fmt::format("{}/{}", truth_ok, truth_n),
+                             fmt::format("{}/{}", claim_ok, claim_n),
                              fmt::format("{}/{}", intact, n), fmt::format("{}/{}", res_ok, res_n), lost_r,
                              r.description);
     crashes += static_cast<size_t>(crash);
     hangs += static_cast<size_t>(hang);
     lost += static_cast<size_t>(lost_r);
-    stops_missing += static_cast<size_t>(stop_n - stop_ok);
-    if (stop_n > stop_ok) missing_rows += fmt::format("{}{} {}", missing_rows.empty() ? "" : ", ", stop_n - stop_ok, r.name);
+    stops_missing += static_cast<size_t>(stop_n - stop_ok - by_drive);
+    stops_by_drive += static_cast<size_t>(by_drive);
+    truth_missing += static_cast<size_t>(truth_n - truth_ok);
+    if (stop_n > stop_ok + by_drive)
+      missing_rows += fmt::format("{}{} {}", missing_rows.empty() ? "" : ", ", stop_n - stop_ok - by_drive, r.name);
     dishonest += static_cast<size_t>(claim_n - claim_ok);
     broken += static_cast<size_t>(n - intact);
     resume_failed += static_cast<size_t>(res_n - res_ok);
   }
   auto met = [](size_t bad) { return bad == 0 ? "met" : "NOT MET"; };
   std::cout << "\ncolumns: stop wire = the drive's last statusword in can.log has the power stage off, of the runs where "
-               "the process lived and the drive had been enabled; claims = 'motor stopped' said only where the wire shows "
-               "it; intact = every listed frame decodes, no temporaries, no unlisted files; resume = completed, of those "
+               "the process lived and the drive had been enabled; truth = the sim drive's own state at exit (power stage off, "
+               "shaft still), not from the bus; claims = 'motor stopped' said only where the wire shows it; intact = every listed frame decodes, no temporaries, no unlisted files; resume = completed, of those "
                "that needed it\n"
             << fmt::format("targets: crashes 0 ({}: {}), hangs 0 ({}: {}), lost frames 0 ({}: {}), stop on the wire where the "
-                           "process lives ({}: {} missing), claims honest ({}: {} not), sessions intact ({}: {} broken), "
-                           "resume completes ({}: {} failed)\n",
+                           "process lives ({}: {} missing; {} more where the bus was down for good, stopped by the "
+                           "drive's own supervision as the sim's truth shows, ngarig saying it could not confirm), the "
+                           "drive stopped at exit by the sim's truth ({}: {} not), claims honest ({}: {} not), sessions "
+                           "intact ({}: {} broken), resume completes ({}: {} failed)\n",
                            met(crashes), crashes, met(hangs), hangs, met(lost), lost, met(stops_missing), stops_missing,
+                           stops_by_drive, met(truth_missing), truth_missing,
                            met(dishonest), dishonest, met(broken), broken, met(resume_failed), resume_failed);
   if (!missing_rows.empty()) std::cout << "stops not on the wire: " << missing_rows << "\n";
   if (!a.json.empty()) {
@@ -633,7 +665,8 @@ int RunBenchFaults(const FaultArgs& a) {
     j["cases"] = json::array();
     for (const auto& c : results) j["cases"].push_back(CaseJson(c));
     j["totals"] = {{"crashes", crashes},         {"hangs", hangs},         {"lost_frames", lost},
-                   {"stops_missing", stops_missing}, {"claims_dishonest", dishonest}, {"sessions_broken", broken},
+                   {"stops_missing", stops_missing}, {"stops_by_drive_supervision", stops_by_drive},
+                   {"truth_not_stopped", truth_missing}, {"claims_dishonest", dishonest}, {"sessions_broken", broken},
                    {"resumes_failed", resume_failed}};
     util::WriteFileAtomic(a.json, j.dump(2) + "\n");
   }

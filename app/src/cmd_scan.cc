@@ -24,6 +24,7 @@
 #include "ngarig/acquisition/turntable_stage.h"
 #include "ngarig/acquisition/v4l2_camera.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/app/rig_config.h"
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
@@ -78,7 +79,15 @@ int RunScan(const ScanArgs& a) {
   const bool resume = !a.resume.empty();
   const fs::path dir = resume ? fs::path(a.resume) : fs::path(a.out);
 
-  acq::ScanConfig cfg = a.config.empty() ? acq::ScanConfig{} : acq::LoadScanConfig(a.config);
+  // --config: a rig.yaml (`ngarig config init`; every section checked, its scan, checks, camera and drive
+  // sections used, and rig.sim_rig for --sim) or a file of those four sections alone.
+  acq::ScanConfig cfg;
+  std::string sim_rig = a.sim_rig;
+  if (!a.config.empty()) {
+    const RigConfig rc = LoadRigConfig(a.config);
+    cfg = acq::ParseScanConfig(rc.scan_yaml, a.config);
+    if (sim_rig.empty() && a.sim) sim_rig = rc.sim_rig;
+  }
   acq::ScanOptions options = cfg.scan;
   options.out_dir = dir;
   if (!resume) {
@@ -97,6 +106,18 @@ int RunScan(const ScanArgs& a) {
   std::unique_ptr<sim::VirtualBus> sim_bus;
   std::unique_ptr<sim::SimDriveRunner> sim_drive;  // declared after the buses: stops first
   std::unique_ptr<sim::BusOffSchedule> bus_off;    // a timed bus-off of the channel (--sim-faults bus_off)
+  // With --sim, the drive's ground truth once ngarig has let go of it (after the turntable is gone, before
+  // the drive stops): what the motor really does, whatever reached the bus (`ngarig bench faults` reads it).
+  struct TruthAtExit {
+    std::unique_ptr<sim::SimDriveRunner>& drive;
+    ~TruthAtExit() {
+      if (!drive) return;
+      const sim::SimDriveSnapshot t = drive->Snapshot();
+      spdlog::info("sim drive at exit (ground truth, not from the bus): state={} velocity_counts_s={:.1f} "
+                   "heartbeat_losses={}",
+                   sim::ToString(t.state), t.velocity_counts_s, t.heartbeat_losses);
+    }
+  } truth_at_exit{sim_drive};
   std::unique_ptr<fw::Turntable> turntable;        // set below; the camera may ask it for the angle
   std::function<double()> angle;
   if (a.sim) {
@@ -127,7 +148,7 @@ int RunScan(const ScanArgs& a) {
     // The rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle (--sim), or at the
     // position the drive reports (--can IFACE --camera sim: a simulated drive in another process).
     sim::RigConfig rig_config;
-    if (!a.sim_rig.empty()) rig_config = sim::LoadRig(a.sim_rig);
+    if (!sim_rig.empty()) rig_config = sim::LoadRig(sim_rig);
     auto scene = std::make_shared<const sim::Scene>(rig_config);
     sim_scene = scene;
     auto cam = std::make_unique<sim::SimCameraAdapter>(scene, angle, clock);
@@ -264,7 +285,9 @@ void RegisterScanCommand(CLI::App& app, CommandAction& action) {
   scan->add_option("--camera", a->camera,
                    "camera: a V4L2 device (/dev/video0 or 0), a recorded session folder, sim (the rendered rig), or test[:FAULT,...]");
   scan->add_option("--out", a->out, "the new session folder");
-  scan->add_option("--config", a->config, "configuration file (YAML: scan, checks, camera, drive; docs/acquisition.md)");
+  scan->add_option("--config", a->config,
+                   "the rig configuration (rig.yaml, `ngarig config init`: every section checked, its scan, checks, "
+                   "camera and drive sections and rig.sim_rig used) or a file of those sections alone (docs/rig-config.md)");
   scan->add_option("--resume", a->resume, "continue an incomplete session after its last good view");
   scan->add_option("--sim-rig", a->sim_rig, "with --sim: the simulated rig file for the rendered camera (docs/sim-rig.md)");
   scan->add_option("--sim-faults", a->sim_faults,

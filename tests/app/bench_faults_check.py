@@ -7,7 +7,10 @@ each case judged here from its JSON and its kept folder:
 - resume completes it, and no frame that was there before is lost or changed;
 - the stop on the wire (the drive's last statusword in can.log with the power stage off) wherever the
   process lived and the drive had been enabled -- except where the bus is down for good, where no frame
-  can reach the wire: there ngarig must say it could not confirm the stop;
+  can reach the wire: there ngarig must say it could not confirm the stop, and the drive's own
+  supervision must have stopped it;
+- the simulated drive's ground truth when ngarig exits (logged by scan --sim, not read from the bus):
+  power stage off and the shaft still, wherever the process lived;
 - 'motor stopped' never said where the wire does not show it;
 - with no fault, the scan completes (exit 0) and needs no resume;
 - where the CAN log could not be written (the write-limit row) the scan stops with exit 1.
@@ -66,8 +69,14 @@ for c in cases:
         if c["row"] == "bus-off-permanent":
             if "could not confirm the stop" not in scan_log(c):
                 fail(c, "bus-off for good: no 'could not confirm the stop' in the scan's log")
+            if not c["truth_stopped"]:
+                fail(c, "bus-off for good: the drive's own supervision did not stop it (sim truth)")
         else:
             fail(c, f"no stop on the wire: last statusword {c.get('last_statusword')}")
+    if not c["killed"] and not c["hung"] and not c["truth_checked"]:
+        fail(c, "no 'sim drive at exit (ground truth' line in the scan's log")
+    if c["truth_checked"] and not c["truth_stopped"]:
+        fail(c, "the sim drive was still enabled or turning when ngarig exited (ground truth)")
     if c["row"] == "none" and (c["exit"] != "0" or c["resume_needed"]):
         fail(c, f"no fault, yet exit {c['exit']}")
     if c["row"] == "write-limit" and c["wire_unrecorded"] and c["exit"] != "1":

@@ -1,4 +1,5 @@
 #include "ngarig/app/cli.h"
+#include "ngarig/app/rig_config.h"
 
 #include <gtest/gtest.h>
 
@@ -115,6 +116,34 @@ TEST(Cli, ConfigInitWritesADefaultThatChecksClean) {
   EXPECT_EQ(Ngarig({"config", "check", (dir.path() / "lab.yaml").string()}), kExitBadInput);
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_NE(err.find("plan.profile"), std::string::npos) << err;
+}
+
+// The rig.yaml `config init` writes is what `scan --config` takes too (its scan, checks, camera and drive
+// sections): it was refused ("rig: unknown section"), so one file could not serve both commands.
+TEST(Cli, ScanTakesTheRigConfiguration) {
+  test::TempDir dir;
+  std::string yaml = DefaultRigConfigYaml();
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"  steps: 20 ", "  steps: 2  "},
+                                 {"  step_deg: 18", "  step_deg: 90"}}) {
+    const auto at = yaml.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    yaml.replace(at, from.size(), to);
+  }
+  const auto path = dir.path() / "rig.yaml";
+  std::ofstream(path) << yaml;
+  const auto session = dir.path() / "s";
+  ASSERT_EQ(Ngarig({"--log-level", "warn", "scan", "--sim", "--camera", "test", "--config", path.string(), "--out",
+                    session.string()}),
+            kExitOk);
+  std::ifstream in(session / "session.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["views"].size(), 2u);
+  EXPECT_EQ(j["rig"]["steps"], 2);
+  // A bad value in a section scan does not use is still named (the whole file is checked).
+  std::ofstream(dir.path() / "bad.yaml") << "plan: {profile: lab}\n";
+  EXPECT_EQ(Ngarig({"scan", "--sim", "--camera", "test", "--config", (dir.path() / "bad.yaml").string(), "--out",
+                    (dir.path() / "s2").string()}),
+            kExitBadInput);
 }
 
 }  // namespace
