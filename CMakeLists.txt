@@ -25,6 +25,9 @@ if(NGARIG_FUZZ)
   # Instrument all code for coverage-guided fuzzing (the fuzzer mains link -fsanitize=fuzzer).
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  # As for the asan preset (cmake/NgarigWarnings.cmake): Eigen's allocator as the packaged libceres has it,
+  # so the calibration code (scripts/sanitize runs its tests in this build) frees what it allocated.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 # Modules, in dependency order (see docs/architecture.md). Each folder defines

@@ -171,7 +171,7 @@ int RunBenchReconstruction(const SuiteArgs& a) {
 }  // namespace
 
 void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
-  auto* cmd = app.add_subcommand("bench", "Benchmarks with figures (the pipeline's compute; docs/benchmarks.md)");
+  auto* cmd = app.add_subcommand("bench", "Figures: bench pipeline | reconstruction | faults (docs/benchmarks.md, docs/testing.md)");
   cmd->require_subcommand(1);
   auto a = std::make_shared<BenchArgs>();
   auto* p = cmd->add_subcommand("pipeline", "Recorded session -> axes: calibrate, reconstruct, plan; times and peak memory");
