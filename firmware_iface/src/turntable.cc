@@ -529,133 +529,152 @@ void Turntable::RequireReady(const std::string& what) const {
 void Turntable::Connect(bool enable) {
   CheckStopRequest();
   Guard("connect", [&] {
-    state_ = TurntableState::kConnecting;
-    last_error_.clear();
-    homed_ = false;
-    target_.reset();
-    watch_boot_ups_ = false;
-    expect_operational_ = false;
-    bus_off_ = false;
-    drive_answered_ = false;
-    heartbeat_refused_ = false;
-    no_stop_reason_.clear();
-    zero_counts_ = 0;
-    homed_how_.clear();
-    modes_read_ = false;
-    supported_modes_.reset();
-    master_.Reset();
-    emcy_.Clear();
-    hb_.set_options(HbOptions(opts_));
-    hb_.Arm();
-
-    // 1. The drive's first life sign.
-    if (opts_.reset_communication_on_connect) {
-      Pump();  // what was already queued (an old boot-up) is not the answer to this reset
-      const uint32_t before = hb_.boot_ups();
-      spdlog::info("node {}: NMT reset communication, waiting for the boot-up", node_);
-      nmt_.ResetCommunication(node_);
+    // Steps 1-3 again when a boot-up arrives while configuring: one that was still on its way from before
+    // the reset (a bus or an adapter with latency: the boot-up of the drive's power-on lands after the
+    // reset and is taken for its answer, the reset's own boot-up comes during the configuration), or a
+    // drive that reset once more. Nothing is enabled yet, so configuring again is safe; a third boot-up
+    // in a row is a drive that keeps rebooting (NodeRebootError).
+    constexpr int kConfigureAttempts = 3;
+    for (int attempt = 1;; ++attempt) {
       try {
-        RunUntil([&] { return hb_.boot_ups() > before; }, nanoseconds(opts_.boot_timeout) + milliseconds(100),
-                 "waiting for the boot-up message");
-      } catch (const HeartbeatTimeoutError&) {
-        throw;
-      } catch (const CanTimeoutError&) {
-        throw HeartbeatTimeoutError(
-            fmt::format("node {}: no boot-up message within {} ms after NMT reset communication ({} heartbeat(s) "
-                        "heard)",
-                        node_, Ms(opts_.boot_timeout), hb_.heard()),
-            "the drive does not reset on NMT reset communication; connect without the reset "
-            "(reset_communication_on_connect = false, --no-reset)");
-      }
-    } else {
-      // A heartbeat, or an SDO answer: a drive whose heartbeat is off (0x1017 = 0, a common factory
-      // default) never sends one, but answers SDO; its heartbeat is set below.
-      auto probe = std::make_shared<std::optional<SdoResult>>();
-      auto ask = [this, probe] {
-        probe->reset();
-        sdo_.Upload(0x1017, 0, [probe](const SdoResult& r) { *probe = r; });
-      };
-      ask();
-      RunUntil(
-          [&] {
-            if (hb_.heard() > 0) return true;
-            if (probe->has_value() && !(*probe)->ok()) ask();  // no answer yet: ask again
-            return probe->has_value() && (*probe)->ok();
-          },
-          nanoseconds(opts_.boot_timeout) + milliseconds(100), "waiting for a heartbeat or an SDO answer");
-      sdo_.CancelAll();
-      if (hb_.heard() == 0)
-        spdlog::warn("node {}: no heartbeat, but the drive answers SDO (producer heartbeat time 0x1017 = {} ms); "
-                     "setting it to {} ms",
-                     node_, SdoValueU32((**probe).data).value_or(0), opts_.heartbeat_period.count());
-    }
-    boot_ups_base_ = hb_.boot_ups();
-    watch_boot_ups_ = true;
-    spdlog::debug("node {}: alive (NMT {})", node_, hb_.state() ? ToString(*hb_.state()) : "?");
+        state_ = TurntableState::kConnecting;
+        last_error_.clear();
+        homed_ = false;
+        target_.reset();
+        watch_boot_ups_ = false;
+        expect_operational_ = false;
+        bus_off_ = false;
+        drive_answered_ = false;
+        heartbeat_refused_ = false;
+        no_stop_reason_.clear();
+        zero_counts_ = 0;
+        homed_how_.clear();
+        modes_read_ = false;
+        supported_modes_.reset();
+        master_.Reset();
+        emcy_.Clear();
+        hb_.set_options(HbOptions(opts_));
+        hb_.Arm();
 
-    // 2. Device type (optional) and heartbeat producer time.
-    {
-      bool done = false;
-      sdo_.Upload(0x1000, 0, [&](const SdoResult& r) {
-        done = true;
-        if (r.ok()) {
-          device_type_ = SdoValueU32(r.data, 4);
-          if (device_type_ && (*device_type_ & 0xFFFF) != 402)
-            spdlog::warn("node {}: device type 0x{:08X} is not a CiA 402 drive", node_, *device_type_);
-        } else {
+        // 1. The drive's first life sign.
+        if (opts_.reset_communication_on_connect) {
+          Pump();  // what was already queued (an old boot-up) is not the answer to this reset
+          const uint32_t before = hb_.boot_ups();
+          spdlog::info("node {}: NMT reset communication, waiting for the boot-up", node_);
+          nmt_.ResetCommunication(node_);
           try {
-            std::rethrow_exception(r.error);
-          } catch (const SdoAbortError& e) {
-            spdlog::debug("node {}: no device type: {}", node_, e.text());
+            RunUntil([&] { return hb_.boot_ups() > before; }, nanoseconds(opts_.boot_timeout) + milliseconds(100),
+                     "waiting for the boot-up message");
+          } catch (const HeartbeatTimeoutError&) {
+            throw;
+          } catch (const CanTimeoutError&) {
+            throw HeartbeatTimeoutError(
+                fmt::format("node {}: no boot-up message within {} ms after NMT reset communication ({} heartbeat(s) "
+                            "heard)",
+                            node_, Ms(opts_.boot_timeout), hb_.heard()),
+                "the drive does not reset on NMT reset communication; connect without the reset "
+                "(reset_communication_on_connect = false, --no-reset)");
           }
+        } else {
+          // A heartbeat, or an SDO answer: a drive whose heartbeat is off (0x1017 = 0, a common factory
+          // default) never sends one, but answers SDO; its heartbeat is set below.
+          auto probe = std::make_shared<std::optional<SdoResult>>();
+          auto ask = [this, probe] {
+            probe->reset();
+            sdo_.Upload(0x1017, 0, [probe](const SdoResult& r) { *probe = r; });
+          };
+          ask();
+          RunUntil(
+              [&] {
+                if (hb_.heard() > 0) return true;
+                if (probe->has_value() && !(*probe)->ok()) ask();  // no answer yet: ask again
+                return probe->has_value() && (*probe)->ok();
+              },
+              nanoseconds(opts_.boot_timeout) + milliseconds(100), "waiting for a heartbeat or an SDO answer");
+          sdo_.CancelAll();
+          if (hb_.heard() == 0)
+            spdlog::warn("node {}: no heartbeat, but the drive answers SDO (producer heartbeat time 0x1017 = {} ms); "
+                         "setting it to {} ms",
+                         node_, SdoValueU32((**probe).data).value_or(0), opts_.heartbeat_period.count());
         }
-      });
-      RunUntil([&] { return done; }, SdoBudget(1), "reading the device type (0x1000)");
-    }
-    {
-      bool done = false;
-      sdo_.Download(0x1017, 0, SdoBytesU16(static_cast<uint16_t>(opts_.heartbeat_period.count())),
-                    [&](const SdoResult& r) {
-                      done = true;
-                      if (r.ok()) return;
-                      try {
-                        std::rethrow_exception(r.error);
-                      } catch (const SdoAbortError& e) {
-                        heartbeat_refused_ = true;
-                        spdlog::warn("node {}: the drive refuses heartbeat producer time {} ms ({}); relying on its "
-                                     "own heartbeat",
-                                     node_, opts_.heartbeat_period.count(), e.text());
-                      }
-                    });
-      RunUntil([&] { return done; }, SdoBudget(1), "setting the heartbeat producer time (0x1017)");
-    }
-    // ngarig's own heartbeat, and the drive's supervision of it (0x1016, 0x6007).
-    StartMasterHeartbeat();
-    ConfigureSupervision();
+        boot_ups_base_ = hb_.boot_ups();
+        watch_boot_ups_ = true;
+        spdlog::debug("node {}: alive (NMT {})", node_, hb_.state() ? ToString(*hb_.state()) : "?");
 
-    // 3. Pre-operational, PDO mapping, operational.
-    nmt_.EnterPreOperational(node_);
-    // From here on the drive holds configuration: a boot-up now is a reboot. (A boot-up that
-    // was still on its way from before the reset lands before this point.)
-    boot_ups_base_ = hb_.boot_ups();
-    master_.ConfigurePdo();
-    RunMasterOp("configuring the PDOs", SdoBudget(40));
-    nmt_.Start(node_);
-    try {
-      RunUntil(
-          [&] { return hb_.state() == NmtState::kOperational && hb_.status() == HeartbeatConsumer::Status::kAlive; },
-          nanoseconds(opts_.boot_timeout), "waiting for NMT operational");
-    } catch (const HeartbeatTimeoutError&) {
-      throw;
-    } catch (const CanTimeoutError&) {
-      throw NmtStateError(fmt::format("node {}: the drive did not enter NMT operational within {} ms of NMT start "
-                                      "(its heartbeat says {})",
-                                      node_, Ms(opts_.boot_timeout),
-                                      hb_.state() ? ToString(*hb_.state()) : std::string("nothing")),
-                          "the drive refuses NMT start (an error in its error register, or it is not a CANopen "
-                          "slave of this bus); check its display and EMCY messages");
+        // 2. Device type (optional) and heartbeat producer time.
+        {
+          bool done = false;
+          sdo_.Upload(0x1000, 0, [&](const SdoResult& r) {
+            done = true;
+            if (r.ok()) {
+              device_type_ = SdoValueU32(r.data, 4);
+              if (device_type_ && (*device_type_ & 0xFFFF) != 402)
+                spdlog::warn("node {}: device type 0x{:08X} is not a CiA 402 drive", node_, *device_type_);
+            } else {
+              try {
+                std::rethrow_exception(r.error);
+              } catch (const SdoAbortError& e) {
+                spdlog::debug("node {}: no device type: {}", node_, e.text());
+              }
+            }
+          });
+          RunUntil([&] { return done; }, SdoBudget(1), "reading the device type (0x1000)");
+        }
+        {
+          bool done = false;
+          sdo_.Download(0x1017, 0, SdoBytesU16(static_cast<uint16_t>(opts_.heartbeat_period.count())),
+                        [&](const SdoResult& r) {
+                          done = true;
+                          if (r.ok()) return;
+                          try {
+                            std::rethrow_exception(r.error);
+                          } catch (const SdoAbortError& e) {
+                            heartbeat_refused_ = true;
+                            spdlog::warn("node {}: the drive refuses heartbeat producer time {} ms ({}); relying on its "
+                                         "own heartbeat",
+                                         node_, opts_.heartbeat_period.count(), e.text());
+                          }
+                        });
+          RunUntil([&] { return done; }, SdoBudget(1), "setting the heartbeat producer time (0x1017)");
+        }
+        // ngarig's own heartbeat, and the drive's supervision of it (0x1016, 0x6007).
+        StartMasterHeartbeat();
+        ConfigureSupervision();
+
+        // 3. Pre-operational, PDO mapping, operational.
+        nmt_.EnterPreOperational(node_);
+        // From here on the drive holds configuration: a boot-up now is a reboot. (A boot-up that
+        // was still on its way from before the reset lands before this point.)
+        boot_ups_base_ = hb_.boot_ups();
+        master_.ConfigurePdo();
+        RunMasterOp("configuring the PDOs", SdoBudget(40));
+        nmt_.Start(node_);
+        try {
+          RunUntil(
+              [&] { return hb_.state() == NmtState::kOperational && hb_.status() == HeartbeatConsumer::Status::kAlive; },
+              nanoseconds(opts_.boot_timeout), "waiting for NMT operational");
+        } catch (const HeartbeatTimeoutError&) {
+          throw;
+        } catch (const CanTimeoutError&) {
+          throw NmtStateError(fmt::format("node {}: the drive did not enter NMT operational within {} ms of NMT start "
+                                          "(its heartbeat says {})",
+                                          node_, Ms(opts_.boot_timeout),
+                                          hb_.state() ? ToString(*hb_.state()) : std::string("nothing")),
+                              "the drive refuses NMT start (an error in its error register, or it is not a CANopen "
+                              "slave of this bus); check its display and EMCY messages");
+        }
+        expect_operational_ = true;
+        break;
+      } catch (const NodeRebootError& e) {
+        if (attempt >= kConfigureAttempts) throw;
+        spdlog::warn("node {}: a boot-up message arrived while configuring the drive (a delayed one, or the drive "
+                     "reset again); configuring it again (attempt {} of {})",
+                     node_, attempt + 1, kConfigureAttempts);
+        (void)e;
+        sdo_.CancelAll();
+        watch_boot_ups_ = false;
+      }
     }
-    expect_operational_ = true;
 
     // 4. Status, profile position mode, enable.
     master_.ReadStatus();

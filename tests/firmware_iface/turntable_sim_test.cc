@@ -32,10 +32,10 @@ std::string UniqueChannel() {
 
 class SimRig final : public TurntableRig {
  public:
-  explicit SimRig(sim::SimDriveOptions o)
+  explicit SimRig(sim::SimDriveOptions o, sim::VirtualBusFaults latency = {})
       : name_(UniqueChannel()),
-        master_bus_(name_),
-        drive_bus_(name_),
+        master_bus_(name_, BusOptions(latency)),
+        drive_bus_(name_, BusOptions(latency)),
         sniffer_(name_),
         drive_(drive_bus_, clock_, std::move(o)) {
     sniffer_.SetErrorMask(0x1FFFFFFF);
@@ -69,9 +69,16 @@ class SimRig final : public TurntableRig {
   std::optional<uint16_t> DriveStatusword() override { return drive_.Statusword(); }
   std::optional<uint32_t> DriveHeartbeatLosses() override { return drive_.Snapshot().heartbeat_losses; }
   sim::SimDrive& drive() { return drive_; }
+  sim::VirtualBus& drive_bus() { return drive_bus_; }
   fw::ManualClock& manual_clock() { return clock_; }
 
  private:
+  sim::VirtualBusOptions BusOptions(const sim::VirtualBusFaults& f) {
+    sim::VirtualBusOptions o;
+    o.faults = f;
+    o.clock = &clock_;  // the delays in the rig's simulated time
+    return o;
+  }
   void Drain() {
     while (auto f = sniffer_.Receive(std::chrono::nanoseconds(0))) wire_.push_back({clock_.Now(), *f});
   }
@@ -308,6 +315,112 @@ TEST(TurntableHeartbeat, TheOldConsumerTimeAbortsTheSameScan) {
 }
 
 // A drive whose heartbeat really stops is still noticed within the consumer time.
+// ---- the drive's consumer of ngarig's heartbeat (issue #22's fault matrix) ----
+
+// What the master sends, with every `drop_every`-th of ngarig's heartbeats lost (never two in a row).
+class DropMasterHeartbeatBus final : public fw::CanBus {
+ public:
+  DropMasterHeartbeatBus(fw::CanBus& inner, uint32_t heartbeat_id, int drop_every)
+      : inner_(inner), id_(heartbeat_id), drop_every_(drop_every) {}
+  std::string Name() const override { return inner_.Name(); }
+  void Send(const fw::CanFrame& f) override {
+    if (!f.error && f.id == id_ && ++count_ % drop_every_ == 0) {
+      ++dropped;
+      return;
+    }
+    inner_.Send(f);
+  }
+  bool BusOff() const override { return inner_.BusOff(); }
+  int dropped = 0;
+
+ protected:
+  std::optional<fw::CanFrame> ReceiveRaw(std::chrono::nanoseconds timeout, bool* filtered) override {
+    *filtered = true;
+    return inner_.Receive(timeout);
+  }
+
+ private:
+  fw::CanBus& inner_;
+  uint32_t id_;
+  int drop_every_;
+  int count_ = 0;
+};
+
+int SweepLosingMasterHeartbeats(const fw::TurntableOptions& o, int* dropped, uint32_t* drive_losses) {
+  SimRig rig(sim::SimDriveOptions{});
+  DropMasterHeartbeatBus bus(rig.bus(), 0x700u + static_cast<uint32_t>(o.master_node_id), 5);
+  fw::Turntable tt(bus, rig.clock(), o, rig.idle());
+  int done = 0;
+  try {
+    tt.Connect();
+    tt.Home();
+    for (int k = 1; k <= 20; ++k) {
+      tt.MoveToDegAndWait(18.0 * k);
+      ++done;
+    }
+  } catch (const fw::HardwareError&) {
+  }
+  *dropped = bus.dropped;
+  *drive_losses = *rig.DriveHeartbeatLosses();
+  return done;
+}
+
+TEST(TurntableSupervision, SingleLostHeartbeatsOfNgarigDoNotTripTheDrive) {
+  fw::TurntableOptions o;
+  int dropped = 0;
+  uint32_t losses = 0;
+  EXPECT_EQ(SweepLosingMasterHeartbeats(o, &dropped, &losses), 20) << "the drive's supervision aborted the scan";
+  EXPECT_EQ(losses, 0u);
+  EXPECT_GE(dropped, 40) << "one heartbeat in five lost";
+}
+
+// The loss is strong enough to matter: the earlier 1.5 x 100 ms trips the drive on the same losses.
+TEST(TurntableSupervision, TheOldDriveConsumerTripsOnTheSameLosses) {
+  fw::TurntableOptions o;
+  o.master_heartbeat_period = 100ms;
+  o.drive_consumer_factor = 1.5;
+  int dropped = 0;
+  uint32_t losses = 0;
+  EXPECT_LT(SweepLosingMasterHeartbeats(o, &dropped, &losses), 20);
+  EXPECT_GE(losses, 1u);
+}
+
+// ---- a bus with latency (a USB or Ethernet adapter, a loaded host) ----
+
+// The boot-up of the drive's power-on is still on its way when ngarig resets it, is taken for the
+// answer, and the reset's own boot-up lands during the configuration: connect configures again
+// instead of failing ("the drive rebooted"), which it did at any latency of 1 ms or more.
+TEST(Turntable, ConnectsAndScansOverABusWithLatency) {
+  for (const auto delay : {1ms, 5ms, 20ms}) {
+    SCOPED_TRACE(std::to_string(delay.count()) + " ms each way");
+    sim::VirtualBusFaults f;
+    f.delay = delay;
+    f.jitter = delay / 2;
+    SimRig rig(sim::SimDriveOptions{}, f);
+    fw::Turntable tt(rig.bus(), rig.clock(), fw::TurntableOptions{}, rig.idle());
+    ASSERT_NO_THROW(tt.Connect());
+    EXPECT_EQ(tt.state(), fw::TurntableState::kReady);
+    tt.Home();
+    for (int k = 1; k <= 3; ++k) tt.MoveToDegAndWait(18.0 * k);
+    EXPECT_NEAR(tt.PositionDeg(), 54, tt.options().position_window_deg);
+  }
+}
+
+// A drive that keeps rebooting while it is configured is still an error, not an endless loop.
+TEST(Turntable, ADriveThatKeepsRebootingWhileConfiguredIsAnError) {
+  sim::SimDriveOptions so;
+  SimRig rig(so);
+  fw::Turntable tt(rig.bus(), rig.clock(), fw::TurntableOptions{}, [&rig] {
+    rig.idle()();
+    static int n = 0;
+    if (++n % 40 == 0) {  // a boot-up every 40 ms, as a drive resetting itself would send
+      const std::vector<uint8_t> boot = {0x00};
+      rig.drive_bus().Send(fw::CanFrame::Make(0x701, boot));
+    }
+  });
+  EXPECT_THROW(tt.Connect(), fw::NodeRebootError);
+}
+
 TEST(TurntableHeartbeat, ALostDriveIsNoticedWithinTheConsumerTime) {
   sim::SimDriveOptions so;
   so.faults.heartbeat_stops_at = 3000ms;
