@@ -285,9 +285,9 @@ drive:                       # the CiA 402 drive of the turntable (docs/drive.md
   use_drive_pdo_mapping: false  # true: the drive's own RPDO1/TPDO1, for drives whose PDOs cannot be remapped
   sdo_poll_period_ms: 5      # SDO-only mode: status poll period
   master_node_id: 127        # ngarig's own heartbeat: 0x700 + this id
-  master_heartbeat_period_ms: 100   # 0 = none (and the drive does not supervise ngarig)
+  master_heartbeat_period_ms: 50    # 0 = none (and the drive does not supervise ngarig)
   drive_supervision: true    # configure the drive's heartbeat consumer (0x1016) and 0x6007; restored on exit
-  drive_consumer_factor: 1.5 # the drive stops the motor within factor x period of losing ngarig
+  drive_consumer_factor: 3   # the drive stops the motor within factor x period of losing ngarig (150 ms)
   abort_connection_option: 3 # 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
 
 scan:                        # the scan (docs/acquisition.md)

@@ -74,10 +74,12 @@ drive: {state_timeout_ms: 1500, stop_timeout_ms: 4000, sdo_timeout_ms: 500, sdo_
   EXPECT_TRUE(d.use_drive_pdo_mapping);
   EXPECT_EQ(d.sdo_poll_period, std::chrono::milliseconds(2));
   EXPECT_FALSE(d.reset_communication_on_connect);
-  // The defaults: 3 periods + 50 ms for ngarig's consumer, 1.5 periods for the drive's.
+  // The defaults: 3 periods + 50 ms for ngarig's consumer; ngarig beats every 50 ms and the drive's
+  // consumer is 3 of those (150 ms).
   const fw::TurntableOptions def = ParseScanConfig("", "rig.yaml").drive;
   EXPECT_EQ(fw::HeartbeatConsumerTime(def), std::chrono::milliseconds(350));
-  EXPECT_DOUBLE_EQ(def.drive_consumer_factor, 1.5);
+  EXPECT_EQ(def.master_heartbeat_period, std::chrono::milliseconds(50));
+  EXPECT_DOUBLE_EQ(def.drive_consumer_factor, 3.0);
   EXPECT_EQ(def.abort_connection_option, 3);
   // Out of range: named before any device is touched.
   EXPECT_NE(Error("drive: {drive_consumer_factor: 1.0}").find("drive_consumer_factor"), std::string::npos);

@@ -786,7 +786,7 @@ TEST_P(TurntableContract, APermanentBusOffIsReportedUnconfirmedSdoOnly) {
 // ---- supervision of ngarig by the drive (issue #20 defect 2) ----
 
 // ngarig's loop stops (a frozen or killed master) mid-move: the drive's heartbeat consumer
-// notices within its consumer time (1.5 heartbeat periods) and quick-stops: within 2 periods.
+// notices within its consumer time (3 heartbeat periods of 50 ms) and quick-stops.
 // Its own suite, instantiated only by backends that run the turntable in simulated time (the
 // rig's Advance() lets only the drive run, so the master is frozen in-process); a real-time
 // backend has a heartbeat thread that cannot be frozen from here: over vcan, the same check is
@@ -794,7 +794,10 @@ TEST_P(TurntableContract, APermanentBusOffIsReportedUnconfirmedSdoOnly) {
 class TurntableFrozenMaster : public TurntableContract {};
 GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(TurntableFrozenMaster);
 
-TEST_P(TurntableFrozenMaster, AFrozenMasterIsQuickStoppedByTheDriveWithinTwoHeartbeatPeriods) {
+// Issue #20's target: within 2 periods of its default 100 ms heartbeat, i.e. 200 ms. Since issue #22's
+// fault matrix ngarig beats every 50 ms with a consumer of 3 periods (a single lost heartbeat must not
+// trip the drive): the stop must come within the consumer time plus one period, and within 200 ms.
+TEST_P(TurntableFrozenMaster, AFrozenMasterIsQuickStoppedByTheDriveWithinItsConsumerTime) {
   ASSERT_TRUE(GetParam().simulated_time) << "instantiate TurntableFrozenMaster only for simulated-time backends";
   NGARIG_TT_MAKE(DriveFault::kNone, nullptr);
   tt().Connect();
@@ -822,12 +825,14 @@ TEST_P(TurntableFrozenMaster, AFrozenMasterIsQuickStoppedByTheDriveWithinTwoHear
   ASSERT_TRUE(stopped_sw.has_value()) << "no statusword showing the quick stop";
   const double ms_freeze = static_cast<double>((*emcy - frozen_at).count()) / 1e6;
   const double ms_hb = static_cast<double>((*stopped_sw - *last_hb).count()) / 1e6;
+  const auto consumer = std::chrono::nanoseconds(*tt().drive_consumer_time());
+  const auto limit = std::min<std::chrono::nanoseconds>(consumer + period, std::chrono::milliseconds(200));
   std::printf("frozen master: EMCY 0x8130 %.1f ms after the freeze; quick-stop statusword %.1f ms after ngarig's last "
-              "heartbeat (target <= %.0f ms = 2 periods)\n",
-              ms_freeze, ms_hb, 2 * static_cast<double>(period.count()) / 1e6);
-  EXPECT_LE(*emcy - frozen_at, 2 * period) << "the drive noticed after " << ms_freeze << " ms";
-  EXPECT_LE(*stopped_sw - *last_hb, 2 * period);
-  EXPECT_LE(*emcy - *last_hb, 2 * period);
+              "heartbeat (consumer %.0f ms; target <= %.0f ms)\n",
+              ms_freeze, ms_hb, static_cast<double>(consumer.count()) / 1e6, static_cast<double>(limit.count()) / 1e6);
+  EXPECT_LE(*emcy - frozen_at, limit) << "the drive noticed after " << ms_freeze << " ms";
+  EXPECT_LE(*stopped_sw - *last_hb, limit);
+  EXPECT_LE(*emcy - *last_hb, limit);
   if (auto halted = rig().MotorHalted()) {
     EXPECT_TRUE(*halted);
   }

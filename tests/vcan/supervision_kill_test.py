@@ -34,8 +34,8 @@ if not os.path.exists(f"/sys/class/net/{iface}"):
 
 NODE = 1
 MASTER_HB = 0x77F
-# ngarig's heartbeat period. The drive's consumer time is 1.5 of it (ngarig's default
-# drive_consumer_factor). 200 ms rather than the default 100 ms: under the VM's software
+# ngarig's heartbeat period, with the drive's consumer time set to 1.5 of it (--drive-consumer-factor
+# 1.5; the default is 3 x 50 ms). 200 ms rather than the default 50 ms: under the VM's software
 # emulation a thread may wake tens of ms late, and a late heartbeat must not trip the drive before
 # the kill (the in-process test, firmware_iface/Sim/TurntableFrozenMaster.*, checks the default).
 MASTER_PERIOD_MS = int(os.environ.get("NGARIG_KILL_TEST_MASTER_HB_MS", "200"))
@@ -63,7 +63,7 @@ try:
             fail("the sim drive sent no heartbeat within 60 s")
     master = subprocess.Popen(
         [ngarig, "--log-level", "info", "drive", "--can", iface, "--node", str(NODE), "--boot-timeout-ms", "20000",
-         "--sdo-timeout-ms", "1000", "--consumer-factor", "5", "--master-heartbeat-ms", str(MASTER_PERIOD_MS),
+         "--sdo-timeout-ms", "1000", "--consumer-factor", "5", "--drive-consumer-factor", "1.5", "--master-heartbeat-ms", str(MASTER_PERIOD_MS),
          "sweep", "--steps", "4"],
         stdout=subprocess.DEVNULL)
     # Wait for a move's set-point (RPDO1 with controlword 0x3F) and then for the drive to be on its

@@ -63,10 +63,13 @@ struct TurntableOptions {
   // abort connection option 0x6007, so that a dead or frozen ngarig stops the motor. Both are
   // restored when the turntable disconnects.
   int master_node_id = 127;                         // ngarig's node id, 1..127, not node_id
-  std::chrono::milliseconds master_heartbeat_period{100};  // 0 = no heartbeat, no supervision; else 1..65535 ms
+  std::chrono::milliseconds master_heartbeat_period{50};  // 0 = no heartbeat, no supervision; else 1..65535 ms
   // The drive's consumer time for ngarig's heartbeat = factor x master_heartbeat_period: the motor
-  // stops within that time of ngarig's death. [1.1, 10]; default 1.5 (150 ms).
-  double drive_consumer_factor = 1.5;
+  // stops within that time of ngarig's death. [1.1, 10]; default 3 x 50 = 150 ms: a single lost
+  // heartbeat (a 100 ms gap) and 50 ms of scheduling jitter do not trip the drive, and a dead ngarig
+  // is stopped as fast as with the earlier 1.5 x 100 ms, which tripped on one lost frame (issue #22's
+  // fault matrix: 0.1 % loss of ngarig's frames aborted 2 scans in 20) or a 163 ms gap of a loaded host.
+  double drive_consumer_factor = 3.0;
   bool drive_supervision = true;                    // false: do not touch 0x1016 / 0x6007
   int abort_connection_option = 3;                  // 0x6007 written: 0 none, 1 fault, 2 disable voltage, 3 quick stop
   // PDOs: false = remap RPDO1/TPDO1 (falling back to the drive's own mapping, then SDO-only);
