@@ -319,6 +319,7 @@ struct SessionVerdict {
   std::string problem;
   bool complete = false;
   int good_views = 0;
+  int temporaries = 0;  // ".NAME.tmp-*" files (allowed only after a SIGKILL, until the resume)
   std::map<std::string, std::string> frames;  // file -> bytes (good object and background views)
 };
 
@@ -329,13 +330,18 @@ std::string ReadBytes(const fs::path& p) {
   return s.str();
 }
 
-SessionVerdict JudgeSession(const fs::path& dir) {
+// `killed`: the process died by SIGKILL, which may leave a temporary beside a file it was writing
+// (documented: a crash leaves the old file and at most a temporary, which a resume removes); any other
+// run must leave none.
+SessionVerdict JudgeSession(const fs::path& dir, bool killed) {
   SessionVerdict v;
   std::error_code ec;
   // Temporaries left anywhere in the folder.
   for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
     const std::string name = it->path().filename().string();
     if (name.find(".tmp-") != std::string::npos) {
+      ++v.temporaries;
+      if (killed) continue;
       v.intact = false;
       v.problem = "temporary left: " + fs::relative(it->path(), dir).string();
       return v;
@@ -473,7 +479,11 @@ CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultAr
                         state != "Fault reaction active";
     }
   }
-  c.session = JudgeSession(session);
+  c.session = JudgeSession(session, c.killed);
+  if (c.session.complete && c.session.temporaries > 0) {  // nothing will resume it to clear them
+    c.session.intact = false;
+    c.session.problem = "a temporary left in a complete session";
+  }
   // Resume: complete the session with the plain simulated stack (the fault gone, as after a repair).
   if (c.session.intact && !c.session.complete) {
     c.resume_needed = true;
@@ -483,7 +493,7 @@ CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultAr
     else
       r.insert(r.end(), {"--out", session.string()});  // a start that failed before session.json: the same --out
     c.resume = RunChild(r, dir / "resume.log", 0, 0, 0, a.timeout_s);
-    const SessionVerdict after = JudgeSession(session);
+    const SessionVerdict after = JudgeSession(session, false);
     if (c.resume.exit_code != 0)
       c.resume_problem = fmt::format("exit {}{}", c.resume.exit_code, c.resume.hung ? " (hung)" : "");
     else if (!after.intact)
@@ -531,6 +541,7 @@ json CaseJson(const CaseResult& c) {
   j["session_intact"] = c.session.intact;
   if (!c.session.problem.empty()) j["session_problem"] = c.session.problem;
   j["session_complete"] = c.session.complete;
+  j["temporaries_after_kill"] = c.session.temporaries;
   j["resume_needed"] = c.resume_needed;
   j["resume_ok"] = c.resume_ok;
   if (!c.resume_problem.empty()) j["resume_problem"] = c.resume_problem;
