@@ -82,7 +82,7 @@ ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
              NG_MS(sdo_timeout, "sdo_timeout_ms"), NG_MS(boot_timeout, "boot_timeout_ms"), NG_INT(homing_method),
              NG_BOOL(use_pdo), NG_INT(sdo_retries), NG_MS(heartbeat_consumer_margin, "heartbeat_consumer_margin_ms"),
              NG_MS(state_timeout, "state_timeout_ms"), NG_MS(stop_timeout, "stop_timeout_ms"),
-             NG_MS(sdo_poll_period, "sdo_poll_period_ms"), NG_INT(homing_fallback_method), NG_INT(max_fault_resets),
+             NG_MS(sdo_poll_period, "sdo_poll_period_ms"), NG_MS(pdo_resend_period, "pdo_resend_period_ms"), NG_INT(homing_fallback_method), NG_INT(max_fault_resets),
              NG_BOOL(reset_communication_on_connect), NG_INT(master_node_id),
              NG_MS(master_heartbeat_period, "master_heartbeat_period_ms"), NG_DBL(drive_consumer_factor),
              NG_BOOL(drive_supervision), NG_INT(abort_connection_option), NG_BOOL(use_drive_pdo_mapping)});

@@ -284,6 +284,7 @@ drive:                       # the CiA 402 drive of the turntable (docs/drive.md
   use_pdo: true              # false: SDO only
   use_drive_pdo_mapping: false  # true: the drive's own RPDO1/TPDO1, for drives whose PDOs cannot be remapped
   sdo_poll_period_ms: 5      # SDO-only mode: status poll period
+  pdo_resend_period_ms: 100  # PDO mode: RPDO1 sent again while a set-point waits for its answer; 0 = never
   master_node_id: 127        # ngarig's own heartbeat: 0x700 + this id
   master_heartbeat_period_ms: 50    # 0 = none (and the drive does not supervise ngarig)
   drive_supervision: true    # configure the drive's heartbeat consumer (0x1016) and 0x6007; restored on exit

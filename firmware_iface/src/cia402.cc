@@ -103,6 +103,7 @@ void Cia402Options::Check() const {
   };
   in(state_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "state_timeout");
   in(setpoint_ack_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "setpoint_ack_timeout");
+  in(pdo_resend_interval, std::chrono::milliseconds(0), std::chrono::seconds(10), "pdo_resend_interval");
   in(poll_period, nanoseconds{0}, std::chrono::seconds(1), "poll_period");
   if (max_fault_resets < 0 || max_fault_resets > 10)
     throw InputError("CiA 402 options: max_fault_resets must be in 0..10");
@@ -135,6 +136,7 @@ void Cia402Master::Reset() {
   background_error_ = nullptr;
   status_ = DriveStatus{};
   pdo_mode_ = false;
+  rpdo_sent_ = false;
   transport_ready_ = false;
   fallback_reason_.clear();
   UseDefaultLayout();
@@ -184,6 +186,8 @@ void Cia402Master::SendControlword(uint16_t cw) {
   last_cw_ = cw;
   if (pdo_mode_) {
     send_(RpdoFrame(cw));
+    rpdo_sent_ = true;
+    next_resend_ = now_ + options_.pdo_resend_interval;
   } else {
     ++cw_writes_inflight_;
     sdo_.Download(kControlword, 0, SdoBytesU16(cw), [this, alive = std::weak_ptr<int>(alive_)](const SdoResult& r) {
@@ -194,6 +198,18 @@ void Cia402Master::SendControlword(uint16_t cw) {
   }
   marker_ = stamp_;
   spdlog::trace("node {}: controlword {}", node_, DescribeControlword(cw));
+}
+
+// PDOs are unconfirmed: while an operation waits for the drive to answer a controlword sent by RPDO1
+// (a state transition, the set-point edge or its release, homing's start), RPDO1 goes out again as it
+// is, every pdo_resend_interval. The same controlword and target again are no new edge and no new
+// command, so a lost frame costs one interval instead of failing the operation.
+void Cia402Master::MaybeResendRpdo(nanoseconds now) {
+  if (!pdo_mode_ || !rpdo_sent_ || options_.pdo_resend_interval.count() == 0 || now < next_resend_) return;
+  next_resend_ = now + options_.pdo_resend_interval;
+  ++rpdo_resends_;
+  spdlog::debug("node {}: RPDO1 sent again ({}), no answer yet", node_, DescribeControlword(last_cw_));
+  send_(RpdoFrame(last_cw_));  // the marker stays: an answer must still be newer than the first send
 }
 
 CanFrame Cia402Master::RpdoFrame(uint16_t cw) const {
@@ -299,7 +315,10 @@ void Cia402Master::Step(nanoseconds now) {
   }
   try {
     while (!steps_.empty()) {
-      if (!steps_.front().run(now)) return;
+      if (!steps_.front().run(now)) {
+        MaybeResendRpdo(now);  // waiting for the drive: a lost RPDO1 is sent again
+        return;
+      }
       steps_.pop_front();
     }
     op_state_ = OpState::kDone;

@@ -109,6 +109,7 @@ void TurntableOptions::Check() const {
   ms_in(state_timeout, milliseconds(1), std::chrono::seconds(60), "state_timeout");
   ms_in(stop_timeout, milliseconds(1), std::chrono::seconds(60), "stop_timeout");
   ms_in(sdo_poll_period, milliseconds(0), milliseconds(1000), "sdo_poll_period");
+  ms_in(pdo_resend_period, milliseconds(0), milliseconds(10000), "pdo_resend_period");
   if (homing_method < -128 || homing_method > 127 || homing_method == 0)
     fail("homing_method", "a CiA 402 homing method (-128..127, not 0)", std::to_string(homing_method));
   if (homing_fallback_method < -128 || homing_fallback_method > 127)
@@ -191,6 +192,7 @@ Cia402Options MasterOptions(const TurntableOptions& o) {
   m.state_timeout = o.state_timeout;
   m.setpoint_ack_timeout = std::max<nanoseconds>(milliseconds(500), (2 + o.sdo_retries) * o.sdo_timeout);
   m.poll_period = o.sdo_poll_period;
+  m.pdo_resend_interval = o.pdo_resend_period;
   m.use_pdo = o.use_pdo;
   m.max_fault_resets = o.max_fault_resets;
   m.use_drive_mapping = o.use_drive_pdo_mapping;

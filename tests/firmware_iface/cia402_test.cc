@@ -313,7 +313,20 @@ TEST(Cia402Master, PersistentFaultIsATypedErrorWithTheEmcy) {
   EXPECT_EQ(e.emcy_code(), 0x3220);
   EXPECT_NE(std::string(e.what()).find("DC link under-voltage"), std::string::npos) << e.what();
   EXPECT_NE(std::string(e.what()).find("did not clear"), std::string::npos) << e.what();
-  EXPECT_EQ(rig.NewRpdos().size(), 2u) << "one reset (00 then 80), not more";
+  // One reset: one rising edge of bit 7 (00 then 80). RPDO1 is sent again while the drive does not
+  // answer (pdo_resend_interval), as it is: the same level, no new edge.
+  int edges = 0;
+  uint16_t prev = 0;
+  const auto sent = rig.NewRpdos();
+  for (const auto& f : sent) {
+    const uint16_t cw = GetLe16(f.data.data());
+    if ((cw & 0x80) && !(prev & 0x80)) ++edges;
+    prev = cw;
+  }
+  EXPECT_EQ(edges, 1) << "one reset, not more";
+  ASSERT_GE(sent.size(), 2u);
+  EXPECT_EQ(GetLe16(sent[0].data.data()), 0x00);
+  EXPECT_EQ(GetLe16(sent[1].data.data()), 0x80);
 }
 
 TEST(Cia402Master, RefusedEnableIsATypedErrorAfterTheStateTimeout) {

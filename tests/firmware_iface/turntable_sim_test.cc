@@ -317,11 +317,10 @@ TEST(TurntableHeartbeat, TheOldConsumerTimeAbortsTheSameScan) {
 // A drive whose heartbeat really stops is still noticed within the consumer time.
 // ---- the drive's consumer of ngarig's heartbeat (issue #22's fault matrix) ----
 
-// What the master sends, with every `drop_every`-th of ngarig's heartbeats lost (never two in a row).
-class DropMasterHeartbeatBus final : public fw::CanBus {
+// What the master sends, with every `drop_every`-th frame of one identifier lost (never two in a row).
+class DropSentBus final : public fw::CanBus {
  public:
-  DropMasterHeartbeatBus(fw::CanBus& inner, uint32_t heartbeat_id, int drop_every)
-      : inner_(inner), id_(heartbeat_id), drop_every_(drop_every) {}
+  DropSentBus(fw::CanBus& inner, uint32_t id, int drop_every) : inner_(inner), id_(id), drop_every_(drop_every) {}
   std::string Name() const override { return inner_.Name(); }
   void Send(const fw::CanFrame& f) override {
     if (!f.error && f.id == id_ && ++count_ % drop_every_ == 0) {
@@ -348,7 +347,7 @@ class DropMasterHeartbeatBus final : public fw::CanBus {
 
 int SweepLosingMasterHeartbeats(const fw::TurntableOptions& o, int* dropped, uint32_t* drive_losses) {
   SimRig rig(sim::SimDriveOptions{});
-  DropMasterHeartbeatBus bus(rig.bus(), 0x700u + static_cast<uint32_t>(o.master_node_id), 5);
+  DropSentBus bus(rig.bus(), 0x700u + static_cast<uint32_t>(o.master_node_id), 5);
   fw::Turntable tt(bus, rig.clock(), o, rig.idle());
   int done = 0;
   try {
@@ -383,6 +382,47 @@ TEST(TurntableSupervision, TheOldDriveConsumerTripsOnTheSameLosses) {
   uint32_t losses = 0;
   EXPECT_LT(SweepLosingMasterHeartbeats(o, &dropped, &losses), 20);
   EXPECT_GE(losses, 1u);
+}
+
+// ---- lost RPDOs: the set-point handshake (issue #22's fault matrix) ----
+
+int SweepLosingRpdos(const fw::TurntableOptions& o, int drop_every, int* dropped) {
+  SimRig rig(sim::SimDriveOptions{});
+  DropSentBus bus(rig.bus(), 0x201, drop_every);
+  fw::Turntable tt(bus, rig.clock(), o, rig.idle());
+  int done = 0;
+  try {
+    tt.Connect();
+    tt.Home();
+    for (int k = 1; k <= 20; ++k) {
+      tt.MoveToDegAndWait(18.0 * k);
+      ++done;
+    }
+    EXPECT_NEAR(tt.PositionDeg(), 360, o.position_window_deg);
+  } catch (const fw::HardwareError& e) {
+    std::printf("stopped after %d moves: %s\n", done, e.what());
+  }
+  *dropped = bus.dropped;
+  return done;
+}
+
+// PDOs are unconfirmed: a lost set-point edge (or its release) is sent again, so the move goes on.
+TEST(TurntablePdo, LostSetPointFramesAreSentAgainAndTheScanGoesOn) {
+  for (const int every : {3, 4, 7}) {
+    SCOPED_TRACE("every " + std::to_string(every) + "th RPDO1 lost");
+    fw::TurntableOptions o;
+    int dropped = 0;
+    EXPECT_EQ(SweepLosingRpdos(o, every, &dropped), 20);
+    EXPECT_GE(dropped, 5);
+  }
+}
+
+// Without the resend the same losses fail the scan ("did not acknowledge the set-point").
+TEST(TurntablePdo, WithoutTheResendTheSameLossesFailTheScan) {
+  fw::TurntableOptions o;
+  o.pdo_resend_period = 0ms;
+  int dropped = 0;
+  EXPECT_LT(SweepLosingRpdos(o, 4, &dropped), 20);
 }
 
 // ---- a bus with latency (a USB or Ethernet adapter, a loaded host) ----

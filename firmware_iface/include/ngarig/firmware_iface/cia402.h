@@ -98,6 +98,11 @@ std::string Cia402PdoLayoutProblem(const PdoLayout& rpdo, const PdoLayout& tpdo)
 struct Cia402Options {
   std::chrono::nanoseconds state_timeout = std::chrono::milliseconds(1000);  // per state transition; 1 s
   std::chrono::nanoseconds setpoint_ack_timeout = std::chrono::milliseconds(500);  // bit 12 after bit 4; 500 ms
+  // PDO mode: while an operation waits for the drive to answer a controlword (a state transition, the
+  // set-point edge or its release, homing's start), RPDO1 (controlword + target, as they are now) is
+  // sent again this often. PDOs are unconfirmed and the same RPDO again is no new edge, so a lost frame
+  // costs this long instead of failing the operation. 0 = never; 0..10 s.
+  std::chrono::nanoseconds pdo_resend_interval = std::chrono::milliseconds(100);
   std::chrono::nanoseconds poll_period = std::chrono::milliseconds(5);  // SDO-only mode status poll; 5 ms
   bool use_pdo = true;                 // false: SDO-only from the start (no remap attempted)
   // true: do not remap; use RPDO1/TPDO1 as the drive has them (read by SDO) when they carry the
@@ -229,6 +234,7 @@ class Cia402Master {
 
   const DriveStatus& status() const { return status_; }
   bool pdo_mode() const { return pdo_mode_; }
+  uint64_t rpdo_resends() const { return rpdo_resends_; }  // RPDO1 sent again for a missing answer (MaybeResendRpdo)
   bool transport_ready() const { return transport_ready_; }
   // Why the master is in SDO-only mode (empty in PDO mode).
   const std::string& fallback_reason() const { return fallback_reason_; }
@@ -260,6 +266,8 @@ class Cia402Master {
   void Fail(std::exception_ptr e);
   void SendControlword(uint16_t cw);
   CanFrame RpdoFrame(uint16_t cw) const;
+  // PDO mode: RPDO1 as it is now, again, once pdo_resend_interval has passed since it was last sent.
+  void MaybeResendRpdo(std::chrono::nanoseconds now);
   void UseDefaultLayout();
   void SendSetPoint(uint16_t cw, int32_t target);
   void StartPoll(std::chrono::nanoseconds now);
@@ -306,6 +314,9 @@ class Cia402Master {
   int8_t mode_ = 0;
   int32_t target_ = 0;
   uint16_t last_cw_ = 0;
+  uint64_t rpdo_resends_ = 0;
+  bool rpdo_sent_ = false;                // a controlword went out by RPDO1 (there is one to send again)
+  std::chrono::nanoseconds next_resend_{0};
   bool setpoint_acked_ = false;
   int8_t homing_method_used_ = 0;
   int cw_writes_inflight_ = 0;

@@ -79,6 +79,10 @@ struct TurntableOptions {
   int homing_fallback_method = 35;  // tried when the drive aborts homing_method; 0 = none
   bool use_pdo = true;              // false: SDO-only (controlword/target by SDO, status polled)
   std::chrono::milliseconds sdo_poll_period{5};  // SDO-only mode: status poll period, 0..1000 ms
+  // PDO mode: while a set-point waits for the drive's answer, RPDO1 is sent again this often (PDOs are
+  // unconfirmed; the same RPDO again is no new edge), so one lost frame does not fail a move. 0 = never;
+  // 0..10000 ms.
+  std::chrono::milliseconds pdo_resend_period{100};
   bool reset_communication_on_connect = true;    // NMT reset communication first, then wait for boot-up
   int max_fault_resets = 1;         // fault resets Connect() tries when the drive is in Fault, 0..10
 
