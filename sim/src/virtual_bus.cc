@@ -297,7 +297,14 @@ void VirtualBus::Deliver(const fw::CanFrame& frame) {
     }
     p.due = std::max(p.due, last_due_);  // frames never overtake each other
     last_due_ = p.due;
-    if (held_) {
+    if (held_ && held_->frame.id == p.frame.id && held_->frame.extended == p.frame.extended) {
+      // Two frames with one identifier keep their order, as on CAN (one sender's queue; arbitration only
+      // reorders different identifiers): release the held one, then this one.
+      Pending first = *held_;
+      held_.reset();
+      PushLocked(first);
+      PushLocked(p);
+    } else if (held_) {
       // Swap: the new frame goes first. Timestamps stay in queue order (a frame's timestamp is
       // when it became receivable).
       Pending first = p, second = *held_;

@@ -152,6 +152,22 @@ TEST(VirtualBusFaults, ReorderSwapsAFrameWithTheNextOne) {
   EXPECT_LE(got[0].timestamp, got[1].timestamp) << "timestamps follow the receive order";
 }
 
+// CAN reorders only frames of different identifiers (arbitration, several transmit buffers); one
+// identifier's frames (a controlword's set-point edge and its release) keep their order.
+TEST(VirtualBusFaults, ReorderKeepsTheOrderOfOneIdentifiersFrames) {
+  VirtualBusFaults f;
+  f.reorder_rate = 1.0;
+  VirtualBus a("f5b"), b("f5b", WithFaults(f));
+  for (uint32_t id : {0x201, 0x201, 0x201, 0x77F}) a.Send(Frame(id, {static_cast<uint8_t>(id & 0xFF)}));
+  const auto got = Drain(b);
+  ASSERT_EQ(got.size(), 4u);
+  EXPECT_EQ(got[0].id, 0x201u);
+  EXPECT_EQ(got[1].id, 0x201u);
+  EXPECT_EQ(got[2].id, 0x77Fu);  // the third 0x201 held, then swapped with the heartbeat
+  EXPECT_EQ(got[3].id, 0x201u);
+  EXPECT_EQ(b.fault_stats().reordered, 1u);
+}
+
 TEST(VirtualBusFaults, HeldFrameIsReleasedWhenNothingFollows) {
   VirtualBusFaults f;
   f.reorder_rate = 1.0;

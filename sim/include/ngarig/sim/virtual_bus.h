@@ -34,7 +34,9 @@ struct VirtualBusFaults {
   std::chrono::nanoseconds jitter{0};   // plus a uniform extra delay in [0, jitter], 0..60 s;
                                         // frames never overtake each other (FIFO is kept)
   double reorder_rate = 0.0;            // probability a frame swaps places with the next one, 0..1
-                                        // (released unswapped if the receiver drains the queue first)
+                                        // (released unswapped if the receiver drains the queue first,
+                                        // or if the next one has the same identifier: CAN keeps one
+                                        // identifier's frames in order)
   double corrupt_rate = 0.0;            // probability one payload bit is flipped (DLC kept; frames
                                         // without payload are left alone), 0..1
   bool bus_off = false;                 // the participant's controller is bus-off: its Send throws
