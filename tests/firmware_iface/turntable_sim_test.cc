@@ -279,9 +279,9 @@ class HeartbeatTamperBus final : public fw::CanBus {
   std::deque<std::pair<std::chrono::nanoseconds, fw::CanFrame>> held_;
 };
 
-int SweepWithJitteredHeartbeats(const fw::TurntableOptions& o, int* dropped) {
-  SimRig rig(sim::SimDriveOptions{});
-  HeartbeatTamperBus bus(rig.bus(), rig.clock(), 0x701, 90ms, 4, 22);
+// Connect, home and the 20 moves of a scan through `bus`; the moves done before a hardware error (E).
+template <class E = fw::HardwareError>
+int SweepThrough(fw::CanBus& bus, SimRig& rig, const fw::TurntableOptions& o) {
   fw::Turntable tt(bus, rig.clock(), o, rig.idle());
   int done = 0;
   try {
@@ -291,8 +291,17 @@ int SweepWithJitteredHeartbeats(const fw::TurntableOptions& o, int* dropped) {
       tt.MoveToDegAndWait(18.0 * k);
       ++done;
     }
-  } catch (const fw::HeartbeatTimeoutError&) {
+    EXPECT_NEAR(tt.PositionDeg(), 360, o.position_window_deg);
+  } catch (const E& e) {
+    std::printf("stopped after %d moves: %s\n", done, e.what());
   }
+  return done;
+}
+
+int SweepWithJitteredHeartbeats(const fw::TurntableOptions& o, int* dropped) {
+  SimRig rig(sim::SimDriveOptions{});
+  HeartbeatTamperBus bus(rig.bus(), rig.clock(), 0x701, 90ms, 4, 22);
+  const int done = SweepThrough<fw::HeartbeatTimeoutError>(bus, rig, o);
   *dropped = bus.dropped;
   return done;
 }
@@ -348,17 +357,7 @@ class DropSentBus final : public fw::CanBus {
 int SweepLosingMasterHeartbeats(const fw::TurntableOptions& o, int* dropped, uint32_t* drive_losses) {
   SimRig rig(sim::SimDriveOptions{});
   DropSentBus bus(rig.bus(), 0x700u + static_cast<uint32_t>(o.master_node_id), 5);
-  fw::Turntable tt(bus, rig.clock(), o, rig.idle());
-  int done = 0;
-  try {
-    tt.Connect();
-    tt.Home();
-    for (int k = 1; k <= 20; ++k) {
-      tt.MoveToDegAndWait(18.0 * k);
-      ++done;
-    }
-  } catch (const fw::HardwareError&) {
-  }
+  const int done = SweepThrough(bus, rig, o);
   *dropped = bus.dropped;
   *drive_losses = *rig.DriveHeartbeatLosses();
   return done;
@@ -389,19 +388,7 @@ TEST(TurntableSupervision, TheOldDriveConsumerTripsOnTheSameLosses) {
 int SweepLosingRpdos(const fw::TurntableOptions& o, int drop_every, int* dropped) {
   SimRig rig(sim::SimDriveOptions{});
   DropSentBus bus(rig.bus(), 0x201, drop_every);
-  fw::Turntable tt(bus, rig.clock(), o, rig.idle());
-  int done = 0;
-  try {
-    tt.Connect();
-    tt.Home();
-    for (int k = 1; k <= 20; ++k) {
-      tt.MoveToDegAndWait(18.0 * k);
-      ++done;
-    }
-    EXPECT_NEAR(tt.PositionDeg(), 360, o.position_window_deg);
-  } catch (const fw::HardwareError& e) {
-    std::printf("stopped after %d moves: %s\n", done, e.what());
-  }
+  const int done = SweepThrough(bus, rig, o);
   *dropped = bus.dropped;
   return done;
 }
