@@ -69,7 +69,7 @@ class ScanVcan : public ::testing::Test {
       GTEST_SKIP() << "VCAN TEST SKIPPED: no interface " << Iface() << " (run tests/vcan/run-vcan-suite)";
     // Timing under software emulation: a looser heartbeat and SDO timeout than on a real rig.
     std::ofstream(dir_ / "rig.yaml") << "scan: {steps: " << steps_ << ", step_deg: 18, extra_settle_ms: 50}\n"
-                                     << "drive: {sdo_timeout_ms: 1000, heartbeat_consumer_factor: 3, drive_consumer_factor: 3}\n";
+                                     << "drive: {sdo_timeout_ms: 1000, heartbeat_consumer_factor: 3, master_heartbeat_period_ms: 100, drive_consumer_factor: 3}\n";
   }
   std::vector<std::string> ScanArgs() const {
     return {"scan", "--can", Iface(), "--camera", "test", "--config", (dir_ / "rig.yaml").string()};

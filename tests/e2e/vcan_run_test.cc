@@ -56,7 +56,7 @@ TEST(E2eVcan, RunOverCanWithTheDriveAndTheGripperAsProcesses) {
     ASSERT_TRUE(gripper.Running()) << "ngarig sim gripper exited";
   }
   // Timing for software emulation: looser heartbeat and SDO timeouts than a real rig's.
-  std::ofstream(dir / "rig.yaml") << "drive: {sdo_timeout_ms: 1000, heartbeat_consumer_factor: 3, drive_consumer_factor: 3}\n"
+  std::ofstream(dir / "rig.yaml") << "drive: {sdo_timeout_ms: 1000, heartbeat_consumer_factor: 3, master_heartbeat_period_ms: 100, drive_consumer_factor: 3}\n"
                                   << "scan: {extra_settle_ms: 50}\n"
                                   << "export: {target: can, interface: " << iface << "}\n";
   const fs::path out = dir / "run";

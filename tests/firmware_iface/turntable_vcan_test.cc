@@ -180,6 +180,7 @@ TurntableBackend ProcessBackend() {
   b.options.heartbeat_consumer_factor = 3;
   b.options.sdo_timeout = 1000ms;
   // The drive supervises this process's heartbeat: under emulation a thread may wake late.
+  b.options.master_heartbeat_period = std::chrono::milliseconds(100);  // the VM: as before the 50 ms default
   b.options.drive_consumer_factor = 3;
   return b;
 }

@@ -148,7 +148,7 @@ def operation_enabled(sw):
 
 def write_config(path, dev_width=640, dev_height=480, tolerated=0):
     # Generous timeouts: the VM emulates the CPU (TCG); the drive's consumer of ngarig's heartbeat 5
-    # periods (the default 1.5 trips when an emulated thread wakes 50 ms late). MJPG, exposure and
+    # periods of 100 ms (an emulated thread may wake tens of ms late). MJPG, exposure and
     # white balance are asked for on purpose: vivid offers none of them, and the scan must record that,
     # not fail.
     with open(path, "w") as f:
@@ -156,7 +156,7 @@ def write_config(path, dev_width=640, dev_height=480, tolerated=0):
             "camera: {width_px: %d, height_px: %d, fourcc: MJPG, exposure: 150, gain: 50, white_balance_k: 4600,"
             " buffer_size: 1, flagged_frames_tolerated: %d}\n"
             "drive: {node_id: %d, boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 5,"
-            " drive_consumer_factor: 5, profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
+            " master_heartbeat_period_ms: 100, drive_consumer_factor: 5, profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
             "scan: {extra_settle_ms: 50}\n" % (dev_width, dev_height, tolerated, NODE))
 
 

@@ -100,7 +100,7 @@ def main():
         # Generous timeouts (the VM emulates the CPU): a frame appears only once the feeder has
         # rendered the table's new angle, which takes seconds under emulation.
         f.write("camera: {width_px: 640, height_px: 480, fourcc: YUYV, buffer_size: 2, frame_timeout_ms: 60000}\n"
-                "drive: {boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 10, drive_consumer_factor: 5}\n"
+                "drive: {boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 10, master_heartbeat_period_ms: 100, drive_consumer_factor: 5}\n"
                 "export: {target: jsonl}\n")
     drive = subprocess.Popen([ngarig, "--log-level", "warn", "sim", "drive", "--can", iface])
     # One renderer thread: the VM has two CPUs, and ngarig's heartbeat must keep its period.
