@@ -23,7 +23,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <functional>
 #include <iostream>
 #include <map>
@@ -45,6 +44,7 @@
 #include "ngarig/firmware_iface/canopen.h"
 #include "ngarig/firmware_iface/cia402.h"
 #include "ngarig/util/atomic_write.h"
+#include "ngarig/util/read_file.h"
 
 namespace ngarig::app {
 namespace {
@@ -323,12 +323,8 @@ struct SessionVerdict {
   std::map<std::string, std::string> frames;  // file -> bytes (good object and background views)
 };
 
-std::string ReadBytes(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+// A file's bytes (util::ReadWholeFile); empty when it cannot be read.
+std::string ReadBytes(const fs::path& p) { return util::ReadWholeFile(p).text; }
 
 // `killed`: the process died by SIGKILL, which may leave a temporary beside a file it was writing
 // (documented: a crash leaves the old file and at most a temporary, which a resume removes); any other
@@ -410,8 +406,8 @@ struct CaseResult {
   std::string first_error;  // the scan's first error line
 };
 
-std::string FirstErrorLine(const fs::path& log) {
-  std::ifstream in(log);
+std::string FirstErrorLine(const std::string& log_text) {
+  std::istringstream in(log_text);
   for (std::string line; std::getline(in, line);)
     if (line.find("[error]") != std::string::npos || line.find("error:") != std::string::npos) return line;
   return "";
@@ -451,10 +447,10 @@ CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultAr
   c.killed = p.signal == SIGKILL && c.scan.term_signal == SIGKILL && !c.scan.hung;
   c.crashed = !c.scan.hung && ((c.scan.term_signal != 0 && c.scan.term_signal != p.signal) || c.scan.exit_code == 134 ||
                                c.scan.exit_code == 139 || c.scan.exit_code == 127);
-  c.first_error = FirstErrorLine(log);
+  const std::string text = ReadBytes(log);
+  c.first_error = FirstErrorLine(text);
   // The stop on the wire, where the process lived to stop it and the drive had been enabled.
   c.wire = JudgeWire(session / "can.log");
-  const std::string text = ReadBytes(log);
   // Where the CAN log itself could not be written (the write-limit row), it ends before the stop: the
   // wire went unrecorded, which the scan reports (exit 1); nothing can be judged from it.
   c.wire_unrecorded = text.find("candump logger: writing") != std::string::npos;
