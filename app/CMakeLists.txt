@@ -34,6 +34,7 @@ ngarig_module(ngarig_app
     src/cmd_bench_faults.cc
     src/cmd_export.cc
     src/cmd_canlog.cc
+    src/stages.cc
     src/axes_records.cc
   PUBLIC_LINKS
     ngarig_appliance

@@ -39,5 +39,7 @@ calib::BoardLayout SessionBoardLayout(const std::filesystem::path& dir, const ac
 
 // Throws InputError (bad session, too few usable views).
 CalibrateStageResult CalibrateSession(const std::filesystem::path& dir, const CalibrateStageOptions& options);
+// CalibrateSession with what `ngarig calibrate SESSION` prints (the camera, the axis, every view); exit code.
+int RunCalibrateStage(const std::filesystem::path& dir, const CalibrateStageOptions& options);
 
 }  // namespace ngarig::app

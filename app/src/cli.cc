@@ -4,9 +4,11 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <stdexcept>
 
 #include "command.h"
+#include "ngarig/app/stages.h"
 #include "ngarig/firmware_iface/error.h"
 #include "version.h"
 
@@ -67,8 +69,12 @@ int RunCli(const std::vector<std::string>& args) {
   }
 
   SetupLogging(log_level);
+  return action ? RunStageGuarded(action) : kExitOk;
+}
+
+int RunStageGuarded(const std::function<int()>& stage) {
   try {
-    return action ? action() : kExitOk;
+    return stage();
   } catch (const NotBuiltError& e) {
     spdlog::error("{} (planned in issue {}); see docs/cli.md for what exists today", e.what(), e.issue());
     return kExitJobFailed;
@@ -85,6 +91,36 @@ int RunCli(const std::vector<std::string>& args) {
     spdlog::error("failed: {}", e.what());
     return kExitJobFailed;
   }
+}
+
+void ParseStageArgs(CLI::App& app, const std::vector<std::string>& args) {
+  std::vector<std::string> rest(args.rbegin(), args.rend());  // CLI11 parses a reversed vector
+  try {
+    app.parse(rest);
+  } catch (const CLI::ParseError& e) {
+    throw fw::InputError(fmt::format("{}: {}", ShellJoined(args), e.what()));
+  }
+}
+
+std::string CliNumber(double v) {
+  const std::string shortest = fmt::format("{}", v);
+  if (static_cast<double>(std::strtold(shortest.c_str(), nullptr)) == v) return shortest;
+  return fmt::format("{:.17g}", v);
+}
+
+std::string ShellJoined(const std::vector<std::string>& args) {
+  std::string s;
+  for (const auto& a : args) {
+    const bool quote = a.find_first_of(" \t\"'$`\\") != std::string::npos || a.empty();
+    std::string q = a;
+    if (quote) {
+      q = "'";
+      for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+      q += "'";
+    }
+    s += (s.empty() ? "" : " ") + q;
+  }
+  return s;
 }
 
 }  // namespace ngarig::app

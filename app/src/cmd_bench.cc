@@ -26,6 +26,7 @@
 #include "ngarig/app/cli.h"
 #include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
+#include "ngarig/sim/render_session.h"
 
 namespace ngarig::app {
 namespace {
@@ -45,8 +46,16 @@ int RunBenchPipeline(const BenchArgs& a) {
     session = work / "recorded";
     if (!fs::exists(session / "session.json")) {
       std::cout << "bench: rendering a 20-view session of the sim rig (not timed) -> " << session.string() << "\n";
-      const int rc = RunCli({"ngarig", "--log-level", "warn", "sim", "render", "--out", session.string()});
-      if (rc != kExitOk) return rc;
+      // The simulated rig's library calls, as `ngarig sim render --out SESSION` makes them.
+      const sim::RigConfig rig = sim::LoadRig("default");
+      sim::SimSessionOptions so;
+      so.views = rig.views;
+      so.step_deg = rig.step_deg;
+      so.seed = rig.seed;
+      so.producer = VersionString() + " bench";
+      so.Check();
+      const sim::Renderer renderer(std::make_shared<const sim::Scene>(rig));
+      sim::WriteSimSession(renderer, session, so, {});
     }
   }
   std::vector<double> totals;

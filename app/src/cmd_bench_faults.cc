@@ -263,27 +263,6 @@ ChildResult RunChild(const std::vector<std::string>& args, const fs::path& log, 
 
 // ---- judging what a run left ----
 
-// The drive's statusword in `f` (TPDO1, or an SDO upload response of 0x6041).
-std::optional<uint16_t> Statusword(const fw::CanFrame& f) {
-  if (f.error || f.rtr) return std::nullopt;
-  if (f.id == 0x180u + kNode && f.dlc >= 2) return fw::GetLe16(f.data.data());
-  if (f.id == 0x580u + kNode && f.dlc == 8 && (f.data[0] & 0xE3) == 0x43 && f.data[1] == 0x41 && f.data[2] == 0x60 &&
-      f.data[3] == 0)
-    return fw::GetLe16(f.data.data() + 4);
-  return std::nullopt;
-}
-
-bool PowerStageOff(uint16_t sw) {
-  switch (fw::DecodeStatusword(sw)) {
-    case fw::DriveState::kSwitchOnDisabled:
-    case fw::DriveState::kReadyToSwitchOn:
-    case fw::DriveState::kSwitchedOn:
-    case fw::DriveState::kFault:
-    case fw::DriveState::kNotReadyToSwitchOn: return true;
-    default: return false;
-  }
-}
-
 struct WireVerdict {
   bool readable = true;
   std::string error;
@@ -301,7 +280,7 @@ WireVerdict JudgeWire(const fs::path& can_log) {
   }
   try {
     for (const auto& rec : fw::ReadCandumpLog(can_log)) {
-      if (auto sw = Statusword(rec.frame)) {
+      if (auto sw = fw::StatuswordInFrame(rec.frame, kNode)) {
         v.last_statusword = sw;
         if (fw::DecodeStatusword(*sw) == fw::DriveState::kOperationEnabled) v.enabled_ever = true;
       }
@@ -456,7 +435,7 @@ CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultAr
   c.wire_unrecorded = text.find("candump logger: writing") != std::string::npos;
   if (!c.killed && !c.scan.hung && c.wire.enabled_ever && !c.wire_unrecorded) {
     c.stop_checked = true;
-    c.stop_confirmed = c.wire.last_statusword && PowerStageOff(*c.wire.last_statusword);
+    c.stop_confirmed = c.wire.last_statusword && fw::PowerStageOff(*c.wire.last_statusword);
     c.claim_checked = true;
     const bool claims = text.find("motor stopped") != std::string::npos || text.find("motor was stopped") != std::string::npos ||
                         text.find("motor has been stopped") != std::string::npos;

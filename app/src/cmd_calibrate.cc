@@ -92,7 +92,13 @@ int RunCalibrateSession(CalibrateArgs& a) {
   a.stage.pictures = !a.no_pictures;
   if (!a.layout.empty()) a.stage.layout = a.layout;
   if (!a.out.empty()) a.stage.out = a.out;
-  const CalibrateStageResult r = CalibrateSession(a.session, a.stage);
+  return RunCalibrateStage(a.session, a.stage);
+}
+
+}  // namespace
+
+int RunCalibrateStage(const fs::path& session, const CalibrateStageOptions& options) {
+  const CalibrateStageResult r = CalibrateSession(session, options);
   const auto& c = r.result.calibration;
   std::cout << "layout: " << r.layout_source << "\n";
   PrintSummary(c.camera, c.sigma, c.rms_px, c.views_used, c.cross_validation, c.warnings);
@@ -111,6 +117,8 @@ int RunCalibrateSession(CalibrateArgs& a) {
                            r.out_dir.string());
   return kExitOk;
 }
+
+namespace {
 
 int RunCalibrateIntrinsics(CalibrateArgs& a) {
   if (a.images.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give the images");

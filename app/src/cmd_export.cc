@@ -13,6 +13,7 @@
 
 #include "axes_records.h"
 #include "command.h"
+#include "ngarig/app/stages.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/util/atomic_write.h"
 #include "ngarig/firmware_iface/clock.h"
@@ -21,15 +22,6 @@
 
 namespace ngarig::app {
 namespace {
-
-struct ExportArgs {
-  std::string axes, can, jsonl, frame = "robot";
-  int node = 1;
-  int max_axes = 0;
-  int retransmit_ms = 50;
-  int max_tries = 20;
-  double timeout_s = 10;
-};
 
 void WriteJsonLines(const std::string& path, const std::string& text) {
   if (path == "-") {
@@ -41,13 +33,15 @@ void WriteJsonLines(const std::string& path, const std::string& text) {
   util::WriteFileAtomic(p, text);
 }
 
-int RunExport(const ExportArgs& a) {
+}  // namespace
+
+int RunExportStage(const ExportStageOptions& a) {
   if (a.can.empty() && a.jsonl.empty())
     throw std::invalid_argument("ngarig export: give --can IFACE (send to the gripper controller) and/or --jsonl FILE|-");
   AxesRecordOptions ro;
   ro.frame = a.frame == "table" ? fw::PanelFrame::kTable : fw::PanelFrame::kRobot;
   ro.max_axes = a.max_axes;
-  const fw::GripperPanel panel = ReadAxesJson(a.axes, ro);
+  const fw::GripperPanel panel = ReadAxesJson(a.axes.string(), ro);
   fw::CheckPanel(panel);  // out-of-range values: exit 2, before anything is sent or written
 
   fw::GripperExportOptions o;
@@ -86,10 +80,22 @@ int RunExport(const ExportArgs& a) {
   return kExitOk;
 }
 
-}  // namespace
+std::vector<std::string> ExportStageCommand(const ExportStageOptions& o) {
+  const ExportStageOptions d;
+  std::vector<std::string> v = {"ngarig", "export", o.axes.string()};
+  if (!o.can.empty()) v.insert(v.end(), {"--can", o.can});
+  if (!o.jsonl.empty()) v.insert(v.end(), {"--jsonl", o.jsonl});
+  if (o.frame != d.frame) v.insert(v.end(), {"--frame", o.frame});
+  if (o.node != d.node) v.insert(v.end(), {"--node", std::to_string(o.node)});
+  if (o.max_axes != d.max_axes) v.insert(v.end(), {"--max-axes", std::to_string(o.max_axes)});
+  if (o.retransmit_ms != d.retransmit_ms) v.insert(v.end(), {"--retransmit-ms", std::to_string(o.retransmit_ms)});
+  if (o.max_tries != d.max_tries) v.insert(v.end(), {"--max-tries", std::to_string(o.max_tries)});
+  if (o.timeout_s != d.timeout_s) v.insert(v.end(), {"--timeout-s", CliNumber(o.timeout_s)});
+  return v;
+}
 
 void RegisterExportCommand(CLI::App& app, CommandAction& action) {
-  auto args = std::make_shared<ExportArgs>();
+  auto args = std::make_shared<ExportStageOptions>();
   auto* cmd = app.add_subcommand(
       "export", "Send axes.json to the gripper controller over CAN (firmware_iface/gripper.dbc) or as JSON lines");
   cmd->add_option("axes", args->axes, "axes.json written by `ngarig plan`")->required()->check(CLI::ExistingFile);
@@ -111,7 +117,7 @@ void RegisterExportCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--timeout-s", args->timeout_s, "give up on the whole transfer after this long, s (exit 3)")
       ->check(CLI::Range(0.001, 600.0))
       ->capture_default_str();
-  cmd->callback([&action, args] { action = [args] { return RunExport(*args); }; });
+  cmd->callback([&action, args] { action = [args] { return RunExportStage(*args); }; });
 }
 
 }  // namespace ngarig::app

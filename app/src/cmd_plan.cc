@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "ngarig/app/stages.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/app/report.h"
 #include "ngarig/planner/mesh_io.h"
@@ -72,33 +73,15 @@ std::string Fixed(double v, int precision) {
   return s.str();
 }
 
-int RunPlan(const PlanArgs& a) {
-  if (a.session.empty() == a.mesh.empty())
-    throw std::invalid_argument("ngarig plan: give a SESSION folder or --mesh FILE (one of them)");
-  fs::path mesh_path, out = a.out;
-  if (!a.session.empty()) {
-    const fs::path session = a.session;
-    if (!fs::is_directory(session))
-      throw std::invalid_argument("ngarig plan: no session folder " + session.string());
-    // The session is validated as every other stage does (session.json, no links inside: the mesh
-    // was read through a symlinked reconstruction/, issue #22).
-    acq::LoadSession(session);
-    mesh_path = session / "reconstruction" / "mesh.ply";
-    if (!fs::exists(mesh_path))
-      throw std::invalid_argument("ngarig plan: " + mesh_path.string() +
-                                  " does not exist: the reconstruction has not been run for this session "
-                                  "(run `ngarig reconstruct " + session.string() + "` first)");
-    if (out.empty()) out = session / "plan" / "axes.json";
-  } else {
-    mesh_path = a.mesh;
-    if (!fs::exists(mesh_path)) throw std::invalid_argument("ngarig plan: no mesh file " + mesh_path.string());
-    if (out.empty()) throw std::invalid_argument("ngarig plan --mesh: give --out axes.json");
-  }
-
-  planner::NgaOptions o;
-  const planner::NgaProfile profile = planner::NgaProfileFromName(
-      !a.profile.empty() ? a.profile : (a.session.empty() ? std::string("cad") : std::string("scan")));
-  planner::ApplyNgaProfile(o, profile);
+PlanStageOptions ToStageOptions(const PlanArgs& a) {
+  PlanStageOptions so = DefaultPlanStageOptions(planner::NgaProfileFromName(
+      !a.profile.empty() ? a.profile : (a.session.empty() ? std::string("cad") : std::string("scan"))));
+  so.session = a.session;
+  so.mesh = a.mesh;
+  so.mesh_unit = a.mesh_unit;
+  so.out = a.out;
+  so.render = a.render;
+  planner::NgaOptions& o = so.nga;
   o.max_opening_m = a.max_opening_mm / 1000.0;
   o.friction = a.friction;
   o.axes = a.axes;
@@ -118,31 +101,71 @@ int RunPlan(const PlanArgs& a) {
       throw std::invalid_argument("--option " + kv + ": '" + value + "' is not a number");
     planner::SetNgaOption(o, name, v);
   }
-  if (!a.robot_from_table.empty()) o.robot_from_table = ReadTransform(a.robot_from_table);
+  if (!a.robot_from_table.empty()) {
+    o.robot_from_table = ReadTransform(a.robot_from_table);
+    so.robot_from_table_file = a.robot_from_table;
+  }
+  return so;
+}
+
+}  // namespace
+
+PlanStageOptions DefaultPlanStageOptions(planner::NgaProfile profile) {
+  PlanStageOptions so;
+  so.profile = profile;
+  planner::ApplyNgaProfile(so.nga, profile);
+  return so;
+}
+
+int RunPlanStage(const PlanStageOptions& so) {
+  if (so.session.empty() == so.mesh.empty())
+    throw std::invalid_argument("ngarig plan: give a SESSION folder or --mesh FILE (one of them)");
+  const std::string session_arg = so.session.string();
+  fs::path mesh_path, out = so.out;
+  if (!so.session.empty()) {
+    const fs::path session = so.session;
+    if (!fs::is_directory(session))
+      throw std::invalid_argument("ngarig plan: no session folder " + session.string());
+    // The session is validated as every other stage does (session.json, no links inside: the mesh
+    // was read through a symlinked reconstruction/, issue #22).
+    acq::LoadSession(session);
+    mesh_path = session / "reconstruction" / "mesh.ply";
+    if (!fs::exists(mesh_path))
+      throw std::invalid_argument("ngarig plan: " + mesh_path.string() +
+                                  " does not exist: the reconstruction has not been run for this session "
+                                  "(run `ngarig reconstruct " + session.string() + "` first)");
+    if (out.empty()) out = session / "plan" / "axes.json";
+  } else {
+    mesh_path = so.mesh;
+    if (!fs::exists(mesh_path)) throw std::invalid_argument("ngarig plan: no mesh file " + mesh_path.string());
+    if (out.empty()) throw std::invalid_argument("ngarig plan --mesh: give --out axes.json");
+  }
+  const planner::NgaOptions& o = so.nga;
+  const planner::NgaProfile profile = so.profile;
   o.Check();
 
   planner::MeshLoadOptions load;
-  load.scale = a.mesh_unit == "mm" ? 0.001 : 1.0;
+  load.scale = so.mesh_unit == "mm" ? 0.001 : 1.0;
   const planner::TriangleMesh mesh = planner::LoadMesh(mesh_path, load);
   spdlog::info("plan: {} ({} vertices, {} triangles, unit {}), profile {}", mesh_path.string(), mesh.vertices.size(),
-               mesh.faces.size(), a.mesh_unit, planner::NgaProfileName(profile));
+               mesh.faces.size(), so.mesh_unit, planner::NgaProfileName(profile));
   const planner::NgaResult r = planner::NgaPlanner(o).Plan(mesh);
 
   planner::AxesJsonContext ctx;
   ctx.generator = std::string("ngarig ") + NGARIG_VERSION;
   ctx.mesh_path = mesh_path.string();
-  ctx.session = a.session;
-  ctx.mesh_unit = a.mesh_unit;
+  ctx.session = session_arg;
+  ctx.mesh_unit = so.mesh_unit;
   planner::WriteAxesJson(out, r, o, ctx);
-  if (!a.render.empty()) {
+  if (!so.render.empty()) {
     planner::NgaRenderOptions ro;
     ro.title = mesh_path.filename().string();
-    planner::RenderAxesPng(mesh, r, a.render, ro);
+    planner::RenderAxesPng(mesh, r, so.render.string(), ro);
   }
 
   // With a session: the axes drawn onto its captured frames through each view's calibrated camera.
   std::vector<fs::path> overlays;
-  if (!a.session.empty()) overlays = DrawAxesOnFrames(a.session, 3, out, fs::path(a.session) / "plan");
+  if (!so.session.empty()) overlays = DrawAxesOnFrames(so.session, 3, out, so.session / "plan");
   std::cout << "ngarig plan " << mesh_path.string() << ": " << r.surfaces.size() << " mega-surfaces, "
             << r.couples.size() << " facing couples, " << r.axes.size() << " axes in "
             << Fixed(r.timings.total_ms, 1) << " ms\n";
@@ -156,7 +179,7 @@ int RunPlan(const PlanArgs& a) {
               << Fixed(ax.checks.width_m * 1000, 1) << " mm  "
               << (ax.checks.passed ? "grasp ok" : "grasp fails") << "\n";
   }
-  std::cout << "wrote " << out.string() << (a.render.empty() ? "" : " and " + a.render);
+  std::cout << "wrote " << out.string() << (so.render.empty() ? "" : " and " + so.render.string());
   for (const auto& picture : overlays) std::cout << ", " << picture.string();
   std::cout << "\n";
   if (r.axes.empty()) {
@@ -167,10 +190,9 @@ int RunPlan(const PlanArgs& a) {
   return kExitOk;
 }
 
-}  // namespace
+namespace {
 
-void RegisterPlanCommand(CLI::App& app, CommandAction& action) {
-  auto args = std::make_shared<PlanArgs>();
+CLI::App* AddPlanCommand(CLI::App& app, const std::shared_ptr<PlanArgs>& args) {
   auto* cmd = app.add_subcommand(
       "plan", "Plan the Natural Grasping Axes of a session's reconstruction or of a mesh and write axes.json");
   cmd->add_option("session", args->session, "session folder (reads SESSION/reconstruction/mesh.ply)");
@@ -195,7 +217,41 @@ void RegisterPlanCommand(CLI::App& app, CommandAction& action) {
       ->check(CLI::IsMember({"cad", "scan"}));
   cmd->add_option("--option", args->options,
                   "any planner option by name, NAME=VALUE (docs/nga.md), e.g. --option parallelism_deg=20");
-  cmd->callback([&action, args] { action = [args] { return RunPlan(*args); }; });
+  return cmd;
+}
+
+}  // namespace
+
+void RegisterPlanCommand(CLI::App& app, CommandAction& action) {
+  auto args = std::make_shared<PlanArgs>();
+  CLI::App* cmd = AddPlanCommand(app, args);
+  cmd->callback([&action, args] { action = [args] { return RunPlanStage(ToStageOptions(*args)); }; });
+}
+
+PlanStageOptions ParsePlanCommand(const std::vector<std::string>& args) {
+  CLI::App app{"ngarig"};
+  auto a = std::make_shared<PlanArgs>();
+  AddPlanCommand(app, a);
+  ParseStageArgs(app, args);
+  return ToStageOptions(*a);
+}
+
+std::vector<std::string> PlanStageCommand(const PlanStageOptions& so) {
+  std::vector<std::string> v = {"ngarig", "plan"};
+  if (!so.session.empty()) v.push_back(so.session.string());
+  if (!so.mesh.empty()) v.insert(v.end(), {"--mesh", so.mesh.string()});
+  if (so.mesh_unit != "m") v.insert(v.end(), {"--mesh-unit", so.mesh_unit});
+  if (!so.out.empty()) v.insert(v.end(), {"--out", so.out.string()});
+  if (!so.render.empty()) v.insert(v.end(), {"--render", so.render.string()});
+  v.insert(v.end(), {"--profile", planner::NgaProfileName(so.profile)});
+  // Every planner option that differs from the profile's, by name (the table axes.json's "options" uses).
+  const PlanStageOptions d = DefaultPlanStageOptions(so.profile);
+  for (const std::string& name : planner::NgaOptionNames()) {
+    const double value = planner::GetNgaOption(so.nga, name);
+    if (value != planner::GetNgaOption(d.nga, name)) v.insert(v.end(), {"--option", name + "=" + CliNumber(value)});
+  }
+  if (!so.robot_from_table_file.empty()) v.insert(v.end(), {"--robot-from-table", so.robot_from_table_file.string()});
+  return v;
 }
 
 }  // namespace ngarig::app

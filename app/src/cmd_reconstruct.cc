@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "ngarig/app/stages.h"
 #include "parallel_io.h"
 #include "ngarig/acquisition/session.h"
 #include "ngarig/util/image_write.h"
@@ -128,10 +129,16 @@ std::vector<CalibratedView> SessionViews(const fs::path& dir, acq::Session& sess
   return views;
 }
 
-int RunReconstruct(const ReconstructArgs& a) {
-  if (a.session.empty() == a.middlebury.empty())
-    throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
-  planner::ReconstructionOptions o;
+ReconstructStageOptions ToStageOptions(const ReconstructArgs& a) {
+  ReconstructStageOptions so;
+  so.session = a.session;
+  so.middlebury = a.middlebury;
+  so.out = a.out;
+  so.truth = a.truth;
+  so.use_readme_box = !a.ignore_readme_box;
+  so.all_views = a.all_views;
+  so.pictures = !a.no_pictures;
+  planner::ReconstructionOptions& o = so.reconstruction;
   o.voxel_mm = a.voxel_mm;
   o.max_voxel_px = a.max_voxel_px;
   o.threshold = a.threshold;
@@ -169,7 +176,21 @@ int RunReconstruct(const ReconstructArgs& a) {
   o.coarse_levels = a.coarse_levels;
   o.min_views = a.min_views;
   o.threads = a.threads;
+  return so;
+}
+
+}  // namespace
+
+int RunReconstructStage(const ReconstructStageOptions& so) {
+  if (so.session.empty() == so.middlebury.empty())
+    throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
+  planner::ReconstructionOptions o = so.reconstruction;
   o.Check();  // bad options are reported before any file is read
+  struct {
+    std::string session, middlebury, out, truth;
+    bool ignore_readme_box, all_views, no_pictures;
+  } a{so.session.string(), so.middlebury, so.out.string(), so.truth.string(), !so.use_readme_box, so.all_views,
+      !so.pictures};
   std::vector<CalibratedView> views;
   acq::Session session;
   fs::path out;
@@ -279,10 +300,9 @@ int RunReconstruct(const ReconstructArgs& a) {
   return kExitOk;
 }
 
-}  // namespace
+namespace {
 
-void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
-  auto a = std::make_shared<ReconstructArgs>();
+CLI::App* AddReconstructCommand(CLI::App& app, const std::shared_ptr<ReconstructArgs>& a) {
   auto* cmd = app.add_subcommand("reconstruct", "Reconstruct the object (silhouettes, voxel colouring) and write mesh.ply");
   cmd->add_option("SESSION", a->session, "session folder whose views carry their cameras");
   cmd->add_option("--middlebury", a->middlebury, "a Middlebury *_par.txt file instead of a session (needs --out)");
@@ -328,7 +348,69 @@ void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--no-pictures", a->no_pictures, "skip the pictures");
   cmd->add_flag("--all-views", a->all_views, "Middlebury: use every view, not only the data set's good-silhouette list");
-  cmd->callback([&action, a] { action = [a] { return RunReconstruct(*a); }; });
+  return cmd;
+}
+
+}  // namespace
+
+void RegisterReconstructCommand(CLI::App& app, CommandAction& action) {
+  auto a = std::make_shared<ReconstructArgs>();
+  CLI::App* cmd = AddReconstructCommand(app, a);
+  cmd->callback([&action, a] { action = [a] { return RunReconstructStage(ToStageOptions(*a)); }; });
+}
+
+ReconstructStageOptions ParseReconstructCommand(const std::vector<std::string>& args) {
+  CLI::App app{"ngarig"};
+  auto a = std::make_shared<ReconstructArgs>();
+  AddReconstructCommand(app, a);
+  ParseStageArgs(app, args);
+  return ToStageOptions(*a);
+}
+
+std::vector<std::string> ReconstructStageCommand(const ReconstructStageOptions& so) {
+  const planner::ReconstructionOptions d, &o = so.reconstruction;
+  std::vector<std::string> v = {"ngarig", "reconstruct"};
+  if (!so.session.empty()) v.push_back(so.session.string());
+  if (!so.middlebury.empty()) v.insert(v.end(), {"--middlebury", so.middlebury});
+  if (!so.out.empty()) v.insert(v.end(), {"--out", so.out.string()});
+  if (!so.truth.empty()) v.insert(v.end(), {"--truth", so.truth.string()});
+  auto number = [&v](const char* flag, double value, double def) {
+    if (value != def) v.insert(v.end(), {flag, CliNumber(value)});
+  };
+  auto on = [&v](const char* flag, bool when) {
+    if (when) v.emplace_back(flag);
+  };
+  number("--voxel-mm", o.voxel_mm, d.voxel_mm);
+  number("--max-voxel-px", o.max_voxel_px, d.max_voxel_px);
+  number("--threshold", o.threshold, d.threshold);
+  on("--adaptive", o.adaptive_threshold);
+  number("--adaptive-gain", o.adaptive_gain, d.adaptive_gain);
+  if (o.measure != d.measure) v.insert(v.end(), {"--measure", planner::ConsistencyMeasureName(o.measure)});
+  number("--min-support", o.min_support, d.min_support);
+  number("--close-mm", o.close_radius_mm, d.close_radius_mm);
+  on("--no-preserve-topology", !o.preserve_topology);
+  on("--no-self-check", !o.self_check);
+  on("--no-silhouette-rule", !o.silhouette_rule);
+  on("--no-repair", !o.repair_silhouettes);
+  number("--max-hole-px", o.silhouette.max_hole_px, d.silhouette.max_hole_px);
+  if (!o.region.isEmpty())
+    v.insert(v.end(), {"--region", fmt::format("{},{},{},{},{},{}", CliNumber(o.region.min().x()), CliNumber(o.region.min().y()),
+                                               CliNumber(o.region.min().z()), CliNumber(o.region.max().x()),
+                                               CliNumber(o.region.max().y()), CliNumber(o.region.max().z()))});
+  on("--hull-only", !o.colouring);
+  on("--raw-shading", !o.normalise_shading);
+  if (o.exclude_highlights != d.exclude_highlights)
+    v.emplace_back(o.exclude_highlights ? "--exclude-highlights" : "--keep-highlights");
+  if (o.surface != d.surface) v.insert(v.end(), {"--surface", planner::SurfaceMethodName(o.surface)});
+  if (o.silhouette.method != d.silhouette.method)
+    v.insert(v.end(), {"--silhouette", planner::SilhouetteMethodName(o.silhouette.method)});
+  number("--coarse-levels", o.coarse_levels, d.coarse_levels);
+  number("--min-views", o.min_views, d.min_views);
+  number("--threads", o.threads, d.threads);
+  on("--ignore-readme-box", !so.use_readme_box);
+  on("--all-views", so.all_views);
+  on("--no-pictures", !so.pictures);
+  return v;
 }
 
 }  // namespace ngarig::app

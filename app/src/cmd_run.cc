@@ -5,9 +5,9 @@
 //   ngarig run --resume DIR [--sim | --can IFACE --camera DEV] [--config rig.yaml]
 //   ngarig run --from SESSION [--out DIR] [--stages calibrate,reconstruct,plan,export]
 //
-// Each stage is the module's own command, run in this process with the arguments the rig
-// configuration gives it (the report lists them, so any stage can be re-run by hand). The whole
-// configuration is checked before the first stage, so a bad key never moves the motor.
+// Each stage is a library call (stages.h) with the typed options the rig configuration gives it; run.json
+// records each stage's effective options and a command line that re-runs it with them (the report lists
+// them). The whole configuration is checked before the first stage, so a bad key never moves the motor.
 #include <spdlog/spdlog.h>
 #include <sys/resource.h>
 #include <yaml-cpp/yaml.h>
@@ -29,6 +29,9 @@
 #include "ngarig/app/report.h"
 #include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
+#include "ngarig/app/stages.h"
+#include "calibrate_stage.h"
+#include "ngarig/acquisition/scan_config.h"
 #include "version.h"
 
 namespace ngarig::app {
@@ -42,40 +45,11 @@ const std::vector<std::string>& PipelineStages() {
 
 namespace {
 
-std::string Joined(const std::vector<std::string>& args) {
-  std::string s;
-  for (const auto& a : args) {
-    const bool quote = a.find_first_of(" \t\"'") != std::string::npos || a.empty();
-    s += (s.empty() ? "" : " ") + (quote ? "'" + a + "'" : a);
-  }
-  return s;
-}
-
 double PeakMemoryMib() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return static_cast<double>(u.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
-
-// A file in the temporary folder holding `text`, removed on destruction.
-class TempFile {
- public:
-  TempFile(const std::string& stem, const std::string& text) {
-    path_ = fs::temp_directory_path() / fmt::format("ngarig-{}-{}-{}", stem, getpid(), ++counter_);
-    std::ofstream(path_) << text;
-  }
-  ~TempFile() {
-    std::error_code ec;
-    fs::remove(path_, ec);
-  }
-  TempFile(const TempFile&) = delete;
-  TempFile& operator=(const TempFile&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  static inline int counter_ = 0;
-  fs::path path_;
-};
 
 }  // namespace
 
@@ -153,54 +127,91 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
     n["scan"]["background_pass"] = true;
     scan_yaml = YAML::Dump(n);
   }
-  TempFile scan_cfg("scan-config", scan_yaml);
   // The robot transform goes into the session (written before the plan stage), so that the plan
   // command recorded in run.json names a file that is still there.
   const bool robot = !cfg.robot_from_table_json.empty();
   const fs::path robot_file = dir / "robot-from-table.json";
+  const std::string d = dir.string();
+  const std::string rig_args = a.sim ? std::string("--sim") : "--can " + can + " --camera " + camera;
+
+  // ---- each stage's options, from the configuration ----
+  ScanStageOptions scan;
+  scan.sim = a.sim;
+  if (!a.sim) {
+    scan.can = can;
+    scan.camera = camera;
+  }
+  scan.sim_rig = a.sim ? cfg.sim_rig : std::string();
+  scan.sim_faults = a.sim_faults;
+  scan.config = acq::ParseScanConfig(scan_yaml, cfg.source);
+  scan.dir = dir;
+  scan.resume = !a.resume.empty();
+  scan.handle_signals = a.handle_signals;
+  scan.cancel = a.cancel;
+  scan.resume_command =
+      fmt::format("ngarig run --resume {} {}{}", d, rig_args, a.config.empty() ? "" : " --config " + a.config);
+  const fs::path scan_config_file = dir / "scan-config.yaml";  // the scan's effective sections, kept in the session
+
+  CalibrateStageOptions calibrate;
+  calibrate.layout = cfg.layout;
+
+  ReconstructStageOptions reconstruct;
+  reconstruct.session = dir;
+  reconstruct.reconstruction = cfg.reconstruction;
+
+  PlanStageOptions plan;
+  plan.session = dir;
+  plan.out = dir / "axes.json";
+  plan.render = dir / "plan" / "axes.png";
+  plan.profile = cfg.plan_profile;
+  plan.nga = cfg.plan;
+  if (robot) plan.robot_from_table_file = robot_file;
+
+  ExportStageOptions exporting;
+  exporting.axes = dir / "axes.json";
+  if (export_target == "jsonl") {
+    exporting.jsonl = (dir / cfg.export_file).string();
+  } else {
+    exporting.can = export_iface;
+    if (cfg.export_node) exporting.node = cfg.export_node;
+  }
 
   // ---- the stages ----
   RunRecord run;
   run.version = VersionString();
   run.title = "ngarig run " + (a.sim ? std::string("--sim") : !can.empty() ? "--can " + can : "--from " + a.from);
-  const std::string d = dir.string();
-  // The stages log at --stage-log-level, else at the level `ngarig --log-level` set for the run (each
-  // stage's own command line would otherwise set its default, info).
-  const std::string stage_log_level =
-      a.log_level.size() ? a.log_level : std::string(spdlog::level::to_string_view(spdlog::get_level()).data());
-  auto args_for = [&](const std::string& stage) -> std::vector<std::string> {
-    std::vector<std::string> v = {"ngarig", "--log-level", stage_log_level};
-    if (stage == "scan") {
-      v.push_back("scan");
-      if (a.sim) {
-        v.push_back("--sim");
-        if (!cfg.sim_rig.empty()) v.insert(v.end(), {"--sim-rig", cfg.sim_rig});
-        if (!a.sim_faults.empty()) v.insert(v.end(), {"--sim-faults", a.sim_faults});
-      } else {
-        v.insert(v.end(), {"--can", can, "--camera", camera});
-      }
-      v.insert(v.end(), {"--config", scan_cfg.path().string()});
-      if (!a.resume.empty()) v.insert(v.end(), {"--resume", d});
-      else v.insert(v.end(), {"--out", d});
-    } else if (stage == "calibrate") {
-      v.insert(v.end(), {"calibrate", d});
-      if (!cfg.layout.empty()) v.insert(v.end(), {"--layout", cfg.layout});
-    } else if (stage == "reconstruct") {
-      v.insert(v.end(), {"reconstruct", d});
-      v.insert(v.end(), cfg.reconstruct_args.begin(), cfg.reconstruct_args.end());
-    } else if (stage == "plan") {
-      v.insert(v.end(), {"plan", d, "--out", (dir / "axes.json").string(), "--render", (dir / "plan" / "axes.png").string()});
-      v.insert(v.end(), cfg.plan_args.begin(), cfg.plan_args.end());
-      if (robot) v.insert(v.end(), {"--robot-from-table", robot_file.string()});
-    } else if (stage == "export") {
-      v.insert(v.end(), {"export", (dir / "axes.json").string()});
-      if (export_target == "jsonl") v.insert(v.end(), {"--jsonl", (dir / cfg.export_file).string()});
-      else {
-        v.insert(v.end(), {"--can", export_iface});
-        if (cfg.export_node) v.insert(v.end(), {"--node", std::to_string(cfg.export_node)});
-      }
+  // What a stage runs, the command line that re-runs it, and its effective options.
+  struct Stage {
+    std::function<int()> run;
+    std::vector<std::string> command;
+    nlohmann::json options;
+  };
+  auto stage_for = [&](const std::string& name) -> Stage {
+    if (name == "scan")
+      return {[&] { return RunScanStage(scan); },
+              ScanStageCommand(scan, scan_config_file),
+              {{"sim", scan.sim},
+               {"can", scan.can},
+               {"camera", scan.camera},
+               {"sim_rig", scan.sim_rig},
+               {"sim_faults", scan.sim_faults},
+               {"dir", d},
+               {"resume", scan.resume},
+               {"config_file", scan_config_file.string()}}};
+    if (name == "calibrate") {
+      std::vector<std::string> cmd = {"ngarig", "calibrate", d};
+      if (!calibrate.layout.empty()) cmd.insert(cmd.end(), {"--layout", calibrate.layout});
+      return {[&] { return RunCalibrateStage(dir, calibrate); },
+              cmd,
+              {{"session", d},
+               {"layout", calibrate.layout},
+               {"background_views", calibrate.background_views},
+               {"pictures", calibrate.pictures}}};
     }
-    return v;
+    if (name == "reconstruct")
+      return {[&] { return RunReconstructStage(reconstruct); }, ReconstructStageCommand(reconstruct), ToJson(reconstruct)};
+    if (name == "plan") return {[&] { return RunPlanStage(plan); }, PlanStageCommand(plan), ToJson(plan)};
+    return {[&] { return RunExportStage(exporting); }, ExportStageCommand(exporting), ToJson(exporting)};
   };
 
   std::cout << run.title << " -> " << d << ": " << stages.size() << " stage(s)\n" << std::flush;
@@ -220,12 +231,19 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
       fs::create_directories(dir / "plan");
       if (robot) acq::PosixFileSystem().WriteFileAtomic(robot_file, cfg.robot_from_table_json);
     }
-    const auto args = args_for(stage);
-    rec.command = Joined(std::vector<std::string>(args.begin(), args.end()));
+    const Stage st = stage_for(stage);
+    rec.command = ShellJoined(st.command);
+    rec.options_json = st.options.dump();
     std::cout << fmt::format("[{}/{}] {}: {}\n", k, stages.size(), stage, rec.command) << std::flush;
     if (on_stage) on_stage(stage, static_cast<int>(k), static_cast<int>(stages.size()));
     const auto t0 = std::chrono::steady_clock::now();
-    rec.exit_code = RunCli(args);
+    {
+      // --stage-log-level: the stages log at that level, the run's own lines at --log-level.
+      const spdlog::level::level_enum run_level = spdlog::get_level();
+      if (!a.log_level.empty()) spdlog::set_level(spdlog::level::from_str(a.log_level));
+      rec.exit_code = RunStageGuarded(st.run);
+      spdlog::set_level(run_level);
+    }
     rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // Exit 4 from a stage: it completed with a degraded result (the reconstruction fell back to its
     // visual hull); the run goes on and ends with exit 4 unless a later stage fails.
@@ -233,12 +251,10 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
     rec.status = rec.exit_code == kExitOk ? "ok" : degraded ? "degraded" : "failed";
     if (stage == "scan" && fs::is_directory(dir)) {
       // Keep the scan's effective configuration in the session, so the recorded command re-runs.
-      std::error_code ec;
-      const fs::path kept = dir / "scan-config.yaml";
-      fs::copy_file(scan_cfg.path(), kept, fs::copy_options::overwrite_existing, ec);
-      if (!ec) {
-        const std::string tmp = scan_cfg.path().string();
-        if (auto at = rec.command.find(tmp); at != std::string::npos) rec.command.replace(at, tmp.size(), kept.string());
+      try {
+        util::WriteFileAtomic(scan_config_file, scan_yaml);
+      } catch (const std::exception& e) {
+        spdlog::warn("run: {}", e.what());
       }
     }
     std::cout << fmt::format("[{}/{}] {} {} in {:.2f} s\n", k, stages.size(), stage,
@@ -257,13 +273,11 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
       continue;
     }
     if (rec.exit_code != kExitOk) {
-      rec.message = stage == "scan" ? fmt::format("the session is resumable: ngarig run --resume {} {}", d,
-                                                  a.sim ? "--sim" : "--can " + can + " --camera " + camera)
-                                    : "see the log above";
+      rec.message = stage == "scan" ? "the session is resumable: " + scan.resume_command : "see the log above";
       run.warnings.push_back(fmt::format("stage {} failed with exit code {}", stage, rec.exit_code));
       rc = rec.exit_code;
       run.stages.push_back(rec);
-      for (std::size_t j = k; j < stages.size(); ++j) run.stages.push_back({stages[j], "not_run", 0, 0, "", "an earlier stage failed"});
+      for (std::size_t j = k; j < stages.size(); ++j) run.stages.push_back({stages[j], "not_run", 0, 0, "", "an earlier stage failed", ""});
       break;
     }
     run.stages.push_back(rec);
@@ -279,8 +293,13 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   j["degraded"] = rc == kExitDegraded;
   j["stages"] = nlohmann::json::array();
   for (const auto& s : run.stages)
-    j["stages"].push_back({{"name", s.name}, {"status", s.status}, {"exit", s.exit_code}, {"seconds", s.seconds},
-                           {"command", s.command}, {"message", s.message}});
+    j["stages"].push_back({{"name", s.name},
+                           {"status", s.status},
+                           {"exit", s.exit_code},
+                           {"seconds", s.seconds},
+                           {"command", s.command},
+                           {"options", s.options_json.empty() ? nlohmann::json(nullptr) : nlohmann::json::parse(s.options_json)},
+                           {"message", s.message}});
   j["peak_memory_mib"] = run.peak_memory_mib;
   fs::path report;
   if (fs::is_directory(dir)) {

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "command.h"
+#include "ngarig/app/stages.h"
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/recorded_camera.h"
 #include "ngarig/acquisition/scan_config.h"
@@ -68,26 +69,84 @@ std::unique_ptr<acq::Camera> MakeCamera(const std::string& spec, const acq::Scan
   return std::make_unique<acq::V4l2Camera>(o, clock);
 }
 
-int RunScan(const ScanArgs& a) {
+ScanStageOptions ToStageOptions(const ScanArgs& a) {
+  if (a.out.empty() && a.resume.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
+  if (!a.out.empty() && !a.resume.empty() && fs::weakly_canonical(a.out) != fs::weakly_canonical(a.resume))
+    throw acq::InputError("ngarig scan: --out and --resume name different sessions; give only --resume SESSION");
+  ScanStageOptions o;
+  o.sim = a.sim;
+  o.can = a.can;
+  o.camera = a.camera;
+  o.sim_rig = a.sim_rig;
+  o.sim_faults = a.sim_faults;
+  o.resume = !a.resume.empty();
+  o.dir = o.resume ? fs::path(a.resume) : fs::path(a.out);
+  // --config: a rig.yaml (`ngarig config init`; every section checked, its scan, checks, camera and drive
+  // sections used, and rig.sim_rig for --sim) or a file of those four sections alone.
+  if (!a.config.empty()) {
+    const RigConfig rc = LoadRigConfig(a.config);
+    o.config = acq::ParseScanConfig(rc.scan_yaml, a.config);
+    if (o.sim_rig.empty() && a.sim) o.sim_rig = rc.sim_rig;
+  }
+  o.resume_command = fmt::format("ngarig scan {}{}{} --resume {}", a.sim ? std::string("--sim") : "--can " + a.can,
+                                 a.camera.empty() ? "" : " --camera " + a.camera,
+                                 a.config.empty() ? "" : " --config " + a.config, o.dir.string());
+  return o;
+}
+
+}  // namespace
+
+void CancelToken::Cancel(const std::string& reason) {
+  std::function<void()> stop;
+  {
+    std::lock_guard lk(mu_);
+    if (!reason_) reason_ = reason;
+    stop = stop_;
+  }
+  if (stop) stop();
+}
+
+std::optional<std::string> CancelToken::reason() const {
+  std::lock_guard lk(mu_);
+  return reason_;
+}
+
+void CancelToken::SetStop(std::function<void()> stop) {
+  std::lock_guard lk(mu_);
+  stop_ = std::move(stop);
+}
+
+std::vector<std::string> ScanStageCommand(const ScanStageOptions& o, const fs::path& scan_config_file) {
+  std::vector<std::string> v = {"ngarig", "scan"};
+  if (o.sim) {
+    v.push_back("--sim");
+    if (!o.sim_rig.empty()) v.insert(v.end(), {"--sim-rig", o.sim_rig});
+    if (!o.sim_faults.empty()) v.insert(v.end(), {"--sim-faults", o.sim_faults});
+  } else {
+    v.insert(v.end(), {"--can", o.can});
+  }
+  if (!o.camera.empty()) v.insert(v.end(), {"--camera", o.camera});
+  if (!scan_config_file.empty()) v.insert(v.end(), {"--config", scan_config_file.string()});
+  v.insert(v.end(), {o.resume ? "--resume" : "--out", o.dir.string()});
+  return v;
+}
+
+int RunScanStage(const ScanStageOptions& a) {
   if (a.sim == !a.can.empty()) throw acq::InputError("ngarig scan: give exactly one of --sim or --can IFACE");
   if (!a.sim_faults.empty() && !a.sim) throw acq::InputError("ngarig scan: --sim-faults is for the simulated drive (--sim)");
   if (!a.can.empty() && a.camera.empty())
     throw acq::InputError("ngarig scan --can: give the camera too (--camera /dev/video0)");
-  if (a.out.empty() && a.resume.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
-  if (!a.out.empty() && !a.resume.empty() && fs::weakly_canonical(a.out) != fs::weakly_canonical(a.resume))
-    throw acq::InputError("ngarig scan: --out and --resume name different sessions; give only --resume SESSION");
-  const bool resume = !a.resume.empty();
-  const fs::path dir = resume ? fs::path(a.resume) : fs::path(a.out);
-
-  // --config: a rig.yaml (`ngarig config init`; every section checked, its scan, checks, camera and drive
-  // sections used, and rig.sim_rig for --sim) or a file of those four sections alone.
-  acq::ScanConfig cfg;
-  std::string sim_rig = a.sim_rig;
-  if (!a.config.empty()) {
-    const RigConfig rc = LoadRigConfig(a.config);
-    cfg = acq::ParseScanConfig(rc.scan_yaml, a.config);
-    if (sim_rig.empty() && a.sim) sim_rig = rc.sim_rig;
-  }
+  if (a.dir.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
+  const bool resume = a.resume;
+  const fs::path dir = a.dir;
+  const acq::ScanConfig& cfg = a.config;
+  const std::string& sim_rig = a.sim_rig;
+  const std::string resume_command =
+      !a.resume_command.empty() ? a.resume_command : ShellJoined(ScanStageCommand([&] {
+        ScanStageOptions r = a;
+        r.resume = true;
+        return r;
+      }(), {}));
   acq::ScanOptions options = cfg.scan;
   options.out_dir = dir;
   if (!resume) {
@@ -184,12 +243,27 @@ int RunScan(const ScanArgs& a) {
     std::unique_ptr<fw::Turntable>& t;
     ~ResetFirst() { t.reset(); }
   } reset_turntable_first{turntable};
-  auto stop_on_signal = fw::InstallStopOnSignal(*turntable);
+  std::unique_ptr<fw::StopOnSignal> stop_on_signal;
+  if (a.handle_signals) stop_on_signal = fw::InstallStopOnSignal(*turntable);
+  // A caller's cancellation (the panel's Abort) stops the turntable at once, as a signal does.
+  struct StopOnCancel {
+    CancelToken* token;
+    ~StopOnCancel() {
+      if (token) token->SetStop({});
+    }
+  } stop_on_cancel{a.cancel};
+  if (a.cancel) {
+    fw::Turntable* t = turntable.get();
+    a.cancel->SetStop([t] { t->RequestStop(); });
+  }
   acq::TurntableStage stage(*turntable, a.sim ? "sim drive (in-process, real time)"
                                               : fmt::format("CiA 402 drive, node {} on {}", cfg.drive.node_id, a.can));
 
   acq::ScanHooks hooks;
-  hooks.cancel_requested = []() -> std::optional<std::string> {
+  hooks.cancel_requested = [cancel = a.cancel, signals = a.handle_signals]() -> std::optional<std::string> {
+    if (cancel)
+      if (auto why = cancel->reason()) return why;
+    if (!signals) return std::nullopt;
     const int sig = fw::StopOnSignal::Received();
     if (sig == 0) return std::nullopt;
     return std::string(sig == SIGINT ? "interrupted by SIGINT" : sig == SIGTERM ? "terminated by SIGTERM"
@@ -260,21 +334,16 @@ int RunScan(const ScanArgs& a) {
     turntable->Stop();
     return kExitOk;
   } catch (const acq::ScanCancelled& e) {
-    spdlog::error("scan stopped: {}; the motor was stopped. Continue with: ngarig scan {} --resume {}", e.what(),
-                  (a.sim ? std::string("--sim") : "--can " + a.can) + (a.camera.empty() ? "" : " --camera " + a.camera) +
-                      (a.config.empty() ? "" : " --config " + a.config),
-                  dir.string());
+    spdlog::error("scan stopped: {}; the motor was stopped. Continue with: {}", e.what(), resume_command);
     return kExitJobFailed;
   } catch (const acq::StorageError& e) {
     spdlog::error("writing the session failed: {} — {}", e.what(), e.hint());
     return kExitJobFailed;
   } catch (const fw::InterruptedError& e) {
-    spdlog::error("{}; continue with --resume {}", e.what(), dir.string());
+    spdlog::error("{}; continue with: {}", e.what(), resume_command);
     return kExitJobFailed;
   }
 }
-
-}  // namespace
 
 void RegisterScanCommand(CLI::App& app, CommandAction& action) {
   auto a = std::make_shared<ScanArgs>();
@@ -292,7 +361,7 @@ void RegisterScanCommand(CLI::App& app, CommandAction& action) {
   scan->add_option("--sim-rig", a->sim_rig, "with --sim: the simulated rig file for the rendered camera (docs/sim-rig.md)");
   scan->add_option("--sim-faults", a->sim_faults,
                    "with --sim: fault injection for the simulated drive (JSON, keys in docs/sim-drive.md)");
-  scan->callback([&action, a] { action = [a] { return RunScan(*a); }; });
+  scan->callback([&action, a] { action = [a] { return RunScanStage(ToStageOptions(*a)); }; });
 }
 
 }  // namespace ngarig::app

@@ -1,8 +1,10 @@
 // ngarig serve: appliance mode (app/include/ngarig/app/appliance.h, docs/serve.md). Waits for the panel button's
 // PanelStart frame, runs the pipeline into OUT_ROOT/run-NNN-YYYYmmdd-HHMMSS, reports RigStatus
 // frames, and goes back to waiting — also after a failed run. SIGTERM or SIGINT while idle: a
-// clean exit (0); during a scan the scan's own handler stops the motor first, the run fails with
-// the session resumable, and serve then exits.
+// clean exit (0); during a run it cancels the run (a scan stops the motor, the session stays
+// resumable; a later stage finishes), and serve exits after it. The panel's Abort cancels the run the
+// same way. Serve owns the signals for its whole life: each run gets its own cancellation token
+// (stages.h), no handler is swapped from the worker thread.
 #include <fmt/chrono.h>
 #include <fmt/format.h>
 #include <signal.h>
@@ -15,6 +17,8 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <memory>
+#include <mutex>
 #include <thread>
 
 #include "ngarig/app/appliance.h"
@@ -25,6 +29,7 @@
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
+#include "ngarig/app/stages.h"
 
 namespace ngarig::app {
 namespace {
@@ -87,10 +92,35 @@ int RunServe(const ServeArgs& a) {
   } restore{old_int, old_term};
 
   std::atomic<bool> in_scan{false};
-  std::atomic<bool> stop_after_run{false};
+  // The running run's cancellation token (null between runs).
+  std::mutex token_mu;
+  std::shared_ptr<CancelToken> current;
+  auto cancel_current = [&](const std::string& why) {
+    std::shared_ptr<CancelToken> t;
+    {
+      std::lock_guard lk(token_mu);
+      t = current;
+    }
+    if (t) t->Cancel(why);
+    return t != nullptr;
+  };
   RunFn run = [&](int index, const ProgressFn& progress) -> RunOutcome {
-    fw::StopOnSignal::Reset();  // an earlier run's abort must not stop this one
+    auto token = std::make_shared<CancelToken>();  // an earlier run's abort does not reach this one
+    {
+      std::lock_guard lk(token_mu);
+      current = token;
+    }
+    struct Clear {
+      std::mutex& mu;
+      std::shared_ptr<CancelToken>& current;
+      ~Clear() {
+        std::lock_guard lk(mu);
+        current.reset();
+      }
+    } clear{token_mu, current};
     PipelineArgs p = a.pipeline;
+    p.handle_signals = false;
+    p.cancel = token.get();
     std::time_t t = std::time(nullptr);
     p.out = (fs::path(a.out_root) / fmt::format("run-{:03d}-{:%Y%m%d-%H%M%S}", index, fmt::localtime(t))).string();
     RunOutcome out;
@@ -107,7 +137,6 @@ int RunServe(const ServeArgs& a) {
       out.exit_code = kExitJobFailed;
     }
     in_scan.store(false);
-    if (fw::StopOnSignal::Received() == SIGTERM) stop_after_run.store(true);  // SIGTERM during the scan
     std::ifstream in(fs::path(p.out) / "axes.json");
     if (in) {
       try {
@@ -119,8 +148,10 @@ int RunServe(const ServeArgs& a) {
     return out;
   };
   auto abort = [&] {
-    if (in_scan.load()) raise(SIGINT);  // the scan's handler stops the motor; the session stays resumable
-    else spdlog::warn("serve: abort pressed outside the scan: the current stage finishes (it does not move the motor)");
+    const bool scanning = in_scan.load();
+    cancel_current("aborted from the panel");  // a scan stops the motor; the session stays resumable
+    if (!scanning)
+      spdlog::warn("serve: abort pressed outside the scan: the current stage finishes (it does not move the motor)");
   };
   Appliance appliance(bus, clock, run, abort, ao);
   spdlog::info("serve: waiting for the start button on {} (node {}); runs go to {}", panel, ao.node, a.out_root);
@@ -131,8 +162,11 @@ int RunServe(const ServeArgs& a) {
       spdlog::info("serve: {} received: shutting down", sig == SIGTERM ? "SIGTERM" : "SIGINT");
       break;
     }
-    if (sig != 0) spdlog::warn("serve: a signal arrived outside the scan; stopping after this run");
-    if (sig != 0 || stop_after_run.load()) {
+    if (sig != 0) {
+      spdlog::warn("serve: {} received during a run: {}; serve stops after this run",
+                   sig == SIGTERM ? "SIGTERM" : "SIGINT",
+                   in_scan.load() ? "the scan stops the motor (the session stays resumable)" : "the current stage finishes");
+      cancel_current(sig == SIGTERM ? "terminated by SIGTERM" : "interrupted by SIGINT");
       appliance.Join();
       appliance.Poll();  // the final status
       break;

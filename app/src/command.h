@@ -7,6 +7,7 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace ngarig::app {
 
@@ -22,6 +23,12 @@ class NotBuiltError : public std::runtime_error {
   std::string issue_;
 };
 
+
+// Parses `args` (starting at the subcommand's name) with `app`; a CLI11 error becomes an InputError.
+void ParseStageArgs(CLI::App& app, const std::vector<std::string>& args);
+// `v` as a command-line word that reads back as exactly `v`: the shortest form when CLI11's reading
+// (strtold, then double) gives `v` back, else 17 significant digits.
+std::string CliNumber(double v);
 
 void RegisterRunCommand(CLI::App& app, CommandAction& action);
 void RegisterCanlogCommand(CLI::App& app, CommandAction& action);

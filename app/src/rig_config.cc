@@ -27,83 +27,49 @@ using acq::yaml::As;
 using acq::yaml::Section;
 using Handler = acq::yaml::KeyHandler;
 
-std::string Number(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
-
 void ParseReconstruction(const YAML::Node& root, const std::string& source, RigConfig& c) {
   planner::ReconstructionOptions o;
-  auto& args = c.reconstruct_args;
-  auto number = [&](const char* flag, double& field) -> Handler {
-    return [&, flag](const YAML::Node& n, const std::string& w) {
-      field = As<double>(n, w, "a number");
-      args.insert(args.end(), {flag, Number(field)});
-    };
+  auto number = [](double& field) -> Handler {
+    return [&field](const YAML::Node& n, const std::string& w) { field = As<double>(n, w, "a number"); };
   };
-  auto integer = [&](const char* flag, int& field) -> Handler {
-    return [&, flag](const YAML::Node& n, const std::string& w) {
-      field = As<int>(n, w, "an integer");
-      args.insert(args.end(), {flag, std::to_string(field)});
-    };
+  auto integer = [](int& field) -> Handler {
+    return [&field](const YAML::Node& n, const std::string& w) { field = As<int>(n, w, "an integer"); };
   };
-  auto flag = [&](const char* name, std::function<void(bool)> set) -> Handler {
-    return [&args, name, set](const YAML::Node& n, const std::string& w) {
-      const bool on = As<bool>(n, w, "true or false");
-      set(on);
-      if (on) args.emplace_back(name);
-    };
+  auto boolean = [](std::function<void(bool)> set) -> Handler {
+    return [set](const YAML::Node& n, const std::string& w) { set(As<bool>(n, w, "true or false")); };
   };
-  auto name = [&](const char* flagname, std::function<void(const std::string&)> set) -> Handler {
-    return [&args, flagname, set](const YAML::Node& n, const std::string& w) {
+  auto name = [](std::function<void(const std::string&)> set) -> Handler {
+    return [set](const YAML::Node& n, const std::string& w) {
       const std::string v = As<std::string>(n, w, "a name");
       try {
         set(v);
       } catch (const std::invalid_argument& e) {
         throw InputError(fmt::format("{}: {}", w, e.what()));
       }
-      args.insert(args.end(), {flagname, v});
     };
   };
   Section(root, "reconstruction", source,
-          {{"voxel_mm", number("--voxel-mm", o.voxel_mm)},
-           {"max_voxel_px", number("--max-voxel-px", o.max_voxel_px)},
-           {"threshold", number("--threshold", o.threshold)},
-           {"adaptive", flag("--adaptive", [&](bool b) { o.adaptive_threshold = b; })},
-           {"adaptive_gain", number("--adaptive-gain", o.adaptive_gain)},
-           {"measure", name("--measure", [&](const std::string& v) { o.measure = planner::ConsistencyMeasureFromName(v); })},
-           {"min_support", number("--min-support", o.min_support)},
-           {"close_mm", number("--close-mm", o.close_radius_mm)},
-           {"preserve_topology",
-            [&](const YAML::Node& n, const std::string& w) {
-              o.preserve_topology = As<bool>(n, w, "true or false");
-              if (!o.preserve_topology) args.emplace_back("--no-preserve-topology");
-            }},
-           {"self_check",
-            [&](const YAML::Node& n, const std::string& w) {
-              o.self_check = As<bool>(n, w, "true or false");
-              if (!o.self_check) args.emplace_back("--no-self-check");
-            }},
-           {"silhouette_rule",
-            [&](const YAML::Node& n, const std::string& w) {
-              o.silhouette_rule = As<bool>(n, w, "true or false");
-              if (!o.silhouette_rule) args.emplace_back("--no-silhouette-rule");
-            }},
-           {"hull_only", flag("--hull-only", [&](bool b) { o.colouring = !b; })},
-           {"raw_shading", flag("--raw-shading", [&](bool b) { o.normalise_shading = !b; })},
-           {"exclude_highlights",
-            [&](const YAML::Node& n, const std::string& w) {
-              o.exclude_highlights = As<bool>(n, w, "true or false");
-              args.emplace_back(o.exclude_highlights ? "--exclude-highlights" : "--keep-highlights");
-            }},
-           {"surface", name("--surface", [&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
-           {"silhouette",
-            name("--silhouette", [&](const std::string& v) { o.silhouette.method = planner::SilhouetteMethodFromName(v); })},
-           {"coarse_levels", integer("--coarse-levels", o.coarse_levels)},
-           {"min_views", integer("--min-views", o.min_views)},
-           {"threads", integer("--threads", o.threads)}});
+          {{"voxel_mm", number(o.voxel_mm)},
+           {"max_voxel_px", number(o.max_voxel_px)},
+           {"threshold", number(o.threshold)},
+           {"adaptive", boolean([&](bool b) { o.adaptive_threshold = b; })},
+           {"adaptive_gain", number(o.adaptive_gain)},
+           {"measure", name([&](const std::string& v) { o.measure = planner::ConsistencyMeasureFromName(v); })},
+           {"min_support", number(o.min_support)},
+           {"close_mm", number(o.close_radius_mm)},
+           {"preserve_topology", boolean([&](bool b) { o.preserve_topology = b; })},
+           {"self_check", boolean([&](bool b) { o.self_check = b; })},
+           {"silhouette_rule", boolean([&](bool b) { o.silhouette_rule = b; })},
+           {"repair_silhouettes", boolean([&](bool b) { o.repair_silhouettes = b; })},
+           {"max_hole_px", integer(o.silhouette.max_hole_px)},
+           {"hull_only", boolean([&](bool b) { o.colouring = !b; })},
+           {"raw_shading", boolean([&](bool b) { o.normalise_shading = !b; })},
+           {"exclude_highlights", boolean([&](bool b) { o.exclude_highlights = b; })},
+           {"surface", name([&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
+           {"silhouette", name([&](const std::string& v) { o.silhouette.method = planner::SilhouetteMethodFromName(v); })},
+           {"coarse_levels", integer(o.coarse_levels)},
+           {"min_views", integer(o.min_views)},
+           {"threads", integer(o.threads)}});
   try {
     o.Check();
   } catch (const std::invalid_argument& e) {
@@ -113,8 +79,19 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
 }
 
 void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) {
+  // The profile first, whatever the key order: the other keys override what it sets (as `ngarig plan
+  // --profile P --option K=V` does).
+  planner::NgaProfile profile = planner::NgaProfile::kScan;
+  if (const YAML::Node sec = root["plan"]; sec && sec.IsMap() && sec["profile"]) {
+    const std::string v = As<std::string>(sec["profile"], acq::yaml::Where(source, "plan", "profile"), "cad or scan");
+    try {
+      profile = planner::NgaProfileFromName(v);
+    } catch (const std::invalid_argument& e) {
+      throw InputError(fmt::format("{}: plan.profile: {}", source, e.what()));
+    }
+  }
   planner::NgaOptions o;
-  auto& args = c.plan_args;
+  planner::ApplyNgaProfile(o, profile);
   Section(
       root, "plan", source,
       {{"max_opening_mm",
@@ -122,31 +99,19 @@ void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) 
           const double v = As<double>(n, w, "a number (mm)");
           if (!(v >= 1 && v <= 2000)) throw InputError(fmt::format("{}: {} is outside [1, 2000] mm", w, v));
           o.max_opening_m = v / 1000;
-          args.insert(args.end(), {"--max-opening-mm", Number(v)});
         }},
        {"friction",
         [&](const YAML::Node& n, const std::string& w) {
           const double v = As<double>(n, w, "a number");
           if (!(v >= 0.01 && v <= 2)) throw InputError(fmt::format("{}: {} is outside [0.01, 2]", w, v));
           o.friction = v;
-          args.insert(args.end(), {"--friction", Number(v)});
         }},
-       {"profile",
-        [&](const YAML::Node& n, const std::string& w) {
-          const std::string v = As<std::string>(n, w, "cad or scan");
-          try {
-            planner::ApplyNgaProfile(o, planner::NgaProfileFromName(v));
-          } catch (const std::invalid_argument& e) {
-            throw InputError(fmt::format("{}: {}", w, e.what()));
-          }
-          args.insert(args.end(), {"--profile", v});
-        }},
+       {"profile", [](const YAML::Node&, const std::string&) {}},  // read above
        {"axes",
         [&](const YAML::Node& n, const std::string& w) {
           const int v = As<int>(n, w, "an integer");
           if (v < 1 || v > 100) throw InputError(fmt::format("{}: {} is outside [1, 100]", w, v));
           o.axes = v;
-          args.insert(args.end(), {"--axes", std::to_string(v)});
         }},
        {"robot_from_table",
         [&](const YAML::Node& n, const std::string& w) {
@@ -160,10 +125,17 @@ void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) 
             j["R"].push_back(v);
             R(k / 3, k % 3) = v;
           }
-          for (int k = 0; k < 3; ++k) j["t"].push_back(As<double>(n["t"][k], fmt::format("{}.t[{}]", w, k), "a number (m)"));
+          Eigen::Vector3d t;
+          for (int k = 0; k < 3; ++k) {
+            t[k] = As<double>(n["t"][k], fmt::format("{}.t[{}]", w, k), "a number (m)");
+            j["t"].push_back(t[k]);
+          }
           if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0)
             throw InputError(fmt::format("{}.R is not a rotation (orthonormal, determinant +1)", w));
           c.robot_from_table_json = j.dump();
+          o.robot_from_table.setIdentity();
+          o.robot_from_table.topLeftCorner<3, 3>() = R;
+          o.robot_from_table.topRightCorner<3, 1>() = t;
         }}},
       // Any other key: an NgaOptions field by name (docs/nga.md), SI units.
       [&](const std::pair<YAML::Node, YAML::Node>& kv, const std::string& w) {
@@ -174,13 +146,14 @@ void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) 
         } catch (const std::invalid_argument& e) {
           throw InputError(fmt::format("{}: {}", w, e.what()));
         }
-        args.insert(args.end(), {"--option", key + "=" + Number(v)});
       });
   try {
     o.Check();
   } catch (const std::invalid_argument& e) {
     throw InputError(fmt::format("{}: plan: {}", source, e.what()));
   }
+  c.plan = o;
+  c.plan_profile = profile;
 }
 
 Handler String(std::string& field) {
@@ -340,6 +313,8 @@ reconstruction:              # docs/reconstruction.md
   exclude_highlights: true   # views seeing a specular highlight on a voxel are left out of its test
   surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
   silhouette: auto           # auto | background | predicted | colour-model | dark | given
+  repair_silhouettes: true   # fill silhouette pixels one view misses and the other views see as object
+  max_hole_px: 200           # silhouette holes smaller than this are filled, pixels
 
 plan:                        # the Natural Grasping Axis planner (docs/nga.md); SI units unless named
   max_opening_mm: 250        # the gripper's maximum opening d_max

@@ -56,6 +56,26 @@ std::string ToString(DriveState s) {
   return "unknown state";
 }
 
+bool PowerStageOff(uint16_t sw) {
+  switch (DecodeStatusword(sw)) {
+    case DriveState::kNotReadyToSwitchOn:
+    case DriveState::kSwitchOnDisabled:
+    case DriveState::kReadyToSwitchOn:
+    case DriveState::kSwitchedOn:
+    case DriveState::kFault: return true;
+    default: return false;
+  }
+}
+
+std::optional<uint16_t> StatuswordInFrame(const CanFrame& f, uint8_t node) {
+  if (f.error || f.rtr) return std::nullopt;
+  if (f.id == 0x180u + node && f.dlc >= 2) return GetLe16(f.data.data());
+  if (f.id == 0x580u + node && f.dlc == 8 && (f.data[0] & 0xE3) == 0x43 && f.data[1] == 0x41 && f.data[2] == 0x60 &&
+      f.data[3] == 0)
+    return GetLe16(f.data.data() + 4);
+  return std::nullopt;
+}
+
 std::string DescribeStatusword(uint16_t sw) {
   std::string flags;
   auto add = [&](uint16_t bit, const char* name) {

@@ -56,3 +56,9 @@ ngarig_add_script_test(app/ngarig_bench_faults_one_seed_of_every_row LABELS inte
 ngarig_add_script_test(app/ngarig_bad_input_corpus_exits_2_naming_the_file LABELS integration TIMEOUT 600
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_corpus.py $<TARGET_FILE:ngarig>
           ${CMAKE_CURRENT_BINARY_DIR}/bad_input_corpus_work)
+
+# The stages as library calls (issue #17): recorded commands read back into their options, the rig
+# configuration reaches the stages typed, and a run's cancellation token stops a scan (on the wire).
+ngarig_add_gtest(app_stages_test MODULE app LABELS integration TIMEOUT 300
+  SOURCES stages_test.cc
+  LINKS ngarig_app nlohmann_json::nlohmann_json)

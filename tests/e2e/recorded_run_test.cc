@@ -245,7 +245,7 @@ TEST_F(RecordedRun, ReplayIsDeterministic) {
 }
 
 // issue #17: `ngarig --log-level debug run` logs its stages at debug (each stage's command line used
-// to set the default, info, again).
+// to set the default, info, again; the stages are library calls now and set no level of their own).
 TEST_F(RecordedRun, TheRunsLogLevelReachesItsStages) {
   ASSERT_TRUE(exit_ == 0 || exit_ == 4) << exit_;
   const fs::path out = dir_->path() / "debug";
@@ -257,8 +257,16 @@ TEST_F(RecordedRun, TheRunsLogLevelReachesItsStages) {
   const json run = ReadJson(out / "run.json");
   ASSERT_FALSE(run["stages"].empty());
   const std::string cmd = run["stages"][0]["command"].get<std::string>();
-  EXPECT_NE(cmd.find("--log-level debug"), std::string::npos) << cmd;
+  EXPECT_EQ(cmd.rfind("ngarig plan ", 0), 0u) << cmd;
   EXPECT_NE(printed.find("[debug]"), std::string::npos) << "no debug line from the plan stage";
+  // ... and back at info for its own lines: `--stage-log-level warn` quiets the stage only.
+  testing::internal::CaptureStderr();
+  ASSERT_EQ(Ngarig({"run", "--from", Run().string(), "--out", (dir_->path() / "quiet").string(), "--stages", "plan",
+                    "--export", "none", "--stage-log-level", "warn"}),
+            0);
+  const std::string quiet = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(quiet.find("plan: "), std::string::npos) << quiet;  // the plan stage's info line
+  EXPECT_NE(quiet.find("[info] run: copied"), std::string::npos) << quiet;  // the run's own, at info
 }
 
 // issue #17: the plan command run.json records re-runs as it is. With robot_from_table in rig.yaml

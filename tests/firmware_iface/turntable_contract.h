@@ -117,16 +117,8 @@ inline bool WritesControlword(const fw::CanFrame& f, uint8_t node, uint16_t cw) 
   return false;
 }
 
-// The statusword in `f` when it carries one from node `node`: TPDO1 (0x180+n, first two bytes)
-// or an SDO upload response of 0x6041.
-inline std::optional<uint16_t> StatuswordIn(const fw::CanFrame& f, uint8_t node) {
-  if (f.error) return std::nullopt;
-  if (f.id == 0x180u + node && f.dlc >= 2) return fw::GetLe16(f.data.data());
-  if (f.id == 0x580u + node && f.dlc == 8 && (f.data[0] & 0xE3) == 0x43 && f.data[1] == 0x41 && f.data[2] == 0x60 &&
-      f.data[3] == 0)
-    return fw::GetLe16(f.data.data() + 4);
-  return std::nullopt;
-}
+// The statusword in `f` when it carries one from node `node` (fw::StatuswordInFrame).
+inline std::optional<uint16_t> StatuswordIn(const fw::CanFrame& f, uint8_t node) { return fw::StatuswordInFrame(f, node); }
 
 // The halt as it appears on the wire after frame `from`: the first quick stop (0x0002) and the
 // first disable voltage (0x0000) after it; npos when absent.
@@ -159,11 +151,7 @@ inline size_t CountEmcy(const std::vector<WireFrame>& w, uint8_t node, uint16_t 
   return n;
 }
 
-inline bool PowerStageOff(uint16_t sw) {
-  const fw::DriveState s = fw::DecodeStatusword(sw);
-  return s == fw::DriveState::kSwitchOnDisabled || s == fw::DriveState::kReadyToSwitchOn ||
-         s == fw::DriveState::kSwitchedOn || s == fw::DriveState::kFault || s == fw::DriveState::kNotReadyToSwitchOn;
-}
+using fw::PowerStageOff;
 
 struct TurntableBackend {
   std::string name;  // the instantiation's test-name suffix

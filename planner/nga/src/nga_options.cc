@@ -153,6 +153,14 @@ std::vector<std::string> NgaOptionNames() {
   return names;
 }
 
+double GetNgaOption(const NgaOptions& o, const std::string& name) {
+  for (const auto& f : kDoubles)
+    if (name == f.name) return o.*f.field;
+  for (const auto& f : kInts)
+    if (name == f.name) return o.*f.field;
+  throw NgaInputError("planner options: no option '" + name + "'");
+}
+
 void SetNgaOption(NgaOptions& o, const std::string& name, double value) {
   for (const auto& f : kDoubles)
     if (name == f.name) {

@@ -17,6 +17,7 @@ struct StageRecord {
   double seconds = 0;
   std::string command;  // the equivalent command line
   std::string message;  // why it failed or was skipped
+  std::string options_json;  // the stage's effective options (JSON text; run.json stages[].options)
 };
 
 struct RunRecord {

@@ -13,11 +13,12 @@
 //   serve                         appliance mode: the CAN interface and node of the panel button
 //
 // Parsing checks everything — unknown keys and out-of-range values are InputErrors naming the key —
-// before any device is touched. Each stage then gets its part as the arguments of its own command.
+// before any device is touched. `ngarig run` hands each stage its part as typed options (stages.h).
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_options.h"
 
 namespace ngarig::app {
@@ -32,12 +33,16 @@ struct RigConfig {
   std::string sim_rig;                // empty: the embedded default rig
   // calibration
   std::string layout;                 // board layout file; empty: the session's own
-  // reconstruction (flags of `ngarig reconstruct`)
-  std::vector<std::string> reconstruct_args;
-  planner::ReconstructionOptions reconstruction;  // the same section, parsed and checked
-  // plan (flags of `ngarig plan`)
-  std::vector<std::string> plan_args;
-  std::string robot_from_table_json;  // {"R": [9], "t": [3]} when given
+  // reconstruction: the options `ngarig reconstruct` takes, parsed and checked
+  planner::ReconstructionOptions reconstruction;
+  // plan: the planner's options, the profile applied first and the other keys over it
+  planner::NgaProfile plan_profile = planner::NgaProfile::kScan;
+  planner::NgaOptions plan = [] {
+    planner::NgaOptions o;
+    planner::ApplyNgaProfile(o, planner::NgaProfile::kScan);
+    return o;
+  }();
+  std::string robot_from_table_json;  // {"R": [9], "t": [3]} when given (also in plan.robot_from_table)
   // export
   std::string export_target = "jsonl";  // none | jsonl | can
   std::string export_interface;         // can: the gripper controller's bus (default: rig.can_interface)

@@ -1,6 +1,6 @@
 #pragma once
-// The pipeline behind `ngarig run` and `ngarig serve` (cmd_run.cc): the stages in order, each the
-// module's own command run in this process, then DIR/run.json and DIR/report.html.
+// The pipeline behind `ngarig run` and `ngarig serve` (cmd_run.cc): the stages in order, each a library
+// call with typed options (stages.h), then DIR/run.json and DIR/report.html.
 #include <filesystem>
 #include <functional>
 #include <ostream>
@@ -21,7 +21,11 @@ struct PipelineArgs {
   std::string stages;         // comma-separated; empty: all (with --from: calibrate..export)
   std::string export_target;  // overrides export.target when set
   std::string sim_faults;     // --sim: sim drive fault injection (JSON file)
-  std::string log_level;      // the stages' log level; empty: info
+  std::string log_level;      // the stages' log level; empty: the run's (`ngarig --log-level`)
+  // The scan stops the motor on SIGINT/SIGTERM itself; a caller that owns the signals (`ngarig serve`)
+  // sets false and stops the scan through `cancel` (one token per run).
+  bool handle_signals = true;
+  class CancelToken* cancel = nullptr;
 };
 
 struct PipelineOutcome {

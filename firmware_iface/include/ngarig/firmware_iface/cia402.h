@@ -89,6 +89,13 @@ std::string ToString(DriveState s);
 // "0x0737 (Operation enabled; voltage enabled, remote, target reached)".
 std::string DescribeStatusword(uint16_t sw);
 std::string DescribeControlword(uint16_t cw);
+// True where the power stage is off (no torque on the motor): not ready to switch on, switch on
+// disabled, ready to switch on, switched on, fault.
+bool PowerStageOff(uint16_t sw);
+// The statusword that frame `f` from drive `node` carries, read off the wire: TPDO1 (0x180 + node,
+// its first two bytes: ngarig's mapping) or an expedited SDO upload response of 0x6041; nullopt for
+// any other frame (error and remote frames included).
+std::optional<uint16_t> StatuswordInFrame(const CanFrame& f, uint8_t node);
 
 // Why ngarig cannot drive the axis through these PDOs (empty when it can): RPDO1 must map exactly
 // the controlword 0x6040 (16 bit) and the target 0x607A (32 bit), TPDO1 the statusword 0x6041

@@ -146,5 +146,7 @@ const char* NgaProfileName(NgaProfile p);
 void ApplyNgaProfile(NgaOptions& o, NgaProfile p);
 
 std::vector<std::string> NgaOptionNames();
+// The numeric option `name` (as SetNgaOption takes it); throws NgaInputError for an unknown name.
+double GetNgaOption(const NgaOptions& options, const std::string& name);
 
 }  // namespace ngarig::planner

@@ -1,0 +1,294 @@
+// The stages as library calls (ngarig/app/stages.h, issue #17): the command line recorded for a stage
+// reads back into the options it was made from, the rig configuration reaches the stages as typed
+// options, and a run's cancellation token stops a scan and its motor (checked on the wire).
+#include "ngarig/app/stages.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "ngarig/acquisition/session.h"
+#include "ngarig/app/cli.h"
+#include "ngarig/app/rig_config.h"
+#include "ngarig/firmware_iface/candump_log.h"
+#include "ngarig/firmware_iface/cia402.h"
+#include "ngarig/test/support.h"
+
+namespace ngarig::app {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// Every option `ngarig reconstruct` has a flag for, away from its default.
+ReconstructStageOptions AllChanged() {
+  ReconstructStageOptions o;
+  o.session = "/tmp/some session";  // a space: the command must quote it
+  o.out = "/tmp/out";
+  o.truth = "/tmp/truth.ply";
+  planner::ReconstructionOptions& r = o.reconstruction;
+  r.voxel_mm = 1.25;
+  r.max_voxel_px = 0;
+  r.threshold = 22.5;
+  r.adaptive_threshold = true;
+  r.adaptive_gain = 0.3;
+  r.measure = planner::ConsistencyMeasure::kRobust;
+  r.min_support = 0.1;
+  r.close_radius_mm = 0;
+  r.preserve_topology = false;
+  r.self_check = false;
+  r.silhouette_rule = false;
+  r.repair_silhouettes = false;
+  r.silhouette.max_hole_px = 37;
+  r.region = Eigen::AlignedBox3d(Eigen::Vector3d(-0.1, -0.2, 0.001), Eigen::Vector3d(0.1, 0.2, 0.3));
+  r.colouring = false;
+  r.normalise_shading = false;
+  r.exclude_highlights = false;
+  r.surface = planner::SurfaceMethod::kConvexHull;
+  r.silhouette.method = planner::SilhouetteMethod::kPredicted;
+  r.coarse_levels = 1;
+  r.min_views = 3;
+  r.threads = 2;
+  o.use_readme_box = false;
+  o.all_views = true;
+  o.pictures = false;
+  return o;
+}
+
+// The shell's reading of ShellJoined's output (single quotes only, as it writes them).
+std::vector<std::string> ShellSplit(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  bool in_word = false, quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '\'') quoted = false;
+      else cur += c;
+    } else if (c == '\'') {
+      quoted = in_word = true;
+    } else if (c == '\\' && i + 1 < line.size()) {
+      cur += line[++i];
+      in_word = true;
+    } else if (c == ' ') {
+      if (in_word) out.push_back(cur);
+      cur.clear();
+      in_word = false;
+    } else {
+      cur += c;
+      in_word = true;
+    }
+  }
+  if (in_word) out.push_back(cur);
+  return out;
+}
+
+std::vector<std::string> AfterProgram(const std::vector<std::string>& v) {
+  EXPECT_FALSE(v.empty());
+  EXPECT_EQ(v[0], "ngarig");
+  return std::vector<std::string>(v.begin() + 1, v.end());
+}
+
+TEST(StageCommands, AReconstructCommandReadsBackIntoItsOptions) {
+  const ReconstructStageOptions o = AllChanged();
+  const auto cmd = ReconstructStageCommand(o);
+  // Through the shell's quoting too: the recorded line is what a user pastes.
+  const auto words = ShellSplit(ShellJoined(cmd));
+  ASSERT_EQ(words, cmd) << ShellJoined(cmd);
+  const ReconstructStageOptions back = ParseReconstructCommand(AfterProgram(words));
+  EXPECT_EQ(ToJson(back).dump(2), ToJson(o).dump(2)) << ShellJoined(cmd);
+}
+
+TEST(StageCommands, DefaultsGiveTheShortCommand) {
+  ReconstructStageOptions o;
+  o.session = "S";
+  EXPECT_EQ(ReconstructStageCommand(o), (std::vector<std::string>{"ngarig", "reconstruct", "S"}));
+  EXPECT_EQ(ToJson(ParseReconstructCommand({"reconstruct", "S"})).dump(), ToJson(o).dump());
+}
+
+// Random mixes of changed and default fields (seeded): each reads back.
+TEST(StageCommands, RandomReconstructOptionsReadBack) {
+  const ReconstructStageOptions all = AllChanged();
+  std::mt19937 g(17);
+  for (int trial = 0; trial < 300; ++trial) {
+    // Each field group takes the changed value with probability 1/2: build from the JSON of both.
+    ReconstructStageOptions o;
+    o.session = "S";
+    planner::ReconstructionOptions& r = o.reconstruction;
+    const planner::ReconstructionOptions& c = all.reconstruction;
+    auto pick = [&] { return g() % 2 == 0; };
+    if (pick()) r.voxel_mm = std::uniform_real_distribution<double>(0.3, 5)(g);
+    if (pick()) r.max_voxel_px = c.max_voxel_px;
+    if (pick()) r.threshold = std::uniform_real_distribution<double>(1, 60)(g);
+    if (pick()) r.adaptive_threshold = true;
+    if (pick()) r.measure = pick() ? planner::ConsistencyMeasure::kPixels : planner::ConsistencyMeasure::kRobust;
+    if (pick()) r.min_support = std::uniform_real_distribution<double>(0, 1)(g);
+    if (pick()) r.close_radius_mm = std::uniform_real_distribution<double>(0, 8)(g);
+    if (pick()) r.preserve_topology = false;
+    if (pick()) r.self_check = false;
+    if (pick()) r.silhouette_rule = false;
+    if (pick()) r.repair_silhouettes = false;
+    if (pick()) r.silhouette.max_hole_px = static_cast<int>(g() % 1000);
+    if (pick()) r.region = c.region;
+    if (pick()) r.colouring = false;
+    if (pick()) r.exclude_highlights = false;
+    if (pick()) r.silhouette.method = planner::SilhouetteMethod::kBackground;
+    if (pick()) r.coarse_levels = static_cast<int>(g() % 5);
+    if (pick()) r.threads = static_cast<int>(g() % 9);
+    const auto cmd = ReconstructStageCommand(o);
+    EXPECT_EQ(ToJson(ParseReconstructCommand(AfterProgram(cmd))).dump(), ToJson(o).dump()) << ShellJoined(cmd);
+  }
+}
+
+TEST(StageCommands, APlanCommandReadsBackIntoItsOptionsInEitherProfile) {
+  test::TempDir dir;
+  const fs::path robot = dir.path() / "robot from table.json";
+  std::ofstream(robot) << R"({"R": [0, -1, 0, 1, 0, 0, 0, 0, 1], "t": [0.5, 0.1, 0.02]})";
+  for (const auto profile : {planner::NgaProfile::kScan, planner::NgaProfile::kCad}) {
+    PlanStageOptions o = DefaultPlanStageOptions(profile);
+    o.session = dir.path() / "session";
+    o.out = dir.path() / "axes.json";
+    o.render = dir.path() / "axes.png";
+    // Every planner option by name, moved off the profile's value.
+    for (const std::string& name : planner::NgaOptionNames()) {
+      const double v = planner::GetNgaOption(o.nga, name);
+      planner::SetNgaOption(o.nga, name, std::floor(v) == v ? v + 1 : v * 1.25 + 0.001);
+    }
+    o.nga.robot_from_table << 0, -1, 0, 0.5, 1, 0, 0, 0.1, 0, 0, 1, 0.02, 0, 0, 0, 1;
+    o.robot_from_table_file = robot;
+    const auto cmd = PlanStageCommand(o);
+    const auto words = ShellSplit(ShellJoined(cmd));
+    ASSERT_EQ(words, cmd);
+    const PlanStageOptions back = ParsePlanCommand(AfterProgram(words));
+    EXPECT_EQ(ToJson(back).dump(2), ToJson(o).dump(2)) << ShellJoined(cmd);
+  }
+  // The profile's own values give no --option at all.
+  PlanStageOptions d = DefaultPlanStageOptions(planner::NgaProfile::kScan);
+  d.session = "S";
+  EXPECT_EQ(PlanStageCommand(d), (std::vector<std::string>{"ngarig", "plan", "S", "--profile", "scan"}));
+}
+
+// The rig configuration reaches the stages as typed options: every reconstruction key, and the plan
+// section in any key order (the profile first, the other keys over it, as `plan --profile P --option`).
+TEST(StageCommands, TheRigConfigurationReachesTheStagesOptions) {
+  const RigConfig c = ParseRigConfig(R"(
+reconstruction:
+  voxel_mm: 1.25
+  max_voxel_px: 0
+  threshold: 22.5
+  adaptive: true
+  adaptive_gain: 0.3
+  measure: robust
+  min_support: 0.1
+  close_mm: 0
+  preserve_topology: false
+  self_check: false
+  silhouette_rule: false
+  repair_silhouettes: false
+  max_hole_px: 37
+  hull_only: true
+  raw_shading: true
+  exclude_highlights: false
+  surface: convex-hull
+  silhouette: predicted
+  coarse_levels: 1
+  min_views: 3
+  threads: 2
+plan:
+  parallelism_deg: 20
+  normal_radius_m: 0.004
+  profile: cad
+  max_opening_mm: 120
+)",
+                                     "test.yaml");
+  ReconstructStageOptions want = AllChanged();
+  want.reconstruction.region = Eigen::AlignedBox3d();  // no rig.yaml key: the cameras find it
+  EXPECT_EQ(ToJson(c.reconstruction).dump(2), ToJson(want.reconstruction).dump(2));
+  EXPECT_EQ(c.plan_profile, planner::NgaProfile::kCad);
+  EXPECT_DOUBLE_EQ(c.plan.parallelism_deg, 20);
+  EXPECT_DOUBLE_EQ(c.plan.normal_radius_m, 0.004);  // given before `profile: cad`, kept
+  EXPECT_DOUBLE_EQ(c.plan.max_opening_m, 0.12);
+  PlanStageOptions cad = DefaultPlanStageOptions(planner::NgaProfile::kCad);
+  EXPECT_DOUBLE_EQ(c.plan.influence_area_power, cad.nga.influence_area_power);  // the cad profile's
+  // And the default configuration gives the commands' defaults.
+  const RigConfig d = ParseRigConfig("", "<defaults>");
+  EXPECT_EQ(ToJson(d.reconstruction).dump(), ToJson(planner::ReconstructionOptions{}).dump());
+  PlanStageOptions p;
+  p.nga = d.plan;
+  p.profile = d.plan_profile;
+  EXPECT_EQ(ToJson(p).dump(), ToJson(DefaultPlanStageOptions(planner::NgaProfile::kScan)).dump());
+}
+
+TEST(CancelToken, CancelKeepsTheFirstReasonAndStopsWhatIsRegistered) {
+  CancelToken t;
+  EXPECT_FALSE(t.reason());
+  int stops = 0;
+  t.SetStop([&] { ++stops; });
+  t.Cancel("aborted from the panel");
+  t.Cancel("interrupted by SIGINT");
+  EXPECT_EQ(t.reason().value_or(""), "aborted from the panel");
+  EXPECT_EQ(stops, 2);  // every Cancel reaches the stop (the turntable's RequestStop is idempotent)
+  t.SetStop({});
+  t.Cancel("again");
+  EXPECT_EQ(stops, 2);
+}
+
+// One run's token stops its scan: the motor stopped on the wire (the drive's last statusword has the
+// power stage off), the session kept and resumable, no signal handler involved (serve's way).
+TEST(ScanStage, ACancelledScanStopsTheMotorAndResumes) {
+  test::TempDir dir;
+  ScanStageOptions o;
+  o.sim = true;
+  o.camera = "test";
+  o.config = acq::ParseScanConfig("scan: {steps: 6, step_deg: 18, extra_settle_ms: 50}\n", "test");
+  o.dir = dir.path() / "session";
+  o.handle_signals = false;
+  CancelToken token;
+  o.cancel = &token;
+  int rc = -1;
+  std::thread scan([&] { rc = RunStageGuarded([&] { return RunScanStage(o); }); });
+  // Cancel once the second view is in the session (polled; the wait is bounded, nothing is timed).
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  bool cancelled = false;
+  while (std::chrono::steady_clock::now() < give_up && !cancelled) {
+    try {
+      if (acq::LoadSession(o.dir).GoodViews(acq::Pass::kObject) >= 2) {
+        token.Cancel("test: aborted");
+        cancelled = true;
+      }
+    } catch (const std::exception&) {
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  scan.join();
+  ASSERT_TRUE(cancelled);
+  EXPECT_EQ(rc, kExitJobFailed);
+  const acq::Session s = acq::LoadSession(o.dir);
+  EXPECT_EQ(s.status, acq::SessionStatus::kIncomplete);
+  EXPECT_GE(s.GoodViews(acq::Pass::kObject), 2);
+  EXPECT_LT(s.GoodViews(acq::Pass::kObject), 6);
+  bool enabled = false;
+  std::optional<uint16_t> last;
+  for (const auto& rec : fw::ReadCandumpLog(o.dir / "can.log"))
+    if (auto sw = fw::StatuswordInFrame(rec.frame, 1)) {
+      last = sw;
+      enabled = enabled || fw::DecodeStatusword(*sw) == fw::DriveState::kOperationEnabled;
+    }
+  EXPECT_TRUE(enabled);
+  ASSERT_TRUE(last);
+  EXPECT_TRUE(fw::PowerStageOff(*last)) << fw::DescribeStatusword(*last);
+
+  ScanStageOptions r = o;
+  CancelToken fresh;
+  r.cancel = &fresh;
+  r.resume = true;
+  EXPECT_EQ(RunStageGuarded([&] { return RunScanStage(r); }), kExitOk);
+  EXPECT_EQ(acq::LoadSession(o.dir).status, acq::SessionStatus::kComplete);
+}
+
+}  // namespace
+}  // namespace ngarig::app
