@@ -21,9 +21,11 @@ std::string ErrnoText(int e) {
 }
 
 std::string HintFor(int e) {
-  if (e == ENOSPC || e == EDQUOT) return "free disk space (or choose another --out), then `ngarig scan --resume SESSION`";
-  if (e == EROFS || e == EACCES) return "write the session to a writable folder (--out), then resume it there";
-  return "check the disk and the folder, then `ngarig scan --resume SESSION`";
+  // The writer serves the scan and the later stages alike: the hint names both ways on.
+  if (e == ENOSPC || e == EDQUOT)
+    return "free disk space (or choose another --out), then run the command again (a scan: with --resume SESSION)";
+  if (e == EROFS || e == EACCES) return "write to a writable folder (--out), then run the command again there";
+  return "check the disk and the folder, then run the command again (a scan: with --resume SESSION)";
 }
 
 [[noreturn]] void Fail(const std::string& what, const fs::path& path, int e) {

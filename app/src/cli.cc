@@ -4,10 +4,14 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <filesystem>
 #include <cstdlib>
 #include <stdexcept>
 
 #include "command.h"
+#include "ngarig/acquisition/errors.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/app/stages.h"
 #include "ngarig/firmware_iface/error.h"
 #include "version.h"
@@ -84,6 +88,19 @@ int RunStageGuarded(const std::function<int()>& stage) {
   } catch (const fw::HardwareError& e) {
     spdlog::error("hardware fault: {} — {}", e.what(), e.hint());
     return kExitHardware;
+  } catch (const util::WriteError& e) {
+    spdlog::error("{}", e.what());
+    return kExitStorage;
+  } catch (const acq::StorageError& e) {
+    spdlog::error("{} — {}", e.what(), e.hint());
+    return kExitStorage;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // A folder or a copy that could not be made: the disk, not the input.
+    const int err = e.code().value();
+    spdlog::error("{}", e.what());
+    return err == ENOSPC || err == EDQUOT || err == EFBIG || err == EROFS || err == EACCES || err == EPERM || err == EIO
+               ? kExitStorage
+               : kExitJobFailed;
   } catch (const std::invalid_argument& e) {  // every module's InputError derives from it
     spdlog::error("{}", e.what());
     return kExitBadInput;

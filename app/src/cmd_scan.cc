@@ -338,7 +338,7 @@ int RunScanStage(const ScanStageOptions& a) {
     return kExitJobFailed;
   } catch (const acq::StorageError& e) {
     spdlog::error("writing the session failed: {} — {}", e.what(), e.hint());
-    return kExitJobFailed;
+    return kExitStorage;
   } catch (const fw::InterruptedError& e) {
     spdlog::error("{}; continue with: {}", e.what(), resume_command);
     return kExitJobFailed;

@@ -124,18 +124,14 @@ int RunServe(const ServeArgs& a) {
     std::time_t t = std::time(nullptr);
     p.out = (fs::path(a.out_root) / fmt::format("run-{:03d}-{:%Y%m%d-%H%M%S}", index, fmt::localtime(t))).string();
     RunOutcome out;
-    try {
-      out.exit_code = RunPipeline(p, nullptr, [&](const std::string& stage, int k, int n) {
+    // What the run throws (bad configuration, a run.json that cannot be written) is logged and mapped
+    // to its exit code as `ngarig run` does.
+    out.exit_code = RunStageGuarded([&] {
+      return RunPipeline(p, nullptr, [&](const std::string& stage, int k, int n) {
         in_scan.store(stage == "scan");
         progress(StageCode(stage), 100 * (k - 1) / n);
       });
-    } catch (const std::invalid_argument& e) {
-      spdlog::error("serve: run {}: {}", index, e.what());
-      out.exit_code = kExitBadInput;
-    } catch (const std::exception& e) {
-      spdlog::error("serve: run {}: {}", index, e.what());
-      out.exit_code = kExitJobFailed;
-    }
+    });
     in_scan.store(false);
     std::ifstream in(fs::path(p.out) / "axes.json");
     if (in) {

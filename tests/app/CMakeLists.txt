@@ -62,3 +62,12 @@ ngarig_add_script_test(app/ngarig_bad_input_corpus_exits_2_naming_the_file LABEL
 ngarig_add_gtest(app_stages_test MODULE app LABELS integration TIMEOUT 300
   SOURCES stages_test.cc
   LINKS ngarig_app nlohmann_json::nlohmann_json)
+
+# `ngarig run` on a full disk (issue #17): a 1 MiB tmpfs in a private mount namespace (unshare): exit 5
+# naming the file, the motor stopped (the sim drive's own state), the session whole and resumable; a later
+# stage of `run --from` on a disk that holds little more than the copy: exit 5, every file whole. Exit 77
+# (skipped, saying why) where no private tmpfs can be mounted.
+ngarig_add_script_test(app/ngarig_run_on_a_full_disk_exits_5_with_every_file_whole LABELS integration TIMEOUT 600
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/full_disk.py $<TARGET_FILE:ngarig>
+          ${PROJECT_SOURCE_DIR}/tests/data/recorded_teapot/session ${CMAKE_CURRENT_BINARY_DIR}/full_disk_work)
+set_tests_properties(app/ngarig_run_on_a_full_disk_exits_5_with_every_file_whole PROPERTIES SKIP_RETURN_CODE 77)

@@ -13,7 +13,7 @@ each case judged here from its JSON and its kept folder:
   power stage off and the shaft still, wherever the process lived;
 - 'motor stopped' never said where the wire does not show it;
 - with no fault, the scan completes (exit 0) and needs no resume;
-- where the CAN log could not be written (the write-limit row) the scan stops with exit 1.
+- where the CAN log could not be written (the write-limit row) the scan stops with exit 5 (storage).
 
 Usage: bench_faults_check.py NGARIG WORKDIR [ROWS]
 """
@@ -79,8 +79,8 @@ for c in cases:
         fail(c, "the sim drive was still enabled or turning when ngarig exited (ground truth)")
     if c["row"] == "none" and (c["exit"] != "0" or c["resume_needed"]):
         fail(c, f"no fault, yet exit {c['exit']}")
-    if c["row"] == "write-limit" and c["wire_unrecorded"] and c["exit"] != "1":
-        fail(c, f"the CAN log could not be written, yet exit {c['exit']} (want 1)")
+    if c["row"] == "write-limit" and c["wire_unrecorded"] and c["exit"] != "5":
+        fail(c, f"the CAN log could not be written, yet exit {c['exit']} (want 5, storage)")
 
 print(f"{len(cases)} cases judged")
 if failures:

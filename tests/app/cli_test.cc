@@ -34,8 +34,8 @@ TEST(Cli, BadUsageExitsTwo) {
 
 // Result files are written whole or not at all (issue #17): a plan leaves axes.json and nothing else
 // in its folder; when axes.json cannot be written (a folder of that name in the way) the job fails
-// with exit 1 (not 2, "bad input") and what was there is left alone.
-TEST(Cli, APlanIsWrittenWholeAndAFailedWriteIsExitOne) {
+// with the storage status, 5 (not 2, "bad input"), and what was there is left alone.
+TEST(Cli, APlanIsWrittenWholeAndAFailedWriteIsTheStorageStatus) {
   test::TempDir dir;
   std::ofstream(dir.path() / "cube.obj") << "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\n"
                                             "v 0 0 0.05\nv 0.05 0 0.05\nv 0.05 0.05 0.05\nv 0 0.05 0.05\n"
@@ -50,7 +50,7 @@ TEST(Cli, APlanIsWrittenWholeAndAFailedWriteIsExitOne) {
   const auto blocked = dir.path() / "blocked";
   std::filesystem::create_directories(blocked / "axes.json" / "keep");
   EXPECT_EQ(Ngarig({"plan", "--mesh", (dir.path() / "cube.obj").string(), "--out", (blocked / "axes.json").string()}),
-            kExitJobFailed);
+            kExitStorage);
   EXPECT_TRUE(std::filesystem::is_directory(blocked / "axes.json" / "keep"));
 }
 

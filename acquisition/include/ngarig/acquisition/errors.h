@@ -38,7 +38,8 @@ class FrameCheckError : public CameraError {
   int view_;
 };
 
-// Writing the session failed (disk full, read-only file system, permissions): the job failed (exit code 1).
+// Writing the session failed (disk full, read-only file system, permissions): `ngarig` exits with its
+// storage status, 5 (docs/cli.md).
 class StorageError : public std::runtime_error {
  public:
   StorageError(const std::string& what, std::string hint, int err_no = 0)
