@@ -71,24 +71,28 @@ std::vector<std::string> ParseStageList(const std::string& list) {
   return ordered;
 }
 
-int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& on_stage) {
-  // ---- check everything before any stage (and any motor) starts ----
-  const int sources = (a.sim ? 1 : 0) + (!a.can.empty() ? 1 : 0) + (!a.from.empty() ? 1 : 0);
-  if (a.from.empty() && a.resume.empty() && sources != 1)
-    throw acq::InputError("ngarig run: give one of --sim, --can IFACE --camera DEV, or --from SESSION");
-  if (!a.from.empty() && (a.sim || !a.can.empty() || !a.resume.empty()))
-    throw acq::InputError("ngarig run --from SESSION re-runs stages of a finished scan: no --sim/--can/--resume with it");
-  if (!a.resume.empty() && !a.sim && a.can.empty())
-    throw acq::InputError("ngarig run --resume DIR: say which rig continues the scan (--sim, or --can IFACE --camera DEV)");
-  const RigConfig cfg = a.config.empty() ? ParseRigConfig("", "<defaults>") : LoadRigConfig(a.config);
-  std::string can = a.can, camera = a.camera;
-  if (!can.empty() && camera.empty()) camera = cfg.camera_device;
-  if (!can.empty() && camera.empty()) throw acq::InputError("ngarig run --can: give --camera DEV (or rig.camera_device)");
+namespace {
 
-  std::vector<std::string> stages = a.stages.empty()
-                                        ? (a.from.empty() ? PipelineStages()
-                                                          : std::vector<std::string>{"calibrate", "reconstruct", "plan", "export"})
-                                        : ParseStageList(a.stages);
+// Everything a run needs, checked and resolved from its arguments and the rig configuration before any
+// stage (and any motor) starts: the folder, the stages, and each stage's typed options.
+struct PipelinePlan {
+  RigConfig cfg;
+  fs::path dir;
+  std::vector<std::string> stages;
+  std::string title;
+  std::string export_target;
+  std::string scan_yaml;         // the scan's effective sections, kept in the session as scan-config.yaml
+  fs::path scan_config_file;
+  fs::path robot_file;           // plan.robot_from_table, written into the session before the plan stage
+  ScanStageOptions scan;
+  CalibrateStageOptions calibrate;
+  ReconstructStageOptions reconstruct;
+  PlanStageOptions plan;
+  ExportStageOptions exporting;
+};
+
+// The folder the run works in, checked: --resume's, --from's (or its copy), or a new --out.
+fs::path RunFolder(const PipelineArgs& a, const std::vector<std::string>& stages) {
   fs::path dir;
   if (!a.resume.empty()) dir = a.resume;
   else if (!a.from.empty()) dir = a.out.empty() ? fs::path(a.from) : fs::path(a.out);
@@ -97,45 +101,49 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   const bool scans = std::find(stages.begin(), stages.end(), "scan") != stages.end();
   if (!a.from.empty() && scans) throw acq::InputError("ngarig run --from: the session is already scanned; leave 'scan' out of --stages");
   if (!a.resume.empty() || !a.from.empty()) acq::LoadSession(a.resume.empty() ? fs::path(a.from) : fs::path(a.resume));
-  if (a.resume.empty() && a.from.empty()) {
-    if (!acq::IsUnstartedSessionFolder(dir))
-      throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out, continue it with --resume {}, "
-                                        "or re-run stages with --from {}",
-                                        dir.string(), dir.string(), dir.string()));
-  }
-  std::string export_target = a.export_target.empty() ? cfg.export_target : a.export_target;
-  std::string export_iface = cfg.export_interface.empty() ? (can.empty() ? cfg.can_interface : can) : cfg.export_interface;
-  if (export_target == "can" && a.sim && cfg.export_interface.empty())
-    throw acq::InputError("ngarig run --sim with export.target can: name the gripper controller's bus (export.interface)");
+  if (a.resume.empty() && a.from.empty() && !acq::IsUnstartedSessionFolder(dir))
+    throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out, continue it with --resume {}, "
+                                      "or re-run stages with --from {}",
+                                      dir.string(), dir.string(), dir.string()));
+  return dir;
+}
 
-  // --from SESSION --out DIR: the stages write into a copy, the original stays as it was.
-  if (!a.from.empty() && !a.out.empty() && fs::weakly_canonical(a.from) != fs::weakly_canonical(a.out)) {
-    std::error_code ec;
-    if (fs::exists(dir, ec) && !fs::is_empty(dir, ec))
-      throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out", dir.string()));
-    fs::create_directories(dir);
-    fs::copy(a.from, dir, fs::copy_options::recursive);
-    spdlog::info("run: copied {} to {}", a.from, dir.string());
-  }
+PipelinePlan PlanRun(const PipelineArgs& a) {
+  const int sources = (a.sim ? 1 : 0) + (!a.can.empty() ? 1 : 0) + (!a.from.empty() ? 1 : 0);
+  if (a.from.empty() && a.resume.empty() && sources != 1)
+    throw acq::InputError("ngarig run: give one of --sim, --can IFACE --camera DEV, or --from SESSION");
+  if (!a.from.empty() && (a.sim || !a.can.empty() || !a.resume.empty()))
+    throw acq::InputError("ngarig run --from SESSION re-runs stages of a finished scan: no --sim/--can/--resume with it");
+  if (!a.resume.empty() && !a.sim && a.can.empty())
+    throw acq::InputError("ngarig run --resume DIR: say which rig continues the scan (--sim, or --can IFACE --camera DEV)");
+  PipelinePlan p;
+  p.cfg = a.config.empty() ? ParseRigConfig("", "<defaults>") : LoadRigConfig(a.config);
+  const RigConfig& cfg = p.cfg;
+  const std::string can = a.can;
+  const std::string camera = !a.camera.empty() || can.empty() ? a.camera : cfg.camera_device;
+  if (!can.empty() && camera.empty()) throw acq::InputError("ngarig run --can: give --camera DEV (or rig.camera_device)");
+  p.stages = !a.stages.empty() ? ParseStageList(a.stages)
+             : a.from.empty()  ? PipelineStages()
+                               : std::vector<std::string>{"calibrate", "reconstruct", "plan", "export"};
+  p.dir = RunFolder(a, p.stages);
+  p.export_target = a.export_target.empty() ? cfg.export_target : a.export_target;
+  if (p.export_target == "can" && a.sim && cfg.export_interface.empty())
+    throw acq::InputError("ngarig run --sim with export.target can: name the gripper controller's bus (export.interface)");
+  p.title = "ngarig run " + (a.sim ? std::string("--sim") : !can.empty() ? "--can " + can : "--from " + a.from);
 
   // The simulated rig places the object by itself, so `--sim` scans the empty turntable first
   // (better silhouettes: docs/reconstruction.md) unless the configuration says otherwise.
-  std::string scan_yaml = cfg.scan_yaml;
+  p.scan_yaml = cfg.scan_yaml;
   if (a.sim && !cfg.background_pass_given && a.resume.empty()) {
-    YAML::Node n = YAML::Load(scan_yaml);
+    YAML::Node n = YAML::Load(p.scan_yaml);
     if (!n.IsMap()) n = YAML::Node(YAML::NodeType::Map);
     n["scan"]["background_pass"] = true;
-    scan_yaml = YAML::Dump(n);
+    p.scan_yaml = YAML::Dump(n);
   }
-  // The robot transform goes into the session (written before the plan stage), so that the plan
-  // command recorded in run.json names a file that is still there.
-  const bool robot = !cfg.robot_from_table_json.empty();
-  const fs::path robot_file = dir / "robot-from-table.json";
-  const std::string d = dir.string();
-  const std::string rig_args = a.sim ? std::string("--sim") : "--can " + can + " --camera " + camera;
+  p.scan_config_file = p.dir / "scan-config.yaml";
+  p.robot_file = cfg.robot_from_table_json.empty() ? fs::path() : p.dir / "robot-from-table.json";
 
-  // ---- each stage's options, from the configuration ----
-  ScanStageOptions scan;
+  ScanStageOptions& scan = p.scan;
   scan.sim = a.sim;
   if (!a.sim) {
     scan.can = can;
@@ -143,148 +151,133 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
   }
   scan.sim_rig = a.sim ? cfg.sim_rig : std::string();
   scan.sim_faults = a.sim_faults;
-  scan.config = acq::ParseScanConfig(scan_yaml, cfg.source);
-  scan.dir = dir;
+  scan.config = acq::ParseScanConfig(p.scan_yaml, cfg.source);
+  scan.dir = p.dir;
   scan.resume = !a.resume.empty();
   scan.handle_signals = a.handle_signals;
   scan.cancel = a.cancel;
-  scan.resume_command =
-      fmt::format("ngarig run --resume {} {}{}", d, rig_args, a.config.empty() ? "" : " --config " + a.config);
-  const fs::path scan_config_file = dir / "scan-config.yaml";  // the scan's effective sections, kept in the session
-
-  CalibrateStageOptions calibrate;
-  calibrate.layout = cfg.layout;
-
-  ReconstructStageOptions reconstruct;
-  reconstruct.session = dir;
-  reconstruct.reconstruction = cfg.reconstruction;
-
-  PlanStageOptions plan;
-  plan.session = dir;
-  plan.out = dir / "axes.json";
-  plan.render = dir / "plan" / "axes.png";
-  plan.profile = cfg.plan_profile;
-  plan.nga = cfg.plan;
-  if (robot) plan.robot_from_table_file = robot_file;
-
-  ExportStageOptions exporting;
-  exporting.axes = dir / "axes.json";
-  if (export_target == "jsonl") {
-    exporting.jsonl = (dir / cfg.export_file).string();
+  scan.resume_command = fmt::format("ngarig run --resume {} {}{}", p.dir.string(),
+                                    a.sim ? std::string("--sim") : "--can " + can + " --camera " + camera,
+                                    a.config.empty() ? "" : " --config " + a.config);
+  p.calibrate.layout = cfg.layout;
+  p.reconstruct.session = p.dir;
+  p.reconstruct.reconstruction = cfg.reconstruction;
+  p.plan.session = p.dir;
+  p.plan.out = p.dir / "axes.json";
+  p.plan.render = p.dir / "plan" / "axes.png";
+  p.plan.profile = cfg.plan_profile;
+  p.plan.nga = cfg.plan;
+  p.plan.robot_from_table_file = p.robot_file;
+  p.exporting.axes = p.dir / "axes.json";
+  if (p.export_target == "jsonl") {
+    p.exporting.jsonl = (p.dir / cfg.export_file).string();
   } else {
-    exporting.can = export_iface;
-    if (cfg.export_node) exporting.node = cfg.export_node;
+    p.exporting.can = cfg.export_interface.empty() ? (can.empty() ? cfg.can_interface : can) : cfg.export_interface;
+    if (cfg.export_node) p.exporting.node = cfg.export_node;
   }
+  return p;
+}
 
-  // ---- the stages ----
-  RunRecord run;
-  run.version = VersionString();
-  run.title = "ngarig run " + (a.sim ? std::string("--sim") : !can.empty() ? "--can " + can : "--from " + a.from);
-  // What a stage runs, the command line that re-runs it, and its effective options.
-  struct Stage {
-    std::function<int()> run;
-    std::vector<std::string> command;
-    nlohmann::json options;
-  };
-  auto stage_for = [&](const std::string& name) -> Stage {
-    if (name == "scan")
-      return {[&] { return RunScanStage(scan); },
-              ScanStageCommand(scan, scan_config_file),
-              {{"sim", scan.sim},
-               {"can", scan.can},
-               {"camera", scan.camera},
-               {"sim_rig", scan.sim_rig},
-               {"sim_faults", scan.sim_faults},
-               {"dir", d},
-               {"resume", scan.resume},
-               {"config_file", scan_config_file.string()}}};
-    if (name == "calibrate") {
-      std::vector<std::string> cmd = {"ngarig", "calibrate", d};
-      if (!calibrate.layout.empty()) cmd.insert(cmd.end(), {"--layout", calibrate.layout});
-      return {[&] { return RunCalibrateStage(dir, calibrate); },
-              cmd,
-              {{"session", d},
-               {"layout", calibrate.layout},
-               {"background_views", calibrate.background_views},
-               {"pictures", calibrate.pictures}}};
-    }
-    if (name == "reconstruct")
-      return {[&] { return RunReconstructStage(reconstruct); }, ReconstructStageCommand(reconstruct), ToJson(reconstruct)};
-    if (name == "plan") return {[&] { return RunPlanStage(plan); }, PlanStageCommand(plan), ToJson(plan)};
-    return {[&] { return RunExportStage(exporting); }, ExportStageCommand(exporting), ToJson(exporting)};
-  };
+// --from SESSION --out DIR: the stages write into a copy, the original stays as it was.
+void CopyFromSession(const PipelineArgs& a, const fs::path& dir) {
+  if (a.from.empty() || a.out.empty() || fs::weakly_canonical(a.from) == fs::weakly_canonical(a.out)) return;
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_empty(dir, ec))
+    throw acq::InputError(fmt::format("{} exists and is not empty: choose a new --out", dir.string()));
+  fs::create_directories(dir);
+  fs::copy(a.from, dir, fs::copy_options::recursive);
+  spdlog::info("run: copied {} to {}", a.from, dir.string());
+}
 
-  std::cout << run.title << " -> " << d << ": " << stages.size() << " stage(s)\n" << std::flush;
-  int rc = kExitOk;
-  std::size_t k = 0;
-  for (const std::string& stage : stages) {
-    ++k;
-    StageRecord rec;
-    rec.name = stage;
-    if (stage == "export" && export_target == "none") {
-      rec.status = "skipped";
-      rec.message = "export.target is none";
-      run.stages.push_back(rec);
-      continue;
-    }
-    if (stage == "plan") {
-      fs::create_directories(dir / "plan");
-      if (robot) acq::PosixFileSystem().WriteFileAtomic(robot_file, cfg.robot_from_table_json);
-    }
-    const Stage st = stage_for(stage);
-    rec.command = ShellJoined(st.command);
-    rec.options_json = st.options.dump();
-    std::cout << fmt::format("[{}/{}] {}: {}\n", k, stages.size(), stage, rec.command) << std::flush;
-    if (on_stage) on_stage(stage, static_cast<int>(k), static_cast<int>(stages.size()));
-    const auto t0 = std::chrono::steady_clock::now();
-    {
-      // --stage-log-level: the stages log at that level, the run's own lines at --log-level.
-      const spdlog::level::level_enum run_level = spdlog::get_level();
-      if (!a.log_level.empty()) spdlog::set_level(spdlog::level::from_str(a.log_level));
-      rec.exit_code = RunStageGuarded(st.run);
-      spdlog::set_level(run_level);
-    }
-    rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    // Exit 4 from a stage: it completed with a degraded result (the reconstruction fell back to its
-    // visual hull); the run goes on and ends with exit 4 unless a later stage fails.
-    const bool degraded = rec.exit_code == kExitDegraded;
-    rec.status = rec.exit_code == kExitOk ? "ok" : degraded ? "degraded" : "failed";
-    if (stage == "scan" && fs::is_directory(dir)) {
-      // Keep the scan's effective configuration in the session, so the recorded command re-runs.
-      try {
-        util::WriteFileAtomic(scan_config_file, scan_yaml);
-      } catch (const std::exception& e) {
-        spdlog::warn("run: {}", e.what());
-      }
-    }
-    std::cout << fmt::format("[{}/{}] {} {} in {:.2f} s\n", k, stages.size(), stage,
-                             rec.exit_code == kExitOk ? "done"
-                             : degraded              ? "DEGRADED (exit 4; see the stage's warning above)"
-                                                     : fmt::format("FAILED (exit {})", rec.exit_code),
-                             rec.seconds)
-              << std::flush;
-    if (degraded) {
-      rec.message = stage == "reconstruct" ? "the reconstruction is degraded (reconstruction/quality.json: "
-                                             "self_check.reason says why)"
-                                           : "completed with a degraded result";
-      run.warnings.push_back(fmt::format("stage {} is degraded: {}", stage, rec.message));
-      if (rc == kExitOk) rc = kExitDegraded;
-      run.stages.push_back(rec);
-      continue;
-    }
-    if (rec.exit_code != kExitOk) {
-      rec.message = stage == "scan" ? "the session is resumable: " + scan.resume_command : "see the log above";
-      run.warnings.push_back(fmt::format("stage {} failed with exit code {}", stage, rec.exit_code));
-      rc = rec.exit_code;
-      run.stages.push_back(rec);
-      for (std::size_t j = k; j < stages.size(); ++j) run.stages.push_back({stages[j], "not_run", 0, 0, "", "an earlier stage failed", ""});
-      break;
-    }
-    run.stages.push_back(rec);
+// What a stage runs, the command line that re-runs it, and its effective options.
+struct Stage {
+  std::function<int()> run;
+  std::vector<std::string> command;
+  nlohmann::json options;
+};
+
+Stage StageFor(const std::string& name, const PipelinePlan& p) {
+  const std::string d = p.dir.string();
+  if (name == "scan")
+    return {[&p] { return RunScanStage(p.scan); },
+            ScanStageCommand(p.scan, p.scan_config_file),
+            {{"sim", p.scan.sim},
+             {"can", p.scan.can},
+             {"camera", p.scan.camera},
+             {"sim_rig", p.scan.sim_rig},
+             {"sim_faults", p.scan.sim_faults},
+             {"dir", d},
+             {"resume", p.scan.resume},
+             {"config_file", p.scan_config_file.string()}}};
+  if (name == "calibrate") {
+    std::vector<std::string> cmd = {"ngarig", "calibrate", d};
+    if (!p.calibrate.layout.empty()) cmd.insert(cmd.end(), {"--layout", p.calibrate.layout});
+    return {[&p] { return RunCalibrateStage(p.dir, p.calibrate); },
+            cmd,
+            {{"session", d},
+             {"layout", p.calibrate.layout},
+             {"background_views", p.calibrate.background_views},
+             {"pictures", p.calibrate.pictures}}};
   }
+  if (name == "reconstruct")
+    return {[&p] { return RunReconstructStage(p.reconstruct); }, ReconstructStageCommand(p.reconstruct),
+            ToJson(p.reconstruct)};
+  if (name == "plan") return {[&p] { return RunPlanStage(p.plan); }, PlanStageCommand(p.plan), ToJson(p.plan)};
+  return {[&p] { return RunExportStage(p.exporting); }, ExportStageCommand(p.exporting), ToJson(p.exporting)};
+}
 
-  // ---- summary, run.json, report.html ----
-  run.peak_memory_mib = PeakMemoryMib();
+// Runs stage `name` (k of n) and records it; what the stage throws is its exit code (RunStageGuarded).
+StageRecord RunOneStage(const std::string& name, const PipelinePlan& p, const PipelineArgs& a, std::size_t k,
+                        const StageFn& on_stage) {
+  const std::size_t n = p.stages.size();
+  StageRecord rec;
+  rec.name = name;
+  if (name == "plan") {
+    fs::create_directories(p.dir / "plan");
+    if (!p.robot_file.empty()) util::WriteFileAtomic(p.robot_file, p.cfg.robot_from_table_json);
+  }
+  const Stage st = StageFor(name, p);
+  rec.command = ShellJoined(st.command);
+  rec.options_json = st.options.dump();
+  std::cout << fmt::format("[{}/{}] {}: {}\n", k, n, name, rec.command) << std::flush;
+  if (on_stage) on_stage(name, static_cast<int>(k), static_cast<int>(n));
+  const auto t0 = std::chrono::steady_clock::now();
+  {
+    // --stage-log-level: the stages log at that level, the run's own lines at --log-level.
+    const spdlog::level::level_enum run_level = spdlog::get_level();
+    if (!a.log_level.empty()) spdlog::set_level(spdlog::level::from_str(a.log_level));
+    rec.exit_code = RunStageGuarded(st.run);
+    spdlog::set_level(run_level);
+  }
+  rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // Exit 4 from a stage: it completed with a degraded result (the reconstruction fell back to its
+  // visual hull); the run goes on and ends with exit 4 unless a later stage fails.
+  const bool degraded = rec.exit_code == kExitDegraded;
+  rec.status = rec.exit_code == kExitOk ? "ok" : degraded ? "degraded" : "failed";
+  if (name == "scan" && fs::is_directory(p.dir)) {
+    // Keep the scan's effective configuration in the session, so the recorded command re-runs.
+    try {
+      util::WriteFileAtomic(p.scan_config_file, p.scan_yaml);
+    } catch (const std::exception& e) {
+      spdlog::warn("run: {}", e.what());
+    }
+  }
+  std::cout << fmt::format("[{}/{}] {} {} in {:.2f} s\n", k, n, name,
+                           rec.exit_code == kExitOk ? "done"
+                           : degraded              ? "DEGRADED (exit 4; see the stage's warning above)"
+                                                   : fmt::format("FAILED (exit {})", rec.exit_code),
+                           rec.seconds)
+            << std::flush;
+  if (degraded)
+    rec.message = name == "reconstruct" ? "the reconstruction is degraded (reconstruction/quality.json: "
+                                          "self_check.reason says why)"
+                                        : "completed with a degraded result";
+  else if (rec.exit_code != kExitOk)
+    rec.message = name == "scan" ? "the session is resumable: " + p.scan.resume_command : "see the log above";
+  return rec;
+}
+
+nlohmann::json RunJson(const RunRecord& run, int rc) {
   nlohmann::json j;
   j["format"] = "ngarig-run";
   j["version"] = 1;
@@ -301,20 +294,60 @@ int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& 
                            {"options", s.options_json.empty() ? nlohmann::json(nullptr) : nlohmann::json::parse(s.options_json)},
                            {"message", s.message}});
   j["peak_memory_mib"] = run.peak_memory_mib;
+  return j;
+}
+
+}  // namespace
+
+int RunPipeline(const PipelineArgs& a, PipelineOutcome* outcome, const StageFn& on_stage) {
+  const PipelinePlan p = PlanRun(a);  // everything checked before any stage (and any motor) starts
+  CopyFromSession(a, p.dir);
+  RunRecord run;
+  run.version = VersionString();
+  run.title = p.title;
+  std::cout << run.title << " -> " << p.dir.string() << ": " << p.stages.size() << " stage(s)\n" << std::flush;
+  int rc = kExitOk;
+  for (std::size_t k = 1; k <= p.stages.size(); ++k) {
+    const std::string& name = p.stages[k - 1];
+    if (name == "export" && p.export_target == "none") {
+      run.stages.push_back({name, "skipped", 0, 0, "", "export.target is none", ""});
+      continue;
+    }
+    StageRecord rec = RunOneStage(name, p, a, k, on_stage);
+    run.stages.push_back(rec);
+    if (rec.exit_code == kExitDegraded) {
+      run.warnings.push_back(fmt::format("stage {} is degraded: {}", name, rec.message));
+      if (rc == kExitOk) rc = kExitDegraded;
+    } else if (rec.exit_code != kExitOk) {
+      run.warnings.push_back(fmt::format("stage {} failed with exit code {}", name, rec.exit_code));
+      rc = rec.exit_code;
+      for (std::size_t j = k; j < p.stages.size(); ++j)
+        run.stages.push_back({p.stages[j], "not_run", 0, 0, "", "an earlier stage failed", ""});
+      break;
+    }
+  }
+
+  // ---- summary, run.json, report.html ----
+  run.peak_memory_mib = PeakMemoryMib();
   fs::path report;
-  if (fs::is_directory(dir)) {
-    util::WriteFileAtomic(dir / "run.json", j.dump(2) + "\n");
+  if (fs::is_directory(p.dir)) {
     try {
-      report = WriteReport(dir, run);
+      util::WriteFileAtomic(p.dir / "run.json", RunJson(run, rc).dump(2) + "\n");
+    } catch (const util::WriteError& e) {
+      spdlog::error("{}", e.what());
+      if (rc == kExitOk || rc == kExitDegraded) rc = kExitStorage;  // the run's record is part of its result
+    }
+    try {
+      report = WriteReport(p.dir, run);
     } catch (const std::exception& e) {
       spdlog::warn("run: the report could not be written: {}", e.what());
     }
   }
-  PrintRunSummary(dir, run, std::cout);
+  PrintRunSummary(p.dir, run, std::cout);
   if (!report.empty()) std::cout << "report: " << report.string() << "\n";
   if (outcome) {
     outcome->record = run;
-    outcome->dir = dir;
+    outcome->dir = p.dir;
   }
   return rc;
 }
