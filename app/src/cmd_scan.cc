@@ -131,134 +131,111 @@ std::vector<std::string> ScanStageCommand(const ScanStageOptions& o, const fs::p
   return v;
 }
 
-int RunScanStage(const ScanStageOptions& a) {
-  if (a.sim == !a.can.empty()) throw acq::InputError("ngarig scan: give exactly one of --sim or --can IFACE");
-  if (!a.sim_faults.empty() && !a.sim) throw acq::InputError("ngarig scan: --sim-faults is for the simulated drive (--sim)");
-  if (!a.can.empty() && a.camera.empty())
-    throw acq::InputError("ngarig scan --can: give the camera too (--camera /dev/video0)");
-  if (a.dir.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
-  const bool resume = a.resume;
-  const fs::path dir = a.dir;
-  const acq::ScanConfig& cfg = a.config;
-  const std::string& sim_rig = a.sim_rig;
-  const std::string resume_command =
-      !a.resume_command.empty() ? a.resume_command : ShellJoined(ScanStageCommand([&] {
-        ScanStageOptions r = a;
-        r.resume = true;
-        return r;
-      }(), {}));
-  acq::ScanOptions options = cfg.scan;
-  options.out_dir = dir;
-  if (!resume) {
-    options.Check();  // bad options: exit 2 before any device is touched
-    if (!acq::IsUnstartedSessionFolder(dir))
-      throw acq::InputError(fmt::format("session folder {} exists and is not empty: choose a new --out, or continue "
-                                        "that session with --resume {}",
-                                        dir.string(), dir.string()));
-  } else {
-    acq::LoadSession(dir);  // a malformed or missing session: exit 2 before any device is touched
-  }
+namespace {
 
+// What a scan drives: the bus (the in-process virtual bus with the sim drive, or SocketCAN), the camera,
+// the CAN log and the turntable. Built in this order by OpenScanRig; ~ScanRig takes the turntable (and
+// its heartbeat thread) down first, logs the sim drive's ground truth once ngarig has let go of it, and
+// then the members go in reverse order: the log, the camera, the sim drive, the buses last.
+struct ScanRig {
   fw::SteadyClock clock;
-  // The drive: the simulated one in real time on its own thread, or the real one on SocketCAN.
   std::unique_ptr<fw::CanBus> bus;
   std::unique_ptr<sim::VirtualBus> sim_bus;
-  std::unique_ptr<sim::SimDriveRunner> sim_drive;  // declared after the buses: stops first
-  std::unique_ptr<sim::BusOffSchedule> bus_off;    // a timed bus-off of the channel (--sim-faults bus_off)
-  // With --sim, the drive's ground truth once ngarig has let go of it (after the turntable is gone, before
-  // the drive stops): what the motor really does, whatever reached the bus (`ngarig bench faults` reads it).
-  struct TruthAtExit {
-    std::unique_ptr<sim::SimDriveRunner>& drive;
-    ~TruthAtExit() {
-      if (!drive) return;
-      const sim::SimDriveSnapshot t = drive->Snapshot();
-      spdlog::info("sim drive at exit (ground truth, not from the bus): state={} velocity_counts_s={:.1f} "
-                   "heartbeat_losses={}",
-                   sim::ToString(t.state), t.velocity_counts_s, t.heartbeat_losses);
-    }
-  } truth_at_exit{sim_drive};
-  std::unique_ptr<fw::Turntable> turntable;        // set below; the camera may ask it for the angle
-  std::function<double()> angle;
-  if (a.sim) {
-    const std::string channel = "ngarig-scan-sim";
-    sim::SimFaults faults;
-    if (!a.sim_faults.empty()) faults = sim::SimFaults::FromJsonFile(a.sim_faults);
-    sim::VirtualBusOptions to_master, to_drive;
-    to_master.faults = faults.bus_to_master;
-    to_drive.faults = faults.bus_to_drive;
-    bus = std::make_unique<sim::VirtualBus>(channel, to_master);
-    sim_bus = std::make_unique<sim::VirtualBus>(channel, to_drive);
-    sim::SimDriveOptions so;
-    so.node_id = static_cast<uint8_t>(cfg.drive.node_id);
-    so.counts_per_rev = static_cast<int32_t>(cfg.drive.CountsPerRev());
-    so.faults = faults.drive;
-    sim_drive = std::make_unique<sim::SimDriveRunner>(*sim_bus, so);
-    bus_off = std::make_unique<sim::BusOffSchedule>(*sim_bus, faults);
-    sim::SimDriveRunner* runner = sim_drive.get();
-    angle = [runner] { return runner->Snapshot().shaft_deg; };
-  } else {
-    angle = [&turntable] { return turntable ? turntable->PositionDeg() : 0.0; };
-  }
+  std::unique_ptr<sim::SimDriveRunner> sim_drive;
+  std::unique_ptr<sim::BusOffSchedule> bus_off;  // a timed bus-off of the channel (--sim-faults bus_off)
+  std::function<double()> angle;                 // the shaft's angle, for the cameras that render it
   acq::TestCamera* test_camera = nullptr;
   sim::SimCameraAdapter* sim_camera = nullptr;
-  std::shared_ptr<const sim::Scene> sim_scene;  // the rendered rig's scene: its object is the truth
+  std::shared_ptr<const sim::Scene> sim_scene;   // the rendered rig's scene: its object is the truth
   std::unique_ptr<acq::Camera> camera;
-  if ((a.sim && a.camera.empty()) || a.camera == "sim") {
-    // The rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle (--sim), or at the
-    // position the drive reports (--can IFACE --camera sim: a simulated drive in another process).
-    sim::RigConfig rig_config;
-    if (!sim_rig.empty()) rig_config = sim::LoadRig(sim_rig);
-    auto scene = std::make_shared<const sim::Scene>(rig_config);
-    sim_scene = scene;
-    auto cam = std::make_unique<sim::SimCameraAdapter>(scene, angle, clock);
-    sim_camera = cam.get();
-    camera = std::move(cam);
-  } else {
-    if (!a.sim_rig.empty()) throw acq::InputError("ngarig scan: --sim-rig is for the rendered camera (--sim without --camera, or --camera sim)");
-    camera = MakeCamera(a.camera, cfg, clock, angle, &test_camera);
+  std::unique_ptr<fw::CandumpLogger> logger;
+  std::unique_ptr<fw::LoggingCanBus> logged;
+  std::unique_ptr<fw::Turntable> turntable;
+
+  ScanRig() = default;
+  ScanRig(const ScanRig&) = delete;
+  ScanRig& operator=(const ScanRig&) = delete;
+  ~ScanRig() {
+    turntable.reset();
+    // With --sim, what the motor really does whatever reached the bus (`ngarig bench faults` reads it).
+    if (!sim_drive) return;
+    const sim::SimDriveSnapshot t = sim_drive->Snapshot();
+    spdlog::info("sim drive at exit (ground truth, not from the bus): state={} velocity_counts_s={:.1f} "
+                 "heartbeat_losses={}",
+                 sim::ToString(t.state), t.velocity_counts_s, t.heartbeat_losses);
   }
-  camera->Open();  // the camera first: a missing one is reported before the bus is touched (exit 3)
+};
+
+// The simulated drive in real time on its own thread, behind the in-process virtual bus.
+void OpenSimDrive(const ScanStageOptions& a, ScanRig& rig) {
+  sim::SimFaults faults;
+  if (!a.sim_faults.empty()) faults = sim::SimFaults::FromJsonFile(a.sim_faults);
+  sim::VirtualBusOptions to_master, to_drive;
+  to_master.faults = faults.bus_to_master;
+  to_drive.faults = faults.bus_to_drive;
+  const std::string channel = "ngarig-scan-sim";
+  rig.bus = std::make_unique<sim::VirtualBus>(channel, to_master);
+  rig.sim_bus = std::make_unique<sim::VirtualBus>(channel, to_drive);
+  sim::SimDriveOptions so;
+  so.node_id = static_cast<uint8_t>(a.config.drive.node_id);
+  so.counts_per_rev = static_cast<int32_t>(a.config.drive.CountsPerRev());
+  so.faults = faults.drive;
+  rig.sim_drive = std::make_unique<sim::SimDriveRunner>(*rig.sim_bus, so);
+  rig.bus_off = std::make_unique<sim::BusOffSchedule>(*rig.sim_bus, faults);
+  sim::SimDriveRunner* runner = rig.sim_drive.get();
+  rig.angle = [runner] { return runner->Snapshot().shaft_deg; };
+}
+
+// The camera, opened: the rendered rig (docs/sim-rig.md) at the sim drive's actual shaft angle (--sim), or
+// at the position the drive reports (--can IFACE --camera sim: a simulated drive in another process); else
+// --camera's test pattern, recording or V4L2 device.
+void OpenScanCamera(const ScanStageOptions& a, ScanRig& rig) {
+  if ((a.sim && a.camera.empty()) || a.camera == "sim") {
+    sim::RigConfig rig_config;
+    if (!a.sim_rig.empty()) rig_config = sim::LoadRig(a.sim_rig);
+    rig.sim_scene = std::make_shared<const sim::Scene>(rig_config);
+    auto cam = std::make_unique<sim::SimCameraAdapter>(rig.sim_scene, rig.angle, rig.clock);
+    rig.sim_camera = cam.get();
+    rig.camera = std::move(cam);
+  } else {
+    if (!a.sim_rig.empty())
+      throw acq::InputError("ngarig scan: --sim-rig is for the rendered camera (--sim without --camera, or --camera sim)");
+    rig.camera = MakeCamera(a.camera, a.config, rig.clock, rig.angle, &rig.test_camera);
+  }
+  rig.camera->Open();  // the camera first: a missing one is reported before the bus is touched (exit 3)
+}
+
+// The CAN traffic of the scan goes to SESSION/can.log (appended on resume), and the turntable talks through
+// that log. A folder left by a start that failed before session.json keeps that start's log as can.log.N.
+void OpenLoggedTurntable(const ScanStageOptions& a, ScanRig& rig) {
   if (!a.sim) {
     fw::SocketCanOptions so;
     so.interface = a.can;
-    bus = std::make_unique<fw::SocketCanBus>(so);
+    rig.bus = std::make_unique<fw::SocketCanBus>(so);
   }
-
-  // The CAN traffic of the scan goes to SESSION/can.log (appended on resume). A folder left by a
-  // start that failed before session.json keeps that start's log as can.log.N.
-  fs::create_directories(dir);
-  if (!resume)
-    if (const fs::path kept = acq::KeepFailedStartLog(dir); !kept.empty())
-      spdlog::info("{}: a scan failed here before it began; its CAN log is kept as {}", dir.string(),
+  fs::create_directories(a.dir);
+  if (!a.resume)
+    if (const fs::path kept = acq::KeepFailedStartLog(a.dir); !kept.empty())
+      spdlog::info("{}: a scan failed here before it began; its CAN log is kept as {}", a.dir.string(),
                    kept.filename().string());
   fw::CandumpLoggerOptions lo;
-  lo.append = resume;
-  fw::CandumpLogger logger(dir / "can.log", lo);
+  lo.append = a.resume;
+  rig.logger = std::make_unique<fw::CandumpLogger>(a.dir / "can.log", lo);
   fw::LoggingCanBusOptions bo;
   bo.log_iface = a.sim ? "simcan0" : a.can;
-  fw::LoggingCanBus logged(*bus, logger, bo);
-  turntable = std::make_unique<fw::Turntable>(logged, clock, cfg.drive);
-  // The turntable (and its heartbeat thread) goes before the bus it talks through.
-  struct ResetFirst {
-    std::unique_ptr<fw::Turntable>& t;
-    ~ResetFirst() { t.reset(); }
-  } reset_turntable_first{turntable};
-  std::unique_ptr<fw::StopOnSignal> stop_on_signal;
-  if (a.handle_signals) stop_on_signal = fw::InstallStopOnSignal(*turntable);
-  // A caller's cancellation (the panel's Abort) stops the turntable at once, as a signal does.
-  struct StopOnCancel {
-    CancelToken* token;
-    ~StopOnCancel() {
-      if (token) token->SetStop({});
-    }
-  } stop_on_cancel{a.cancel};
-  if (a.cancel) {
-    fw::Turntable* t = turntable.get();
-    a.cancel->SetStop([t] { t->RequestStop(); });
-  }
-  acq::TurntableStage stage(*turntable, a.sim ? "sim drive (in-process, real time)"
-                                              : fmt::format("CiA 402 drive, node {} on {}", cfg.drive.node_id, a.can));
+  rig.logged = std::make_unique<fw::LoggingCanBus>(*rig.bus, *rig.logger, bo);
+  rig.turntable = std::make_unique<fw::Turntable>(*rig.logged, rig.clock, a.config.drive);
+}
 
+// The rig, opened in the order that reports a missing device before the motor is touched.
+void OpenScanRig(const ScanStageOptions& a, ScanRig& rig) {
+  if (a.sim) OpenSimDrive(a, rig);
+  else rig.angle = [t = &rig.turntable] { return *t ? (*t)->PositionDeg() : 0.0; };
+  OpenScanCamera(a, rig);
+  OpenLoggedTurntable(a, rig);
+}
+
+acq::ScanHooks ScanHooksFor(const ScanStageOptions& a, ScanRig& rig) {
   acq::ScanHooks hooks;
   hooks.cancel_requested = [cancel = a.cancel, signals = a.handle_signals]() -> std::optional<std::string> {
     if (cancel)
@@ -269,16 +246,15 @@ int RunScanStage(const ScanStageOptions& a) {
     return std::string(sig == SIGINT ? "interrupted by SIGINT" : sig == SIGTERM ? "terminated by SIGTERM"
                                                                                : "stopped by a signal");
   };
-  hooks.check_storage = [&logger, dir] {
-    if (logger.failed_writes() == 0) return;
-    const std::string e = logger.last_error();
-    throw acq::StorageError(fmt::format("writing the CAN log {} failed: {} (it holds the traffic up to its last whole "
-                                        "line)",
-                                        (dir / "can.log").string(), e),
-                            e.find("space") != std::string::npos || e.find("too large") != std::string::npos ||
-                                    e.find("quota") != std::string::npos
-                                ? "free disk space (or lift the file size limit), then `ngarig scan --resume SESSION`"
-                                : "check the disk and the folder, then `ngarig scan --resume SESSION`");
+  hooks.check_storage = [logger = rig.logger.get(), log = a.dir / "can.log"] {
+    if (logger->failed_writes() == 0) return;
+    const std::string e = logger->last_error();
+    const bool full = e.find("space") != std::string::npos || e.find("too large") != std::string::npos ||
+                      e.find("quota") != std::string::npos;
+    throw acq::StorageError(
+        fmt::format("writing the CAN log {} failed: {} (it holds the traffic up to its last whole line)", log.string(), e),
+        full ? "free disk space (or lift the file size limit), then `ngarig scan --resume SESSION`"
+             : "check the disk and the folder, then `ngarig scan --resume SESSION`");
   };
   hooks.on_view = [](const acq::ScanProgress& p) {
     std::cout << fmt::format("{:<10} view {:>3}/{}  commanded {:8.3f} deg  reached {:8.3f} deg  {:5.2f} s{}\n",
@@ -287,8 +263,9 @@ int RunScanStage(const ScanStageOptions& a) {
                              p.attempts > 1 ? fmt::format("  ({} attempts)", p.attempts) : std::string())
               << std::flush;
   };
-  const bool recorded = dynamic_cast<acq::RecordedCamera*>(camera.get()) != nullptr;
-  hooks.between_passes = [test_camera, sim_camera, recorded, sim = a.sim](const fs::path&) {
+  const bool recorded = dynamic_cast<acq::RecordedCamera*>(rig.camera.get()) != nullptr;
+  hooks.between_passes = [test_camera = rig.test_camera, sim_camera = rig.sim_camera, recorded,
+                          sim = a.sim](const fs::path&) {
     if (recorded) return;  // the recording holds both passes
     if (sim && (test_camera || sim_camera)) {
       if (test_camera) test_camera->SetObjectPresent(true);
@@ -300,38 +277,85 @@ int RunScanStage(const ScanStageOptions& a) {
     std::string line;
     if (!std::getline(std::cin, line)) throw acq::ScanCancelled("no object placed (stdin closed after the background pass)");
   };
+  return hooks;
+}
+
+// Checks the options and the folder before any device is touched (exit 2).
+void CheckScanStage(const ScanStageOptions& a, acq::ScanOptions& options) {
+  if (a.sim == !a.can.empty()) throw acq::InputError("ngarig scan: give exactly one of --sim or --can IFACE");
+  if (!a.sim_faults.empty() && !a.sim) throw acq::InputError("ngarig scan: --sim-faults is for the simulated drive (--sim)");
+  if (!a.can.empty() && a.camera.empty())
+    throw acq::InputError("ngarig scan --can: give the camera too (--camera /dev/video0)");
+  if (a.dir.empty()) throw acq::InputError("ngarig scan: give --out SESSION (or --resume SESSION)");
+  options = a.config.scan;
+  options.out_dir = a.dir;
+  if (a.resume) {
+    acq::LoadSession(a.dir);  // a malformed or missing session
+    return;
+  }
+  options.Check();
+  if (!acq::IsUnstartedSessionFolder(a.dir))
+    throw acq::InputError(fmt::format("session folder {} exists and is not empty: choose a new --out, or continue "
+                                      "that session with --resume {}",
+                                      a.dir.string(), a.dir.string()));
+}
+
+}  // namespace
+
+int RunScanStage(const ScanStageOptions& a) {
+  acq::ScanOptions options;
+  CheckScanStage(a, options);
+  ScanStageOptions again = a;
+  again.resume = true;
+  const std::string resume_command = !a.resume_command.empty() ? a.resume_command : ShellJoined(ScanStageCommand(again, {}));
+
+  ScanRig rig;
+  OpenScanRig(a, rig);
+  std::unique_ptr<fw::StopOnSignal> stop_on_signal;
+  if (a.handle_signals) stop_on_signal = fw::InstallStopOnSignal(*rig.turntable);
+  // A caller's cancellation (the panel's Abort) stops the turntable at once, as a signal does.
+  struct StopOnCancel {
+    CancelToken* token;
+    ~StopOnCancel() {
+      if (token) token->SetStop({});
+    }
+  } stop_on_cancel{a.cancel};
+  if (a.cancel) a.cancel->SetStop([t = rig.turntable.get()] { t->RequestStop(); });
+  acq::TurntableStage stage(*rig.turntable, a.sim ? "sim drive (in-process, real time)"
+                                                  : fmt::format("CiA 402 drive, node {} on {}", a.config.drive.node_id, a.can));
+  const acq::ScanHooks hooks = ScanHooksFor(a, rig);
   // With a background pass still to do, the simulated object is not on the plate yet.
-  bool background_pending = options.background_pass && !resume;
-  if (resume) {
-    const acq::Session s = acq::LoadSession(dir);
+  bool background_pending = options.background_pass && !a.resume;
+  if (a.resume) {
+    const acq::Session s = acq::LoadSession(a.dir);
     background_pending = s.rig.background_pass && s.GoodViews(acq::Pass::kObject) == 0;
   }
-  if (background_pending && test_camera) test_camera->SetObjectPresent(false);
-  if (background_pending && sim_camera) sim_camera->SetObjectPresent(false);
+  if (background_pending && rig.test_camera) rig.test_camera->SetObjectPresent(false);
+  if (background_pending && rig.sim_camera) rig.sim_camera->SetObjectPresent(false);
 
   acq::ScanEnvironment env;
-  env.clock = &clock;
+  env.clock = &rig.clock;
   env.sleep = [](std::chrono::nanoseconds d) { std::this_thread::sleep_for(d); };
   env.producer = VersionString();
-  acq::RigDescription rig{a.sim ? "sim" : "can", a.sim ? "" : a.can, stage.Describe()};
-  acq::ScanController controller(options, rig, stage, *camera, env, hooks);
-  std::cout << fmt::format("ngarig scan {} -> {}{}\n", a.sim ? "--sim" : "--can " + a.can, dir.string(),
-                           resume ? " (resume)" : "");
+  const acq::RigDescription description{a.sim ? "sim" : "can", a.sim ? "" : a.can, stage.Describe()};
+  acq::ScanController controller(options, description, stage, *rig.camera, env, hooks);
+  std::cout << fmt::format("ngarig scan {} -> {}{}\n", a.sim ? "--sim" : "--can " + a.can, a.dir.string(),
+                           a.resume ? " (resume)" : "");
   try {
-    const acq::ScanResult r = resume ? controller.Resume() : controller.Run();
+    const acq::ScanResult r = a.resume ? controller.Resume() : controller.Run();
     // A rendered scan keeps the object's true mesh (table frame), as `ngarig sim render` does:
     // `ngarig reconstruct` then measures itself against it (quality.json against_truth, truth_error.png).
-    if (sim_scene && !sim_scene->object().faces.empty()) {
-      fs::create_directories(dir / "ground_truth");
-      planner::SaveMesh(sim_scene->object(), dir / "ground_truth" / "object.ply");
+    if (rig.sim_scene && !rig.sim_scene->object().faces.empty()) {
+      fs::create_directories(a.dir / "ground_truth");
+      planner::SaveMesh(rig.sim_scene->object(), a.dir / "ground_truth" / "object.ply");
     }
     const double total = std::chrono::duration<double>(r.elapsed).count();
     const double motion = std::chrono::duration<double>(r.home_time + r.move_time + r.settle_time).count();
     std::cout << fmt::format("session {} complete: {} views captured{} in {:.2f} s (homing, moving and settling {:.2f} s)\n",
-                             dir.string(), r.views_captured,
+                             a.dir.string(), r.views_captured,
                              r.views_skipped ? fmt::format(", {} kept from before", r.views_skipped) : std::string(),
                              total, motion);
-    turntable->Stop();
+    rig.turntable->Stop();
     return kExitOk;
   } catch (const acq::ScanCancelled& e) {
     spdlog::error("scan stopped: {}; the motor was stopped. Continue with: {}", e.what(), resume_command);
