@@ -11,6 +11,7 @@
 
 #include "command.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/app/hardware.h"
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/error.h"
@@ -92,9 +93,7 @@ DriveRig MakeRig(const DriveArgs& a, const fw::TurntableOptions& o) {
     std::cout << "simulated drive: node " << o.node_id << ", " << o.CountsPerRev()
               << " counts per table turn, on an in-process virtual bus\n";
   } else {
-    fw::SocketCanOptions so;
-    so.interface = a.can;
-    rig.bus = std::make_unique<fw::SocketCanBus>(so);
+    rig.bus = OpenCanBus(a.can);
   }
   return rig;
 }
@@ -172,7 +171,7 @@ void RegisterDriveCommand(CLI::App& app, CommandAction& action) {
   auto* drive = app.add_subcommand("drive", "Turntable drive: status | home | move --deg A | sweep --steps 20 "
                                             "(--sim | --can IFACE)");
   drive->add_flag("--sim", a->sim, "use an in-process simulated drive (virtual CAN bus, real time)");
-  drive->add_option("--can", a->can, "SocketCAN interface of the drive (e.g. can0, vcan0)");
+  drive->add_option("--can", a->can, "CAN interface of the drive (e.g. can0, vcan0; virtual:NAME: the in-process virtual bus)");
   drive->add_option("--node", a->node, "CANopen node id of the drive")->check(CLI::Range(1, 127))->capture_default_str();
   drive->add_option("--motor-counts-per-rev", a->tt.motor_counts_per_rev, "encoder counts per motor revolution")
       ->capture_default_str();

@@ -13,6 +13,7 @@
 
 #include "axes_records.h"
 #include "command.h"
+#include "ngarig/app/hardware.h"
 #include "ngarig/app/stages.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/util/atomic_write.h"
@@ -59,9 +60,8 @@ int RunExportStage(const ExportStageOptions& a) {
   }
   if (a.can.empty()) return kExitOk;
 
-  fw::SocketCanOptions so;
-  so.interface = a.can;
-  fw::SocketCanBus bus(so);  // CanInitError (exit 3) without the interface or CAN support
+  const std::unique_ptr<fw::CanBus> bus_owner = OpenCanBus(a.can);  // CanInitError (exit 3) without CAN
+  fw::CanBus& bus = *bus_owner;
   bus.SetFilters({fw::CanFilter{fw::gripper::CanId(fw::gripper::Msg::kPanelAck, a.node), fw::CanFrame::kMaxStandardId,
                                 false}});
   fw::SteadyClock clock;
@@ -99,7 +99,7 @@ void RegisterExportCommand(CLI::App& app, CommandAction& action) {
   auto* cmd = app.add_subcommand(
       "export", "Send axes.json to the gripper controller over CAN (firmware_iface/gripper.dbc) or as JSON lines");
   cmd->add_option("axes", args->axes, "axes.json written by `ngarig plan`")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--can", args->can, "CAN interface of the gripper controller (e.g. can0, vcan0)");
+  cmd->add_option("--can", args->can, "CAN interface of the gripper controller (e.g. can0, vcan0; virtual:NAME: in-process)");
   cmd->add_option("--node", args->node, "gripper controller node")->check(CLI::Range(1, 8))->capture_default_str();
   cmd->add_option("--jsonl", args->jsonl, "also write the panel as JSON lines to FILE, or - for stdout");
   cmd->add_option("--frame", args->frame, "grasp frame to send: robot (through robot_from_table) or table")

@@ -179,106 +179,92 @@ ReconstructStageOptions ToStageOptions(const ReconstructArgs& a) {
   return so;
 }
 
-}  // namespace
-
-int RunReconstructStage(const ReconstructStageOptions& so) {
-  if (so.session.empty() == so.middlebury.empty())
-    throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
-  planner::ReconstructionOptions o = so.reconstruction;
-  o.Check();  // bad options are reported before any file is read
-  struct {
-    std::string session, middlebury, out, truth;
-    bool ignore_readme_box, all_views, no_pictures;
-  } a{so.session.string(), so.middlebury, so.out.string(), so.truth.string(), !so.use_readme_box, so.all_views,
-      !so.pictures};
+// The views to reconstruct and where the results go: a Middlebury set (its world frame has no plate; its
+// README's box is the region) or a session's calibrated views. `o` takes what the input implies.
+struct ReconstructInput {
   std::vector<CalibratedView> views;
-  acq::Session session;
+  acq::Session session;  // a session's (to record the products in)
   fs::path out;
-  if (!a.middlebury.empty()) {
-    if (a.out.empty()) throw std::invalid_argument("ngarig reconstruct --middlebury: give --out DIR for the results");
-    planner::MiddleburySet set = planner::LoadMiddleburySet(a.middlebury, a.all_views, !a.ignore_readme_box);
-    if (!set.good_list.empty())
-      for (const auto& name : set.left_out)
-        spdlog::info("{}: not in {} (the data set's list of good silhouettes): left out", name, set.good_list);
-    views = std::move(set.views);
-    o.ground_plane = false;  // the data set's world frame has no turntable plate
-    if (o.region.isEmpty() && set.region) {
-      // The README's tight bounding box, padded: the region searched and the silhouettes' limit.
-      o.region = *set.region;
-      spdlog::info("region: the data set's bounding box (README.txt) padded by 3 mm");
-    }
-    if (o.silhouette.method == planner::SilhouetteMethod::kAuto) o.silhouette.method = planner::SilhouetteMethod::kDarkThreshold;
-    out = a.out;
-  } else {
-    views = SessionViews(a.session, session);
-    out = a.out.empty() ? fs::path(a.session) / "reconstruction" : fs::path(a.out);
-  }
-  o.Check();
-  spdlog::info("reconstruct: {} views, {} mm voxels, silhouettes '{}', {}", views.size(), planner::EffectiveVoxelMm(views, o),
-               planner::SilhouetteMethodName(planner::ResolveSilhouetteMethod(views, o.silhouette.method)),
-               o.colouring ? "voxel colouring (threshold " + std::to_string(o.threshold) + ")" : "visual hull only");
-  const planner::ReconstructionResult r = planner::Reconstruct(views, o);
+};
 
-  // Ground truth when there is one (a simulated session, or --truth).
-  fs::path truth = a.truth;
-  if (truth.empty() && !a.session.empty() && fs::exists(fs::path(a.session) / "ground_truth" / "object.ply"))
-    truth = fs::path(a.session) / "ground_truth" / "object.ply";
+ReconstructInput LoadReconstructInput(const ReconstructStageOptions& so, planner::ReconstructionOptions& o) {
+  ReconstructInput in;
+  if (so.middlebury.empty()) {
+    in.views = SessionViews(so.session, in.session);
+    in.out = so.out.empty() ? so.session / "reconstruction" : so.out;
+    return in;
+  }
+  if (so.out.empty()) throw std::invalid_argument("ngarig reconstruct --middlebury: give --out DIR for the results");
+  planner::MiddleburySet set = planner::LoadMiddleburySet(so.middlebury, so.all_views, so.use_readme_box);
+  if (!set.good_list.empty())
+    for (const auto& name : set.left_out)
+      spdlog::info("{}: not in {} (the data set's list of good silhouettes): left out", name, set.good_list);
+  in.views = std::move(set.views);
+  o.ground_plane = false;  // the data set's world frame has no turntable plate
+  if (o.region.isEmpty() && set.region) {
+    // The README's tight bounding box, padded: the region searched and the silhouettes' limit.
+    o.region = *set.region;
+    spdlog::info("region: the data set's bounding box (README.txt) padded by 3 mm");
+  }
+  if (o.silhouette.method == planner::SilhouetteMethod::kAuto) o.silhouette.method = planner::SilhouetteMethod::kDarkThreshold;
+  in.out = so.out;
+  return in;
+}
+
+// The result against a true mesh when there is one (--truth, or a simulated session's), and the
+// silhouettes against a simulated session's true masks.
+struct TruthComparison {
   std::optional<planner::Evaluation> eval;
-  planner::TriangleMesh truth_mesh;
+  planner::TriangleMesh mesh;
   std::vector<planner::ObservingCamera> cameras;
-  for (const auto& v : views) cameras.push_back({v.camera, v.table_from_camera});
+};
+
+void CompareSilhouettesWithTrueMasks(const fs::path& session, const std::vector<CalibratedView>& views,
+                                     const planner::ReconstructionResult& r, TruthComparison& c) {
+  const fs::path gt = session / "ground_truth" / "masks";
+  if (session.empty() || !fs::exists(gt)) return;
+  double sum = 0, mn = 1;
+  int n = 0;
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const cv::Mat m = util::ReadImage((gt / (views[i].name + ".png")).string(), cv::IMREAD_GRAYSCALE);
+    if (m.empty() || m.size() != r.masks[i].size()) continue;
+    const double iou = planner::MaskIoU(m, r.masks[i]);
+    sum += iou;
+    mn = std::min(mn, iou);
+    ++n;
+  }
+  if (!n) return;
+  spdlog::info("silhouettes against the true masks: IoU mean {:.4f}, min {:.4f} ({} views)", sum / n, mn, n);
+  if (!c.eval) c.eval = planner::Evaluation{};
+  c.eval->silhouette_iou_mean = sum / n;
+  c.eval->silhouette_iou_min = mn;
+  c.eval->silhouette_views = n;
+}
+
+TruthComparison CompareWithTruth(const ReconstructStageOptions& so, const std::vector<CalibratedView>& views,
+                                 const planner::ReconstructionResult& r) {
+  TruthComparison c;
+  for (const auto& v : views) c.cameras.push_back({v.camera, v.table_from_camera});
+  fs::path truth = so.truth;
+  if (truth.empty() && !so.session.empty() && fs::exists(so.session / "ground_truth" / "object.ply"))
+    truth = so.session / "ground_truth" / "object.ply";
   if (!truth.empty()) {
-    truth_mesh = planner::LoadMesh(truth);
-    eval = planner::EvaluateAgainstTruth(r.mesh, truth_mesh, cameras);
+    c.mesh = planner::LoadMesh(truth);
+    c.eval = planner::EvaluateAgainstTruth(r.mesh, c.mesh, c.cameras);
+    const planner::Evaluation& e = *c.eval;
     spdlog::info("against the truth ({}): accuracy p90 {:.2f} mm, completeness (2 mm) {:.1f} %, volume IoU {:.3f}",
-                 truth.string(), eval->accuracy_p90_m * 1e3, eval->completeness * 100, eval->volume_iou);
+                 truth.string(), e.accuracy_p90_m * 1e3, e.completeness * 100, e.volume_iou);
     spdlog::info("on the observed surface ({:.1f} % of the truth's area, seen by >= {} views): accuracy p90 {:.2f} mm, "
                  "completeness (2 mm) {:.1f} %",
-                 eval->observed_fraction * 100, eval->observed_min_views, eval->observed_accuracy_p90_m * 1e3,
-                 eval->observed_completeness * 100);
+                 e.observed_fraction * 100, e.observed_min_views, e.observed_accuracy_p90_m * 1e3,
+                 e.observed_completeness * 100);
   }
-  if (!a.session.empty()) {
-    // Ground-truth masks of a simulated session: how good the silhouettes were.
-    const fs::path gt = fs::path(a.session) / "ground_truth" / "masks";
-    if (fs::exists(gt)) {
-      double sum = 0, mn = 1;
-      int n = 0;
-      for (std::size_t i = 0; i < views.size(); ++i) {
-        const cv::Mat m = util::ReadImage((gt / (views[i].name + ".png")).string(), cv::IMREAD_GRAYSCALE);
-        if (m.empty() || m.size() != r.masks[i].size()) continue;
-        const double iou = planner::MaskIoU(m, r.masks[i]);
-        sum += iou;
-        mn = std::min(mn, iou);
-        ++n;
-      }
-      if (n) {
-        spdlog::info("silhouettes against the true masks: IoU mean {:.4f}, min {:.4f} ({} views)", sum / n, mn, n);
-        if (!eval) eval = planner::Evaluation{};
-        eval->silhouette_iou_mean = sum / n;
-        eval->silhouette_iou_min = mn;
-        eval->silhouette_views = n;
-      }
-    }
-  }
-  planner::OutputOptions oo;
-  oo.pictures = !a.no_pictures;
-  planner::WriteReconstruction(out, r, views, o, oo, eval ? &*eval : nullptr);
-  if (oo.pictures && !truth_mesh.faces.empty()) {
-    // Where the reconstruction misses the truth: green within 2 mm, yellow to red beyond, dark blue
-    // where no two views see the truth.
-    const cv::Mat map = planner::RenderThreeViews(
-        planner::TruthErrorMap(r.mesh, truth_mesh, cameras), 420,
-        "truth vs reconstruction: green <= 2 mm, yellow 4 mm, red >= 6 mm, blue unobserved");
-    util::WriteImage(out / "pictures" / "truth_error.png", map);
-  }
-  if (!a.session.empty()) {
-    const fs::path rel = fs::relative(out, a.session);
-    if (!rel.empty() && rel.native()[0] != '.') {
-      session.products["reconstruction_mesh"] = (rel / "mesh.ply").generic_string();
-      session.products["reconstruction_quality"] = (rel / "quality.json").generic_string();
-      acq::SaveSession(session, a.session);
-    }
-  }
+  CompareSilhouettesWithTrueMasks(so.session, views, r, c);
+  return c;
+}
+
+void PrintReconstruction(const fs::path& out, const planner::ReconstructionResult& r,
+                         const std::optional<planner::Evaluation>& eval) {
   const auto& t = r.topology;
   std::cout << "wrote " << (out / "mesh.ply").string() << ": " << t.vertices << " vertices, " << t.faces << " faces, "
             << t.components << " component(s), genus " << t.genus << ", " << t.boundary_edges << " boundary edges, "
@@ -291,13 +277,48 @@ int RunReconstructStage(const ReconstructStageOptions& so) {
               << "on the observed surface (" << eval->observed_fraction * 100 << " % of the truth, seen by >= "
               << eval->observed_min_views << " views): accuracy p90 " << eval->observed_accuracy_p90_m * 1e3
               << " mm, completeness " << eval->observed_completeness * 100 << " % within 2 mm\n";
-  if (r.self_check.degraded()) {
-    std::cout << "DEGRADED: " << r.self_check.reason
-              << (r.self_check.fell_back ? "; mesh.ply is the visual hull" : "")
+  if (r.self_check.degraded())
+    std::cout << "DEGRADED: " << r.self_check.reason << (r.self_check.fell_back ? "; mesh.ply is the visual hull" : "")
               << " (exit 4; quality.json \"status\": \"degraded\")\n";
-    return kExitDegraded;
+}
+
+}  // namespace
+
+int RunReconstructStage(const ReconstructStageOptions& so) {
+  if (so.session.empty() == so.middlebury.empty())
+    throw std::invalid_argument("ngarig reconstruct: give a SESSION folder or --middlebury PAR_FILE (one of them)");
+  planner::ReconstructionOptions o = so.reconstruction;
+  o.Check();  // bad options are reported before any file is read
+  ReconstructInput in = LoadReconstructInput(so, o);
+  o.Check();
+  const auto& views = in.views;
+  spdlog::info("reconstruct: {} views, {} mm voxels, silhouettes '{}', {}", views.size(), planner::EffectiveVoxelMm(views, o),
+               planner::SilhouetteMethodName(planner::ResolveSilhouetteMethod(views, o.silhouette.method)),
+               o.colouring ? "voxel colouring (threshold " + std::to_string(o.threshold) + ")" : "visual hull only");
+  const planner::ReconstructionResult r = planner::Reconstruct(views, o);
+  const TruthComparison truth = CompareWithTruth(so, views, r);
+
+  planner::OutputOptions oo;
+  oo.pictures = so.pictures;
+  planner::WriteReconstruction(in.out, r, views, o, oo, truth.eval ? &*truth.eval : nullptr);
+  if (oo.pictures && !truth.mesh.faces.empty()) {
+    // Where the reconstruction misses the truth: green within 2 mm, yellow to red beyond, dark blue
+    // where no two views see the truth.
+    const cv::Mat map = planner::RenderThreeViews(
+        planner::TruthErrorMap(r.mesh, truth.mesh, truth.cameras), 420,
+        "truth vs reconstruction: green <= 2 mm, yellow 4 mm, red >= 6 mm, blue unobserved");
+    util::WriteImage(in.out / "pictures" / "truth_error.png", map);
   }
-  return kExitOk;
+  if (!so.session.empty()) {
+    const fs::path rel = fs::relative(in.out, so.session);
+    if (!rel.empty() && rel.native()[0] != '.') {
+      in.session.products["reconstruction_mesh"] = (rel / "mesh.ply").generic_string();
+      in.session.products["reconstruction_quality"] = (rel / "quality.json").generic_string();
+      acq::SaveSession(in.session, so.session);
+    }
+  }
+  PrintReconstruction(in.out, r, truth.eval);
+  return r.self_check.degraded() ? kExitDegraded : kExitOk;
 }
 
 namespace {

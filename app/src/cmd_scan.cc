@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "command.h"
+#include "ngarig/app/hardware.h"
 #include "ngarig/app/stages.h"
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/recorded_camera.h"
@@ -209,9 +210,7 @@ void OpenScanCamera(const ScanStageOptions& a, ScanRig& rig) {
 // that log. A folder left by a start that failed before session.json keeps that start's log as can.log.N.
 void OpenLoggedTurntable(const ScanStageOptions& a, ScanRig& rig) {
   if (!a.sim) {
-    fw::SocketCanOptions so;
-    so.interface = a.can;
-    rig.bus = std::make_unique<fw::SocketCanBus>(so);
+    rig.bus = OpenCanBus(a.can);
   }
   fs::create_directories(a.dir);
   if (!a.resume)
@@ -374,7 +373,7 @@ void RegisterScanCommand(CLI::App& app, CommandAction& action) {
   auto* scan = app.add_subcommand(
       "scan", "Scan the object: 20 moves of 18 deg, a frame after each (--sim | --can IFACE --camera DEV)");
   scan->add_flag("--sim", a->sim, "use the in-process simulated drive (virtual CAN bus, real time)");
-  scan->add_option("--can", a->can, "CAN interface of the turntable drive (e.g. can0)");
+  scan->add_option("--can", a->can, "CAN interface of the turntable drive (e.g. can0; virtual:NAME: the in-process virtual bus)");
   scan->add_option("--camera", a->camera,
                    "camera: a V4L2 device (/dev/video0 or 0), a recorded session folder, sim (the rendered rig), or test[:FAULT,...]");
   scan->add_option("--out", a->out, "the new session folder");

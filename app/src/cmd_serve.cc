@@ -29,16 +29,15 @@
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
+#include "ngarig/app/hardware.h"
 #include "ngarig/app/stages.h"
+#include "stop_signals.h"
 
 namespace ngarig::app {
 namespace {
 
 namespace fs = std::filesystem;
 using fw::gripper::RigStage;
-
-std::atomic<int> g_serve_signal{0};
-extern "C" void ServeSignalHandler(int sig) { g_serve_signal.store(sig); }
 
 struct ServeArgs {
   PipelineArgs pipeline;  // --sim | --can --camera, --config
@@ -57,6 +56,102 @@ RigStage StageCode(const std::string& s) {
   return RigStage::kNone;
 }
 
+// The runs serve starts, one at a time on the appliance's worker thread, each with its own cancellation
+// token (an earlier run's abort does not reach the next one).
+class ServeRuns {
+ public:
+  explicit ServeRuns(const ServeArgs& a) : a_(a) {}
+
+  RunOutcome Run(int index, const ProgressFn& progress) {
+    auto token = std::make_shared<CancelToken>();
+    {
+      std::lock_guard lk(mu_);
+      current_ = token;
+    }
+    PipelineArgs p = a_.pipeline;
+    p.handle_signals = false;  // serve owns SIGINT/SIGTERM; they reach the run through its token
+    p.cancel = token.get();
+    const std::time_t t = std::time(nullptr);
+    p.out = (fs::path(a_.out_root) / fmt::format("run-{:03d}-{:%Y%m%d-%H%M%S}", index, fmt::localtime(t))).string();
+    RunOutcome out;
+    // What the run throws (bad configuration, a run.json that cannot be written) is logged and mapped
+    // to its exit code as `ngarig run` does.
+    out.exit_code = RunStageGuarded([&] {
+      return RunPipeline(p, nullptr, [&](const std::string& stage, int k, int n) {
+        in_scan_.store(stage == "scan");
+        progress(StageCode(stage), 100 * (k - 1) / n);
+      });
+    });
+    in_scan_.store(false);
+    {
+      std::lock_guard lk(mu_);
+      current_.reset();
+    }
+    if (std::ifstream in(fs::path(p.out) / "axes.json"); in) {
+      try {
+        out.axes = static_cast<int>(nlohmann::json::parse(in)["axes"].size());
+      } catch (const std::exception&) {
+      }
+    }
+    spdlog::info("serve: run {} ended with exit code {} ({} axes): {}", index, out.exit_code, out.axes, p.out);
+    return out;
+  }
+
+  // Cancels the run going on, if any: a scan stops the motor (the session stays resumable), a later
+  // stage finishes (it does not move the motor).
+  void Cancel(const std::string& why) {
+    std::shared_ptr<CancelToken> t;
+    {
+      std::lock_guard lk(mu_);
+      t = current_;
+    }
+    if (t) t->Cancel(why);
+  }
+
+  // The panel's Abort (from the appliance's poll, the main thread).
+  void Abort() {
+    const bool scanning = in_scan_.load();
+    Cancel("aborted from the panel");
+    if (!scanning)
+      spdlog::warn("serve: abort pressed outside the scan: the current stage finishes (it does not move the motor)");
+  }
+
+  bool in_scan() const { return in_scan_.load(); }
+
+ private:
+  const ServeArgs& a_;
+  std::atomic<bool> in_scan_{false};
+  std::mutex mu_;
+  std::shared_ptr<CancelToken> current_;
+};
+
+// Polls the appliance until a signal (while idle: at once; during a run: the run is cancelled and serve
+// stops after it) or, with --runs N, until N runs have ended.
+void ServeUntilStopped(Appliance& appliance, ServeRuns& runs, const StopSignals& signals, int max_runs) {
+  while (true) {
+    appliance.Poll();
+    const int sig = signals.Take();
+    const char* name = sig == SIGTERM ? "SIGTERM" : "SIGINT";
+    if (sig != 0 && !appliance.busy()) {
+      spdlog::info("serve: {} received: shutting down", name);
+      return;
+    }
+    if (sig != 0) {
+      spdlog::warn("serve: {} received during a run: {}; serve stops after this run", name,
+                   runs.in_scan() ? "the scan stops the motor (the session stays resumable)" : "the current stage finishes");
+      runs.Cancel(sig == SIGTERM ? "terminated by SIGTERM" : "interrupted by SIGINT");
+      appliance.Join();
+      appliance.Poll();  // the final status
+      return;
+    }
+    if (max_runs > 0 && appliance.runs_started() >= max_runs && !appliance.busy()) {
+      appliance.Poll();
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
 int RunServe(const ServeArgs& a) {
   const RigConfig cfg = a.pipeline.config.empty() ? ParseRigConfig("", "<defaults>") : LoadRigConfig(a.pipeline.config);
   if (a.pipeline.sim == !a.pipeline.can.empty())
@@ -72,107 +167,14 @@ int RunServe(const ServeArgs& a) {
   ao.Check();
   fs::create_directories(a.out_root);
 
-  fw::SocketCanOptions so;
-  so.interface = panel;
-  fw::SocketCanBus bus(so);
+  const std::unique_ptr<fw::CanBus> bus = OpenCanBus(panel);
   fw::SteadyClock clock;
-
-  struct sigaction sa {};
-  sa.sa_handler = ServeSignalHandler;
-  sigemptyset(&sa.sa_mask);
-  struct sigaction old_int {}, old_term {};
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
-  struct Restore {
-    struct sigaction i, t;
-    ~Restore() {
-      sigaction(SIGINT, &i, nullptr);
-      sigaction(SIGTERM, &t, nullptr);
-    }
-  } restore{old_int, old_term};
-
-  std::atomic<bool> in_scan{false};
-  // The running run's cancellation token (null between runs).
-  std::mutex token_mu;
-  std::shared_ptr<CancelToken> current;
-  auto cancel_current = [&](const std::string& why) {
-    std::shared_ptr<CancelToken> t;
-    {
-      std::lock_guard lk(token_mu);
-      t = current;
-    }
-    if (t) t->Cancel(why);
-    return t != nullptr;
-  };
-  RunFn run = [&](int index, const ProgressFn& progress) -> RunOutcome {
-    auto token = std::make_shared<CancelToken>();  // an earlier run's abort does not reach this one
-    {
-      std::lock_guard lk(token_mu);
-      current = token;
-    }
-    struct Clear {
-      std::mutex& mu;
-      std::shared_ptr<CancelToken>& current;
-      ~Clear() {
-        std::lock_guard lk(mu);
-        current.reset();
-      }
-    } clear{token_mu, current};
-    PipelineArgs p = a.pipeline;
-    p.handle_signals = false;
-    p.cancel = token.get();
-    std::time_t t = std::time(nullptr);
-    p.out = (fs::path(a.out_root) / fmt::format("run-{:03d}-{:%Y%m%d-%H%M%S}", index, fmt::localtime(t))).string();
-    RunOutcome out;
-    // What the run throws (bad configuration, a run.json that cannot be written) is logged and mapped
-    // to its exit code as `ngarig run` does.
-    out.exit_code = RunStageGuarded([&] {
-      return RunPipeline(p, nullptr, [&](const std::string& stage, int k, int n) {
-        in_scan.store(stage == "scan");
-        progress(StageCode(stage), 100 * (k - 1) / n);
-      });
-    });
-    in_scan.store(false);
-    std::ifstream in(fs::path(p.out) / "axes.json");
-    if (in) {
-      try {
-        out.axes = static_cast<int>(nlohmann::json::parse(in)["axes"].size());
-      } catch (const std::exception&) {
-      }
-    }
-    spdlog::info("serve: run {} ended with exit code {} ({} axes): {}", index, out.exit_code, out.axes, p.out);
-    return out;
-  };
-  auto abort = [&] {
-    const bool scanning = in_scan.load();
-    cancel_current("aborted from the panel");  // a scan stops the motor; the session stays resumable
-    if (!scanning)
-      spdlog::warn("serve: abort pressed outside the scan: the current stage finishes (it does not move the motor)");
-  };
-  Appliance appliance(bus, clock, run, abort, ao);
+  const StopSignals signals;  // for serve's whole life, on the main thread
+  ServeRuns runs(a);
+  Appliance appliance(*bus, clock, [&runs](int i, const ProgressFn& p) { return runs.Run(i, p); },
+                      [&runs] { runs.Abort(); }, ao);
   spdlog::info("serve: waiting for the start button on {} (node {}); runs go to {}", panel, ao.node, a.out_root);
-  while (true) {
-    appliance.Poll();
-    const int sig = g_serve_signal.exchange(0);
-    if (sig != 0 && !appliance.busy()) {
-      spdlog::info("serve: {} received: shutting down", sig == SIGTERM ? "SIGTERM" : "SIGINT");
-      break;
-    }
-    if (sig != 0) {
-      spdlog::warn("serve: {} received during a run: {}; serve stops after this run",
-                   sig == SIGTERM ? "SIGTERM" : "SIGINT",
-                   in_scan.load() ? "the scan stops the motor (the session stays resumable)" : "the current stage finishes");
-      cancel_current(sig == SIGTERM ? "terminated by SIGTERM" : "interrupted by SIGINT");
-      appliance.Join();
-      appliance.Poll();  // the final status
-      break;
-    }
-    if (a.runs > 0 && appliance.runs_started() >= a.runs && !appliance.busy()) {
-      appliance.Poll();
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
+  ServeUntilStopped(appliance, runs, signals, a.runs);
   appliance.Join();
   spdlog::info("serve: {} run(s), {} failed", appliance.runs_started(), appliance.runs_failed());
   return kExitOk;
@@ -187,7 +189,7 @@ void RegisterServeCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--can", a->pipeline.can, "CAN interface of the turntable drive");
   cmd->add_option("--camera", a->pipeline.camera, "camera (as for ngarig run)");
   cmd->add_option("--config", a->pipeline.config, "rig configuration (YAML)");
-  cmd->add_option("--panel-can", a->panel_can, "the panel button's CAN interface (default serve.interface, else --can)");
+  cmd->add_option("--panel-can", a->panel_can, "the panel button's CAN interface (default serve.interface, else --can; virtual:NAME: in-process)");
   cmd->add_option("--node", a->node, "the panel's node in the gripper id block, 1..8 (default serve.node, else 1)");
   cmd->add_option("--out-root", a->out_root, "folder for the runs (one session folder per press)")->required();
   cmd->add_option("--runs", a->runs, "exit after this many runs (0: until SIGTERM)")->check(CLI::NonNegativeNumber);

@@ -1,6 +1,6 @@
 #pragma once
-// SIGINT/SIGTERM for the `ngarig sim ...` processes that run until stopped: the handlers for the
-// lifetime of the object (the old ones restored after), and the signal received.
+// SIGINT/SIGTERM for the processes that run until stopped (`ngarig sim ...`, `ngarig serve`): the handlers
+// for the lifetime of the object (the old ones restored after), and the signal received.
 #include <csignal>
 
 namespace ngarig::app {
@@ -25,6 +25,12 @@ class StopSignals {
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
   int received() const { return g_stop_signal; }
+  // The signal received since the last Take (0: none), cleared.
+  int Take() const {
+    const int sig = g_stop_signal;
+    if (sig != 0) g_stop_signal = 0;
+    return sig;
+  }
 
  private:
   struct sigaction old_int_ {};

@@ -71,3 +71,9 @@ ngarig_add_script_test(app/ngarig_run_on_a_full_disk_exits_5_with_every_file_who
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/full_disk.py $<TARGET_FILE:ngarig>
           ${PROJECT_SOURCE_DIR}/tests/data/recorded_teapot/session ${CMAKE_CURRENT_BINARY_DIR}/full_disk_work)
 set_tests_properties(app/ngarig_run_on_a_full_disk_exits_5_with_every_file_whole PROPERTIES SKIP_RETURN_CODE 77)
+
+# `ngarig serve` itself, in process: a panel on the virtual bus, the embedded sim rig; Abort and SIGINT
+# during the scan stop the motor (checked on the wire), the next press runs, serve exits after its run.
+ngarig_add_gtest(app_serve_test MODULE app LABELS integration TIMEOUT 300
+  SOURCES serve_test.cc
+  LINKS ngarig_app ngarig_sim)
