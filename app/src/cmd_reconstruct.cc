@@ -23,6 +23,7 @@
 #include "ngarig/planner/middlebury.h"
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/reconstruction_io.h"
+#include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/planner/silhouette.h"
 #include "ngarig/util/image_read.h"
 
@@ -62,6 +63,7 @@ struct ReconstructArgs {
   int threads = 0;
   bool no_pictures = false;
   bool all_views = false;
+  std::vector<std::string> set;  // KEY=VALUE, any field of the option table
 };
 
 // The session's views with their cameras and, when scanned, their background frames.
@@ -176,6 +178,12 @@ ReconstructStageOptions ToStageOptions(const ReconstructArgs& a) {
   o.coarse_levels = a.coarse_levels;
   o.min_views = a.min_views;
   o.threads = a.threads;
+  for (const std::string& kv : a.set) {
+    const auto eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw std::invalid_argument("--set " + kv + ": write KEY=VALUE (e.g. --set silhouette_min_blob_px=80)");
+    planner::SetReconstructionOption(o, kv.substr(0, eq), kv.substr(eq + 1));
+  }
   return so;
 }
 
@@ -369,6 +377,9 @@ CLI::App* AddReconstructCommand(CLI::App& app, const std::shared_ptr<Reconstruct
   cmd->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--no-pictures", a->no_pictures, "skip the pictures");
   cmd->add_flag("--all-views", a->all_views, "Middlebury: use every view, not only the data set's good-silhouette list");
+  cmd->add_option("--set", a->set,
+                  "any reconstruction option by its rig.yaml key, KEY=VALUE (repeatable; `ngarig config init` lists "
+                  "them), applied after the flags above");
   return cmd;
 }
 
@@ -431,6 +442,10 @@ std::vector<std::string> ReconstructStageCommand(const ReconstructStageOptions& 
   on("--ignore-readme-box", !so.use_readme_box);
   on("--all-views", so.all_views);
   on("--no-pictures", !so.pictures);
+  // Whatever the flags above do not reach, by its key: the line then reads back into every field.
+  const planner::ReconstructionOptions by_flags = ParseReconstructCommand({v.begin() + 1, v.end()}).reconstruction;
+  for (const auto& f : planner::ReconstructionOptionFields())
+    if (f.get(by_flags) != f.get(o)) v.insert(v.end(), {"--set", f.key + "=" + f.get(o)});
   return v;
 }
 

@@ -15,6 +15,7 @@
 #include "ngarig/acquisition/scan_config.h"
 #include "ngarig/acquisition/yaml_config.h"
 #include "ngarig/planner/nga_options.h"
+#include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/planner/reconstruction_options.h"
 #include "ngarig/util/read_file.h"
 
@@ -27,55 +28,48 @@ using acq::yaml::As;
 using acq::yaml::Section;
 using Handler = acq::yaml::KeyHandler;
 
+// Every ReconstructionOptions field by its key (planner/reconstruction_option_table.h), and the older names.
 void ParseReconstruction(const YAML::Node& root, const std::string& source, RigConfig& c) {
   planner::ReconstructionOptions o;
-  auto number = [](double& field) -> Handler {
-    return [&field](const YAML::Node& n, const std::string& w) { field = As<double>(n, w, "a number"); };
-  };
-  auto integer = [](int& field) -> Handler {
-    return [&field](const YAML::Node& n, const std::string& w) { field = As<int>(n, w, "an integer"); };
-  };
-  auto boolean = [](std::function<void(bool)> set) -> Handler {
-    return [set](const YAML::Node& n, const std::string& w) { set(As<bool>(n, w, "true or false")); };
-  };
-  auto name = [](std::function<void(const std::string&)> set) -> Handler {
-    return [set](const YAML::Node& n, const std::string& w) {
-      const std::string v = As<std::string>(n, w, "a name");
-      try {
-        set(v);
-      } catch (const std::invalid_argument& e) {
-        throw InputError(fmt::format("{}: {}", w, e.what()));
-      }
-    };
-  };
-  Section(root, "reconstruction", source,
-          {{"voxel_mm", number(o.voxel_mm)},
-           {"max_voxel_px", number(o.max_voxel_px)},
-           {"threshold", number(o.threshold)},
-           {"adaptive", boolean([&](bool b) { o.adaptive_threshold = b; })},
-           {"adaptive_gain", number(o.adaptive_gain)},
-           {"measure", name([&](const std::string& v) { o.measure = planner::ConsistencyMeasureFromName(v); })},
-           {"min_support", number(o.min_support)},
-           {"close_mm", number(o.close_radius_mm)},
-           {"preserve_topology", boolean([&](bool b) { o.preserve_topology = b; })},
-           {"self_check", boolean([&](bool b) { o.self_check = b; })},
-           {"silhouette_rule", boolean([&](bool b) { o.silhouette_rule = b; })},
-           {"repair_silhouettes", boolean([&](bool b) { o.repair_silhouettes = b; })},
-           {"max_hole_px", integer(o.silhouette.max_hole_px)},
-           {"hull_only", boolean([&](bool b) { o.colouring = !b; })},
-           {"raw_shading", boolean([&](bool b) { o.normalise_shading = !b; })},
-           {"exclude_highlights", boolean([&](bool b) { o.exclude_highlights = b; })},
-           {"surface", name([&](const std::string& v) { o.surface = planner::SurfaceMethodFromName(v); })},
-           {"silhouette", name([&](const std::string& v) { o.silhouette.method = planner::SilhouetteMethodFromName(v); })},
-           {"coarse_levels", integer(o.coarse_levels)},
-           {"min_views", integer(o.min_views)},
-           {"threads", integer(o.threads)}});
+  Section(root, "reconstruction", source, {}, [&](const std::pair<YAML::Node, YAML::Node>& kv, const std::string& w) {
+    const std::string key = kv.first.as<std::string>();
+    const planner::ReconstructionOptionField* f = planner::FindReconstructionOption(key);
+    if (!f) {
+      std::string known;
+      for (const auto& g : planner::ReconstructionOptionFields()) known += (known.empty() ? "" : ", ") + g.key;
+      throw InputError(fmt::format("{}: unknown key (known: {})", w, known));
+    }
+    // YAML's own forms (yes/no, 1e-3) read as YAML reads them, then handed over as text.
+    std::string text;
+    if (f->kind == "bool") text = As<bool>(kv.second, w, "true or false") ? "true" : "false";
+    else if (f->kind == "number") text = fmt::format("{}", As<double>(kv.second, w, "a number"));
+    else if (f->kind == "integer") text = std::to_string(As<int>(kv.second, w, "an integer"));
+    else text = As<std::string>(kv.second, w, f->kind == "box" ? "x0,y0,z0,x1,y1,z1 in metres, or \"\"" : "a name");
+    try {
+      planner::SetReconstructionOption(o, key, text);
+    } catch (const std::invalid_argument& e) {
+      throw InputError(fmt::format("{}: {}", w, e.what()));
+    }
+  });
   try {
     o.Check();
   } catch (const std::invalid_argument& e) {
     throw InputError(fmt::format("{}: reconstruction: {}", source, e.what()));
   }
   c.reconstruction = o;
+}
+
+// `config init`'s reconstruction section, from the table: every key at its default, its unit and help.
+std::string ReconstructionSectionYaml() {
+  const planner::ReconstructionOptions d;
+  std::string out = "reconstruction:              # docs/reconstruction.md; every key of the options (issue #17)\n";
+  for (const auto& f : planner::ReconstructionOptionFields()) {
+    std::string value = f.get(d);
+    if (value.empty()) value = "\"\"";
+    const std::string line = fmt::format("  {}: {}", f.key, value);
+    out += fmt::format("{:<28} # {}{}\n", line, f.help, f.unit.empty() ? "" : " (" + f.unit + ")");
+  }
+  return out;
 }
 
 void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) {
@@ -302,20 +296,7 @@ camera:                      # the webcam (V4L2)
 calibration:
   layout: ""                 # board layout file (docs/calibration.md); "" = the session's own
 
-reconstruction:              # docs/reconstruction.md
-  voxel_mm: 2                # finest voxel edge
-  max_voxel_px: 3            # ... made finer where it would be more pixels than this in the typical view (0: off)
-  threshold: 15              # colour consistency, eq. (4): dR + dG + dB in 8-bit levels
-  adaptive: false            # adaptive threshold (the footprint's own texture raises it)
-  preserve_topology: true    # carving keeps the visual hull's topology (false: the paper, tunnels may open)
-  silhouette_rule: true      # carving keeps every silhouette pixel's last voxel (false: the paper)
-  self_check: true           # worse than the visual hull -> the hull, exit 4 "degraded" (docs/cli.md)
-  exclude_highlights: true   # views seeing a specular highlight on a voxel are left out of its test
-  surface: marching-cubes    # marching-cubes (keeps the handle's hole) | convex-hull (the paper's Delaunay)
-  silhouette: auto           # auto | background | predicted | colour-model | dark | given
-  repair_silhouettes: true   # fill silhouette pixels one view misses and the other views see as object
-  max_hole_px: 200           # silhouette holes smaller than this are filled, pixels
-
+)" + ReconstructionSectionYaml() + R"(
 plan:                        # the Natural Grasping Axis planner (docs/nga.md); SI units unless named
   max_opening_mm: 250        # the gripper's maximum opening d_max
   friction: 0.5              # Coulomb friction mu of the finger pads

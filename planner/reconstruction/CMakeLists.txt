@@ -2,6 +2,7 @@
 ngarig_module(ngarig_reconstruction
   SOURCES
     src/reconstruction_options.cc
+    src/reconstruction_option_table.cc
     src/calibrated_view.cc
     src/middlebury.cc
     src/silhouette.cc

@@ -16,7 +16,13 @@
 #include "ngarig/app/rig_config.h"
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/cia402.h"
+#include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/test/support.h"
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include <set>
 
 namespace ngarig::app {
 namespace {
@@ -221,6 +227,72 @@ plan:
   p.nga = d.plan;
   p.profile = d.plan_profile;
   EXPECT_EQ(ToJson(p).dump(), ToJson(DefaultPlanStageOptions(planner::NgaProfile::kScan)).dump());
+}
+
+// Every ReconstructionOptions field, a little off its default (valid for Check()).
+planner::ReconstructionOptions EveryFieldChanged(std::string* yaml) {
+  planner::ReconstructionOptions o;
+  if (yaml) *yaml = "reconstruction:\n";
+  for (const auto& f : planner::ReconstructionOptionFields()) {
+    const std::string d = f.get(o);
+    std::string v;
+    if (f.kind == "number") v = fmt::format("{}", std::stod(d) == 0 ? 0.001 : std::stod(d) * 1.01);
+    else if (f.kind == "integer") v = std::to_string(std::stoi(d) + 1);
+    else if (f.kind == "bool") v = d == "true" ? "false" : "true";
+    else if (f.kind == "box") v = "-0.1,-0.2,0.001,0.1,0.2,0.3";
+    else v = f.choices.at(f.choices.at(0) == d ? 1 : 0);
+    f.set(o, v);
+    EXPECT_NE(f.get(o), d) << f.key;
+    if (yaml) *yaml += "  " + f.key + ": \"" + v + "\"\n";
+  }
+  // Names that need their own inputs to be valid (a colour-model silhouette, a convex hull) stay valid.
+  return o;
+}
+
+// Issue #17, options declared once: every field of ReconstructionOptions can be set in rig.yaml, is listed
+// by `config init` at its default, reaches the stage, and the recorded command reads back into it.
+TEST(StageCommands, EveryReconstructionOptionIsInRigYamlConfigInitAndTheCommand) {
+  std::string yaml;
+  const planner::ReconstructionOptions want = EveryFieldChanged(&yaml);
+  ASSERT_NO_THROW(want.Check());
+  const RigConfig c = ParseRigConfig(yaml, "every.yaml");
+  EXPECT_EQ(ToJson(c.reconstruction).dump(2), ToJson(want).dump(2));
+  // config init: every key once, at its default.
+  const YAML::Node init = YAML::Load(DefaultRigConfigYaml())["reconstruction"];
+  ASSERT_TRUE(init && init.IsMap());
+  std::set<std::string> listed;
+  const planner::ReconstructionOptions d;
+  for (const auto& kv : init) {
+    const std::string key = kv.first.as<std::string>();
+    listed.insert(key);
+    const planner::ReconstructionOptionField* f = planner::FindReconstructionOption(key);
+    ASSERT_TRUE(f) << key;
+    EXPECT_EQ(kv.second.as<std::string>(), f->get(d)) << key;
+  }
+  for (const auto& f : planner::ReconstructionOptionFields()) EXPECT_TRUE(listed.count(f.key)) << f.key << " not in config init";
+  EXPECT_EQ(listed.size(), planner::ReconstructionOptionFields().size());
+  // The command made from them reads back into every field (--set for those without a flag).
+  ReconstructStageOptions so;
+  so.session = "S";
+  so.reconstruction = want;
+  const auto cmd = ReconstructStageCommand(so);
+  EXPECT_EQ(ToJson(ParseReconstructCommand(AfterProgram(cmd))).dump(2), ToJson(so).dump(2)) << ShellJoined(cmd);
+  // The older rig.yaml names still work (and mean what they meant).
+  const RigConfig old = ParseRigConfig("reconstruction: {close_mm: 1, adaptive: true, hull_only: true, raw_shading: true, "
+                                       "max_hole_px: 9}\n",
+                                       "old.yaml");
+  EXPECT_DOUBLE_EQ(old.reconstruction.close_radius_mm, 1);
+  EXPECT_TRUE(old.reconstruction.adaptive_threshold);
+  EXPECT_FALSE(old.reconstruction.colouring);
+  EXPECT_FALSE(old.reconstruction.normalise_shading);
+  EXPECT_EQ(old.reconstruction.silhouette.max_hole_px, 9);
+  // A bad value names the file and the key.
+  try {
+    ParseRigConfig("reconstruction: {silhouette_min_blob_px: lots}\n", "bad.yaml");
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.yaml: reconstruction.silhouette_min_blob_px"), std::string::npos) << e.what();
+  }
 }
 
 TEST(CancelToken, CancelKeepsTheFirstReasonAndStopsWhatIsRegistered) {
