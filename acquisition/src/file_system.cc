@@ -1,5 +1,7 @@
 #include "ngarig/acquisition/file_system.h"
 
+#include "ngarig/util/atomic_write.h"
+
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -43,43 +45,22 @@ void PosixFileSystem::CreateDirectories(const fs::path& dir) {
   if (ec) Fail("creating folder", dir, ec.value());
 }
 
+// util::WriteFileAtomic (the one atomic writer) through this file system's system calls, its failures
+// as StorageError with the session's hint.
 void PosixFileSystem::WriteFileAtomic(const fs::path& path, std::span<const uint8_t> bytes) {
-  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
-  const fs::path tmp = dir / fmt::format(".{}.tmp-{}-{}", path.filename().string(), ::getpid(), counter_++);
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) Fail("creating", tmp, errno);
-  auto abandon = [&](const char* what, int e) {
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    Fail(what, path, e);
-  };
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t n = Write(fd, bytes.data() + done, bytes.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      abandon("writing", errno);
-    }
-    if (n == 0) abandon("writing", EIO);
-    done += static_cast<size_t>(n);
+  struct Ops final : util::FileOps {
+    PosixFileSystem& fs;
+    explicit Ops(PosixFileSystem& f) : fs(f) {}
+    ssize_t Write(int fd, const void* data, std::size_t size) override { return fs.Write(fd, data, size); }
+    int Fsync(int fd) override { return fs.Fsync(fd); }
+    int Rename(const char* from, const char* to) override { return fs.Rename(from, to); }
+  } ops(*this);
+  try {
+    util::WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), &ops,
+                          /*strict_folder_sync=*/true);
+  } catch (const util::WriteError& e) {
+    Fail(e.step(), e.path(), e.error());
   }
-  if (Fsync(fd) != 0) abandon("flushing (fsync)", errno);
-  if (::close(fd) != 0) {
-    const int e = errno;
-    ::unlink(tmp.c_str());
-    Fail("closing", path, e);
-  }
-  if (Rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    ::unlink(tmp.c_str());
-    Fail("renaming into place", path, e);
-  }
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd < 0) Fail("opening folder", dir, errno);
-  const int rc = Fsync(dfd);
-  const int e = errno;
-  ::close(dfd);
-  if (rc != 0) Fail("flushing folder (fsync)", dir, e);
 }
 
 FileSystem& DefaultFileSystem() {

@@ -38,9 +38,6 @@ class PosixFileSystem : public FileSystem {
   virtual ssize_t Write(int fd, const void* data, size_t size);
   virtual int Fsync(int fd);
   virtual int Rename(const char* from, const char* to);
-
- private:
-  uint64_t counter_ = 0;
 };
 
 // The process-wide PosixFileSystem.
