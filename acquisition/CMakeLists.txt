@@ -26,6 +26,3 @@ ngarig_module(ngarig_acquisition
     opencv_imgcodecs)
 
 # Google Benchmark programs (scan wall time on the simulated rig).
-if(NGARIG_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()

@@ -23,6 +23,3 @@ ngarig_module(ngarig_calib
     ngarig_util
     opencv_calib3d
     Ceres::ceres)
-if(NGARIG_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()

@@ -24,6 +24,3 @@ ngarig_module(ngarig_firmware_iface
     PkgConfig::SOCKETCAN)
 
 # Google Benchmark programs (CAN transport round trips).
-if(NGARIG_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()

@@ -39,6 +39,3 @@ ngarig_module(ngarig_sim
     opencv_imgcodecs)
 
 # Google Benchmark programs (the simulated drive).
-if(NGARIG_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()

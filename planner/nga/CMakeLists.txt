@@ -31,6 +31,3 @@ ngarig_module(ngarig_nga_render
     opencv_imgcodecs)
 
 # Google Benchmark programs (planner speed on 5k / 20k / 80k triangles).
-if(NGARIG_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()

@@ -34,7 +34,3 @@ ngarig_module(ngarig_reconstruction
     opencv_imgcodecs
     opencv_calib3d
     opencv_photo)
-
-if(NGARIG_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()

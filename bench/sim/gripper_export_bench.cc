@@ -1,5 +1,5 @@
 // The panel export (issue #8) on the virtual bus: frames, acks and time to send a panel to the
-// simulated gripper controller. Run: build/release/sim/bench/ngarig_bench_gripper_export
+// simulated gripper controller. Run: build/release/bench/sim/ngarig_bench_gripper_export
 //   BM_ExportSimulatedTime   one thread, ManualClock (100 us steps): CPU cost of both state machines
 //                            and the simulated transfer time; args: axes, drop rate in %
 //   BM_ExportRealTime        the controller on its own thread, fw::ExportPanel with a SteadyClock

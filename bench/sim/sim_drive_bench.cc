@@ -1,5 +1,5 @@
 // How fast the simulated drive runs compared with real time (it must be far faster for the
-// in-process --sim rig and for tests). Run: build/release/sim/bench/ngarig_bench_sim_drive
+// in-process --sim rig and for tests). Run: build/release/bench/sim/ngarig_bench_sim_drive
 #include <benchmark/benchmark.h>
 
 #include <string>

@@ -1,4 +1,4 @@
-// Renderer benchmarks (docs/sim-rig.md, "Speed"). Run: build/release/sim/bench/ngarig_bench_render
+// Renderer benchmarks (docs/sim-rig.md, "Speed"). Run: build/release/bench/sim/ngarig_bench_render
 // The target: <= 50 ms for a ~20k-triangle object at 640 x 480, supersampled, on one core (threads = 1).
 #include <benchmark/benchmark.h>
 

@@ -13,7 +13,7 @@
 //                             SocketCanBus on a vcan (NGARIG_VCAN_IFACE, default vcan0); they
 //                             report an error (not a figure) where there is no vcan, and run in
 //                             the vcan VM: NGARIG_VCAN_VM_CMD='<bench>' tests/vcan/run-vcan-suite <build> --vm
-// Run: build/release/firmware_iface/bench/ngarig_bench_turntable
+// Run: build/release/bench/firmware_iface/ngarig_bench_turntable
 #include <benchmark/benchmark.h>
 #include <spdlog/spdlog.h>
 

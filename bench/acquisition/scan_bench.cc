@@ -13,7 +13,7 @@
 //   home_s       homing, as timed by the controller
 //   overhead_pct (wall - drive - settle - home) / (drive + settle + home) x 100; the goal is < 5 %
 //   capture_ms / persist_ms   per view: flush + capture + checks, and PNG encode + atomic writes
-// Run: build/release/acquisition/bench/ngarig_bench_scan
+// Run: build/release/bench/acquisition/ngarig_bench_scan
 #include <benchmark/benchmark.h>
 #include <spdlog/spdlog.h>
 
