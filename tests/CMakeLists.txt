@@ -20,3 +20,8 @@ add_subdirectory(e2e)
 if(NGARIG_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# docs/architecture.md's library table is the CMake targets', and every library links only the layers
+# below its own (issue #17).
+ngarig_add_script_test(architecture/LibrariesMatchTheDocsAndLinkOnlyDownwards LABELS unit
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/architecture_check.py ${PROJECT_SOURCE_DIR})
