@@ -120,7 +120,9 @@ PipelinePlan PlanRun(const PipelineArgs& a) {
   p.cfg = a.config.empty() ? ParseRigConfig("", "<defaults>") : LoadRigConfig(a.config);
   const RigConfig& cfg = p.cfg;
   const std::string can = a.can;
-  const std::string camera = !a.camera.empty() || can.empty() ? a.camera : cfg.camera_device;
+  const std::string camera = !a.camera.empty() || can.empty() ? a.camera
+                             : !cfg.camera_device.empty()  ? cfg.camera_device
+                                                           : acq::ParseScanConfig(cfg.scan_yaml, cfg.source).camera.device;
   if (!can.empty() && camera.empty()) throw acq::InputError("ngarig run --can: give --camera DEV (or rig.camera_device)");
   p.stages = !a.stages.empty() ? ParseStageList(a.stages)
              : a.from.empty()  ? PipelineStages()

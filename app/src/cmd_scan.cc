@@ -88,6 +88,8 @@ ScanStageOptions ToStageOptions(const ScanArgs& a) {
     const RigConfig rc = LoadRigConfig(a.config);
     o.config = acq::ParseScanConfig(rc.scan_yaml, a.config);
     if (o.sim_rig.empty() && a.sim) o.sim_rig = rc.sim_rig;
+    // With a real drive and no --camera: the configuration's camera (rig.camera_device, else camera.device).
+    if (o.camera.empty() && !a.sim) o.camera = !rc.camera_device.empty() ? rc.camera_device : o.config.camera.device;
   }
   o.resume_command = fmt::format("ngarig scan {}{}{} --resume {}", a.sim ? std::string("--sim") : "--can " + a.can,
                                  a.camera.empty() ? "" : " --camera " + a.camera,

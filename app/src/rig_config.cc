@@ -59,6 +59,23 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
   c.reconstruction = o;
 }
 
+// Every other planner option by its name (planner::NgaOptionNames, the planner's member table), at the
+// scan profile's value: `config init` lists them all (docs/nga.md says what each does).
+std::string PlanOptionsYaml() {
+  planner::NgaOptions d;
+  planner::ApplyNgaProfile(d, planner::NgaProfile::kScan);
+  planner::NgaOptions cad;
+  planner::ApplyNgaProfile(cad, planner::NgaProfile::kCad);
+  // Commented out: a key given overrides the profile, so the file stays the defaults under either profile.
+  std::string out = "  # every other planner option by its name (docs/nga.md); uncomment to set (it then overrides the profile):\n";
+  for (const std::string& name : planner::NgaOptionNames()) {
+    if (name == "max_opening_m" || name == "friction" || name == "axes") continue;  // the keys above
+    const double v = planner::GetNgaOption(d, name), c = planner::GetNgaOption(cad, name);
+    out += fmt::format("  # {}: {}{}\n", name, v, v == c ? "" : fmt::format("   (scan profile; cad: {})", c));
+  }
+  return out;
+}
+
 // `config init`'s reconstruction section, from the table: every key at its default, its unit and help.
 std::string ReconstructionSectionYaml() {
   const planner::ReconstructionOptions d;
@@ -282,6 +299,7 @@ checks:                      # frame checks before a frame is accepted
   blur_min_history: 3
 
 camera:                      # the webcam (V4L2)
+  device: /dev/video0        # used when neither --camera nor rig.camera_device names one
   width_px: 1280
   height_px: 720
   fourcc: MJPG               # MJPG | YUYV
@@ -302,14 +320,10 @@ plan:                        # the Natural Grasping Axis planner (docs/nga.md); 
   friction: 0.5              # Coulomb friction mu of the finger pads
   axes: 6                    # size of the ranked panel
   profile: scan              # scan (ngarig's reconstructions: pad-scale normals, area-weighted) | cad (the paper as written)
-  finger_width_m: 0.02       # hand model: box fingers (width along the axis)
-  finger_thickness_m: 0.01
-  finger_length_m: 0.05
-  parallelism_deg: 15        # mega-surfaces: max normal deviation
-  pad_area_m2: 0.0004        # mega-surfaces: one finger pad (20 mm x 20 mm)
   robot_from_table:          # x_robot = R x_table + t (metres)
     R: [1, 0, 0, 0, 1, 0, 0, 0, 1]
     t: [0, 0, 0]
+)" + PlanOptionsYaml() + R"(
 
 export:                      # where the axes go (docs/gripper-export.md)
   target: jsonl              # none | jsonl (a file in the session) | can (the gripper controller)

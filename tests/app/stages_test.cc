@@ -23,6 +23,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <set>
+#include <sstream>
 
 namespace ngarig::app {
 namespace {
@@ -293,6 +294,38 @@ TEST(StageCommands, EveryReconstructionOptionIsInRigYamlConfigInitAndTheCommand)
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("bad.yaml: reconstruction.silhouette_min_blob_px"), std::string::npos) << e.what();
   }
+}
+
+// Issue #17: every key a section's parser knows is in `config init` (and config init lists no other): the
+// parser names its keys when given an unknown one. The planner's options are listed too (commented out,
+// since a key given overrides the profile).
+TEST(StageCommands, ConfigInitListsEveryKeyEverySectionKnows) {
+  const std::string init = DefaultRigConfigYaml();
+  const YAML::Node root = YAML::Load(init);
+  for (const char* section : {"rig", "drive", "scan", "checks", "camera", "calibration", "export", "serve"}) {
+    std::set<std::string> known;
+    try {
+      ParseRigConfig(std::string(section) + ": {zz_not_a_key: 1}\n", "probe.yaml");
+      ADD_FAILURE() << section << " took an unknown key";
+    } catch (const std::invalid_argument& e) {
+      const std::string m = e.what();
+      const auto a = m.find("known: "), b = m.rfind(')');
+      ASSERT_NE(a, std::string::npos) << m;
+      std::stringstream in(m.substr(a + 7, b - a - 7));
+      for (std::string k; std::getline(in, k, ',');) known.insert(k.substr(k.find_first_not_of(' ')));
+    }
+    std::set<std::string> listed;
+    ASSERT_TRUE(root[section] && root[section].IsMap()) << section;
+    for (const auto& kv : root[section]) listed.insert(kv.first.as<std::string>());
+    EXPECT_EQ(listed, known) << "config init's " << section << " section";
+  }
+  const std::string plan = init.substr(init.find("\nplan:"), init.find("\nexport:") - init.find("\nplan:"));
+  for (const std::string& name : planner::NgaOptionNames()) {
+    if (name == "max_opening_m" || name == "friction" || name == "axes") continue;  // max_opening_mm, friction, axes
+    EXPECT_NE(plan.find("  # " + name + ": "), std::string::npos) << name << " not in config init's plan section";
+  }
+  for (const char* key : {"max_opening_mm", "friction", "axes", "profile", "robot_from_table"})
+    EXPECT_TRUE(root["plan"][key]) << key;
 }
 
 TEST(CancelToken, CancelKeepsTheFirstReasonAndStopsWhatIsRegistered) {
