@@ -35,7 +35,6 @@ ngarig_module(ngarig_app
     src/cmd_export.cc
     src/cmd_canlog.cc
     src/stages.cc
-    src/hardware.cc
     src/axes_records.cc
   PUBLIC_LINKS
     ngarig_appliance

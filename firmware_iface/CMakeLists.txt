@@ -15,12 +15,14 @@ ngarig_module(ngarig_firmware_iface
     src/turntable.cc
     src/gripper_protocol.cc
     src/gripper_export.cc
+    src/virtual_bus.cc
+    src/open_can_bus.cc
   PUBLIC_LINKS
     Threads::Threads
   PRIVATE_LINKS
     ngarig_util
     spdlog::spdlog
     fmt::fmt
+    nlohmann_json::nlohmann_json
     PkgConfig::SOCKETCAN)
 
-# Google Benchmark programs (CAN transport round trips).

@@ -5,7 +5,6 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_S
 configure_file(src/teapot_data.cc.in ${CMAKE_CURRENT_BINARY_DIR}/generated/teapot_data.cc @ONLY)
 ngarig_module(ngarig_sim
   SOURCES
-    src/virtual_bus.cc
     src/teapot.cc
     src/objects.cc
     src/rig.cc

@@ -11,7 +11,7 @@
 
 #include "command.h"
 #include "ngarig/app/cli.h"
-#include "ngarig/app/hardware.h"
+#include "ngarig/firmware_iface/open_can_bus.h"
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/error.h"
@@ -19,7 +19,7 @@
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/sim/sim_faults.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace ngarig::app {
 namespace {
@@ -43,7 +43,7 @@ struct DriveArgs {
 // The rig: a bus to the drive (and, with --sim, the simulated drive on its thread).
 struct DriveRig {
   std::unique_ptr<fw::CanBus> bus;
-  std::unique_ptr<sim::VirtualBus> sim_bus;
+  std::unique_ptr<fw::VirtualBus> sim_bus;
   std::unique_ptr<sim::SimDriveRunner> sim_drive;  // its thread stops before the buses go
   std::unique_ptr<sim::BusOffSchedule> bus_off;    // destroyed first: a timed bus-off (--sim-faults bus_off)
 };
@@ -82,18 +82,18 @@ DriveRig MakeRig(const DriveArgs& a, const fw::TurntableOptions& o) {
     so.faults = faults.drive;
     so.Check();  // exit 2 before anything starts
     const std::string channel = "ngarig-drive-sim";
-    sim::VirtualBusOptions to_master, to_drive;
+    fw::VirtualBusOptions to_master, to_drive;
     to_master.faults = faults.bus_to_master;
     to_drive.faults = faults.bus_to_drive;
-    auto master = std::make_unique<sim::VirtualBus>(channel, to_master);
-    rig.sim_bus = std::make_unique<sim::VirtualBus>(channel, to_drive);
+    auto master = std::make_unique<fw::VirtualBus>(channel, to_master);
+    rig.sim_bus = std::make_unique<fw::VirtualBus>(channel, to_drive);
     rig.sim_drive = std::make_unique<sim::SimDriveRunner>(*rig.sim_bus, so);
     rig.bus_off = std::make_unique<sim::BusOffSchedule>(*rig.sim_bus, faults);
     rig.bus = std::move(master);
     std::cout << "simulated drive: node " << o.node_id << ", " << o.CountsPerRev()
               << " counts per table turn, on an in-process virtual bus\n";
   } else {
-    rig.bus = OpenCanBus(a.can);
+    rig.bus = fw::OpenCanBus(a.can);
   }
   return rig;
 }

@@ -13,7 +13,7 @@
 
 #include "axes_records.h"
 #include "command.h"
-#include "ngarig/app/hardware.h"
+#include "ngarig/firmware_iface/open_can_bus.h"
 #include "ngarig/app/stages.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/util/atomic_write.h"
@@ -60,7 +60,7 @@ int RunExportStage(const ExportStageOptions& a) {
   }
   if (a.can.empty()) return kExitOk;
 
-  const std::unique_ptr<fw::CanBus> bus_owner = OpenCanBus(a.can);  // CanInitError (exit 3) without CAN
+  const std::unique_ptr<fw::CanBus> bus_owner = fw::OpenCanBus(a.can);  // CanInitError (exit 3) without CAN
   fw::CanBus& bus = *bus_owner;
   bus.SetFilters({fw::CanFilter{fw::gripper::CanId(fw::gripper::Msg::kPanelAck, a.node), fw::CanFrame::kMaxStandardId,
                                 false}});

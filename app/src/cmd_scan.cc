@@ -16,7 +16,7 @@
 #include <thread>
 
 #include "command.h"
-#include "ngarig/app/hardware.h"
+#include "ngarig/firmware_iface/open_can_bus.h"
 #include "ngarig/app/stages.h"
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/recorded_camera.h"
@@ -36,7 +36,7 @@
 #include "ngarig/sim/sim_camera_adapter.h"
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/sim/sim_faults.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace ngarig::app {
 namespace {
@@ -143,7 +143,7 @@ namespace {
 struct ScanRig {
   fw::SteadyClock clock;
   std::unique_ptr<fw::CanBus> bus;
-  std::unique_ptr<sim::VirtualBus> sim_bus;
+  std::unique_ptr<fw::VirtualBus> sim_bus;
   std::unique_ptr<sim::SimDriveRunner> sim_drive;
   std::unique_ptr<sim::BusOffSchedule> bus_off;  // a timed bus-off of the channel (--sim-faults bus_off)
   std::function<double()> angle;                 // the shaft's angle, for the cameras that render it
@@ -173,12 +173,12 @@ struct ScanRig {
 void OpenSimDrive(const ScanStageOptions& a, ScanRig& rig) {
   sim::SimFaults faults;
   if (!a.sim_faults.empty()) faults = sim::SimFaults::FromJsonFile(a.sim_faults);
-  sim::VirtualBusOptions to_master, to_drive;
+  fw::VirtualBusOptions to_master, to_drive;
   to_master.faults = faults.bus_to_master;
   to_drive.faults = faults.bus_to_drive;
   const std::string channel = "ngarig-scan-sim";
-  rig.bus = std::make_unique<sim::VirtualBus>(channel, to_master);
-  rig.sim_bus = std::make_unique<sim::VirtualBus>(channel, to_drive);
+  rig.bus = std::make_unique<fw::VirtualBus>(channel, to_master);
+  rig.sim_bus = std::make_unique<fw::VirtualBus>(channel, to_drive);
   sim::SimDriveOptions so;
   so.node_id = static_cast<uint8_t>(a.config.drive.node_id);
   so.counts_per_rev = static_cast<int32_t>(a.config.drive.CountsPerRev());
@@ -212,7 +212,7 @@ void OpenScanCamera(const ScanStageOptions& a, ScanRig& rig) {
 // that log. A folder left by a start that failed before session.json keeps that start's log as can.log.N.
 void OpenLoggedTurntable(const ScanStageOptions& a, ScanRig& rig) {
   if (!a.sim) {
-    rig.bus = OpenCanBus(a.can);
+    rig.bus = fw::OpenCanBus(a.can);
   }
   fs::create_directories(a.dir);
   if (!a.resume)

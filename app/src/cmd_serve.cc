@@ -29,7 +29,7 @@
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
-#include "ngarig/app/hardware.h"
+#include "ngarig/firmware_iface/open_can_bus.h"
 #include "ngarig/app/stages.h"
 #include "stop_signals.h"
 
@@ -167,7 +167,7 @@ int RunServe(const ServeArgs& a) {
   ao.Check();
   fs::create_directories(a.out_root);
 
-  const std::unique_ptr<fw::CanBus> bus = OpenCanBus(panel);
+  const std::unique_ptr<fw::CanBus> bus = fw::OpenCanBus(panel);
   fw::SteadyClock clock;
   const StopSignals signals;  // for serve's whole life, on the main thread
   ServeRuns runs(a);

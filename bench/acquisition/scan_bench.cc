@@ -34,7 +34,7 @@
 #include "ngarig/sim/render.h"
 #include "ngarig/sim/sim_camera_adapter.h"
 #include "ngarig/sim/sim_drive.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace {
 
@@ -109,7 +109,7 @@ void BM_ScanSimRig(benchmark::State& state) {
     const std::string channel = "bench-scan-" + std::to_string(run);
     const fs::path out = base / std::to_string(run++);
     fs::create_directories(out);
-    sim::VirtualBus master(channel), drive_bus(channel);
+    fw::VirtualBus master(channel), drive_bus(channel);
     sim::SimDriveRunner runner(drive_bus, sim::SimDriveOptions{});
     fw::SteadyClock clock;
     fw::CandumpLogger logger(out / "can.log");

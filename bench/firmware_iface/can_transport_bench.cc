@@ -17,7 +17,7 @@
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/socketcan_bus.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace {
 
@@ -44,13 +44,13 @@ void RoundTrip(benchmark::State& state, ngarig::fw::CanBus& a, ngarig::fw::CanBu
 }
 
 void BM_VirtualBusRoundTrip(benchmark::State& state) {
-  ngarig::sim::VirtualBus a("bench-rt"), b("bench-rt");
+  ngarig::fw::VirtualBus a("bench-rt"), b("bench-rt");
   RoundTrip(state, a, b);
 }
 BENCHMARK(BM_VirtualBusRoundTrip);
 
 void BM_VirtualBusPingPong(benchmark::State& state) {
-  ngarig::sim::VirtualBus a("bench-pp"), b("bench-pp");
+  ngarig::fw::VirtualBus a("bench-pp"), b("bench-pp");
   std::atomic<bool> stop{false};
   std::thread echo([&] {
     while (!stop) {
@@ -79,7 +79,7 @@ BENCHMARK(BM_VirtualBusPingPong)->UseRealTime();
 void BM_VirtualBusLoggedRoundTrip(benchmark::State& state) {
   const auto path = std::filesystem::temp_directory_path() / ("ngarig-bench-" + std::to_string(::getpid()) + ".log");
   {
-    ngarig::sim::VirtualBus a("bench-log"), b("bench-log");
+    ngarig::fw::VirtualBus a("bench-log"), b("bench-log");
     ngarig::fw::CandumpLogger logger(path);
     ngarig::fw::LoggingCanBusOptions o;
     o.log_iface = "vcan0";

@@ -33,7 +33,7 @@
 #include "ngarig/firmware_iface/sdo_client.h"
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_drive.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace {
 
@@ -50,8 +50,8 @@ struct BusPair {
 BusPair MakeBusPair(bool vcan, const std::string& name) {
   BusPair p;
   if (!vcan) {
-    p.master = std::make_unique<sim::VirtualBus>(name);
-    p.drive = std::make_unique<sim::VirtualBus>(name);
+    p.master = std::make_unique<fw::VirtualBus>(name);
+    p.drive = std::make_unique<fw::VirtualBus>(name);
     return p;
   }
   const char* env = std::getenv("NGARIG_VCAN_IFACE");
@@ -76,7 +76,7 @@ sim::SimDriveOptions FastSdo() {
 void BM_SdoRoundTripPumped(benchmark::State& state) {
   spdlog::set_level(spdlog::level::warn);
   fw::ManualClock clock;
-  sim::VirtualBus master("bench-sdo-pumped"), drive_bus("bench-sdo-pumped");
+  fw::VirtualBus master("bench-sdo-pumped"), drive_bus("bench-sdo-pumped");
   sim::SimDrive drive(drive_bus, clock, FastSdo());
   drive.PowerOn();
   drive.Poll();

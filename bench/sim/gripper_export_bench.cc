@@ -16,7 +16,7 @@
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/gripper_export.h"
 #include "ngarig/sim/sim_gripper.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace {
 
@@ -45,8 +45,8 @@ GripperPanel Panel(int n) {
   return p;
 }
 
-ngarig::sim::VirtualBusOptions Faults(double drop, uint64_t seed, const ngarig::fw::Clock* clock) {
-  ngarig::sim::VirtualBusOptions o;
+ngarig::fw::VirtualBusOptions Faults(double drop, uint64_t seed, const ngarig::fw::Clock* clock) {
+  ngarig::fw::VirtualBusOptions o;
   o.faults.drop_rate = drop;
   o.faults.seed = seed;
   o.clock = clock;
@@ -61,8 +61,8 @@ void BM_ExportSimulatedTime(benchmark::State& state) {
   uint64_t seed = 1;
   for (auto _ : state) {
     ngarig::fw::ManualClock clock;
-    ngarig::sim::VirtualBus master("bench-gripper-sim", Faults(drop, seed++, &clock));
-    ngarig::sim::VirtualBus gbus("bench-gripper-sim", Faults(drop, seed++, &clock));
+    ngarig::fw::VirtualBus master("bench-gripper-sim", Faults(drop, seed++, &clock));
+    ngarig::fw::VirtualBus gbus("bench-gripper-sim", Faults(drop, seed++, &clock));
     ngarig::sim::SimGripper g(gbus, clock);
     ngarig::fw::GripperExportOptions o;
     o.max_tries = 100;
@@ -93,8 +93,8 @@ void BM_ExportRealTime(benchmark::State& state) {
   double frames = 0, retx = 0, acks = 0;
   uint64_t seed = 1000;
   for (auto _ : state) {
-    ngarig::sim::VirtualBus master("bench-gripper-rt", Faults(drop, seed++, nullptr));
-    ngarig::sim::VirtualBus gbus("bench-gripper-rt", Faults(drop, seed++, nullptr));
+    ngarig::fw::VirtualBus master("bench-gripper-rt", Faults(drop, seed++, nullptr));
+    ngarig::fw::VirtualBus gbus("bench-gripper-rt", Faults(drop, seed++, nullptr));
     std::atomic<bool> stop{false};
     int gripper_acks = 0;
     std::thread controller([&] {

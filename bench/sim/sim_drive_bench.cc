@@ -6,14 +6,14 @@
 
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/sim/sim_drive.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace {
 
 using namespace std::chrono_literals;
 using ngarig::fw::CanFrame;
 
-void Send(ngarig::sim::VirtualBus& bus, ngarig::sim::SimDrive& drive, uint32_t id, std::vector<uint8_t> d) {
+void Send(ngarig::fw::VirtualBus& bus, ngarig::sim::SimDrive& drive, uint32_t id, std::vector<uint8_t> d) {
   bus.Send(CanFrame::Make(id, d));
   drive.Poll();
 }
@@ -22,7 +22,7 @@ void Send(ngarig::sim::VirtualBus& bus, ngarig::sim::SimDrive& drive, uint32_t i
 // with the master draining the TPDOs and heartbeats. Reports simulated seconds per wall second.
 void BM_SimDriveMovingSecond(benchmark::State& state) {
   ngarig::fw::ManualClock clock;
-  ngarig::sim::VirtualBus drive_bus("bench-sim-drive"), master("bench-sim-drive");
+  ngarig::fw::VirtualBus drive_bus("bench-sim-drive"), master("bench-sim-drive");
   ngarig::sim::SimDriveOptions o;
   o.max_velocity_counts_s = 2e9;
   o.profile_velocity_counts_s = 51200;
@@ -49,7 +49,7 @@ BENCHMARK(BM_SimDriveMovingSecond)->Unit(benchmark::kMillisecond);
 // One SDO expedited upload round trip (request, drive poll, response) with zero latency.
 void BM_SimDriveSdoUpload(benchmark::State& state) {
   ngarig::fw::ManualClock clock;
-  ngarig::sim::VirtualBus drive_bus("bench-sim-sdo"), master("bench-sim-sdo");
+  ngarig::fw::VirtualBus drive_bus("bench-sim-sdo"), master("bench-sim-sdo");
   ngarig::sim::SimDriveOptions o;
   o.sdo_latency = 0us;
   ngarig::sim::SimDrive drive(drive_bus, clock, o);

@@ -28,10 +28,10 @@ milliseconds WindowMs(const json& v, const std::string& key, long long min) {
   return milliseconds(std::llround(ms));
 }
 
-VirtualBusFaults BusFaults(const json& v, const std::string& key) {
+fw::VirtualBusFaults BusFaults(const json& v, const std::string& key) {
   if (!v.is_object()) Bad("'" + key + "' must be an object of virtual bus faults, got " + std::string(v.type_name()));
   try {
-    return VirtualBusFaults::FromJson(v.dump());
+    return fw::VirtualBusFaults::FromJson(v.dump());
   } catch (const fw::InputError& e) {
     Bad("'" + key + "': " + e.what());
   }
@@ -124,7 +124,7 @@ struct BusOffSchedule::Impl {
   std::thread thread;
 };
 
-BusOffSchedule::BusOffSchedule(VirtualBus& bus, const SimFaults& faults) : impl_(std::make_unique<Impl>()) {
+BusOffSchedule::BusOffSchedule(fw::VirtualBus& bus, const SimFaults& faults) : impl_(std::make_unique<Impl>()) {
   if (!faults.bus_off_at) return;
   const auto start = std::chrono::steady_clock::now();
   const auto on = start + *faults.bus_off_at;

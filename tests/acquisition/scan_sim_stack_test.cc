@@ -19,7 +19,7 @@
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_camera_adapter.h"
 #include "ngarig/sim/sim_drive.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 #include "scan_fixture.h"
 
@@ -32,7 +32,7 @@ using testing::ReadBytes;
 
 const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
   std::string open;
-  for (auto& n : sim::LiveVirtualChannels()) open += n + " ";
+  for (auto& n : fw::LiveVirtualChannels()) open += n + " ";
   return open.empty() ? std::string() : "still open after the test: " + open;
 });
 
@@ -45,7 +45,7 @@ std::string UniqueChannel() {
 struct SimDriveSide {
   fw::ManualClock clock{std::chrono::seconds(10)};
   std::string channel = UniqueChannel();
-  sim::VirtualBus bus{channel};
+  fw::VirtualBus bus{channel};
   sim::SimDrive drive;
   explicit SimDriveSide(sim::SimDriveOptions o) : drive(bus, clock, std::move(o)) { drive.PowerOn(); }
   void Tick() {
@@ -64,7 +64,7 @@ struct SimDriveSide {
 // The master side, as one `ngarig scan` process: bus, can.log, turntable, stage, camera.
 struct MasterSide {
   SimDriveSide& d;
-  sim::VirtualBus bus;
+  fw::VirtualBus bus;
   std::unique_ptr<fw::CandumpLogger> logger;
   std::unique_ptr<fw::LoggingCanBus> logged;
   std::unique_ptr<fw::Turntable> turntable;

@@ -12,7 +12,7 @@
 #include "ngarig/app/appliance.h"
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/gripper_export.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::app {
@@ -85,7 +85,7 @@ class ApplianceTest : public ::testing::Test {
   }
 
   fw::ManualClock clock_;
-  sim::VirtualBus panel_, rig_;
+  fw::VirtualBus panel_, rig_;
   FakeRun run_;
   int aborts_ = 0;
   Appliance appliance_;

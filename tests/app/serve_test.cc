@@ -19,7 +19,7 @@
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/cia402.h"
 #include "ngarig/firmware_iface/gripper_export.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::app {
@@ -50,7 +50,7 @@ class Panel {
   }
 
  private:
-  sim::VirtualBus bus_;
+  fw::VirtualBus bus_;
 };
 
 // The run folder under `root` whose session has at least `views` good object views (bounded wait).

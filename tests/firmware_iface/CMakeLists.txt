@@ -39,3 +39,15 @@ add_dependencies(firmware_iface_gripper_vcan_test ngarig)
 ngarig_add_gtest(firmware_iface_canopen_decode_test MODULE firmware_iface LABELS unit
   SOURCES canopen_decode_test.cc
   LINKS ngarig_firmware_iface)
+
+# The in-process virtual bus (firmware_iface/virtual_bus.h): delivery, filters, fault injection, and the
+# CanBus contract (issue #17: it moved here from sim, below everything that uses it).
+ngarig_add_gtest(firmware_iface_virtual_bus_test MODULE firmware_iface LABELS unit
+  SOURCES virtual_bus_test.cc
+  LINKS ngarig_firmware_iface)
+ngarig_add_gtest(firmware_iface_virtual_bus_faults_test MODULE firmware_iface LABELS unit
+  SOURCES virtual_bus_faults_test.cc
+  LINKS ngarig_firmware_iface)
+ngarig_add_gtest(firmware_iface_virtual_bus_contract_test MODULE firmware_iface LABELS unit
+  SOURCES virtual_bus_contract_test.cc
+  LINKS ngarig_firmware_iface)

@@ -6,7 +6,7 @@
 //   using ngarig::test::CanBusContract;
 //   INSTANTIATE_TEST_SUITE_P(VirtualBus, CanBusContract, ::testing::Values(MyBackend()));
 //
-// Instantiated for sim::VirtualBus (tests/sim/virtual_bus_contract_test.cc, label unit) and for
+// Instantiated for fw::VirtualBus (tests/sim/virtual_bus_contract_test.cc, label unit) and for
 // fw::SocketCanBus on a vcan (tests/vcan/socketcan_bus_test.cc, label vcan).
 #include <gtest/gtest.h>
 #include <poll.h>

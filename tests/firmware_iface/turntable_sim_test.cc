@@ -9,7 +9,7 @@
 
 #include "ngarig/firmware_iface/turntable.h"
 #include "ngarig/sim/sim_drive.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 #include "sim_faults_for.h"
 #include "turntable_contract.h"
@@ -21,7 +21,7 @@ using namespace std::chrono_literals;
 
 const PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
   std::string open;
-  for (auto& n : sim::LiveVirtualChannels()) open += n + " ";
+  for (auto& n : fw::LiveVirtualChannels()) open += n + " ";
   return open.empty() ? std::string() : "still open after the test: " + open;
 });
 
@@ -32,7 +32,7 @@ std::string UniqueChannel() {
 
 class SimRig final : public TurntableRig {
  public:
-  explicit SimRig(sim::SimDriveOptions o, sim::VirtualBusFaults latency = {})
+  explicit SimRig(sim::SimDriveOptions o, fw::VirtualBusFaults latency = {})
       : name_(UniqueChannel()),
         master_bus_(name_, BusOptions(latency)),
         drive_bus_(name_, BusOptions(latency)),
@@ -69,12 +69,12 @@ class SimRig final : public TurntableRig {
   std::optional<uint16_t> DriveStatusword() override { return drive_.Statusword(); }
   std::optional<uint32_t> DriveHeartbeatLosses() override { return drive_.Snapshot().heartbeat_losses; }
   sim::SimDrive& drive() { return drive_; }
-  sim::VirtualBus& drive_bus() { return drive_bus_; }
+  fw::VirtualBus& drive_bus() { return drive_bus_; }
   fw::ManualClock& manual_clock() { return clock_; }
 
  private:
-  sim::VirtualBusOptions BusOptions(const sim::VirtualBusFaults& f) {
-    sim::VirtualBusOptions o;
+  fw::VirtualBusOptions BusOptions(const fw::VirtualBusFaults& f) {
+    fw::VirtualBusOptions o;
     o.faults = f;
     o.clock = &clock_;  // the delays in the rig's simulated time
     return o;
@@ -94,7 +94,7 @@ class SimRig final : public TurntableRig {
   }
   std::string name_;
   fw::ManualClock clock_;
-  sim::VirtualBus master_bus_, drive_bus_, sniffer_;
+  fw::VirtualBus master_bus_, drive_bus_, sniffer_;
   sim::SimDrive drive_;
   std::vector<WireFrame> wire_;
   std::optional<std::chrono::nanoseconds> release_at_;
@@ -154,7 +154,7 @@ TEST(TurntableOptions, DefaultsAreValidAndEveryFieldIsChecked) {
 // Targets come from the absolute angle: with 12288 counts per turn (18 deg = 614.4 counts),
 // step k is round(614.4 k), and step 20 is exactly one turn — not 20 x 614 = 12280.
 TEST(Turntable, TargetCountsNeverAccumulateRounding) {
-  sim::VirtualBus bus(UniqueChannel());
+  fw::VirtualBus bus(UniqueChannel());
   fw::ManualClock clock;
   fw::TurntableOptions o;
   o.motor_counts_per_rev = 4096;
@@ -420,7 +420,7 @@ TEST(TurntablePdo, WithoutTheResendTheSameLossesFailTheScan) {
 TEST(Turntable, ConnectsAndScansOverABusWithLatency) {
   for (const auto delay : {1ms, 5ms, 20ms}) {
     SCOPED_TRACE(std::to_string(delay.count()) + " ms each way");
-    sim::VirtualBusFaults f;
+    fw::VirtualBusFaults f;
     f.delay = delay;
     f.jitter = delay / 2;
     SimRig rig(sim::SimDriveOptions{}, f);

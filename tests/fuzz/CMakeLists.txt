@@ -15,7 +15,7 @@ endfunction()
 
 ngarig_add_fuzzer(candump_line SOURCES candump_line_fuzz.cc LINKS ngarig_firmware_iface)
 ngarig_add_fuzzer(candump_log SOURCES candump_log_fuzz.cc LINKS ngarig_firmware_iface)
-ngarig_add_fuzzer(virtual_bus_faults SOURCES virtual_bus_faults_fuzz.cc LINKS ngarig_sim)
+ngarig_add_fuzzer(virtual_bus_faults SOURCES virtual_bus_faults_fuzz.cc LINKS ngarig_firmware_iface)
 ngarig_add_fuzzer(session_loader SOURCES session_loader_fuzz.cc LINKS ngarig_acquisition)
 ngarig_add_fuzzer(mesh_loader SOURCES mesh_loader_fuzz.cc LINKS ngarig_mesh ngarig_nga spdlog::spdlog)
 ngarig_add_fuzzer(canopen_frames SOURCES canopen_frames_fuzz.cc LINKS ngarig_firmware_iface)

@@ -7,18 +7,18 @@
 #include <string>
 
 #include "ngarig/firmware_iface/error.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  ngarig::sim::VirtualBusFaults f;
+  ngarig::fw::VirtualBusFaults f;
   try {
-    f = ngarig::sim::VirtualBusFaults::FromJson(text);
+    f = ngarig::fw::VirtualBusFaults::FromJson(text);
   } catch (const ngarig::fw::InputError&) {
     return 0;
   }
   f.Check();  // must not throw for an accepted config
-  const auto again = ngarig::sim::VirtualBusFaults::FromJson(f.ToJson());
+  const auto again = ngarig::fw::VirtualBusFaults::FromJson(f.ToJson());
   if (!(again == f)) std::abort();
   return 0;
 }

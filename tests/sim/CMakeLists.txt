@@ -1,14 +1,5 @@
-ngarig_add_gtest(sim_virtual_bus_test MODULE sim LABELS unit
-  SOURCES virtual_bus_test.cc
-  LINKS ngarig_sim)
-ngarig_add_gtest(sim_virtual_bus_faults_test MODULE sim LABELS unit
-  SOURCES virtual_bus_faults_test.cc
-  LINKS ngarig_sim)
 ngarig_add_gtest(sim_faults_test MODULE sim LABELS unit
   SOURCES sim_faults_test.cc
-  LINKS ngarig_sim)
-ngarig_add_gtest(sim_virtual_bus_contract_test MODULE sim LABELS unit
-  SOURCES virtual_bus_contract_test.cc
   LINKS ngarig_sim)
 ngarig_add_gtest(sim_drive_test MODULE sim LABELS unit
   SOURCES sim_drive_test.cc

@@ -12,11 +12,16 @@
 #include <sstream>
 
 #include "ngarig/firmware_iface/error.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::sim {
 namespace {
+
+using fw::LiveVirtualChannels;
+using fw::VirtualBus;
+using fw::VirtualBusFaults;
+using fw::VirtualBusOptions;
 
 using namespace std::chrono_literals;
 using fw::CanFrame;

@@ -14,6 +14,11 @@
 namespace ngarig::sim {
 namespace {
 
+using fw::LiveVirtualChannels;
+using fw::VirtualBus;
+using fw::VirtualBusFaults;
+using fw::VirtualBusOptions;
+
 using namespace std::chrono_literals;
 
 fw::CanFrame Frame() {

@@ -13,11 +13,16 @@
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/gripper_export.h"
 #include "ngarig/sim/sim_gripper.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::sim {
 namespace {
+
+using fw::LiveVirtualChannels;
+using fw::VirtualBus;
+using fw::VirtualBusFaults;
+using fw::VirtualBusOptions;
 
 using namespace std::chrono_literals;
 namespace gp = fw::gripper;

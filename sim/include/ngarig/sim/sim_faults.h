@@ -10,14 +10,14 @@
 #include <string>
 
 #include "ngarig/sim/sim_drive.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 namespace ngarig::sim {
 
 struct SimFaults {
   SimDriveFaults drive;            // the top-level keys
-  VirtualBusFaults bus_to_master;  // "bus_to_master": on what ngarig receives (the drive's frames)
-  VirtualBusFaults bus_to_drive;   // "bus_to_drive": on what the drive receives (ngarig's frames)
+  fw::VirtualBusFaults bus_to_master;  // "bus_to_master": on what ngarig receives (the drive's frames)
+  fw::VirtualBusFaults bus_to_drive;   // "bus_to_drive": on what the drive receives (ngarig's frames)
   // The whole channel bus-off (a shorted bus: every Send throws, CAN_ERR_BUSOFF to everyone) from this
   // time after the stack starts (0..3600000 ms), for bus_off_for (1..3600000 ms; nullopt: for good).
   std::optional<std::chrono::milliseconds> bus_off_at;
@@ -37,7 +37,7 @@ struct SimFaults {
 // under test only sees the bus). Nothing happens when bus_off_at is unset. Joins on destruction.
 class BusOffSchedule {
  public:
-  BusOffSchedule(VirtualBus& bus, const SimFaults& faults);
+  BusOffSchedule(fw::VirtualBus& bus, const SimFaults& faults);
   ~BusOffSchedule();
   BusOffSchedule(const BusOffSchedule&) = delete;
   BusOffSchedule& operator=(const BusOffSchedule&) = delete;

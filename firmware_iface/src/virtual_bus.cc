@@ -1,4 +1,4 @@
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 #include <sys/eventfd.h>
 #include <unistd.h>
@@ -13,7 +13,7 @@
 
 #include "ngarig/firmware_iface/error.h"
 
-namespace ngarig::sim {
+namespace ngarig::fw {
 
 using std::chrono::nanoseconds;
 
@@ -463,4 +463,4 @@ std::vector<std::string> LiveVirtualChannels() {
   return out;
 }
 
-}  // namespace ngarig::sim
+}  // namespace ngarig::fw

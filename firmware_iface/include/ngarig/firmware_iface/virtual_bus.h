@@ -24,7 +24,7 @@
 #include "ngarig/firmware_iface/can_bus.h"
 #include "ngarig/firmware_iface/clock.h"
 
-namespace ngarig::sim {
+namespace ngarig::fw {
 
 // Faults applied to the frames one participant receives. Error frames (CAN_ERR_*) are never
 // dropped, delayed, reordered or corrupted: the "controller" produces them.
@@ -157,4 +157,4 @@ class VirtualBus final : public fw::CanBus {
 // The registry of live channels (for leak checks and diagnostics).
 std::vector<std::string> LiveVirtualChannels();
 
-}  // namespace ngarig::sim
+}  // namespace ngarig::fw

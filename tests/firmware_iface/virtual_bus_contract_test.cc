@@ -3,11 +3,11 @@
 #include <atomic>
 #include <string>
 
-#include "../firmware_iface/can_bus_contract.h"
+#include "can_bus_contract.h"
 #include "ngarig/firmware_iface/candump_log.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
-namespace ngarig::sim {
+namespace ngarig::fw {
 namespace {
 
 const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
@@ -66,4 +66,4 @@ INSTANTIATE_TEST_SUITE_P(VirtualBus, CanBusContract,
                                            LoggedBackend(fw::LogScope::kDelivered, "logged_delivered")));
 
 }  // namespace
-}  // namespace ngarig::sim
+}  // namespace ngarig::fw

@@ -1,13 +1,14 @@
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 
 #include <gtest/gtest.h>
 
 #include <thread>
 
 #include "ngarig/firmware_iface/error.h"
+#include "ngarig/firmware_iface/open_can_bus.h"
 #include "ngarig/test/support.h"
 
-namespace ngarig::sim {
+namespace ngarig::fw {
 namespace {
 
 using namespace std::chrono_literals;
@@ -122,5 +123,22 @@ TEST(VirtualBus, RejectsBadOptions) {
   EXPECT_THROW(VirtualBus(""), fw::InputError);
 }
 
+// OpenCanBus: "virtual:NAME" is the in-process channel NAME (every endpoint on it hears the others), an
+// empty name is bad input, and a SocketCAN interface that does not exist is a hardware error (exit 3).
+TEST(OpenCanBus, NamesTheVirtualChannelOrASocketCanInterface) {
+  auto a = OpenCanBus("virtual:open-can-bus-test"), b = OpenCanBus("virtual:open-can-bus-test");
+  CanFrame f;
+  f.id = 0x123;
+  f.dlc = 1;
+  a->Send(f);
+  const auto got = b->Receive(std::chrono::milliseconds(100));
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->id, 0x123u);
+  EXPECT_THROW(OpenCanBus("virtual:"), InputError);
+  EXPECT_THROW(OpenCanBus(""), InputError);
+  EXPECT_THROW(OpenCanBus("ngnocan9"), HardwareError);  // no such interface (and no CAN in this kernel)
+  EXPECT_THROW(OpenCanBus("a-name-too-long-for-linux"), InputError);
+}
+
 }  // namespace
-}  // namespace ngarig::sim
+}  // namespace ngarig::fw

@@ -9,10 +9,10 @@
 
 #include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/error.h"
-#include "ngarig/sim/virtual_bus.h"
+#include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
 
-namespace ngarig::sim {
+namespace ngarig::fw {
 namespace {
 
 using namespace std::chrono_literals;
@@ -383,4 +383,4 @@ TEST(VirtualBusFaults, FromJsonRejectsBadInputWithTheReason) {
 }
 
 }  // namespace
-}  // namespace ngarig::sim
+}  // namespace ngarig::fw
