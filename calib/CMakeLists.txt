@@ -11,6 +11,7 @@ ngarig_module(ngarig_calib
     src/calib_output.cc
     src/calibrate_frames.cc
   PUBLIC_LINKS
+    ngarig_util  # ngarig/util/input_error.h in public headers
     Eigen3::Eigen
     opencv_core
   PRIVATE_LINKS
@@ -20,6 +21,5 @@ ngarig_module(ngarig_calib
     opencv_imgcodecs
     nlohmann_json::nlohmann_json
     yaml-cpp
-    ngarig_util
     opencv_calib3d
     Ceres::ceres)

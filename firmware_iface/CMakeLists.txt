@@ -18,9 +18,9 @@ ngarig_module(ngarig_firmware_iface
     src/virtual_bus.cc
     src/open_can_bus.cc
   PUBLIC_LINKS
+    ngarig_util  # ngarig/util/input_error.h in public headers
     Threads::Threads
   PRIVATE_LINKS
-    ngarig_util
     spdlog::spdlog
     fmt::fmt
     nlohmann_json::nlohmann_json

@@ -12,10 +12,10 @@ ngarig_module(ngarig_nga
     src/nga_json.cc
     src/nga_shapes.cc
   PUBLIC_LINKS
+    ngarig_util  # ngarig/util/input_error.h in public headers
     Eigen3::Eigen
     ngarig_mesh
   PRIVATE_LINKS
-    ngarig_util
     spdlog::spdlog
     nlohmann_json::nlohmann_json)
 

@@ -20,12 +20,12 @@ ngarig_module(ngarig_reconstruction
     src/reconstruction_io.cc
     src/synthetic_scene.cc
   PUBLIC_LINKS
+    ngarig_util  # ngarig/util/input_error.h in public headers
     ngarig_calib
     ngarig_mesh
     Eigen3::Eigen
     opencv_core
   PRIVATE_LINKS
-    ngarig_util
     spdlog::spdlog
     TBB::tbb
     CGAL::CGAL

@@ -56,7 +56,7 @@ TEST(Report, RendersEverySectionAndPictureInHeadlessChromium) {
   RunRecord run;
   run.title = "report test";
   run.version = VersionString();
-  run.stages = {{"scan", "ok", 0, 1.5, "ngarig sim render ...", ""}, {"plan", "ok", 0, 0.2, "ngarig plan ...", ""}};
+  run.stages = {{"scan", "ok", 0, 1.5, "ngarig sim render ...", "", ""}, {"plan", "ok", 0, 0.2, "ngarig plan ...", "", ""}};
   run.warnings = {"a warning <with> markup & such"};
   const fs::path html = WriteReport(s, run);
   ASSERT_TRUE(fs::exists(html));

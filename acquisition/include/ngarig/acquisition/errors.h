@@ -5,6 +5,7 @@
 //   StorageError (std::runtime_error)     a write failed (disk full, read-only)  -> 1
 //   ScanCancelled(std::runtime_error)     SIGINT/SIGTERM or a cancel request     -> 1
 // Drive faults arrive as fw::HardwareError (and its kinds) from the rotary stage     -> 3
+#include "ngarig/util/input_error.h"
 #include <stdexcept>
 #include <string>
 
@@ -13,10 +14,7 @@
 namespace ngarig::acq {
 
 // Bad input handed to the module: an invalid option, a malformed session.json (exit code 2).
-class InputError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
+using InputError = util::InputError;  // ngarig/util/input_error.h: the one InputError
 
 // The camera failed: it cannot be opened, it was unplugged, or its frames failed the checks (exit code 3).
 class CameraError : public fw::HardwareError {

@@ -3,6 +3,7 @@
 // Pixel convention (docs/conventions.md): OpenCV's — pixel (0,0) is the CENTRE of the top-left
 // pixel, x to the right, y down; the image spans [-0.5, w-0.5] x [-0.5, h-0.5].
 // Camera frame: OpenCV's — x right, y down, z forward (optical axis).
+#include "ngarig/util/input_error.h"
 #include <Eigen/Core>
 #include <optional>
 #include <stdexcept>
@@ -11,10 +12,7 @@
 namespace ngarig::calib {
 
 // Bad input or an invalid parameter (exit code 2 in the CLI).
-class InputError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
+using InputError = util::InputError;  // ngarig/util/input_error.h: the one InputError
 
 struct CameraIntrinsics {
   int width_px = 640;

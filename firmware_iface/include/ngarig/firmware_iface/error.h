@@ -2,6 +2,7 @@
 // Typed errors of the firmware interface (CAN transport, CANopen, the turntable drive).
 // Every error says what failed (what()) and what to do about it (hint()); the errno of a
 // failed system call is kept. The ngarig command maps HardwareError to exit code 3.
+#include "ngarig/util/input_error.h"
 #include <stdexcept>
 #include <string>
 
@@ -47,9 +48,6 @@ class CanTimeoutError : public HardwareError {
 };
 
 // Bad input handed to the module (a malformed candump line, an invalid option): exit code 2.
-class InputError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
+using InputError = util::InputError;  // ngarig/util/input_error.h: the one InputError
 
 }  // namespace ngarig::fw

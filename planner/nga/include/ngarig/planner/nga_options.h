@@ -1,6 +1,7 @@
 #pragma once
 // Options of the Natural Grasping Axis planner (paper section 2, docs/nga.md). Lengths in metres,
 // angles in degrees, areas in square metres. Every constant of the method is here.
+#include "ngarig/util/input_error.h"
 #include <Eigen/Core>
 #include <stdexcept>
 #include <string>
@@ -10,10 +11,7 @@ namespace ngarig::planner {
 
 // Bad planner options or an unusable input mesh (exit code 2 in the CLI). The message names what
 // was wrong and what to do.
-class NgaInputError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
+using NgaInputError = util::InputError;  // ngarig/util/input_error.h: the one InputError
 
 struct NgaOptions {
   // ---- input checks and preparation -------------------------------------------------------

@@ -4,6 +4,7 @@
 //
 // Units: lengths in metres, except the fields whose name ends in _mm (millimetres, as the CLI's
 // --voxel-mm) and _px (pixels). Colour levels are 8-bit (0..255).
+#include "ngarig/util/input_error.h"
 #include <Eigen/Geometry>
 #include <stdexcept>
 #include <string>
@@ -11,10 +12,7 @@
 namespace ngarig::planner {
 
 // Bad input or a bad option (exit code 2 in the CLI).
-class InputError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
+using InputError = util::InputError;  // ngarig/util/input_error.h: the one InputError
 
 // How the silhouettes (object masks) are made.
 enum class SilhouetteMethod {
