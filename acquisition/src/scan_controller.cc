@@ -18,6 +18,7 @@
 #include "ngarig/acquisition/frame_checks.h"
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/util/image_read.h"
+#include "ngarig/util/utc_now.h"
 
 namespace ngarig::acq {
 
@@ -28,14 +29,7 @@ namespace {
 
 nanoseconds Ms(double ms) { return nanoseconds(static_cast<int64_t>(std::llround(ms * 1e6))); }
 
-std::string SystemUtcNow() {
-  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
+std::string SystemUtcNow() { return util::UtcNowIso8601(); }
 
 const char* HintForCheck(const std::string& check) {
   if (check == "black") return "check the lighting, the lens cap and the exposure (raise exposure or gain)";

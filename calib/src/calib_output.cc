@@ -1,6 +1,7 @@
 // camera.yaml (OpenCV FileStorage), camera_info.yaml (ROS), calibration.json and the pictures.
 #include "ngarig/calib/calib_output.h"
 #include "ngarig/util/atomic_write.h"
+#include "ngarig/util/utc_now.h"
 
 #include <spdlog/spdlog.h>
 
@@ -52,14 +53,7 @@ json CrossValidationJson(const CrossValidation& c) {
   return j;
 }
 
-std::string UtcNow() {
-  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
+std::string UtcNow() { return util::UtcNowIso8601(); }
 
 void WriteText(const std::filesystem::path& path, const std::string& text) { util::WriteFileAtomic(path, text); }
 

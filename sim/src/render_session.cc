@@ -12,6 +12,7 @@
 
 #include "ngarig/acquisition/session.h"
 #include "ngarig/planner/mesh_io.h"
+#include "ngarig/util/utc_now.h"
 
 namespace ngarig::sim {
 namespace {
@@ -65,14 +66,7 @@ json TruthJson(const ViewTruth& vt, const calib::BoardLayout& layout) {
   return v;
 }
 
-std::string UtcNow() {
-  const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return b;
-}
+std::string UtcNow() { return util::UtcNowIso8601(); }
 
 void WriteImage(const fs::path& path, const cv::Mat& image, const std::vector<int>& params = {}) {
   fs::create_directories(path.parent_path());
