@@ -51,6 +51,7 @@ ngarig_module(ngarig_app
     spdlog::spdlog
     nlohmann_json::nlohmann_json
     ngarig_nga_render
+    TBB::tbb
     yaml-cpp
     opencv_imgcodecs
     opencv_imgproc

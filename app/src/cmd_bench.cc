@@ -60,6 +60,7 @@ int RunBenchPipeline(const BenchArgs& a) {
   }
   std::vector<double> totals;
   RunRecord last;
+  bool degraded = false;
   for (int i = 0; i < a.repeat; ++i) {
     PipelineArgs p;
     p.from = session.string();
@@ -69,7 +70,11 @@ int RunBenchPipeline(const BenchArgs& a) {
     p.log_level = "warn";
     PipelineOutcome out;
     const int rc = RunPipeline(p, &out);
-    if (rc != kExitOk) {
+    if (rc == kExitDegraded) {
+      // It completed: the times are real, but of a degraded reconstruction (quality.json says why).
+      spdlog::warn("bench: run {}: the reconstruction is degraded (exit 4); timed all the same", i);
+      degraded = true;
+    } else if (rc != kExitOk) {
       spdlog::error("bench: the pipeline failed (exit {})", rc);
       return rc;
     }
@@ -81,8 +86,12 @@ int RunBenchPipeline(const BenchArgs& a) {
   std::cout << "\nbench pipeline: recorded session -> axes (" << a.repeat << " run(s))\n";
   for (const auto& s : last.stages) std::cout << fmt::format("  {:<12} {:8.3f} s\n", s.name, s.seconds);
   std::sort(totals.begin(), totals.end());
-  std::cout << fmt::format("  total        {:8.3f} s (median of {}), target <= 3 s\n", totals[totals.size() / 2], totals.size())
-            << fmt::format("  peak memory  {:8.0f} MiB, target <= 1024 MiB\n", last.peak_memory_mib);
+  const double median = totals[totals.size() / 2];
+  std::cout << fmt::format("  total        {:8.3f} s (median of {}), target <= 3 s{}\n", median, totals.size(),
+                           median <= 3 ? "" : ": TARGET NOT MET")
+            << fmt::format("  peak memory  {:8.0f} MiB, target <= 1024 MiB{}\n", last.peak_memory_mib,
+                           last.peak_memory_mib <= 1024 ? "" : ": TARGET NOT MET");
+  if (degraded) std::cout << "  (the reconstruction was degraded: exit 4, reconstruction/quality.json says why)\n";
   if (a.work.empty()) fs::remove_all(work);
   return kExitOk;
 }
