@@ -171,8 +171,10 @@ std::vector<fs::path> DrawAxesOnFrames(const fs::path& dir, int views, const fs:
   return written;
 }
 
-fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
-  std::ostringstream h;
+namespace {
+
+// The page's head: the title and the style.
+void ReportHead(std::ostream& h, const fs::path& dir, const RunRecord& run) {
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << Escape(run.title)
     << "</title>\n<style>body{font-family:sans-serif;margin:1.5em;max-width:1400px}h1{font-size:1.5em}"
        "section{margin-bottom:2em}figure{display:inline-block;margin:0 .6em .6em 0;vertical-align:top}"
@@ -181,7 +183,10 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
        "th{background:#eee}td.l{text-align:left}.ok{color:#080}.failed{color:#c00}.warn{color:#a60}"
        "</style></head><body>\n";
   h << "<h1>" << Escape(run.title) << "</h1>\n<p>" << Escape(run.version) << " · " << Escape(dir.string()) << "</p>\n";
+}
 
+// The stages with their status, exit code, time, command and note.
+void StagesSection(std::ostream& h, const RunRecord& run) {
   // Stages and timings.
   h << "<section id=\"stages\"><h2>Stages</h2><table><tr><th>stage</th><th>status</th><th>exit</th><th>time (s)</th>"
        "<th>command</th><th>note</th></tr>\n";
@@ -196,7 +201,10 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
   h << fmt::format("<tr><th class=\"l\">total</th><td></td><td></td><td>{:.2f}</td><td class=\"l\">peak memory {:.0f} MiB</td><td></td></tr>",
                    total, run.peak_memory_mib)
     << "</table></section>\n";
+}
 
+// The run's warnings.
+void WarningsSection(std::ostream& h, const RunRecord& run) {
   // Warnings.
   h << "<section id=\"warnings\"><h2>Warnings</h2>";
   if (run.warnings.empty()) h << "<p>none</p>";
@@ -206,7 +214,10 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
     h << "</ul>";
   }
   h << "</section>\n";
+}
 
+// The scan: its status and four of its frames.
+void ScanSection(std::ostream& h, const fs::path& dir) {
   // The scan.
   h << "<section id=\"scan\"><h2>Scan</h2>";
   try {
@@ -228,7 +239,10 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
     h << "<p class=\"failed\">no session: " << Escape(e.what()) << "</p>";
   }
   h << "</section>\n";
+}
 
+// The calibration: its figures, the tags per view, its pictures.
+void CalibrationSection(std::ostream& h, const fs::path& dir) {
   // Calibration: its pictures (detected tags, reprojected corners, per-view error plot, camera ring).
   h << "<section id=\"calibration\"><h2>Calibration</h2>";
   if (auto c = ReadJson(dir / "calibration" / "calibration.json")) {
@@ -264,7 +278,10 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
   for (const auto& p : Pngs(dir / "calibration")) h << Img(p, p.filename().string(), 480);
   for (const auto& p : Pngs(dir / "calibration" / "pictures")) h << Img(p, p.filename().string(), 480);
   h << "</section>\n";
+}
 
+// The reconstruction: the self-check, the mesh's figures, the truth where there is one, the pictures.
+void ReconstructionSection(std::ostream& h, const fs::path& dir) {
   // Reconstruction: silhouettes over the frames, and the mesh from three viewpoints.
   h << "<section id=\"reconstruction\"><h2>Reconstruction</h2>";
   if (auto q = ReadJson(dir / "reconstruction" / "quality.json")) {
@@ -321,7 +338,10 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
   }
   for (const auto& p : Pngs(dir / "reconstruction" / "pictures")) h << Img(p, p.filename().string(), 480);
   h << "</section>\n";
+}
 
+// The axes: the mesh with its axes, the axes over the frames, the table.
+void AxesSection(std::ostream& h, const fs::path& dir) {
   // The axes: the mesh with its axes, the axes over the frames, the table.
   h << "<section id=\"axes\"><h2>Grasping axes</h2>";
   const auto axes = ReadJson(dir / "axes.json");
@@ -346,6 +366,19 @@ fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
   } else {
     h << "<p>no axes.json in this session</p>";
   }
+}
+
+}  // namespace
+
+fs::path WriteReport(const fs::path& dir, const RunRecord& run) {
+  std::ostringstream h;
+  ReportHead(h, dir, run);
+  StagesSection(h, run);
+  WarningsSection(h, run);
+  ScanSection(h, dir);
+  CalibrationSection(h, dir);
+  ReconstructionSection(h, dir);
+  AxesSection(h, dir);
   // For checks in a headless browser (tests/app/report_test.cc): how many pictures decoded.
   h << "</section>\n<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
        "document.body.setAttribute('data-images',im.length);document.body.setAttribute('data-images-decoded',"
