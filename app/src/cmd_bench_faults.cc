@@ -525,7 +525,8 @@ json CaseJson(const CaseResult& c) {
   return j;
 }
 
-int RunBenchFaults(const FaultArgs& a) {
+// The rows --rows names (all, names, groups); an unknown name is bad input.
+std::vector<Row> SelectRows(const FaultArgs& a) {
   std::vector<Row> rows;
   std::set<std::string> wanted;
   {
@@ -548,9 +549,11 @@ int RunBenchFaults(const FaultArgs& a) {
                                         "signal, disk; rows: {})",
                                         w, known));
     }
-  const fs::path work = a.out.empty() ? fs::temp_directory_path() / fmt::format("ngarig-bench-faults-{}", getpid())
-                                      : fs::path(a.out);
-  fs::create_directories(work);
+  return rows;
+}
+
+// Every row x seed, a.jobs at a time, each line printed as it ends.
+std::vector<CaseResult> RunCases(const std::vector<Row>& rows, const FaultArgs& a, const fs::path& work) {
   struct Job {
     const Row* row;
     int seed;
@@ -583,14 +586,24 @@ int RunBenchFaults(const FaultArgs& a) {
   for (int t = 0; t < std::max(1, a.jobs); ++t) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
 
+  return results;
+}
+
+struct FaultTotals {
+  size_t crashes = 0, hangs = 0, lost = 0, stops_missing = 0, broken = 0, resume_failed = 0, dishonest = 0;
+  size_t stops_by_drive = 0, truth_missing = 0;
+  std::string missing_rows;
+};
+
+// The table, one line per row, and the totals against the targets.
+FaultTotals PrintRowTable(const std::vector<Row>& rows, const std::vector<CaseResult>& results, const FaultArgs& a) {
+  FaultTotals t;
   // The table: one line per row.
   std::cout << "\nbench faults: " << a.seeds << " seed(s) per row\n"
             << fmt::format("{:<20} {:<7} {:<22} {:>5} {:>5} {:>9} {:>7} {:>7} {:>9} {:>9} {:>5}  {}\n", "row", "group",
                            "exit statuses", "crash", "hang", "stop wire", "truth", "claims", "intact", "resume", "lost",
                            "fault");
-  size_t crashes = 0, hangs = 0, lost = 0, stops_missing = 0, broken = 0, resume_failed = 0, dishonest = 0;
-  std::string missing_rows;
-  size_t stops_by_drive = 0, truth_missing = 0;
+  auto& [crashes, hangs, lost, stops_missing, broken, resume_failed, dishonest, stops_by_drive, truth_missing, missing_rows] = t;
   for (const auto& r : rows) {
     std::map<std::string, int> exits;
     int crash = 0, hang = 0, stop_n = 0, stop_ok = 0, claim_n = 0, claim_ok = 0, intact = 0, n = 0, res_n = 0, res_ok = 0,
@@ -613,7 +626,7 @@ int RunBenchFaults(const FaultArgs& a) {
       lost_r += c.lost_frames;
     }
     std::string ex;
-    for (const auto& [k, v] : exits) ex += (ex.empty() ? "" : " ") + fmt::format("{}x{}", k, v);
+    for (const auto& [k, v] : exits) ex += fmt::format("{}{}x{}", ex.empty() ? "" : " ", k, v);
     std::cout << fmt::format("{:<20} {:<7} {:<22} {:>5} {:>5} {:>9} {:>7} {:>7} {:>9} {:>9} {:>5}  {}\n", r.name, r.group, ex,
                              crash, hang, fmt::format("{}/{}", stop_ok, stop_n), fmt::format("{}/{}", truth_ok, truth_n),
                              fmt::format("{}/{}", claim_ok, claim_n),
@@ -631,6 +644,11 @@ int RunBenchFaults(const FaultArgs& a) {
     broken += static_cast<size_t>(n - intact);
     resume_failed += static_cast<size_t>(res_n - res_ok);
   }
+  return t;
+}
+
+void PrintTargets(const FaultTotals& t) {
+  const auto& [crashes, hangs, lost, stops_missing, broken, resume_failed, dishonest, stops_by_drive, truth_missing, missing_rows] = t;
   auto met = [](size_t bad) { return bad == 0 ? "met" : "NOT MET"; };
   std::cout << "\ncolumns: stop wire = the drive's last statusword in can.log has the power stage off, of the runs where "
                "the process lived and the drive had been enabled; truth = the sim drive's own state at exit (power stage off, "
@@ -645,17 +663,30 @@ int RunBenchFaults(const FaultArgs& a) {
                            stops_by_drive, met(truth_missing), truth_missing,
                            met(dishonest), dishonest, met(broken), broken, met(resume_failed), resume_failed);
   if (!missing_rows.empty()) std::cout << "stops not on the wire: " << missing_rows << "\n";
-  if (!a.json.empty()) {
-    json j;
-    j["seeds"] = a.seeds;
-    j["cases"] = json::array();
-    for (const auto& c : results) j["cases"].push_back(CaseJson(c));
-    j["totals"] = {{"crashes", crashes},         {"hangs", hangs},         {"lost_frames", lost},
-                   {"stops_missing", stops_missing}, {"stops_by_drive_supervision", stops_by_drive},
-                   {"truth_not_stopped", truth_missing}, {"claims_dishonest", dishonest}, {"sessions_broken", broken},
-                   {"resumes_failed", resume_failed}};
-    util::WriteFileAtomic(a.json, j.dump(2) + "\n");
-  }
+}
+
+void WriteFaultsJson(const FaultArgs& a, const std::vector<CaseResult>& results, const FaultTotals& t) {
+  if (a.json.empty()) return;
+  json j;
+  j["seeds"] = a.seeds;
+  j["cases"] = json::array();
+  for (const auto& c : results) j["cases"].push_back(CaseJson(c));
+  j["totals"] = {{"crashes", t.crashes},         {"hangs", t.hangs},         {"lost_frames", t.lost},
+                 {"stops_missing", t.stops_missing}, {"stops_by_drive_supervision", t.stops_by_drive},
+                 {"truth_not_stopped", t.truth_missing}, {"claims_dishonest", t.dishonest}, {"sessions_broken", t.broken},
+                 {"resumes_failed", t.resume_failed}};
+  util::WriteFileAtomic(a.json, j.dump(2) + "\n");
+}
+
+int RunBenchFaults(const FaultArgs& a) {
+  const std::vector<Row> rows = SelectRows(a);
+  const fs::path work = a.out.empty() ? fs::temp_directory_path() / fmt::format("ngarig-bench-faults-{}", getpid())
+                                      : fs::path(a.out);
+  fs::create_directories(work);
+  const std::vector<CaseResult> results = RunCases(rows, a, work);
+  const FaultTotals t = PrintRowTable(rows, results, a);
+  PrintTargets(t);
+  WriteFaultsJson(a, results, t);
   if (a.out.empty()) fs::remove_all(work);
   return kExitOk;
 }
