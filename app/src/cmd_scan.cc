@@ -100,13 +100,11 @@ ScanStageOptions ToStageOptions(const ScanArgs& a) {
 }  // namespace
 
 void CancelToken::Cancel(const std::string& reason) {
-  std::function<void()> stop;
-  {
-    std::lock_guard lk(mu_);
-    if (!reason_) reason_ = reason;
-    stop = stop_;
-  }
-  if (stop) stop();
+  // The stop runs under the lock (it must not block: Turntable::RequestStop is an atomic store), so the
+  // scan's SetStop({}) before its turntable goes waits for a cancel in flight instead of racing it.
+  std::lock_guard lk(mu_);
+  if (!reason_) reason_ = reason;
+  if (stop_) stop_();
 }
 
 std::optional<std::string> CancelToken::reason() const {

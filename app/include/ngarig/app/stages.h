@@ -33,7 +33,8 @@ class CancelToken {
  public:
   void Cancel(const std::string& reason);
   std::optional<std::string> reason() const;
-  // While set, Cancel() calls `stop` too (from the cancelling thread; it must be thread-safe).
+  // While set, Cancel() calls `stop` too (from the cancelling thread, under the token's lock: it must be
+  // thread-safe and must not block). SetStop({}) returns once no Cancel() is calling the old one.
   void SetStop(std::function<void()> stop);
 
  private:
