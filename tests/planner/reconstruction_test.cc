@@ -898,9 +898,10 @@ std::vector<cv::Mat> CoveredMaskPixels(const VoxelGrid& g, const ViewSet& set, c
 }
 
 TEST(ReconstructionColouring, SilhouetteRuleKeepsEveryMaskPixelTheHullCovers) {
-  // A threshold low enough that colouring carves deep: with the rule, every mask pixel the hull
-  // covered is still covered (zero lost, checked by an independent ray-box test); without it, pixels
-  // are lost (so the check can see a violation).
+  // A threshold low enough that colouring carves deep: with the rule, every mask pixel one in from
+  // the mask's edge (the edge pixels are only partly object) that the hull covered is still covered
+  // (zero lost, checked by an independent ray-box test); without it, pixels are lost (so the check
+  // can see a violation).
   const auto views = RenderRing(Spheres(), Ring(12));
   const ViewSet set(views, ExactMasks(views), 2);
   ReconstructionOptions o = Fast();
@@ -911,10 +912,15 @@ TEST(ReconstructionColouring, SilhouetteRuleKeepsEveryMaskPixelTheHullCovers) {
   const auto before = CoveredMaskPixels(hull, set, views);
   std::size_t hull_pixels = 0;
   for (const auto& m : before) hull_pixels += static_cast<std::size_t>(cv::countNonZero(m));
-  auto lost = [&](const VoxelGrid& g) {
+  auto lost = [&](const VoxelGrid& g, bool edges_too = false) {
     const auto after = CoveredMaskPixels(g, set, views);
     std::size_t n = 0;
-    for (std::size_t k = 0; k < after.size(); ++k) n += static_cast<std::size_t>(cv::countNonZero(before[k] & ~after[k]));
+    for (std::size_t k = 0; k < after.size(); ++k) {
+      cv::Mat inner;
+      cv::erode(set.UndistortedMask(static_cast<int>(k)), inner, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
+      const cv::Mat promised = edges_too ? before[k] : before[k] & inner;
+      n += static_cast<std::size_t>(cv::countNonZero(promised & ~after[k]));
+    }
     return n;
   };
   VoxelGrid with_rule = hull;
@@ -927,8 +933,9 @@ TEST(ReconstructionColouring, SilhouetteRuleKeepsEveryMaskPixelTheHullCovers) {
   ColourVoxels(without, set, o);
   EXPECT_GT(lost(without), 0u) << "without the rule carving should lose mask pixels here";
   std::printf("[figures] silhouette rule: carved %zu of %zu voxels, %zu kept by the rule; mask pixels lost of %zu: "
-              "%zu with the rule, %zu without\n",
-              st.carved, hull.Count(), st.kept_for_silhouettes, hull_pixels, lost(with_rule), lost(without));
+              "%zu with the rule (%zu with the edge pixels), %zu without\n",
+              st.carved, hull.Count(), st.kept_for_silhouettes, hull_pixels, lost(with_rule), lost(with_rule, true),
+              lost(without));
 }
 
 TEST(ReconstructionColouring, ThresholdSoLowThatEverythingIsCarvedIsAnError) {
@@ -1058,6 +1065,75 @@ TEST(ReconstructionPipeline, TorusKeepsItsHoleWhereTheConvexHullFillsIt) {
   const auto hull = Reconstruct(views, o);
   EXPECT_EQ(hull.topology.genus, 0);
   EXPECT_LT(hull.mean_reprojection_iou, r.mean_reprojection_iou);
+}
+
+// Issue #16: holes under max_hole_px were filled in every view, so a bolt hole that every camera
+// sees through as a small hole (the suite's bracket: 9 - 67 px) was closed and the result had the
+// wrong genus. A small hole that hole_confirm_views views see through stays open; a speck one view
+// alone misses is still filled.
+SyntheticScene SmallRing() {
+  SyntheticScene s;
+  SyntheticSolid t;
+  t.kind = SyntheticSolid::Kind::kTorus;
+  t.centre = {0, 0, 0.006};
+  t.size = {0.018, 0.006, 0};  // a hole 24 mm across: 100 - 200 px at 35 deg elevation in these views
+  s.solids = {t};
+  s.noise = 1.0;
+  return s;
+}
+
+RingOptions SmallRingCameras() {
+  RingOptions r = Ring(20);
+  r.target = {0, 0, 0.006};
+  r.distance_m = 0.45;
+  r.masks = false;  // the background difference decides
+  return r;
+}
+
+TEST(ReconstructionSilhouette, ASmallHoleManyViewsSeeThroughStaysOpen) {
+  const auto views = RenderRing(SmallRing(), SmallRingCameras());
+  // The hole is small in every view: the old rule filled it everywhere.
+  SilhouetteOptions so;
+  so.method = SilhouetteMethod::kBackground;
+  so.max_hole_px = 0;
+  for (const auto& v : {views[0], views[7]}) {
+    cv::Mat m = ComputeSilhouette(v, so);
+    const int hole_px = cv::countNonZero(FillSmallHoles(m, 1 << 20));
+    EXPECT_GT(hole_px, 10) << v.name;
+    EXPECT_LT(hole_px, SilhouetteOptions{}.max_hole_px) << v.name;
+  }
+  ReconstructionOptions o = Fast();
+  o.voxel_mm = 1.5;
+  const ReconstructionResult r = Reconstruct(views, o);
+  EXPECT_EQ(r.topology.components, 1);
+  EXPECT_EQ(r.topology.genus, 1);
+  EXPECT_FALSE(r.self_check.degraded()) << r.self_check.reason;
+  o.hole_confirm_views = 0;  // every small hole filled, as before
+  EXPECT_EQ(Reconstruct(views, o).topology.genus, 0);
+}
+
+TEST(ReconstructionSilhouette, ASmallHoleOneViewAloneSeesIsFilled) {
+  RingOptions ro = Ring(20);
+  ro.masks = false;
+  auto views = RenderRing(RestingBox(0.0), ro);
+  // A speck of view 3's box shows the background behind it (an object colour that matches it).
+  CalibratedView& v = views[3];
+  const Eigen::Vector3d centre(0, 0, 0.03);
+  const auto px = v.camera.Project(v.table_from_camera.inverse() * centre);
+  ASSERT_TRUE(px);
+  const cv::Point c(static_cast<int>(std::lround(px->x())), static_cast<int>(std::lround(px->y())));
+  cv::Mat speck(v.image.size(), CV_8UC1, cv::Scalar(0));
+  cv::circle(speck, c, 3, cv::Scalar(255), cv::FILLED);
+  v.background.copyTo(v.image, speck);
+  const ReconstructionResult r = Reconstruct(views, Fast());
+  EXPECT_EQ(r.topology.genus, 0);
+  EXPECT_EQ(r.masks[3].at<uint8_t>(c), 255);
+  // Left open (no hole rule, no repair), the speck drills a tunnel through the box.
+  ReconstructionOptions open = Fast();
+  open.silhouette.max_hole_px = 0;
+  open.repair_silhouettes = false;
+  open.self_check = false;
+  EXPECT_GE(Reconstruct(views, open).topology.genus, 1);
 }
 
 TEST(ReconstructionPipeline, DistortedCamerasAreUndistortedOnce) {

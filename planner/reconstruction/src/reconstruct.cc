@@ -70,8 +70,32 @@ cv::Mat ToOriginalGeometry(const cv::Mat& undistorted, const calib::CameraIntrin
   return out;
 }
 
-// Holes of a mask: background components (4-connected) that do not touch the image border.
-int CountHoles(const cv::Mat& mask) {
+// The 8-connected blobs of a mask with at least min_px pixels.
+cv::Mat BlobsOfAtLeast(const cv::Mat& mask, int min_px) {
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  std::vector<uint8_t> keep(static_cast<std::size_t>(n), 0);
+  for (int i = 1; i < n; ++i) keep[static_cast<std::size_t>(i)] = stats.at<int>(i, cv::CC_STAT_AREA) >= min_px;
+  cv::Mat out(mask.size(), CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < mask.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    uint8_t* d = out.ptr<uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x) d[x] = keep[static_cast<std::size_t>(l[x])] ? 255 : 0;
+  }
+  return out;
+}
+
+// The area in pixels of one voxel's footprint in this view at the grid's solid centre (at least 2): a
+// hole in a silhouette smaller than that is no tunnel the voxels can hold (a pixel between two
+// voxels' projections).
+int VoxelFootprintPx(const PreparedView& v, const VoxelGrid& grid) {
+  const double px = v.f * grid.voxel_m / std::max(1e-6, (grid.SolidBounds().center() - v.centre).norm());
+  return std::max(2, static_cast<int>(std::ceil(px * px)));
+}
+
+// Holes of a mask: background components (4-connected) that do not touch the image border, of at
+// least min_px pixels.
+int CountHoles(const cv::Mat& mask, int min_px) {
   cv::Mat labels, stats, centroids;
   const cv::Mat inv = mask == 0;
   const int n = cv::connectedComponentsWithStats(inv, labels, stats, centroids, 4, CV_32S);
@@ -79,7 +103,8 @@ int CountHoles(const cv::Mat& mask) {
   for (int i = 1; i < n; ++i) {
     const int x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
     const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
-    holes += !(x0 == 0 || y0 == 0 || x0 + w == mask.cols || y0 + h == mask.rows);
+    holes += !(x0 == 0 || y0 == 0 || x0 + w == mask.cols || y0 + h == mask.rows) &&
+             stats.at<int>(i, cv::CC_STAT_AREA) >= min_px;
   }
   return holes;
 }
@@ -156,6 +181,46 @@ std::size_t RepairSilhouettes(ViewSet& set, std::vector<cv::Mat>& masks, const s
   return filled;
 }
 
+// Holes the views confirm (issue #16): the silhouettes' small holes were filled (a speck one view
+// misses would drill a tunnel through the whole hull), but a small hole can be true, a bolt hole of a
+// bracket several views look through. The hull of the masks with those holes open, needing
+// `hole_confirm_views` views to carve a voxel, covers a hole that one view (or fewer than that many)
+// alone sees, and leaves a hole open that enough views see through. Each filled pixel that hull does
+// not cover is background again. masks: the original geometry, updated; holes: the pixels
+// FillSmallHoles filled per view. Returns the pixels reopened, all views.
+std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, const std::vector<cv::Mat>& holes,
+                                 const ReconstructionOptions& o) {
+  const std::size_t n = masks.size();
+  std::vector<cv::Mat> open(n), filled(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    filled[k] = set.UndistortedMask(static_cast<int>(k)).clone();
+    open[k] = set.Undistorted(static_cast<int>(k), masks[k] & ~holes[k]);
+  }
+  ReconstructionOptions oc = o;
+  oc.hull_veto_views = o.hole_confirm_views;
+  set.SetMasks(open);
+  VoxelGrid confirmed;
+  try {
+    confirmed = VisualHull(set, oc);
+  } catch (const ReconstructionError&) {
+    set.SetMasks(filled);
+    return 0;
+  }
+  const std::vector<cv::Mat> covered = Reprojection(confirmed, set.impl().views, o.threads);
+  std::size_t reopened = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const PreparedView& v = set.impl().views[k];
+    // Less than one voxel's footprint stays filled (VoxelFootprintPx).
+    const cv::Mat again =
+        BlobsOfAtLeast(holes[k] & ~ToOriginalGeometry(covered[k], v.camera), VoxelFootprintPx(v, confirmed));
+    reopened += static_cast<std::size_t>(cv::countNonZero(again));
+    masks[k] &= ~again;
+    filled[k] = set.Undistorted(static_cast<int>(k), masks[k]);
+  }
+  set.SetMasks(filled);
+  return reopened;
+}
+
 }  // namespace
 
 double EffectiveVoxelMm(const std::vector<CalibratedView>& views, const ReconstructionOptions& o) {
@@ -202,6 +267,9 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   r.silhouette_method = ResolveSilhouetteMethod(views, o.silhouette.method);
   SilhouetteOptions so = o.silhouette;
   so.method = r.silhouette_method;
+  // Small holes are filled here, after the region's clipping, so that the views can confirm them.
+  const bool confirm_holes = o.hole_confirm_views > 0 && so.max_hole_px > 0 && so.method != SilhouetteMethod::kGiven;
+  if (confirm_holes) so.max_hole_px = 0;
   r.masks = ComputeSilhouettes(views, so, o.threads);
   if (!o.region.isEmpty() && o.clip_silhouettes_to_region) {
     std::size_t cleared = 0;
@@ -213,6 +281,13 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     }
     spdlog::info("silhouettes: {} pixels outside the region's projection cleared", cleared);
   }
+  std::vector<cv::Mat> holes(views.size());
+  std::size_t hole_pixels = 0;
+  if (confirm_holes)
+    for (std::size_t k = 0; k < views.size(); ++k) {
+      holes[k] = FillSmallHoles(r.masks[k], o.silhouette.max_hole_px);
+      hole_pixels += static_cast<std::size_t>(cv::countNonZero(holes[k]));
+    }
   r.timings.silhouettes = Since(t);
   spdlog::info("silhouettes ({}): {} views in {:.3f} s", SilhouetteMethodName(r.silhouette_method), views.size(),
                r.timings.silhouettes);
@@ -220,6 +295,14 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   t = std::chrono::steady_clock::now();
   ViewSet set(views, r.masks, o.threads);
   r.timings.prepare = Since(t);
+  if (hole_pixels > 0) {
+    t = std::chrono::steady_clock::now();
+    const std::size_t reopened = ReopenConfirmedHoles(set, r.masks, holes, o);
+    spdlog::info("silhouettes: {} of the {} pixels of small holes filled are open again: {} or more views see through "
+                 "them ({:.3f} s)",
+                 reopened, hole_pixels, o.hole_confirm_views, Since(t));
+    r.timings.hull += Since(t);
+  }
 
   t = std::chrono::steady_clock::now();
   if (o.repair_silhouettes) {
@@ -284,7 +367,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
         // A blob of the mask the hull does not reach at all (a board standing behind the region, which
         // the other views rule out) is clutter, not a disagreement about the object.
         const cv::Mat object_blobs = BlobsTouching(set.impl().views[k].mask, covered[k]);
-        r.self_check.max_silhouette_holes = std::max(r.self_check.max_silhouette_holes, CountHoles(object_blobs));
+        r.self_check.max_silhouette_holes = std::max(r.self_check.max_silhouette_holes, CountHoles(object_blobs, VoxelFootprintPx(set.impl().views[k], r.voxels)));
         const double a = MaskIoU(object_blobs, covered[k]);
         agreement_sum += a;
         ++agreeing_views;

@@ -92,6 +92,8 @@ void ReconstructionOptions::Check() const {
   Range("min_view_fraction", min_view_fraction, 0, 1);
   Range("bbox_margin_mm", bbox_margin_mm, 0, 1000, " mm");
   if (hull_veto_views < 1 || hull_veto_views > 100) Bad("hull_veto_views must be in 1..100, got " + std::to_string(hull_veto_views));
+  if (hole_confirm_views < 0 || hole_confirm_views > 100)
+    Bad("hole_confirm_views must be in 0..100, got " + std::to_string(hole_confirm_views));
   if (!(threshold > 0) || !std::isfinite(threshold)) Bad("threshold must be a positive number (8-bit levels), got " + Num(threshold));
   Range("adaptive_gain", adaptive_gain, 0, 10);
   Range("max_view_angle_deg", max_view_angle_deg, 1, 90, " deg");

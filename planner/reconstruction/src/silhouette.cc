@@ -297,23 +297,30 @@ void CleanMask(cv::Mat& mask, const SilhouetteOptions& o) {
         if (m[x] && !keep[static_cast<std::size_t>(l[x])]) m[x] = 0;
     }
   }
-  if (o.max_hole_px > 0) {
-    cv::Mat inv = 255 - mask;
-    const int n = cv::connectedComponentsWithStats(inv, labels, stats, centroids, 4, CV_32S);
-    std::vector<uint8_t> fill(static_cast<std::size_t>(n), 0);
-    for (int i = 1; i < n; ++i) {
-      const int x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
-      const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
-      const bool border = x0 == 0 || y0 == 0 || x0 + w == mask.cols || y0 + h == mask.rows;
-      fill[static_cast<std::size_t>(i)] = !border && stats.at<int>(i, cv::CC_STAT_AREA) < o.max_hole_px;
-    }
-    for (int y = 0; y < mask.rows; ++y) {
-      auto* m = mask.ptr<uint8_t>(y);
-      const int* l = labels.ptr<int>(y);
-      for (int x = 0; x < mask.cols; ++x)
-        if (!m[x] && fill[static_cast<std::size_t>(l[x])]) m[x] = 255;
-    }
+  if (o.max_hole_px > 0) FillSmallHoles(mask, o.max_hole_px);
+}
+
+cv::Mat FillSmallHoles(cv::Mat& mask, int max_hole_px) {
+  cv::Mat filled(mask.size(), CV_8UC1, cv::Scalar(0));
+  if (max_hole_px <= 0) return filled;
+  cv::Mat labels, stats, centroids;
+  const cv::Mat inv = mask == 0;
+  const int n = cv::connectedComponentsWithStats(inv, labels, stats, centroids, 4, CV_32S);
+  std::vector<uint8_t> fill(static_cast<std::size_t>(n), 0);
+  for (int i = 1; i < n; ++i) {
+    const int x0 = stats.at<int>(i, cv::CC_STAT_LEFT), y0 = stats.at<int>(i, cv::CC_STAT_TOP);
+    const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+    const bool border = x0 == 0 || y0 == 0 || x0 + w == mask.cols || y0 + h == mask.rows;
+    fill[static_cast<std::size_t>(i)] = !border && stats.at<int>(i, cv::CC_STAT_AREA) < max_hole_px;
   }
+  for (int y = 0; y < mask.rows; ++y) {
+    auto* m = mask.ptr<uint8_t>(y);
+    auto* f = filled.ptr<uint8_t>(y);
+    const int* l = labels.ptr<int>(y);
+    for (int x = 0; x < mask.cols; ++x)
+      if (!m[x] && fill[static_cast<std::size_t>(l[x])]) m[x] = f[x] = 255;
+  }
+  return filled;
 }
 
 cv::Mat ComputeSilhouette(const CalibratedView& view, const SilhouetteOptions& o) {

@@ -171,7 +171,11 @@ bool SilhouetteRays::MayRemove(uint32_t id) const {
     const int y1 = std::min(pv.h - 1, static_cast<int>(std::floor(vmax + kMargin_px)));
     const Eigen::Matrix3d& M = ray_from_pixel_[v];
     for (int py = y0; py <= y1; ++py) {
-      const uint8_t* m = pv.mask.ptr<uint8_t>(py);
+      // The mask's own edge pixels are only partly object (half coverage makes them object), and
+      // keeping their rays covered kept one-voxel spikes standing above a mug's rim (observed p90
+      // 8.35 mm against its hull's 7.10): the rule keeps the pixels one in from the edge (the colour
+      // test's) covered. Measured on the suite: docs/reconstruction.md.
+      const uint8_t* m = pv.colour_mask.ptr<uint8_t>(py);
       Eigen::Vector3d d = M * Eigen::Vector3d(x0, py, 1.0);
       for (int px = x0; px <= x1; ++px, d += M.col(0)) {
         if (!m[px]) continue;

@@ -1,7 +1,7 @@
 #pragma once
 // Silhouette consistency as a hard rule (issue #16): carving may remove a voxel only while every
-// silhouette pixel (the views' masks at the time of the call: Reconstruct makes them the hull's
-// reprojection) whose ray (through the pixel centre, undistorted image) crosses it keeps another solid
+// silhouette pixel one in from the mask's edge (the views' masks at the time of the call, eroded by
+// one pixel: Reconstruct makes them the hull's reprojection) whose ray (through the pixel centre, undistorted image) crosses it keeps another solid
 // voxel on its ray. The result then still covers every silhouette pixel the hull covered, so it
 // reprojects onto every silhouette as the hull does. Each test walks the rays from the voxel itself
 // (a 3D DDA each way, which next to a solid interior stops within a step or two); the grid's occupancy

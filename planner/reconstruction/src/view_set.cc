@@ -28,6 +28,21 @@ cv::Mat Integral01(const cv::Mat& mask) {
   return sum;
 }
 
+// The masks' derived images: pixel count, the colour test's pixels, the integral image.
+void PrepareMasks(PreparedView& p) {
+  p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
+  cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
+  p.mask_sum = Integral01(p.mask);
+}
+
+// A mask of the view's original image geometry (CV_8UC1, 255 = object) in the undistorted one.
+cv::Mat UndistortMask(const PreparedView& p, const cv::Mat& mask) {
+  if (p.map1.empty()) return mask.clone();
+  cv::Mat mk;
+  cv::remap(mask, mk, p.map1, p.map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  return (mk >= 128) & p.valid;
+}
+
 }  // namespace
 
 ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv::Mat>& masks, int threads)
@@ -110,14 +125,12 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
       // Undistort once to the pinhole camera of the same K, so that voxels project with P alone.
       const Maps& m = maps[static_cast<std::size_t>(map_of[static_cast<std::size_t>(i)])];
       cv::remap(v.image, p.image, m.m1, m.m2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
-      cv::Mat mk;
-      cv::remap(mask, mk, m.m1, m.m2, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      p.map1 = m.m1;
+      p.map2 = m.m2;
       p.valid = m.valid;
-      p.mask = (mk >= 128) & p.valid;
+      p.mask = UndistortMask(p, mask);
     }
-    p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
-    cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
-    p.mask_sum = Integral01(p.mask);
+    PrepareMasks(p);
     p.valid_sum = map_of[static_cast<std::size_t>(i)] < 0 ? Integral01(p.valid)
                                                           : maps[static_cast<std::size_t>(map_of[static_cast<std::size_t>(i)])].valid_sum;
     p.used = p.mask_pixels > 0;
@@ -136,10 +149,12 @@ void ViewSet::SetMasks(const std::vector<cv::Mat>& masks) {
   ParallelFor(impl_->threads, static_cast<int>(masks.size()), [&](int i) {
     PreparedView& p = impl_->views[static_cast<std::size_t>(i)];
     p.mask = (masks[static_cast<std::size_t>(i)] > 0) & p.valid;
-    p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
-    cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
-    p.mask_sum = Integral01(p.mask);
+    PrepareMasks(p);
   });
+}
+
+cv::Mat ViewSet::Undistorted(int view, const cv::Mat& mask) const {
+  return UndistortMask(impl_->views.at(static_cast<std::size_t>(view)), mask > 0);
 }
 
 int ViewSet::size() const { return static_cast<int>(impl_->views.size()); }

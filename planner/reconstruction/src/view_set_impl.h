@@ -25,8 +25,11 @@ struct PreparedView {
   cv::Mat image;                   // undistorted, CV_8UC3
   cv::Mat mask;                    // undistorted, CV_8UC1, 255 = object (0 where invalid)
   cv::Mat valid;                   // CV_8UC1, 255 where the undistorted pixel has a source pixel
+  cv::Mat map1, map2;              // the undistortion's remap maps (shared by views of one camera;
+                                   // empty for a camera without distortion)
   cv::Mat colour_mask;             // the mask eroded by one pixel: the pixels the colour test may use
-                                   // (silhouette-edge pixels mix in the background)
+                                   // (silhouette-edge pixels mix in the background) and the ones the
+                                   // silhouette rule keeps covered (SilhouetteRays)
   cv::Mat mask_sum, valid_sum;     // integral images, CV_32S, (h + 1) x (w + 1)
   bool used = true;                // takes part in the hull
   std::size_t mask_pixels = 0;

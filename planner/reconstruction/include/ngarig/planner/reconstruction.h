@@ -43,6 +43,9 @@ class ViewSet {
   // Replaces each view's (undistorted) mask (same geometry, nonzero = object); the colour test's
   // pixels and the integral images follow. `used` does not change.
   void SetMasks(const std::vector<cv::Mat>& masks);
+  // A mask of the view's original (distorted) image geometry brought into the undistorted one, as
+  // the constructor does with the masks it is given (CV_8UC1, 255 = object).
+  cv::Mat Undistorted(int view, const cv::Mat& mask) const;
   // The region searched when ReconstructionOptions::region is empty (see there).
   Eigen::AlignedBox3d AutomaticRegion(bool ground_plane, double ground_z) const;
 

@@ -135,6 +135,12 @@ struct ReconstructionOptions {
   // (Measured: a repair hull needing 4 of 20 views to carve fills more of a flat patch the views facing
   // it miss, but closes the mug's handle and costs the teapot 0.04 of mask IoU: 2 it is.)
   bool repair_silhouettes = true;
+  // The silhouettes' holes smaller than silhouette.max_hole_px are filled (a speck one view misses
+  // drills a tunnel through the whole hull), except where at least this many views see background on
+  // the rays through the hole (the hull of the masks with the holes open, needing this many views to
+  // carve, leaves it uncovered): a bolt hole several views look through stays open. 0 = fill every
+  // small hole. Range 0..100 views.
+  int hole_confirm_views = 4;
 
   // ---- voxel colouring (eq. (4)) -------------------------------------------------------------
   bool colouring = true;            // false: the visual hull only

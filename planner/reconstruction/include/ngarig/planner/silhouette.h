@@ -26,6 +26,9 @@ cv::Mat MiddleburySilhouette(const cv::Mat& bgr, double threshold = 0.19, int di
 
 // Clean-up: opening, closing, small blobs dropped, small holes filled (SilhouetteOptions fields).
 void CleanMask(cv::Mat& mask, const SilhouetteOptions& options);
+// Fills the mask's holes (4-connected background regions not touching the image border) smaller
+// than max_hole_px pixels; returns the pixels it filled (CV_8UC1, 255). Nothing when max_hole_px <= 0.
+cv::Mat FillSmallHoles(cv::Mat& mask, int max_hole_px);
 
 // The pixels whose rays can meet the box (table/world frame, metres) in this view: the convex hull of
 // the box's edges projected (distortion included), widened by margin_px. CV_8UC1, 255 inside. All
