@@ -267,8 +267,13 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   r.silhouette_method = ResolveSilhouetteMethod(views, o.silhouette.method);
   SilhouetteOptions so = o.silhouette;
   so.method = r.silhouette_method;
-  // Small holes are filled here, after the region's clipping, so that the views can confirm them.
-  const bool confirm_holes = o.hole_confirm_views > 0 && so.max_hole_px > 0 && so.method != SilhouetteMethod::kGiven;
+  // Small holes are filled here, after the region's clipping, so that the views can confirm them: on
+  // the paths that compare with a measured background (a recorded empty turntable, the dark
+  // backdrop). A predicted background learns what stays at one image position while the table turns
+  // as the room's, and a highlight on a turned, glossy body does (measured: 4033 pixels of the glossy
+  // teapot's highlights "confirmed" by 4 views, genus 7); the colour model has no background image.
+  const bool confirm_holes = o.hole_confirm_views > 0 && so.max_hole_px > 0 &&
+                             (so.method == SilhouetteMethod::kBackground || so.method == SilhouetteMethod::kDarkThreshold);
   if (confirm_holes) so.max_hole_px = 0;
   r.masks = ComputeSilhouettes(views, so, o.threads);
   if (!o.region.isEmpty() && o.clip_silhouettes_to_region) {

@@ -138,8 +138,10 @@ struct ReconstructionOptions {
   // The silhouettes' holes smaller than silhouette.max_hole_px are filled (a speck one view misses
   // drills a tunnel through the whole hull), except where at least this many views see background on
   // the rays through the hole (the hull of the masks with the holes open, needing this many views to
-  // carve, leaves it uncovered): a bolt hole several views look through stays open. 0 = fill every
-  // small hole. Range 0..100 views.
+  // carve, leaves it uncovered): a bolt hole several views look through stays open. Only where the
+  // silhouettes compare with a measured background (kBackground, kDarkThreshold): a predicted
+  // background takes a highlight that stays in place while the table turns for the room. 0 = fill
+  // every small hole. Range 0..100 views.
   int hole_confirm_views = 4;
 
   // ---- voxel colouring (eq. (4)) -------------------------------------------------------------
