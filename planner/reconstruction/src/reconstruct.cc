@@ -190,34 +190,53 @@ std::size_t RepairSilhouettes(ViewSet& set, std::vector<cv::Mat>& masks, const s
 // FillSmallHoles filled per view. Returns the pixels reopened, all views.
 std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, const std::vector<cv::Mat>& holes,
                                  const ReconstructionOptions& o) {
-  const std::size_t n = masks.size();
-  std::vector<cv::Mat> open(n), filled(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    filled[k] = set.UndistortedMask(static_cast<int>(k)).clone();
-    open[k] = set.Undistorted(static_cast<int>(k), masks[k] & ~holes[k]);
+  // A hole smaller than one voxel's footprint (at the point the cameras look at) stays filled
+  // whatever the views say; only the views with larger ones change (the paper's workload: none).
+  std::vector<Eigen::Vector3d> centres, axes;
+  for (const auto& v : set.impl().views) {
+    centres.push_back(v.centre);
+    axes.push_back(v.camera_from_table_R.row(2).transpose());
+  }
+  const std::optional<Eigen::Vector3d> aim = o.region.isEmpty() ? PointNearestAxes(centres, axes) : o.region.center();
+  std::vector<int> with_holes;
+  std::vector<cv::Mat> candidates;
+  for (std::size_t k = 0; k < masks.size(); ++k) {
+    const PreparedView& v = set.impl().views[k];
+    const double px = aim ? v.f * o.voxel_m() / std::max(1e-6, (*aim - v.centre).norm()) : 0.0;
+    cv::Mat c = BlobsOfAtLeast(holes[k], std::max(2, static_cast<int>(std::ceil(px * px))));
+    if (cv::countNonZero(c) == 0) continue;
+    with_holes.push_back(static_cast<int>(k));
+    candidates.push_back(std::move(c));
+  }
+  if (with_holes.empty()) return 0;
+  std::vector<cv::Mat> filled;
+  for (std::size_t i = 0; i < with_holes.size(); ++i) {
+    const int k = with_holes[i];
+    filled.push_back(set.UndistortedMask(k).clone());
+    set.SetMask(k, set.Undistorted(k, masks[static_cast<std::size_t>(k)] & ~candidates[i]));
   }
   ReconstructionOptions oc = o;
   oc.hull_veto_views = o.hole_confirm_views;
-  set.SetMasks(open);
   VoxelGrid confirmed;
   try {
     confirmed = VisualHull(set, oc);
   } catch (const ReconstructionError&) {
-    set.SetMasks(filled);
+    for (std::size_t i = 0; i < with_holes.size(); ++i) set.SetMask(with_holes[i], filled[i]);
     return 0;
   }
-  const std::vector<cv::Mat> covered = Reprojection(confirmed, set.impl().views, o.threads);
+  std::vector<PreparedView> views;
+  for (const int k : with_holes) views.push_back(set.impl().views[static_cast<std::size_t>(k)]);
+  const std::vector<cv::Mat> covered = Reprojection(confirmed, views, o.threads);
   std::size_t reopened = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const PreparedView& v = set.impl().views[k];
+  for (std::size_t i = 0; i < with_holes.size(); ++i) {
+    const auto k = static_cast<std::size_t>(with_holes[i]);
     // Less than one voxel's footprint stays filled (VoxelFootprintPx).
-    const cv::Mat again =
-        BlobsOfAtLeast(holes[k] & ~ToOriginalGeometry(covered[k], v.camera), VoxelFootprintPx(v, confirmed));
+    const cv::Mat again = BlobsOfAtLeast(candidates[i] & ~ToOriginalGeometry(covered[i], views[i].camera),
+                                         VoxelFootprintPx(views[i], confirmed));
     reopened += static_cast<std::size_t>(cv::countNonZero(again));
     masks[k] &= ~again;
-    filled[k] = set.Undistorted(static_cast<int>(k), masks[k]);
+    set.SetMask(with_holes[i], set.Undistorted(with_holes[i], masks[k]));
   }
-  set.SetMasks(filled);
   return reopened;
 }
 

@@ -157,6 +157,12 @@ cv::Mat ViewSet::Undistorted(int view, const cv::Mat& mask) const {
   return UndistortMask(impl_->views.at(static_cast<std::size_t>(view)), mask > 0);
 }
 
+void ViewSet::SetMask(int view, const cv::Mat& mask) {
+  PreparedView& p = impl_->views.at(static_cast<std::size_t>(view));
+  p.mask = (mask > 0) & p.valid;
+  PrepareMasks(p);
+}
+
 int ViewSet::size() const { return static_cast<int>(impl_->views.size()); }
 bool ViewSet::UsedForHull(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).used; }
 const cv::Mat& ViewSet::UndistortedImage(int view) const { return impl_->views.at(static_cast<std::size_t>(view)).image; }

@@ -43,6 +43,8 @@ class ViewSet {
   // Replaces each view's (undistorted) mask (same geometry, nonzero = object); the colour test's
   // pixels and the integral images follow. `used` does not change.
   void SetMasks(const std::vector<cv::Mat>& masks);
+  // The same for one view.
+  void SetMask(int view, const cv::Mat& mask);
   // A mask of the view's original (distorted) image geometry brought into the undistorted one, as
   // the constructor does with the masks it is given (CV_8UC1, 255 = object).
   cv::Mat Undistorted(int view, const cv::Mat& mask) const;
