@@ -70,19 +70,24 @@ cv::Mat ToOriginalGeometry(const cv::Mat& undistorted, const calib::CameraIntrin
   return out;
 }
 
+// 255 where the pixel's label is kept (CV_32S labels, one flag per label).
+cv::Mat KeptLabels(const cv::Mat& labels, const std::vector<uint8_t>& keep) {
+  cv::Mat out(labels.size(), CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < labels.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = 0; x < labels.cols; ++x) o[x] = keep[static_cast<std::size_t>(l[x])] ? 255 : 0;
+  }
+  return out;
+}
+
 // The 8-connected blobs of a mask with at least min_px pixels.
 cv::Mat BlobsOfAtLeast(const cv::Mat& mask, int min_px) {
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
   std::vector<uint8_t> keep(static_cast<std::size_t>(n), 0);
   for (int i = 1; i < n; ++i) keep[static_cast<std::size_t>(i)] = stats.at<int>(i, cv::CC_STAT_AREA) >= min_px;
-  cv::Mat out(mask.size(), CV_8UC1, cv::Scalar(0));
-  for (int y = 0; y < mask.rows; ++y) {
-    const int* l = labels.ptr<int>(y);
-    uint8_t* d = out.ptr<uint8_t>(y);
-    for (int x = 0; x < mask.cols; ++x) d[x] = keep[static_cast<std::size_t>(l[x])] ? 255 : 0;
-  }
-  return out;
+  return KeptLabels(labels, keep);
 }
 
 // The area in pixels of one voxel's footprint in this view at the grid's solid centre (at least 2): a
@@ -120,13 +125,7 @@ cv::Mat BlobsTouching(const cv::Mat& mask, const cv::Mat& reach) {
     for (int x = 0; x < mask.cols; ++x)
       if (l[x] && r[x]) keep[static_cast<std::size_t>(l[x])] = 1;
   }
-  cv::Mat out(mask.size(), CV_8UC1, cv::Scalar(0));
-  for (int y = 0; y < mask.rows; ++y) {
-    const int* l = labels.ptr<int>(y);
-    uint8_t* o = out.ptr<uint8_t>(y);
-    for (int x = 0; x < mask.cols; ++x) o[x] = keep[static_cast<std::size_t>(l[x])] ? 255 : 0;
-  }
-  return out;
+  return KeptLabels(labels, keep);
 }
 
 // The silhouettes' filled outline: the convex hull of each blob of the mask (undistorted geometry).
