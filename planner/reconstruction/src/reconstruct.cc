@@ -318,16 +318,14 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   t = std::chrono::steady_clock::now();
   ViewSet set(views, r.masks, o.threads);
   r.timings.prepare = Since(t);
+
+  t = std::chrono::steady_clock::now();
   if (hole_pixels > 0) {
-    t = std::chrono::steady_clock::now();
     const std::size_t reopened = ReopenConfirmedHoles(set, r.masks, holes, o);
     spdlog::info("silhouettes: {} of the {} pixels of small holes filled are open again: {} or more views see through "
                  "them ({:.3f} s)",
                  reopened, hole_pixels, o.hole_confirm_views, Since(t));
-    r.timings.hull += Since(t);
   }
-
-  t = std::chrono::steady_clock::now();
   if (o.repair_silhouettes) {
     // The repair fills what one view missed; where that bridges a gap the views do see (a notch
     // between a handle and the body), it adds a loop instead. Both hulls are made and the one with the
@@ -390,7 +388,8 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
         // A blob of the mask the hull does not reach at all (a board standing behind the region, which
         // the other views rule out) is clutter, not a disagreement about the object.
         const cv::Mat object_blobs = BlobsTouching(set.impl().views[k].mask, covered[k]);
-        r.self_check.max_silhouette_holes = std::max(r.self_check.max_silhouette_holes, CountHoles(object_blobs, VoxelFootprintPx(set.impl().views[k], r.voxels)));
+        const int holes_seen = CountHoles(object_blobs, VoxelFootprintPx(set.impl().views[k], r.voxels));
+        r.self_check.max_silhouette_holes = std::max(r.self_check.max_silhouette_holes, holes_seen);
         const double a = MaskIoU(object_blobs, covered[k]);
         agreement_sum += a;
         ++agreeing_views;
