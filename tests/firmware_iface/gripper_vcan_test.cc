@@ -200,9 +200,17 @@ TEST(GripperVcan, ExportedPanelIsStoredByTheSimulatedControllerProcess) {
   // Second export to the running controller: the figure for a warm transfer.
   std::filesystem::remove(stored1);
   // (a long retransmission timeout: a slow, emulated VM must not cause spurious retransmissions)
-  const ExportRun warm = Export(axes, 1, dir / "export2.log", {"--retransmit-ms", "500"});
+  ExportRun warm = Export(axes, 1, dir / "export2.log", {"--retransmit-ms", "500"});
   ASSERT_EQ(warm.rc, 0) << warm.output;
-  ASSERT_TRUE(WaitForFile(stored1, 10s));
+  if (!WaitForFile(stored1, 10s)) {
+    // The transfer id is 8 bits of the clock and the panel's CRC: 1 time in 256 the same panel gets
+    // the last transfer's id, its Begin equals the last one, and the controller, which holds that
+    // very panel, takes it for a retransmission and acknowledges "stored" without writing again
+    // (correct: the panel is stored). The warm figure is then taken on one more export.
+    warm = Export(axes, 1, dir / "export3.log", {"--retransmit-ms", "500"});
+    ASSERT_EQ(warm.rc, 0) << warm.output;
+    ASSERT_TRUE(WaitForFile(stored1, 10s)) << "gripper: " << Slurp(g1.log());
+  }
   EXPECT_EQ(Slurp(stored1), sent);
   EXPECT_EQ(warm.frames, 2 + 5 * static_cast<int>(nlohmann::json::parse(Slurp(axes))["axes"].size()))
       << warm.output;  // nothing lost on a vcan
