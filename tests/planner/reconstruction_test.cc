@@ -1076,7 +1076,7 @@ SyntheticScene SmallRing() {
   SyntheticSolid t;
   t.kind = SyntheticSolid::Kind::kTorus;
   t.centre = {0, 0, 0.006};
-  t.size = {0.018, 0.006, 0};  // a hole 24 mm across: 100 - 200 px at 35 deg elevation in these views
+  t.size = {0.018, 0.006, 0};  // a hole 24 mm across: under 200 px at 35 deg elevation in these views
   s.solids = {t};
   s.noise = 1.0;
   return s;
