@@ -31,6 +31,14 @@ constexpr double kPi = std::numbers::pi;
 
 // ------------------------------------------------------------------------------------ rigs
 
+// NGARIG_CALIB_SEED_OFFSET=N renders every rig with its seed + N (sensor noise): the targets are asserted
+// at any seed, the comparison with the figures before #19 (measured at the fixed seeds) only at N = 0.
+// tests/calib/seed_study.py runs the target tests over several seeds and prints each figure's mean.
+int SeedOffset() {
+  const char* e = std::getenv("NGARIG_CALIB_SEED_OFFSET");
+  return e ? std::atoi(e) : 0;
+}
+
 // Three rigs with different intrinsics, distortion and camera heights (the sim's seeds are fixed).
 sim::RigConfig RigNamed(const std::string& name) {
   sim::RigConfig rig;  // "default": 640x480, fx = fy = 565, the default webcam distortion, 38 deg elevation
@@ -69,6 +77,7 @@ sim::RigConfig RigNamed(const std::string& name) {
     rig.placement.elevation_deg = 34;
     rig.seed = 31;
   }
+  rig.seed += SeedOffset();
   return rig;
 }
 
@@ -599,6 +608,8 @@ void CheckTargets(const std::string& name, bool background) {
   //  - default, object pass alone: fx +0.0067 % (+0.002 % before; sigma 0.0066 %), camera position 0.069 mm
   //    (0.037 mm before): both within 1-2 sigma of the truth (the test below), the earlier figures were lucky.
   //  - wide_low, object pass alone: fx +0.0116 % (+0.011 % before).
+  // Over 8 seeds (tests/calib/seed_study.py; docs/calibration.md) the defaults' mean is at or below the
+  // pre-#19 detection's on 35 of the 39 figures compared here.
   const bool wide_both = name == "wide_low" && background, def_alone = name == "default" && !background,
              wide_alone = name == "wide_low" && !background;
   const Fig figs[] = {
@@ -609,7 +620,7 @@ void CheckTargets(const std::string& name, bool background) {
       {"view angles deg", ang, b.ang_deg, nan, 5e-5},
       {"RMS px", c.rms_px, b.rms_px, nan, 5e-4}};
   for (const Fig& f : figs) {
-    if (std::isnan(f.before)) continue;
+    if (std::isnan(f.before) || SeedOffset() != 0) continue;
     const bool worse = f.now > f.before + f.half_unit;
     std::cout << "[calib " << label << "] vs before #19: " << f.what << " " << f.now << " (before " << f.before << ")"
               << (worse ? " WORSE than before #19" : "") << "\n";
@@ -633,6 +644,43 @@ TEST(TurntableCalibration, ObjectPassAloneOnTheDefaultRig) { CheckTargets("defau
 TEST(TurntableCalibration, ObjectPassAloneOnAWideLowRig) { CheckTargets("wide_low", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_high", false); }
 TEST(TurntableCalibration, ObjectPassAloneOnAHighDistortionRig) { CheckTargets("strong", false); }
+
+// Webcams send MJPEG (the rig's default fourcc): the default rig's object and background frames JPEG-encoded
+// (OpenCV's encoder) at quality 90 and 75, calibrated with the defaults. Measured over 8 seeds
+// (tests/calib/seed_study.py --jpeg Q, docs/calibration.md), both passes: the distortion's effect over the
+// whole image 0.141 px at quality 90, 0.280 px at 75 (PNG: 0.049), camera position 0.11 / 0.17 mm. At 75 the
+// 0.2 px target is missed: printed as TARGET NOT MET, not asserted (issue #19 says so). JPEG moves the tags'
+// edges outward in the linearised image (0.01 px at 90, 0.03 px at 75 against the truth; PNG 0.002), and
+// the refit through the first pass's distortion turns that into a distortion error.
+TEST(TurntableCalibration, JpegFramesOnTheDefaultRig) {
+  const Sweep& s = RenderSweep("default");
+  for (const int quality : {90, 75}) {
+    std::vector<TurntableFrame> frames;
+    for (int pass = 0; pass < 2; ++pass)
+      for (std::size_t k = 0; k < s.frames.size(); ++k) {
+        std::vector<uchar> jpg;
+        ASSERT_TRUE(cv::imencode(".jpg", pass == 0 ? s.frames[k] : s.background[k], jpg, {cv::IMWRITE_JPEG_QUALITY, quality}));
+        frames.push_back({static_cast<int>(k), s.truth[k].turntable_deg, pass == 1, cv::imdecode(jpg, cv::IMREAD_COLOR)});
+      }
+    const TurntableCalibration c = CalibrateTurntableFrames(frames, s.rig.boards).calibration;
+    ASSERT_EQ(c.views.size(), frames.size());
+    double pos = 0;
+    for (std::size_t k = 0; k < c.views.size(); ++k) {
+      EXPECT_TRUE(c.views[k].used) << "quality " << quality << " view " << k << ": " << c.views[k].excluded;
+      pos = std::max(pos, (c.views[k].table_from_camera.translation() - s.truth[k % s.truth.size()].table_from_camera.translation()).norm());
+    }
+    const double fx = 100 * (c.camera.fx_px / s.rig.camera.fx_px - 1), dist = DistortionDifference(s.rig.camera, c.camera);
+    std::cout << "[calib jpeg " << quality << "] fx " << fx << " %, distortion effect over the whole image " << dist
+              << " px (target 0.2)" << (dist < 0.2 ? "" : " TARGET NOT MET") << ", camera position " << pos * 1e3
+              << " mm, RMS " << c.rms_px << " px over " << c.corners << " corners\n";
+    EXPECT_LT(std::abs(fx), 0.3) << quality;
+    EXPECT_LT(pos, 0.5e-3) << quality;
+    EXPECT_LE(c.rms_px, 0.3) << quality;
+    if (quality >= 90) {
+      EXPECT_LT(dist, 0.2) << quality;
+    }
+  }
+}
 
 // How much is enough: views lost (excluded, damaged, no board) leave fewer steps. On the default rig's object
 // pass with every 2nd, 3rd and 5th view kept (10, 7 and 4 views, 36 / 54 / 90 deg apart, each with 20+ tags)
