@@ -98,9 +98,11 @@ Plan BusPlan(const char* direction, json bus, std::mt19937_64& rng) {
   return p;
 }
 
-std::vector<Row> AllRows() {
-  std::vector<Row> r;
-  auto ms = [](std::mt19937_64& g, double lo_s, double hi_s) { return std::llround(Uniform(g, lo_s, hi_s) * 1000); };
+// A random time in [lo_s, hi_s] s, in ms.
+long long RandomMs(std::mt19937_64& g, double lo_s, double hi_s) { return std::llround(Uniform(g, lo_s, hi_s) * 1000); }
+
+void AddDriveRows(std::vector<Row>& r) {
+  const auto ms = RandomMs;
   // The drive (SimDriveFaults, docs/sim-drive.md). Times are drive time since power-on (~ the scan's start).
   r.push_back({"none", "drive", "no fault", [](std::mt19937_64&) { return Plan{}; }});
   r.push_back({"refuse-enable-stay", "drive", "enable operation ignored (stays switched on)", [](std::mt19937_64&) {
@@ -139,6 +141,10 @@ std::vector<Row> AllRows() {
   r.push_back({"sdo-abort", "drive", "SDO access to 0x6041 aborted after set-point N", [](std::mt19937_64& g) {
                  return DrivePlan({{"sdo_abort_index", 0x6041}, {"sdo_abort_after_setpoint", UniformInt(g, 1, kViews)}});
                }});
+}
+
+void AddBusRows(std::vector<Row>& r) {
+  const auto ms = RandomMs;
   // The virtual bus (VirtualBusFaults) in each direction.
   for (const double rate : {0.001, 0.01, 0.05}) {
     const std::string pct = rate == 0.001 ? "0.1" : rate == 0.01 ? "1" : "5";
@@ -168,6 +174,9 @@ std::vector<Row> AllRows() {
                  f["bus_off"] = {{"at_ms", ms(g, 0.5, kScanS)}};
                  return DrivePlan(f);
                }});
+}
+
+void AddCameraRows(std::vector<Row>& r) {
   // The test camera (acq::CameraFault).
   for (const char* kind : {"black", "saturated", "frozen", "blurred", "wrong_size", "unplugged"}) {
     r.push_back({std::string("camera-") + kind, "camera", std::string("camera fault ") + kind + " at a random view",
@@ -181,6 +190,9 @@ std::vector<Row> AllRows() {
                    return p;
                  }});
   }
+}
+
+void AddSignalAndDiskRows(std::vector<Row>& r) {
   // Signals at a random moment, and a write limit (the disk-full path: writes fail with EFBIG).
   for (const int sig : {SIGINT, SIGTERM, SIGKILL}) {
     const std::string name = sig == SIGINT ? "sigint" : sig == SIGTERM ? "sigterm" : "sigkill";
@@ -199,6 +211,14 @@ std::vector<Row> AllRows() {
                  p.what = fmt::format("RLIMIT_FSIZE {} KiB", p.write_limit_bytes / 1024);
                  return p;
                }});
+}
+
+std::vector<Row> AllRows() {
+  std::vector<Row> r;
+  AddDriveRows(r);
+  AddBusRows(r);
+  AddCameraRows(r);
+  AddSignalAndDiskRows(r);
   return r;
 }
 
@@ -401,6 +421,65 @@ struct FaultArgs {
   uint64_t first_seed = 1;
 };
 
+// The stop on the wire, the scan's own claim about it and the sim drive's ground truth at exit.
+void JudgeStop(CaseResult& c, const fs::path& session, const std::string& text) {
+  // The stop on the wire, where the process lived to stop it and the drive had been enabled.
+  c.wire = JudgeWire(session / "can.log");
+  // Where the CAN log itself could not be written (the write-limit row), it ends before the stop: the
+  // wire went unrecorded, which the scan reports (exit 1); nothing can be judged from it.
+  c.wire_unrecorded = text.find("candump logger: writing") != std::string::npos;
+  if (!c.killed && !c.scan.hung && c.wire.enabled_ever && !c.wire_unrecorded) {
+    c.stop_checked = true;
+    c.stop_confirmed = c.wire.last_statusword && fw::PowerStageOff(*c.wire.last_statusword);
+    c.claim_checked = true;
+    const bool claims = text.find("motor stopped") != std::string::npos || text.find("motor was stopped") != std::string::npos ||
+                        text.find("motor has been stopped") != std::string::npos;
+    const bool doubts = text.find("could not confirm") != std::string::npos;
+    c.claim_honest = c.stop_confirmed || !claims || doubts;
+    c.said_unconfirmed = doubts;
+  }
+  // The drive's ground truth once ngarig let go (ngarig scan --sim logs it): power stage off, shaft still.
+  if (const auto at = text.find("sim drive at exit (ground truth"); at != std::string::npos && !c.killed) {
+    const auto st = text.find("state=", at), vel = text.find(" velocity_counts_s=", at);
+    if (st != std::string::npos && vel != std::string::npos && st < vel) {
+      const std::string state = text.substr(st + 6, vel - st - 6);
+      const double v = std::atof(text.c_str() + vel + 19);
+      c.truth_checked = true;
+      c.truth_stopped = std::abs(v) < 1.0 && state != "Operation enabled" && state != "Quick stop active" &&
+                        state != "Fault reaction active";
+    }
+  }
+}
+
+// Resume: complete an intact, incomplete session with the plain simulated stack (the fault gone, as after a
+// repair), and count the frames it lost.
+void ResumeAndJudge(CaseResult& c, const fs::path& session, const fs::path& dir, const FaultArgs& a) {
+  if (c.session.intact && !c.session.complete) {
+    c.resume_needed = true;
+    std::vector<std::string> r = {"ngarig", "--log-level", "info", "scan", "--sim", "--camera", "test"};
+    if (c.session.exists)
+      r.insert(r.end(), {"--resume", session.string()});
+    else
+      r.insert(r.end(), {"--out", session.string()});  // a start that failed before session.json: the same --out
+    c.resume = RunChild(r, dir / "resume.log", 0, 0, 0, a.timeout_s);
+    const SessionVerdict after = JudgeSession(session, false);
+    if (c.resume.exit_code != 0)
+      c.resume_problem = fmt::format("exit {}{}", c.resume.exit_code, c.resume.hung ? " (hung)" : "");
+    else if (!after.intact)
+      c.resume_problem = after.problem;
+    else if (!after.complete || after.good_views != kViews)
+      c.resume_problem = fmt::format("not complete ({} good views)", after.good_views);
+    c.resume_ok = c.resume_problem.empty();
+    for (const auto& [file, bytes] : c.session.frames) {
+      auto it = after.frames.find(file);
+      if (it == after.frames.end() || it->second != bytes) ++c.lost_frames;
+    }
+    if (c.resume_ok && after.good_views < kViews) c.lost_frames += kViews - after.good_views;
+  } else if (c.session.complete && c.session.good_views != kViews) {
+    c.lost_frames += kViews - c.session.good_views;
+  }
+}
+
 CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultArgs& a) {
   CaseResult c;
   c.row = row.name;
@@ -428,62 +507,13 @@ CaseResult RunCase(const Row& row, int seed, const fs::path& work, const FaultAr
                                c.scan.exit_code == 139 || c.scan.exit_code == 127);
   const std::string text = ReadBytes(log);
   c.first_error = FirstErrorLine(text);
-  // The stop on the wire, where the process lived to stop it and the drive had been enabled.
-  c.wire = JudgeWire(session / "can.log");
-  // Where the CAN log itself could not be written (the write-limit row), it ends before the stop: the
-  // wire went unrecorded, which the scan reports (exit 1); nothing can be judged from it.
-  c.wire_unrecorded = text.find("candump logger: writing") != std::string::npos;
-  if (!c.killed && !c.scan.hung && c.wire.enabled_ever && !c.wire_unrecorded) {
-    c.stop_checked = true;
-    c.stop_confirmed = c.wire.last_statusword && fw::PowerStageOff(*c.wire.last_statusword);
-    c.claim_checked = true;
-    const bool claims = text.find("motor stopped") != std::string::npos || text.find("motor was stopped") != std::string::npos ||
-                        text.find("motor has been stopped") != std::string::npos;
-    const bool doubts = text.find("could not confirm") != std::string::npos;
-    c.claim_honest = c.stop_confirmed || !claims || doubts;
-    c.said_unconfirmed = doubts;
-  }
-  // The drive's ground truth once ngarig let go (ngarig scan --sim logs it): power stage off, shaft still.
-  if (const auto at = text.find("sim drive at exit (ground truth"); at != std::string::npos && !c.killed) {
-    const auto st = text.find("state=", at), vel = text.find(" velocity_counts_s=", at);
-    if (st != std::string::npos && vel != std::string::npos && st < vel) {
-      const std::string state = text.substr(st + 6, vel - st - 6);
-      const double v = std::atof(text.c_str() + vel + 19);
-      c.truth_checked = true;
-      c.truth_stopped = std::abs(v) < 1.0 && state != "Operation enabled" && state != "Quick stop active" &&
-                        state != "Fault reaction active";
-    }
-  }
+  JudgeStop(c, session, text);
   c.session = JudgeSession(session, c.killed);
   if (c.session.complete && c.session.temporaries > 0) {  // nothing will resume it to clear them
     c.session.intact = false;
     c.session.problem = "a temporary left in a complete session";
   }
-  // Resume: complete the session with the plain simulated stack (the fault gone, as after a repair).
-  if (c.session.intact && !c.session.complete) {
-    c.resume_needed = true;
-    std::vector<std::string> r = {"ngarig", "--log-level", "info", "scan", "--sim", "--camera", "test"};
-    if (c.session.exists)
-      r.insert(r.end(), {"--resume", session.string()});
-    else
-      r.insert(r.end(), {"--out", session.string()});  // a start that failed before session.json: the same --out
-    c.resume = RunChild(r, dir / "resume.log", 0, 0, 0, a.timeout_s);
-    const SessionVerdict after = JudgeSession(session, false);
-    if (c.resume.exit_code != 0)
-      c.resume_problem = fmt::format("exit {}{}", c.resume.exit_code, c.resume.hung ? " (hung)" : "");
-    else if (!after.intact)
-      c.resume_problem = after.problem;
-    else if (!after.complete || after.good_views != kViews)
-      c.resume_problem = fmt::format("not complete ({} good views)", after.good_views);
-    c.resume_ok = c.resume_problem.empty();
-    for (const auto& [file, bytes] : c.session.frames) {
-      auto it = after.frames.find(file);
-      if (it == after.frames.end() || it->second != bytes) ++c.lost_frames;
-    }
-    if (c.resume_ok && after.good_views < kViews) c.lost_frames += kViews - after.good_views;
-  } else if (c.session.complete && c.session.good_views != kViews) {
-    c.lost_frames += kViews - c.session.good_views;
-  }
+  ResumeAndJudge(c, session, dir, a);
   return c;
 }
 

@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
+#include <optional>
 #include <opencv2/imgcodecs.hpp>
 
 #include "calibrate_stage.h"
@@ -120,58 +122,95 @@ int RunCalibrateStage(const fs::path& session, const CalibrateStageOptions& opti
 
 namespace {
 
+// The target `calibrate intrinsics` looks for: a tag layout (--layout) or a chessboard (--chessboard).
+struct IntrinsicsTarget {
+  std::optional<calib::BoardLayout> layout;
+  std::unique_ptr<calib::TagDetector> det;  // not movable itself
+  calib::ChessboardTarget chessboard;
+};
+
+IntrinsicsTarget IntrinsicsTargetFor(CalibrateArgs& a) {
+  IntrinsicsTarget t;
+  if (!a.layout.empty()) {
+    t.layout = calib::LoadBoardLayout(a.layout);
+    a.stage.detector.family = t.layout->family;
+    t.det = std::make_unique<calib::TagDetector>(a.stage.detector);
+    return t;
+  }
+  int cols = 0, rows = 0;
+  if (std::sscanf(a.chessboard.c_str(), "%dx%d", &cols, &rows) != 2)
+    throw std::invalid_argument("--chessboard must be COLSxROWS (inner corners), e.g. 9x6");
+  t.chessboard.cols = cols;
+  t.chessboard.rows = rows;
+  t.chessboard.square_m = a.square_mm / 1000;
+  t.chessboard.Check();
+  return t;
+}
+
+// Every image read (all of one size) and its target points found.
+struct IntrinsicsInput {
+  std::vector<calib::IntrinsicsView> views;
+  std::vector<std::vector<calib::Correspondence>> board_pts;
+  std::vector<cv::Mat> images;
+  int w = 0, h = 0;
+};
+
+IntrinsicsInput ReadIntrinsicsImages(const CalibrateArgs& a, const IntrinsicsTarget& t) {
+  IntrinsicsInput in;
+  for (const auto& file : a.images) {
+    cv::Mat img = util::ReadImage(file, cv::IMREAD_UNCHANGED);
+    if (img.empty()) throw std::invalid_argument("cannot read image " + file);
+    if (in.w == 0) {
+      in.w = img.cols;
+      in.h = img.rows;
+    } else if (img.cols != in.w || img.rows != in.h) {
+      throw std::invalid_argument(file + " is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
+                                  ", the first image is " + std::to_string(in.w) + "x" + std::to_string(in.h));
+    }
+    calib::IntrinsicsView v;
+    v.name = fs::path(file).filename().string();
+    if (t.layout) {
+      const calib::FrameTags ft = calib::FilterForLayout(t.det->Detect(img), *t.layout, in.w, in.h, a.stage.border_px);
+      for (const auto& m : ft.warnings) spdlog::warn("{}: {}", v.name, m);
+      v.points = calib::TagCorrespondences(ft, *t.layout, false);
+      in.board_pts.push_back(calib::TagCorrespondences(ft, *t.layout, true));
+    } else if (auto pts = calib::DetectChessboard(img, t.chessboard)) {
+      v.points = *pts;
+      in.board_pts.emplace_back();
+    } else {
+      in.board_pts.emplace_back();
+    }
+    in.views.push_back(v);
+    in.images.push_back(img);
+  }
+  return in;
+}
+
+// pictures/reprojection_<image>.png per used view and pictures/errors.png.
+void DrawIntrinsicsPictures(const fs::path& out, const calib::IntrinsicsCalibration& c, const std::vector<cv::Mat>& images) {
+  fs::create_directories(out / "pictures");
+  std::vector<std::string> labels;
+  std::vector<double> rms, mx;
+  for (std::size_t i = 0; i < c.views.size() && i < images.size(); ++i) {
+    const auto& v = c.views[i];
+    if (!v.used) continue;
+    util::WriteImage(out / "pictures" / ("reprojection_" + fs::path(v.name).stem().string() + ".png"),
+                     calib::DrawReprojection(images[i], v.residuals, v.name));
+    labels.push_back(fs::path(v.name).stem().string());
+    rms.push_back(v.rms_px);
+    mx.push_back(v.max_px);
+  }
+  util::WriteImage(out / "pictures" / "errors.png", calib::DrawErrorPlot(labels, rms, mx));
+}
+
 int RunCalibrateIntrinsics(CalibrateArgs& a) {
   if (a.images.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give the images");
   if (a.layout.empty() == a.chessboard.empty())
     throw std::invalid_argument("ngarig calibrate intrinsics: give either --layout FILE or --chessboard COLSxROWS");
   if (a.out.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give --out DIR");
-  std::vector<calib::IntrinsicsView> views;
-  std::vector<std::vector<calib::Correspondence>> board_pts;
-  std::vector<cv::Mat> images;
-  int w = 0, h = 0;
-  std::optional<calib::BoardLayout> layout;
-  std::optional<calib::TagDetector> det;
-  calib::ChessboardTarget target;
-  if (!a.layout.empty()) {
-    layout = calib::LoadBoardLayout(a.layout);
-    a.stage.detector.family = layout->family;
-    det.emplace(a.stage.detector);
-  } else {
-    int cols = 0, rows = 0;
-    if (std::sscanf(a.chessboard.c_str(), "%dx%d", &cols, &rows) != 2)
-      throw std::invalid_argument("--chessboard must be COLSxROWS (inner corners), e.g. 9x6");
-    target.cols = cols;
-    target.rows = rows;
-    target.square_m = a.square_mm / 1000;
-    target.Check();
-  }
-  for (const auto& file : a.images) {
-    cv::Mat img = util::ReadImage(file, cv::IMREAD_UNCHANGED);
-    if (img.empty()) throw std::invalid_argument("cannot read image " + file);
-    if (w == 0) {
-      w = img.cols;
-      h = img.rows;
-    } else if (img.cols != w || img.rows != h) {
-      throw std::invalid_argument(file + " is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
-                                  ", the first image is " + std::to_string(w) + "x" + std::to_string(h));
-    }
-    calib::IntrinsicsView v;
-    v.name = fs::path(file).filename().string();
-    if (layout) {
-      const calib::FrameTags ft = calib::FilterForLayout(det->Detect(img), *layout, w, h, a.stage.border_px);
-      for (const auto& m : ft.warnings) spdlog::warn("{}: {}", v.name, m);
-      v.points = calib::TagCorrespondences(ft, *layout, false);
-      board_pts.push_back(calib::TagCorrespondences(ft, *layout, true));
-    } else if (auto pts = calib::DetectChessboard(img, target)) {
-      v.points = *pts;
-      board_pts.emplace_back();
-    } else {
-      board_pts.emplace_back();
-    }
-    views.push_back(v);
-    images.push_back(img);
-  }
-  const calib::IntrinsicsCalibration c = calib::CalibrateIntrinsics(w, h, views, a.stage.calibration, board_pts);
+  const IntrinsicsTarget target = IntrinsicsTargetFor(a);
+  const IntrinsicsInput in = ReadIntrinsicsImages(a, target);
+  const calib::IntrinsicsCalibration c = calib::CalibrateIntrinsics(in.w, in.h, in.views, a.stage.calibration, in.board_pts);
   const fs::path out = a.out;
   fs::create_directories(out);
   std::vector<double> per_view;
@@ -180,21 +219,7 @@ int RunCalibrateIntrinsics(CalibrateArgs& a) {
   calib::WriteOpenCvCameraYaml(out / "camera.yaml", c.camera, c.rms_px, per_view, a.stage.calibration.fix_aspect);
   calib::WriteRosCameraInfo(out / "camera_info.yaml", c.camera);
   util::WriteFileAtomic(out / "calibration.json", calib::IntrinsicsCalibrationJson(c));
-  if (!a.no_pictures) {
-    fs::create_directories(out / "pictures");
-    std::vector<std::string> labels;
-    std::vector<double> rms, mx;
-    for (std::size_t i = 0; i < views.size(); ++i) {
-      const auto& v = c.views[i];
-      if (!v.used) continue;
-      util::WriteImage(out / "pictures" / ("reprojection_" + fs::path(v.name).stem().string() + ".png"),
-                       calib::DrawReprojection(images[i], v.residuals, v.name));
-      labels.push_back(fs::path(v.name).stem().string());
-      rms.push_back(v.rms_px);
-      mx.push_back(v.max_px);
-    }
-    util::WriteImage(out / "pictures" / "errors.png", calib::DrawErrorPlot(labels, rms, mx));
-  }
+  if (!a.no_pictures) DrawIntrinsicsPictures(out, c, in.images);
   PrintSummary(c.camera, c.sigma, c.rms_px, c.views_used, c.cross_validation, c.warnings);
   for (const auto& v : c.views)
     std::cout << fmt::format("  {:20s} {}\n", v.name, v.used ? fmt::format("{} corners, RMS {:.3f} px", v.corners, v.rms_px)

@@ -108,97 +108,119 @@ class V4l2Output {
   int fd_ = -1;
 };
 
+// The drive's reported angle, from its TPDO1 (statusword u16, position actual value i32), read by a listener
+// thread that is joined on every way out.
+class ReportedAngle {
+ public:
+  ReportedAngle(fw::SocketCanBus& bus, uint32_t tpdo1, double deg_per_count)
+      : bus_(bus), tpdo1_(tpdo1), deg_per_count_(deg_per_count), listener_([this] { Listen(); }) {}
+  ~ReportedAngle() {
+    done_ = true;
+    listener_.join();
+  }
+  ReportedAngle(const ReportedAngle&) = delete;
+  ReportedAngle& operator=(const ReportedAngle&) = delete;
+
+  double Now() const {
+    std::lock_guard lock(m_);
+    return reported_deg_.value_or(0.0);
+  }
+  // The angle to show, once it holds (nullopt while the table moves).
+  std::optional<double> Settled() const {
+    std::lock_guard lock(m_);
+    if (!reported_deg_) return 0.0;  // before the drive's first TPDO: the table at zero
+    if (target_reached_ || std::chrono::steady_clock::now() - changed_at_ > std::chrono::milliseconds(200))
+      return reported_deg_;
+    return std::nullopt;
+  }
+
+ private:
+  void Listen() {
+    while (!done_) {
+      auto f = bus_.Receive(std::chrono::milliseconds(50));
+      if (!f || f->id != tpdo1_ || f->dlc < 6) continue;
+      const int32_t counts = static_cast<int32_t>(static_cast<uint32_t>(f->data[2]) | (static_cast<uint32_t>(f->data[3]) << 8) |
+                                                  (static_cast<uint32_t>(f->data[4]) << 16) |
+                                                  (static_cast<uint32_t>(f->data[5]) << 24));
+      const uint16_t statusword = static_cast<uint16_t>(f->data[0] | (f->data[1] << 8));
+      std::lock_guard lock(m_);
+      const double deg = counts * deg_per_count_;
+      if (!reported_deg_ || *reported_deg_ != deg) changed_at_ = std::chrono::steady_clock::now();
+      reported_deg_ = deg;
+      target_reached_ = (statusword & 0x0400) != 0;
+    }
+  }
+  fw::SocketCanBus& bus_;
+  const uint32_t tpdo1_;
+  const double deg_per_count_;
+  mutable std::mutex m_;
+  std::optional<double> reported_deg_;
+  bool target_reached_ = true;
+  std::chrono::steady_clock::time_point changed_at_ = std::chrono::steady_clock::now();
+  std::atomic<bool> done_{false};
+  std::thread listener_;  // last: started once every member it reads exists
+};
+
+struct SimCameraCounts {
+  int64_t renders = 0, written = 0;
+};
+
+// Writes frames at `fps` until a signal: each shows the table at the drive's settled angle, rendered again
+// when that changes; nothing is written while the table moves.
+SimCameraCounts StreamFrames(const std::shared_ptr<const sim::Scene>& scene, uint64_t seed, const ReportedAngle& angle,
+                             V4l2Output& out, double fps, const StopSignals& signals) {
+  const auto period = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(1.0 / fps));
+  std::optional<double> shown_deg;
+  cv::Mat frame;
+  SimCameraCounts n;
+  auto next = std::chrono::steady_clock::now();
+  while (signals.received() == 0) {
+    const double now_deg = angle.Now();
+    if (!shown_deg || std::abs(*shown_deg - now_deg) > 1e-9) {
+      // Moving: no frame shows the table where it is.
+      if (!angle.Settled()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        continue;
+      }
+      // The table is elsewhere than the frame shows: render it there (nothing is written meanwhile).
+      sim::SimCameraOptions co;
+      co.seed = seed + static_cast<uint64_t>(std::llround(std::abs(now_deg) * 1000.0));
+      co.motion_subframes = 1;
+      sim::SimCamera cam(scene, sim::SimCamera::Constant([now_deg] { return now_deg; }), co);
+      frame = cam.Capture();
+      shown_deg = now_deg;
+      ++n.renders;
+      if (std::abs(angle.Now() - now_deg) > 1e-9) continue;  // it moved on while rendering
+      next = std::chrono::steady_clock::now();
+    }
+    out.Write(frame);
+    ++n.written;
+    next += period;
+    std::this_thread::sleep_until(next);
+  }
+  return n;
+}
+
 int RunSimCamera(const SimCameraArgs& a) {
   sim::RigConfig rig;
   if (!a.rig.empty()) rig = sim::LoadRig(a.rig);
   if (a.threads >= 0) rig.quality.threads = a.threads;
   rig.Check();
   auto scene = std::make_shared<const sim::Scene>(rig);
-  const double deg_per_count = 360.0 / static_cast<double>(a.counts_per_rev);
-
-  // The drive's reported angle, from its TPDO1 (statusword u16, position actual value i32).
-  std::mutex m;
-  std::optional<double> reported_deg;
-  bool target_reached = true;
-  auto changed_at = std::chrono::steady_clock::now();
   fw::SocketCanOptions so;
   so.interface = a.can;
   fw::SocketCanBus bus(so);  // CanInitError (exit 3) when the kernel or the interface lacks CAN
   const uint32_t tpdo1 = 0x180 + static_cast<uint32_t>(a.node);
   bus.SetFilters({fw::CanFilter{tpdo1, 0x7FF, false}});
   V4l2Output out(a.device, rig.camera.width_px, rig.camera.height_px);
-
   StopSignals signals;
-  std::atomic<bool> done{false};
-  // Joined on every way out (the listener reads `m` and `reported_deg` below).
-  struct Joiner {
-    std::atomic<bool>& done;
-    std::thread t;
-    ~Joiner() {
-      done = true;
-      if (t.joinable()) t.join();
-    }
-  } listener{done, std::thread([&] {
-    while (!done) {
-      auto f = bus.Receive(std::chrono::milliseconds(50));
-      if (!f || f->id != tpdo1 || f->dlc < 6) continue;
-      const int32_t counts = static_cast<int32_t>(static_cast<uint32_t>(f->data[2]) | (static_cast<uint32_t>(f->data[3]) << 8) |
-                                                  (static_cast<uint32_t>(f->data[4]) << 16) |
-                                                  (static_cast<uint32_t>(f->data[5]) << 24));
-      const uint16_t statusword = static_cast<uint16_t>(f->data[0] | (f->data[1] << 8));
-      std::lock_guard lock(m);
-      const double deg = counts * deg_per_count;
-      if (!reported_deg || *reported_deg != deg) changed_at = std::chrono::steady_clock::now();
-      reported_deg = deg;
-      target_reached = (statusword & 0x0400) != 0;
-    }
-  })};
-  // The angle to show, once it holds (nullopt while the table moves).
-  auto settled = [&]() -> std::optional<double> {
-    std::lock_guard lock(m);
-    if (!reported_deg) return 0.0;  // before the drive's first TPDO: the table at zero
-    if (target_reached || std::chrono::steady_clock::now() - changed_at > std::chrono::milliseconds(200))
-      return reported_deg;
-    return std::nullopt;
-  };
-  auto reported = [&] {
-    std::lock_guard lock(m);
-    return reported_deg.value_or(0.0);
-  };
+  const ReportedAngle angle(bus, tpdo1, 360.0 / static_cast<double>(a.counts_per_rev));
   spdlog::info("sim camera: {}x{} BGR24 into {} at {:.0f} fps, the angle from node {}'s TPDO1 on {}; SIGINT/SIGTERM "
                "stops it",
                rig.camera.width_px, rig.camera.height_px, a.device, a.fps, a.node, bus.Name());
-  const auto period = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(1.0 / a.fps));
-  std::optional<double> shown_deg;
-  cv::Mat frame;
-  int64_t renders = 0, written = 0;
-  auto next = std::chrono::steady_clock::now();
-  while (signals.received() == 0) {
-    const double now_deg = reported();
-    if (!shown_deg || std::abs(*shown_deg - now_deg) > 1e-9) {
-      // Moving: no frame shows the table where it is.
-      if (!settled()) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-        continue;
-      }
-      // The table is elsewhere than the frame shows: render it there (nothing is written meanwhile).
-      sim::SimCameraOptions co;
-      co.seed = rig.seed + static_cast<uint64_t>(std::llround(std::abs(now_deg) * 1000.0));
-      co.motion_subframes = 1;
-      sim::SimCamera cam(scene, sim::SimCamera::Constant([now_deg] { return now_deg; }), co);
-      frame = cam.Capture();
-      shown_deg = now_deg;
-      ++renders;
-      if (std::abs(reported() - now_deg) > 1e-9) continue;  // it moved on while rendering
-      next = std::chrono::steady_clock::now();
-    }
-    out.Write(frame);
-    ++written;
-    next += period;
-    std::this_thread::sleep_until(next);
-  }
-  spdlog::info("sim camera: stopped by signal {} ({} renders, {} frames written)", signals.received(), renders,
-               written);
+  const SimCameraCounts n = StreamFrames(scene, rig.seed, angle, out, a.fps, signals);
+  spdlog::info("sim camera: stopped by signal {} ({} renders, {} frames written)", signals.received(), n.renders,
+               n.written);
   return kExitOk;
 }
 

@@ -232,7 +232,10 @@ RigConfig LoadRigConfig(const std::filesystem::path& path) {
   return ParseRigConfig(f.text, path.string());
 }
 
-std::string DefaultRigConfigYaml() {
+namespace {
+
+// config init's sections, in the file's order (each ends with a blank line)
+std::string HeadAndRigYaml() {
   return R"(# ngarig rig configuration (`ngarig config init > rig.yaml`; docs/rig-config.md).
 # Every key is optional: a missing one takes the default shown. Unknown keys and out-of-range
 # values are rejected, naming the key, before any motor moves. Units are in the key names.
@@ -242,7 +245,11 @@ rig:
   camera_device: /dev/video0 # V4L2 device (--camera overrides)
   sim_rig: ""                # `--sim` only: a simulated rig file (docs/sim-rig.md); "" = the built-in rig
 
-drive:                       # the CiA 402 drive of the turntable (docs/drive.md)
+)";
+}
+
+std::string DriveSectionYaml() {
+  return R"(drive:                       # the CiA 402 drive of the turntable (docs/drive.md)
   node_id: 1
   motor_counts_per_rev: 4096 # encoder counts per motor revolution
   gear_ratio: 50             # motor revolutions per turntable revolution
@@ -275,7 +282,11 @@ drive:                       # the CiA 402 drive of the turntable (docs/drive.md
   drive_consumer_factor: 3   # the drive stops the motor within factor x period of losing ngarig (150 ms)
   abort_connection_option: 3 # 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
 
-scan:                        # the scan (docs/acquisition.md)
+)";
+}
+
+std::string ScanCameraCalibrationYaml() {
+  return R"(scan:                        # the scan (docs/acquisition.md)
   steps: 20                  # views
   step_deg: 18
   extra_settle_ms: 200       # after "target reached"
@@ -314,7 +325,13 @@ camera:                      # the webcam (V4L2)
 calibration:
   layout: ""                 # board layout file (docs/calibration.md); "" = the session's own
 
-)" + ReconstructionSectionYaml() + R"(
+)";
+}
+
+}  // namespace
+
+std::string DefaultRigConfigYaml() {
+  return HeadAndRigYaml() + DriveSectionYaml() + ScanCameraCalibrationYaml() + ReconstructionSectionYaml() + R"(
 plan:                        # the Natural Grasping Axis planner (docs/nga.md); SI units unless named
   max_opening_mm: 250        # the gripper's maximum opening d_max
   friction: 0.5              # Coulomb friction mu of the finger pads
