@@ -19,6 +19,7 @@
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/util/image_read.h"
 #include "ngarig/util/utc_now.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::acq {
 
@@ -27,7 +28,6 @@ using std::chrono::nanoseconds;
 
 namespace {
 
-nanoseconds Ms(double ms) { return nanoseconds(static_cast<int64_t>(std::llround(ms * 1e6))); }
 
 std::string SystemUtcNow() { return util::UtcNowIso8601(); }
 
@@ -183,7 +183,7 @@ void ScanController::CheckCancel() const {
 }
 
 void ScanController::SleepFor(nanoseconds d) const {
-  const nanoseconds slice = Ms(options_.poll_interval_ms);
+  const nanoseconds slice = util::FromMs(options_.poll_interval_ms);
   while (d > nanoseconds{0}) {
     CheckCancel();
     const nanoseconds step = std::min(d, slice);
@@ -201,7 +201,7 @@ void ScanController::MoveAndSettle(double target_rel_deg, const std::string& wha
   const nanoseconds t0 = clock.Now();
   stage_.MoveToDeg(zero_deg_ + target_rel_deg);
   const nanoseconds deadline = t0 + nanoseconds(static_cast<int64_t>(options_.move_timeout_s * 1e9));
-  const nanoseconds slice = Ms(options_.poll_interval_ms);
+  const nanoseconds slice = util::FromMs(options_.poll_interval_ms);
   for (;;) {
     CheckCancel();
     const nanoseconds now = clock.Now();
@@ -221,7 +221,7 @@ void ScanController::MoveAndSettle(double target_rel_deg, const std::string& wha
     if (clock.Now() == now) env_.sleep(slice);  // a stage that returned early without time passing
   }
   const nanoseconds reached = clock.Now();
-  SleepFor(Ms(options_.extra_settle_ms));
+  SleepFor(util::FromMs(options_.extra_settle_ms));
   const nanoseconds settled = clock.Now();
   if (result) {
     result->move_time += reached - t0;

@@ -1,5 +1,6 @@
 // Board model: families, tag bitmaps (apriltag 3.3 tables, PRIVATE), tag geometry, Check().
 #include "ngarig/calib/board.h"
+#include "ngarig/util/units.h"
 
 #include <apriltag/apriltag.h>
 #include <apriltag/tag16h5.h>
@@ -26,7 +27,7 @@
 namespace ngarig::calib {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 struct FamilyTable {
   TagFamily family;

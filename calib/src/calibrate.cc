@@ -1,5 +1,6 @@
 // Turntable and hand-held calibration: initialisation with OpenCV, joint refinement with Ceres.
 #include "ngarig/calib/calibrate.h"
+#include "ngarig/util/units.h"
 
 #include <future>
 #include <thread>
@@ -49,7 +50,7 @@ std::string ViewName(const TurntableViewResult& r) {
   return fmt::format("{}view {}", r.background ? "background " : "", r.index);
 }
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 // intr = fx fy cx cy k1 k2 p1 p2 k3
 template <typename T>

@@ -11,6 +11,7 @@
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/pdo.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::fw {
 
@@ -18,7 +19,6 @@ using namespace cia402;
 using std::chrono::nanoseconds;
 
 namespace {
-int64_t Ms(nanoseconds d) { return std::chrono::duration_cast<std::chrono::milliseconds>(d).count(); }
 }  // namespace
 
 // ---- statusword / controlword ----
@@ -119,7 +119,7 @@ std::string DescribeControlword(uint16_t cw) {
 void Cia402Options::Check() const {
   auto in = [](nanoseconds v, nanoseconds lo, nanoseconds hi, const char* name) {
     if (v < lo || v > hi)
-      throw InputError(fmt::format("CiA 402 options: {} must be in {}..{} ms, got {} ms", name, Ms(lo), Ms(hi), Ms(v)));
+      throw InputError(fmt::format("CiA 402 options: {} must be in {}..{} ms, got {} ms", name, util::WholeMs(lo), util::WholeMs(hi), util::WholeMs(v)));
   };
   in(state_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "state_timeout");
   in(setpoint_ack_timeout, std::chrono::milliseconds(1), std::chrono::seconds(60), "setpoint_ack_timeout");
@@ -452,7 +452,7 @@ Cia402Master::Action Cia402Master::ConfirmModeStep(int8_t mode) {
     if (now >= st->deadline)
       throw DriveStateError(fmt::format("node {}: the drive did not confirm mode of operation {} (0x6061 reads {}) "
                                         "within {} ms",
-                                        node_, mode, st->last, Ms(options_.state_timeout)),
+                                        node_, mode, st->last, util::WholeMs(options_.state_timeout)),
                             "check that the drive supports this mode (0x6502) and is under CAN control", status_.statusword);
     if (now < st->next) return false;
     st->inflight = true;
@@ -566,7 +566,7 @@ void Cia402Master::ConfigurePdo() {
     fallback_reason_ = reason;
     spdlog::warn("node {}: {}; falling back to SDO-only mode (controlword and target by SDO writes, statusword and "
                  "position polled every {} ms)",
-                 node_, fallback_reason_, Ms(options_.poll_period));
+                 node_, fallback_reason_, util::WholeMs(options_.poll_period));
     if (st->remap_touched) {
       // Best effort: leave both PDOs disabled so half-written mappings do not confuse anyone.
       sdo_.Download(0x1400, 1, SdoBytesU32(DefaultRpdoCobId(1, node_) | 0x80000000u), {});
@@ -761,7 +761,7 @@ void Cia402Master::Enable() {
     if (!status_.valid) {
       if (now >= st->state_deadline)
         throw DriveStateError(fmt::format("node {}: no statusword from the drive within {} ms", node_,
-                                          Ms(options_.state_timeout)),
+                                          util::WholeMs(options_.state_timeout)),
                               "check the TPDO1 mapping and that the drive is operational (NMT start)", 0);
       return false;
     }
@@ -822,7 +822,7 @@ void Cia402Master::Enable() {
                               EmcyCode());
       throw DriveStateError(fmt::format("node {}: enable refused: the drive stayed in '{}'{} for {} ms "
                                         "(statusword {})",
-                                        node_, ToString(s), after, Ms(options_.state_timeout),
+                                        node_, ToString(s), after, util::WholeMs(options_.state_timeout),
                                         DescribeStatusword(sw)),
                             "check the drive's enable inputs (STO, enable, limit switches), its supply voltage and "
                             "that it is under CAN control",
@@ -865,7 +865,7 @@ void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
       if (now >= st->deadline)
         throw DriveStateError(fmt::format("node {}: set-point acknowledge (bit 12) still set {} ms after the "
                                           "previous set-point",
-                                          node_, Ms(options_.setpoint_ack_timeout)),
+                                          node_, util::WholeMs(options_.setpoint_ack_timeout)),
                               "the drive does not follow the CiA 402 set-point handshake; check its PP settings",
                               status_.statusword);
       return false;
@@ -899,7 +899,7 @@ void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
       if (now >= st->deadline)
         throw DriveStateError(fmt::format("node {}: the drive did not acknowledge the set-point {} (statusword bit "
                                           "12) within {} ms; statusword {}",
-                                          node_, target_, Ms(options_.setpoint_ack_timeout),
+                                          node_, target_, util::WholeMs(options_.setpoint_ack_timeout),
                                           DescribeStatusword(status_.statusword)),
                               "check that the drive is in profile position mode (0x6061 = 1) and the target is "
                               "inside its limits",
@@ -928,7 +928,7 @@ void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
       if (now >= st->deadline)
         throw MotionTimeoutError(fmt::format("node {}: target {} counts not reached within {} ms: position actual {} "
                                              "counts ({:+} from the target), statusword {}",
-                                             node_, target, Ms(timeout), status_.position, -err,
+                                             node_, target, util::WholeMs(timeout), status_.position, -err,
                                              DescribeStatusword(status_.statusword)),
                                  "the table stalled or is obstructed, or the position window is too tight for the "
                                  "mechanics; check the table, then widen the window or raise the settle timeout");
@@ -1020,7 +1020,7 @@ void Cia402Master::Home(int8_t method, int8_t fallback_method, nanoseconds timeo
       }
       if (now >= st->deadline)
         throw MotionTimeoutError(fmt::format("node {}: homing (method {}) not attained within {} ms: statusword {}",
-                                             node_, homing_method_used_, Ms(timeout), DescribeStatusword(sw)),
+                                             node_, homing_method_used_, util::WholeMs(timeout), DescribeStatusword(sw)),
                                  "the table may be blocked or the reference not found; check it, raise the homing "
                                  "timeout, or choose another method");
       return false;
@@ -1195,7 +1195,7 @@ void Cia402Master::StepHalt(nanoseconds now) {
   if (h.phase == 0 && (rep.confirmed || now >= h.qs_deadline)) {
     if (!rep.confirmed)
       spdlog::warn("node {}: quick stop not confirmed within {} ms; disable voltage follows", node_,
-                   Ms(now - h.start));
+                   util::WholeMs(now - h.start));
     h.phase = 1;
     HaltBeginCommand(now, kCwDisableVoltage);
     StepHalt(now);

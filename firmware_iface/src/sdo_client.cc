@@ -8,6 +8,7 @@
 
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/error.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::fw {
 
@@ -23,12 +24,11 @@ constexpr uint8_t kScsDownloadSegment = 1;
 constexpr uint8_t kScsInitiateUpload = 2;
 constexpr uint8_t kScsInitiateDownload = 3;
 
-int64_t Ms(std::chrono::nanoseconds d) { return std::chrono::duration_cast<std::chrono::milliseconds>(d).count(); }
 }  // namespace
 
 void SdoOptions::Check() const {
   if (timeout < std::chrono::milliseconds(1) || timeout > std::chrono::seconds(60))
-    throw InputError(fmt::format("SDO options: timeout must be in 1 ms..60 s, got {} ms", Ms(timeout)));
+    throw InputError(fmt::format("SDO options: timeout must be in 1 ms..60 s, got {} ms", util::WholeMs(timeout)));
   if (max_upload_bytes < 4 || max_upload_bytes > (1u << 24))
     throw InputError("SDO options: max_upload_bytes must be in 4..16777216");
   if (max_queue < 1) throw InputError("SDO options: max_queue must be at least 1");
@@ -304,13 +304,13 @@ void SdoClient::Step(std::chrono::nanoseconds now) {
       ++r.attempt;
       ++retried_;
       spdlog::debug("SDO node {} 0x{:04X}:{:02X}: no response within {} ms, abort sent; attempt {} of {}", node_,
-                    r.index, r.sub, Ms(options_.timeout), r.attempt + 1, options_.retries + 1);
+                    r.index, r.sub, util::WholeMs(options_.timeout), r.attempt + 1, options_.retries + 1);
       Initiate(now);
     } else {
       spdlog::debug("SDO node {} 0x{:04X}:{:02X}: timeout after {} ms ({} attempt(s)), abort sent", node_, r.index,
-                    r.sub, Ms(options_.timeout), r.attempt + 1);
+                    r.sub, util::WholeMs(options_.timeout), r.attempt + 1);
       Finish(std::make_exception_ptr(
-          SdoTimeoutError(node_, r.index, r.sub, r.download, Ms(options_.timeout), r.attempt + 1)));
+          SdoTimeoutError(node_, r.index, r.sub, r.download, util::WholeMs(options_.timeout), r.attempt + 1)));
     }
   }
   if (!active_ && !queue_.empty()) Start(now);

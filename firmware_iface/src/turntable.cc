@@ -13,6 +13,7 @@
 
 #include "ngarig/firmware_iface/canopen_error.h"
 #include "ngarig/firmware_iface/error.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::fw {
 
@@ -21,7 +22,6 @@ using std::chrono::nanoseconds;
 
 namespace {
 
-int64_t Ms(nanoseconds d) { return std::chrono::duration_cast<milliseconds>(d).count(); }
 
 // The signal flag (lock-free atomic int: async-signal-safe).
 std::atomic<int> g_signal{0};
@@ -441,17 +441,17 @@ void Turntable::CheckHealth() {
       throw HeartbeatTimeoutError(
           fmt::format("node {}: the drive answers SDO but sent no heartbeat within {} ms (its producer heartbeat "
                       "time 0x1017 is 0{})",
-                      node_, Ms(opts_.boot_timeout), heartbeat_refused_ ? " and it refuses a new value" : ""),
+                      node_, util::WholeMs(opts_.boot_timeout), heartbeat_refused_ ? " and it refuses a new value" : ""),
           "ngarig supervises the drive by its heartbeat: set the drive's 0x1017 (heartbeat producer time) with its "
           "configuration tool, or let ngarig reset it (no --no-reset)");
     if (hb_.heard() == 0)
       throw HeartbeatTimeoutError(
           fmt::format("node {}: the drive did not announce itself: no boot-up message and no heartbeat within {} ms",
-                      node_, Ms(opts_.boot_timeout)),
+                      node_, util::WholeMs(opts_.boot_timeout)),
           "check that the drive is powered, its node id (--node) and bitrate, and the CAN wiring and termination");
     throw HeartbeatTimeoutError(
         fmt::format("node {}: heartbeat lost: none for more than {} ms (producer period {} ms; last NMT state {})",
-                    node_, Ms(hb_.options().consumer_time), opts_.heartbeat_period.count(),
+                    node_, util::WholeMs(hb_.options().consumer_time), opts_.heartbeat_period.count(),
                     hb_.state() ? ToString(*hb_.state()) : std::string("unknown")),
         "the drive stopped talking (power, cable, reset); check it, then reconnect");
   }
@@ -475,7 +475,7 @@ void Turntable::RunUntil(Done done, nanoseconds timeout, const std::string& what
     if (done()) return;
     if (stoppable) CheckStopRequest();
     if (clock_.Now() >= deadline)
-      throw CanTimeoutError(fmt::format("node {}: {} did not finish within {} ms", node_, what, Ms(timeout)),
+      throw CanTimeoutError(fmt::format("node {}: {} did not finish within {} ms", node_, what, util::WholeMs(timeout)),
                             "the drive does not answer as expected; check it and the bus, then reconnect");
     Idle();
   }
@@ -573,7 +573,7 @@ void Turntable::Connect(bool enable) {
             throw HeartbeatTimeoutError(
                 fmt::format("node {}: no boot-up message within {} ms after NMT reset communication ({} heartbeat(s) "
                             "heard)",
-                            node_, Ms(opts_.boot_timeout), hb_.heard()),
+                            node_, util::WholeMs(opts_.boot_timeout), hb_.heard()),
                 "the drive does not reset on NMT reset communication; connect without the reset "
                 "(reset_communication_on_connect = false, --no-reset)");
           }
@@ -660,7 +660,7 @@ void Turntable::Connect(bool enable) {
         } catch (const CanTimeoutError&) {
           throw NmtStateError(fmt::format("node {}: the drive did not enter NMT operational within {} ms of NMT start "
                                           "(its heartbeat says {})",
-                                          node_, Ms(opts_.boot_timeout),
+                                          node_, util::WholeMs(opts_.boot_timeout),
                                           hb_.state() ? ToString(*hb_.state()) : std::string("nothing")),
                               "the drive refuses NMT start (an error in its error register, or it is not a CANopen "
                               "slave of this bus); check its display and EMCY messages");
@@ -792,7 +792,7 @@ void Turntable::WaitSettled(nanoseconds timeout) {
       if (clock_.Now() >= deadline)
         throw MotionTimeoutError(
             fmt::format("node {}: target {} counts not reached within {} ms: position actual {} counts, statusword {}",
-                        node_, target_.value_or(0), Ms(timeout), PositionCounts(),
+                        node_, target_.value_or(0), util::WholeMs(timeout), PositionCounts(),
                         DescribeStatusword(master_.status().statusword)),
             "the table stalled or is obstructed; check it, or raise the settle timeout");
       Idle();

@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "ngarig/firmware_iface/error.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::fw {
 
@@ -141,7 +142,7 @@ VirtualBusFaults VirtualBusFaults::FromJson(const std::string& text) {
     const double ms = number(v, key);
     if (!(ms >= 0.0 && ms <= 60000.0))
       throw fw::InputError("virtual bus faults: " + key + " must be in 0..60000 ms, got " + std::to_string(ms));
-    return nanoseconds(std::llround(ms * 1e6));
+    return util::FromMs(ms);
   };
   for (const auto& [key, v] : j.items()) {
     if (key == "drop_rate") {

@@ -1,4 +1,5 @@
 #include "ngarig/sim/rig.h"
+#include "ngarig/util/units.h"
 
 #include <cmath>
 #include <fstream>
@@ -10,7 +11,7 @@ namespace ngarig::sim {
 namespace {
 
 using nlohmann::json;
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 Eigen::Vector3d Dir(double azimuth_deg, double elevation_deg) {
   const double a = azimuth_deg * kDeg, e = elevation_deg * kDeg;

@@ -18,13 +18,14 @@
 #include "ngarig/app/cli.h"
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/test/support.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::test {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 int Ngarig(std::vector<std::string> args) {
   args.insert(args.begin(), "ngarig");

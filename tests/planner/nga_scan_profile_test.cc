@@ -15,11 +15,12 @@
 #include "ngarig/planner/nga_shapes.h"
 #include "ngarig/sim/teapot.h"
 #include "ngarig/test/support.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::planner {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 double AngleToZDeg(const Eigen::Vector3d& d) { return std::acos(std::min(1.0, std::abs(d.normalized().z()))) / kDeg; }
 double DistanceToZAxis(const Eigen::Vector3d& g, const Eigen::Vector3d& u) {

@@ -16,11 +16,12 @@
 #include "ngarig/planner/nga_render.h"
 #include "ngarig/sim/teapot.h"
 #include "ngarig/test/support.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::planner {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 double LineAngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(std::abs(a.normalized().dot(b.normalized())), 0.0, 1.0)) / kDeg;

@@ -14,11 +14,12 @@
 #include "ngarig/planner/nga.h"
 #include "ngarig/planner/nga_shapes.h"
 #include "ngarig/planner/synthetic_scene.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::planner {
 namespace {
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 double LineAngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(std::abs(a.normalized().dot(b.normalized())), 0.0, 1.0)) / kDeg;

@@ -20,11 +20,12 @@
 #include "ngarig/planner/nga_render.h"
 #include "ngarig/planner/nga_shapes.h"
 #include "ngarig/test/support.h"
+#include "ngarig/util/units.h"
 
 namespace ngarig::planner {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 NgaOptions Gripper110() {
   NgaOptions o;

@@ -9,9 +9,11 @@
 #include <thread>
 #include <vector>
 
+#include "ngarig/util/units.h"
+
 namespace ngarig::planner::detail {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
 // An orthonormal pair (e1, e2) spanning the plane perpendicular to unit u; deterministic in u.
 inline void PlaneBasis(const Eigen::Vector3d& u, Eigen::Vector3d* e1, Eigen::Vector3d* e2) {
