@@ -5,7 +5,6 @@ ngarig_module(ngarig_acquisition
     src/frame_checks.cc
     src/file_system.cc
     src/session.cc
-    src/fake_stage.cc
     src/test_camera.cc
     src/recorded_camera.cc
     src/v4l2_camera.cc

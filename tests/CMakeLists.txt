@@ -7,6 +7,7 @@ target_compile_definitions(ngarig_test_support PRIVATE
   NGARIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # One folder per module, mirroring the source tree.
+add_subdirectory(doubles)
 add_subdirectory(util)
 add_subdirectory(firmware_iface)
 add_subdirectory(calib)

@@ -18,7 +18,6 @@ ngarig_module(ngarig_reconstruction
     src/reconstruction_eval.cc
     src/reconstruct.cc
     src/reconstruction_io.cc
-    src/synthetic_scene.cc
   PUBLIC_LINKS
     ngarig_util  # ngarig/util/input_error.h in public headers
     ngarig_calib

@@ -12,7 +12,7 @@ ngarig_add_gtest(planner_nga_teapot_test MODULE planner LABELS unit
   LINKS ngarig_nga ngarig_nga_render ngarig_sim)
 ngarig_add_gtest(planner_reconstruction_test MODULE planner LABELS unit TIMEOUT 300
   SOURCES reconstruction_test.cc
-  LINKS ngarig_reconstruction nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
+  LINKS ngarig_reconstruction ngarig_test_doubles nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)
 ngarig_add_gtest(planner_nga_ycb_test MODULE planner LABELS unit
   SOURCES nga_ycb_test.cc
   LINKS ngarig_nga)
@@ -30,4 +30,4 @@ ngarig_add_gtest(planner_reconstruction_observed_test MODULE planner LABELS unit
 # Issue #18: the same shape in several tessellations gives the same flags and top axis.
 ngarig_add_gtest(planner_nga_tessellation_test MODULE planner LABELS unit
   SOURCES nga_tessellation_test.cc
-  LINKS ngarig_nga ngarig_reconstruction)
+  LINKS ngarig_nga ngarig_reconstruction ngarig_test_doubles)

@@ -1,6 +1,7 @@
 #pragma once
 // The turntable as the scan controller sees it. Implementations: the adapter over fw::Turntable
-// (turntable_stage.h, CiA 402 over CAN, real or simulated drive) and FakeStage (fake_stage.h, in-process,
+// (turntable_stage.h, CiA 402 over CAN, real or simulated drive) and the test double FakeStage
+// (tests/doubles/include/ngarig/acquisition/fake_stage.h, in-process,
 // with fault injection) for unit tests. Angles in degrees, absolute in the drive's frame.
 #include <chrono>
 #include <functional>

@@ -9,7 +9,7 @@
 
 #include "ngarig/planner/mesh_preview.h"
 #include "ngarig/planner/voxel_surface.h"
-#include "parallel.h"
+#include <tbb/parallel_for.h>
 
 namespace ngarig::planner {
 namespace {
@@ -80,7 +80,7 @@ TriangleMesh SyntheticScene::TruthMesh(double step) const {
   box.max().array() += 3 * step;
   const Eigen::Vector3i n = (box.sizes() / step).array().ceil().cast<int>() + 1;
   std::vector<float> field(static_cast<std::size_t>(n.prod()));
-  ParallelFor(0, n.z(), [&](int z) {
+  tbb::parallel_for(0, n.z(), [&](int z) {
     for (int y = 0; y < n.y(); ++y)
       for (int x = 0; x < n.x(); ++x)
         field[static_cast<std::size_t>(x) + static_cast<std::size_t>(n.x()) * (static_cast<std::size_t>(y) + static_cast<std::size_t>(n.y()) * static_cast<std::size_t>(z))] =
@@ -127,7 +127,7 @@ CalibratedView RenderView(const SyntheticScene& scene, const calib::CameraIntrin
   const Eigen::Vector3d o = table_from_camera.translation();
   const Eigen::Matrix3d R = table_from_camera.linear();
   const uint64_t seed = scene.seed ^ (static_cast<uint64_t>(std::hash<double>{}(o.x() * 1e6 + o.y() * 1e3 + o.z())));
-  ParallelFor(0, camera.height_px, [&](int y) {
+  tbb::parallel_for(0, camera.height_px, [&](int y) {
     std::mt19937_64 rng(seed + static_cast<uint64_t>(y) * 7919u);
     std::normal_distribution<double> N(0.0, 1.0);
     auto* img = v.image.ptr<cv::Vec3b>(y);
