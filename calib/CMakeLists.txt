@@ -16,6 +16,7 @@ ngarig_module(ngarig_calib
     opencv_core
   PRIVATE_LINKS
     spdlog::spdlog
+    TBB::tbb
     apriltag::apriltag
     opencv_imgproc
     opencv_imgcodecs

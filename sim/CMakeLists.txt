@@ -32,6 +32,7 @@ ngarig_module(ngarig_sim
     opencv_core
   PRIVATE_LINKS
     ngarig_util
+    TBB::tbb
     spdlog::spdlog
     nlohmann_json::nlohmann_json
     opencv_imgproc

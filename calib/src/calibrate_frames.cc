@@ -5,27 +5,24 @@
 
 #include <algorithm>
 #include <chrono>
-#include <future>
 #include <Eigen/Geometry>
 #include <map>
 #include <set>
 #include <opencv2/imgproc.hpp>
 #include <thread>
 #include <vector>
+#include <tbb/enumerable_thread_specific.h>
+#include <memory>
+#include "ngarig/util/parallel.h"
 
 namespace ngarig::calib {
 namespace {
 
-// f(k) for every frame k, frame k on worker k mod n (results in frame order: the outcome does not depend on n).
+// f(k) for every frame k on TBB, at most `workers` at once (each writes frame k's results only: the outcome
+// does not depend on the worker count).
 template <typename F>
 void ForFrames(std::size_t count, std::size_t workers, F f) {
-  auto work = [&](std::size_t w) {
-    for (std::size_t k = w; k < count; k += workers) f(k);
-  };
-  std::vector<std::future<void>> jobs;
-  for (std::size_t w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, work, w));
-  work(0);
-  for (auto& j : jobs) j.get();
+  util::ParallelFor(static_cast<int>(workers), static_cast<int>(count), [&](int k) { f(static_cast<std::size_t>(k)); });
 }
 
 // Tags whose surroundings are clipped (over-exposed: white at the sensor's limit) have biased edges:
@@ -81,19 +78,14 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
       std::clamp<std::size_t>(options.threads > 0 ? static_cast<std::size_t>(options.threads)
                                                             : std::max(1u, std::thread::hardware_concurrency()),
                               1, std::min<std::size_t>(8, frames.size()));
-  auto work = [&](std::size_t w) {
-    const TagDetector det(detector);
-    for (std::size_t k = w; k < frames.size(); k += workers)
-    {
-      found[k] = FilterForLayout(det.Detect(frames[k].image), layout, size.width, size.height, border_px);
-      RejectClippedTags(frames[k].image, found[k], options.max_saturated_tag_fraction);
-    }
-  };
   {
-    std::vector<std::future<void>> jobs;
-    for (std::size_t w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, work, w));
-    work(0);
-    for (auto& j : jobs) j.get();  // rethrows a worker's exception
+    tbb::enumerable_thread_specific<std::unique_ptr<TagDetector>> detectors;  // one per worker thread
+    ForFrames(frames.size(), workers, [&](std::size_t k) {
+      auto& det = detectors.local();
+      if (!det) det = std::make_unique<TagDetector>(detector);
+      found[k] = FilterForLayout(det->Detect(frames[k].image), layout, size.width, size.height, border_px);
+      RejectClippedTags(frames[k].image, found[k], options.max_saturated_tag_fraction);
+    });
   }
   // Frame quality, against the sequence (a sweep's frames are alike): over-exposure (saturated pixels) and
   // blur (the mean gradient magnitude against the median frame's). A warning names the view; its tags
@@ -180,8 +172,7 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
     first.cross_validate = false;  // the first pass only has to give the refit a camera
     const TurntableCalibration c1 = CalibrateTurntable(layout, size.width, size.height, views, first);
     out.first_pass_rms_px = c1.rms_px;
-    auto refit = [&](std::size_t w) {
-      for (std::size_t k = w; k < frames.size(); k += workers) {
+    ForFrames(frames.size(), workers, [&](std::size_t k) {
         const cv::Mat lin = detector.image == DetectImage::kRaw ? cv::Mat() : LinearisedGray(frames[k].image);
         cv::Mat gray;
         if (detector.image == DetectImage::kRaw) {
@@ -196,12 +187,7 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
             t.edges_refitted = true;
           }
         }
-      }
-    };
-    std::vector<std::future<void>> jobs;
-    for (std::size_t w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, refit, w));
-    refit(0);
-    for (auto& j : jobs) j.get();
+    });
     // the detections' record follows (same tags, same order as the kept verdicts)
     for (std::size_t k = 0; k < frames.size(); ++k) {
       auto& d = out.detections[k];

@@ -17,6 +17,7 @@ ngarig_module(ngarig_nga
     ngarig_mesh
   PRIVATE_LINKS
     spdlog::spdlog
+    TBB::tbb
     nlohmann_json::nlohmann_json)
 
 ngarig_module(ngarig_nga_render

@@ -4,6 +4,9 @@
 #include <cmath>
 #include <numbers>
 #include <thread>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include "render_impl.h"
 #include "render_trace.h"
@@ -855,12 +858,14 @@ void RenderImage(const SceneImpl& s, const ViewGeom& v, const UndistortTable& ut
     RenderRows(s, v, ut, raster, 0, H, radiance, coverage);
     return;
   }
-  std::vector<std::thread> pool;
-  for (int k = 0; k < threads; ++k) {
-    const int a = H * k / threads, b = H * (k + 1) / threads;
-    pool.emplace_back([&, a, b] { RenderRows(s, v, ut, raster, a, b, radiance, coverage); });
-  }
-  for (auto& t : pool) t.join();
+  // Bands of rows on TBB's worker pool, at most `threads` at once (issue #17: no threads started per
+  // frame). Each pixel depends on the scene alone, so the image does not depend on the partition.
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, std::max(1, H / (4 * threads))), [&](const tbb::blocked_range<int>& r) {
+      RenderRows(s, v, ut, raster, r.begin(), r.end(), radiance, coverage);
+    });
+  });
 }
 
 // ------------------------------------------------------------------------------------ screen mask

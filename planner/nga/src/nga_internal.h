@@ -4,11 +4,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <future>
 #include <numbers>
 #include <thread>
 #include <vector>
 
+#include "ngarig/util/parallel.h"
 #include "ngarig/util/units.h"
 
 namespace ngarig::planner::detail {
@@ -25,19 +25,13 @@ inline void PlaneBasis(const Eigen::Vector3d& u, Eigen::Vector3d* e1, Eigen::Vec
   *e2 = u.cross(*e1);
 }
 
-// Runs task(k) for k in [0, tasks) on up to one worker per core (at most 8); worker w takes tasks
-// w, w + W, ... Each task must write only its own outputs, so the result does not depend on the
-// worker count. Rethrows the first exception of a worker.
+// Runs task(k) for k in [0, tasks) on TBB with up to one worker per core (at most 8). Each task must write
+// only its own outputs, so the result does not depend on the worker count. An exception in a task is
+// rethrown here (TBB cancels the rest).
 template <class Task>
 void ParallelTasks(int tasks, Task&& task) {
   const int workers = std::clamp(static_cast<int>(std::thread::hardware_concurrency()), 1, std::min(8, std::max(1, tasks)));
-  auto run = [&](int w) {
-    for (int k = w; k < tasks; k += workers) task(k);
-  };
-  std::vector<std::future<void>> jobs;
-  for (int w = 1; w < workers; ++w) jobs.push_back(std::async(std::launch::async, run, w));
-  run(0);
-  for (auto& j : jobs) j.get();
+  util::ParallelFor(workers, tasks, task);
 }
 
 class Stopwatch {

@@ -1,43 +1,8 @@
 #pragma once
-// TBB helpers: a parallel loop in an arena of `threads` workers (0 = all cores).
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
-
-#include <cstddef>
+// The reconstruction's parallel loops are util's (ngarig/util/parallel.h).
+#include "ngarig/util/parallel.h"
 
 namespace ngarig::planner {
-
-template <typename F>
-void ParallelFor(int threads, int n, F&& f) {
-  if (n <= 0) return;
-  auto body = [&] { tbb::parallel_for(0, n, [&](int i) { f(i); }); };
-  if (threads == 1) {
-    for (int i = 0; i < n; ++i) f(i);
-  } else if (threads > 1) {
-    tbb::task_arena arena(threads);
-    arena.execute(body);
-  } else {
-    body();
-  }
-}
-
-// f(begin, end) over chunks of [0, n).
-template <typename F>
-void ParallelRange(int threads, std::size_t n, std::size_t grain, F&& f) {
-  if (n == 0) return;
-  auto body = [&] {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
-  };
-  if (threads == 1) {
-    f(std::size_t{0}, n);
-  } else if (threads > 1) {
-    tbb::task_arena arena(threads);
-    arena.execute(body);
-  } else {
-    body();
-  }
-}
-
+using util::ParallelFor;
+using util::ParallelRange;
 }  // namespace ngarig::planner
