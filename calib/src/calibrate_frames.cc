@@ -173,20 +173,20 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
     const TurntableCalibration c1 = CalibrateTurntable(layout, size.width, size.height, views, first);
     out.first_pass_rms_px = c1.rms_px;
     ForFrames(frames.size(), workers, [&](std::size_t k) {
-        const cv::Mat lin = detector.image == DetectImage::kRaw ? cv::Mat() : LinearisedGray(frames[k].image);
-        cv::Mat gray;
-        if (detector.image == DetectImage::kRaw) {
-          if (frames[k].image.channels() == 3) cv::cvtColor(frames[k].image, gray, cv::COLOR_BGR2GRAY);
-          else gray = frames[k].image;
+      const cv::Mat lin = detector.image == DetectImage::kRaw ? cv::Mat() : LinearisedGray(frames[k].image);
+      cv::Mat gray;
+      if (detector.image == DetectImage::kRaw) {
+        if (frames[k].image.channels() == 3) cv::cvtColor(frames[k].image, gray, cv::COLOR_BGR2GRAY);
+        else gray = frames[k].image;
+      }
+      for (auto& t : views[k].tags) {
+        auto c = t.corners_px;
+        if (RefineQuadEdges(detector.image == DetectImage::kRaw ? gray : lin, c, std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0),
+                            &c1.camera)) {
+          t.corners_px = c;
+          t.edges_refitted = true;
         }
-        for (auto& t : views[k].tags) {
-          auto c = t.corners_px;
-          if (RefineQuadEdges(detector.image == DetectImage::kRaw ? gray : lin, c, std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0),
-                              &c1.camera)) {
-            t.corners_px = c;
-            t.edges_refitted = true;
-          }
-        }
+      }
     });
     // the detections' record follows (same tags, same order as the kept verdicts)
     for (std::size_t k = 0; k < frames.size(); ++k) {
