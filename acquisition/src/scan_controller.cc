@@ -194,6 +194,19 @@ void ScanController::SleepFor(nanoseconds d) const {
 
 void ScanController::Persist(const Session& session) { SaveSession(session, options_.out_dir, *fs_); }
 
+// Devices before anything moves: the camera first (it moves nothing), then the drive; a failure stops the
+// drive and closes the camera before it is rethrown.
+void ScanController::OpenDevices() {
+  try {
+    camera_.Open();
+    stage_.Connect();
+  } catch (...) {
+    stage_.Stop();
+    if (camera_.IsOpen()) camera_.Close();
+    throw;
+  }
+}
+
 void ScanController::MoveAndSettle(double target_rel_deg, const std::string& what, ScanResult* result,
                                    nanoseconds* t_reached, nanoseconds* t_settled) {
   const fw::Clock& clock = *env_.clock;
@@ -437,15 +450,7 @@ ScanResult ScanController::Run() {
     throw InputError(fmt::format("session folder {} exists and is not empty: choose a new --out, or continue that "
                                  "session with --resume {}",
                                  dir.string(), dir.string()));
-  // Devices before anything moves: the camera first (it moves nothing), then the drive.
-  try {
-    camera_.Open();
-    stage_.Connect();
-  } catch (...) {
-    stage_.Stop();
-    if (camera_.IsOpen()) camera_.Close();
-    throw;
-  }
+  OpenDevices();
   Session s;
   s.producer = env_.producer;
   s.created_utc = UtcNow();
@@ -503,14 +508,7 @@ ScanResult ScanController::Resume() {
   options_.background_pass = s.rig.background_pass;
   options_.homing = ParseHoming(s.rig.homing);
   options_.Check();
-  try {
-    camera_.Open();
-    stage_.Connect();
-  } catch (...) {
-    stage_.Stop();
-    if (camera_.IsOpen()) camera_.Close();
-    throw;
-  }
+  OpenDevices();
   const CameraSettings cam = camera_.Settings();
   if (cam.width_px != s.camera.width_px || cam.height_px != s.camera.height_px) {
     camera_.Close();

@@ -662,32 +662,23 @@ void Cia402Master::ReadStatus() {
       st->issued = true;
       st->stamp = ++stamp_;
       std::weak_ptr<int> alive = alive_;
-      sdo_.Upload(kStatusword, 0, [this, st, alive](const SdoResult& r) {
-        if (alive.expired()) return;
-        ++st->done;
-        if (!r.ok()) {
-          if (!st->err) st->err = r.error;
-          return;
-        }
-        auto v = SdoValueU32(r.data, 2);
-        if (!v && !st->err)
-          st->err = std::make_exception_ptr(
-              SdoAbortError(node_, kStatusword, 0, sdo_abort::kTypeLength, true));
-        st->sw = v ? static_cast<uint16_t>(*v) : 0;
-      });
-      sdo_.Upload(kPositionActual, 0, [this, st, alive](const SdoResult& r) {
-        if (alive.expired()) return;
-        ++st->done;
-        if (!r.ok()) {
-          if (!st->err) st->err = r.error;
-          return;
-        }
-        auto v = SdoValueU32(r.data, 4);
-        if (!v && !st->err)
-          st->err = std::make_exception_ptr(
-              SdoAbortError(node_, kPositionActual, 0, sdo_abort::kTypeLength, true));
-        st->pos = v ? static_cast<int32_t>(*v) : 0;
-      });
+      // Both objects read at once; the first error (an abort, a wrong length) is the one reported.
+      auto upload = [&](uint16_t index, std::size_t bytes, auto store) {
+        sdo_.Upload(index, 0, [this, st, alive, index, bytes, store](const SdoResult& r) {
+          if (alive.expired()) return;
+          ++st->done;
+          if (!r.ok()) {
+            if (!st->err) st->err = r.error;
+            return;
+          }
+          auto v = SdoValueU32(r.data, bytes);
+          if (!v && !st->err)
+            st->err = std::make_exception_ptr(SdoAbortError(node_, index, 0, sdo_abort::kTypeLength, true));
+          store(*st, v.value_or(0));
+        });
+      };
+      upload(kStatusword, 2, [](St& s, uint32_t v) { s.sw = static_cast<uint16_t>(v); });
+      upload(kPositionActual, 4, [](St& s, uint32_t v) { s.pos = static_cast<int32_t>(v); });
       return false;
     }
     if (st->done < 2) return false;

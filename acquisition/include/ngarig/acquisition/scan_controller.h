@@ -95,6 +95,7 @@ class ScanController {
   void CheckCancel() const;
   void SleepFor(std::chrono::nanoseconds d) const;
   void Persist(const Session& session);
+  void OpenDevices();  // camera, then drive; on failure the drive is stopped and the camera closed
   std::string UtcNow() const;
 
   ScanOptions options_;
