@@ -18,9 +18,6 @@ namespace ngarig::fw {
 using namespace cia402;
 using std::chrono::nanoseconds;
 
-namespace {
-}  // namespace
-
 // ---- statusword / controlword ----
 
 DriveState DecodeStatusword(uint16_t sw) {
