@@ -326,6 +326,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
                  "them ({:.3f} s)",
                  reopened, hole_pixels, o.hole_confirm_views, Since(t));
   }
+  std::vector<cv::Mat>().swap(holes);  // a mask per view: not kept through the colouring
   if (o.repair_silhouettes) {
     // The repair fills what one view missed; where that bridges a gap the views do see (a notch
     // between a handle and the body), it adds a loop instead. Both hulls are made and the one with the

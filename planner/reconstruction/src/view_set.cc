@@ -10,11 +10,13 @@
 #include "view_set_impl.h"
 
 namespace ngarig::planner {
-namespace {
 
-// The integral image (CV_32S, (h + 1) x (w + 1)) of the nonzero pixels of a CV_8UC1 mask, counted as 1.
-cv::Mat Integral01(const cv::Mat& mask) {
-  cv::Mat sum(mask.rows + 1, mask.cols + 1, CV_32S, cv::Scalar(0));
+MaskCounts MaskCounts::Of(const cv::Mat& image) {
+  MaskCounts c;
+  c.box = cv::boundingRect(image);
+  const cv::Mat mask = image(c.box);
+  cv::Mat& sum = c.sum;
+  sum = cv::Mat(mask.rows + 1, mask.cols + 1, CV_32S, cv::Scalar(0));
   for (int y = 0; y < mask.rows; ++y) {
     const uint8_t* m = mask.ptr<uint8_t>(y);
     const int* above = sum.ptr<int>(y);
@@ -25,14 +27,16 @@ cv::Mat Integral01(const cv::Mat& mask) {
       row[x + 1] = above[x + 1] + run;
     }
   }
-  return sum;
+  return c;
 }
 
-// The masks' derived images: pixel count, the colour test's pixels, the integral image.
+namespace {
+
+// The masks' derived images: pixel count, the colour test's pixels, the pixel counts.
 void PrepareMasks(PreparedView& p) {
   p.mask_pixels = static_cast<std::size_t>(cv::countNonZero(p.mask));
   cv::erode(p.mask, p.colour_mask, cv::getStructuringElement(cv::MORPH_CROSS, cv::Size(3, 3)));
-  p.mask_sum = Integral01(p.mask);
+  p.mask_sum = MaskCounts::Of(p.mask);
 }
 
 // A mask of the view's original image geometry (CV_8UC1, 255 = object) in the undistorted one.
@@ -64,7 +68,7 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
     calib::CameraIntrinsics camera;
     cv::Mat m1, m2;  // CV_16SC2 + CV_16UC1 (cv::convertMaps)
     cv::Mat valid;   // CV_8UC1
-    cv::Mat valid_sum;  // its integral image (0/1 counts), CV_32S
+    MaskCounts valid_sum;  // its pixel counts
   };
   auto distorted = [](const calib::CameraIntrinsics& c) {
     return c.k1 != 0 || c.k2 != 0 || c.p1 != 0 || c.p2 != 0 || c.k3 != 0;
@@ -99,7 +103,7 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
         ok[x] = (ax[x] >= -0.5f && ax[x] < xmax && ay[x] >= -0.5f && ay[x] < ymax) ? 255 : 0;
     }
     cv::convertMaps(mx, my, m.m1, m.m2, CV_16SC2);
-    m.valid_sum = Integral01(m.valid);
+    m.valid_sum = MaskCounts::Of(m.valid);
     map_of[i] = static_cast<int>(maps.size());
     maps.push_back(std::move(m));
   }
@@ -131,7 +135,7 @@ ViewSet::ViewSet(const std::vector<CalibratedView>& views, const std::vector<cv:
       p.mask = UndistortMask(p, mask);
     }
     PrepareMasks(p);
-    p.valid_sum = map_of[static_cast<std::size_t>(i)] < 0 ? Integral01(p.valid)
+    p.valid_sum = map_of[static_cast<std::size_t>(i)] < 0 ? MaskCounts::Of(p.valid)
                                                           : maps[static_cast<std::size_t>(map_of[static_cast<std::size_t>(i)])].valid_sum;
     p.used = p.mask_pixels > 0;
   });

@@ -2,6 +2,7 @@
 #include <optional>
 // ViewSet's insides, shared by the hull, the colouring and the pipeline (not a public header).
 #include <Eigen/Core>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <opencv2/core.hpp>
@@ -12,6 +13,28 @@
 #include "ngarig/planner/reconstruction.h"
 
 namespace ngarig::planner {
+
+// Counts of a CV_8UC1 mask's nonzero pixels over pixel rectangles: the integral image of the mask's
+// bounding box only (the mask is zero outside it; an object covers a part of a large image).
+struct MaskCounts {
+  cv::Rect box;  // the nonzero pixels' bounding box (empty: none)
+  cv::Mat sum;   // CV_32S, (box.height + 1) x (box.width + 1)
+
+  static MaskCounts Of(const cv::Mat& mask);
+  // The count over the inclusive rectangle [c0, c1] x [r0, r1] (image coordinates, any values).
+  int Count(int c0, int r0, int c1, int r1) const {
+    c0 = std::max(c0, box.x);
+    r0 = std::max(r0, box.y);
+    c1 = std::min(c1, box.x + box.width - 1);
+    r1 = std::min(r1, box.y + box.height - 1);
+    if (c0 > c1 || r0 > r1) return 0;
+    c0 -= box.x;
+    c1 -= box.x;
+    r0 -= box.y;
+    r1 -= box.y;
+    return sum.at<int>(r1 + 1, c1 + 1) - sum.at<int>(r0, c1 + 1) - sum.at<int>(r1 + 1, c0) + sum.at<int>(r0, c0);
+  }
+};
 
 struct PreparedView {
   std::string name;
@@ -30,7 +53,7 @@ struct PreparedView {
   cv::Mat colour_mask;             // the mask eroded by one pixel: the pixels the colour test may use
                                    // (silhouette-edge pixels mix in the background) and the ones the
                                    // silhouette rule keeps covered (SilhouetteRays)
-  cv::Mat mask_sum, valid_sum;     // integral images, CV_32S, (h + 1) x (w + 1)
+  MaskCounts mask_sum, valid_sum;  // pixel counts of mask and valid over rectangles
   bool used = true;                // takes part in the hull
   std::size_t mask_pixels = 0;
 
@@ -40,11 +63,6 @@ struct PreparedView {
     hu = p[0] * x + p[1] * y + p[2] * z + p[3];
     hv = p[4] * x + p[5] * y + p[6] * z + p[7];
     hw = p[8] * x + p[9] * y + p[10] * z + p[11];
-  }
-  // Sum over the inclusive pixel rectangle [c0, c1] x [r0, r1] (already clipped to the image).
-  static int RectSum(const cv::Mat& integral, int c0, int r0, int c1, int r1) {
-    return integral.at<int>(r1 + 1, c1 + 1) - integral.at<int>(r0, c1 + 1) - integral.at<int>(r1 + 1, c0) +
-           integral.at<int>(r0, c0);
   }
 };
 

@@ -52,10 +52,10 @@ ViewVerdict Classify(const PreparedView& v, const Eigen::Vector3f& lo, float edg
   if (c1 < 0 || r1 < 0 || c0 >= v.w || r0 >= v.h) return ViewVerdict::kOutside;
   const int cc0 = std::max(c0, 0), cc1 = std::min(c1, v.w - 1), rr0 = std::max(r0, 0), rr1 = std::min(r1, v.h - 1);
   const int area = (cc1 - cc0 + 1) * (rr1 - rr0 + 1);
-  const int ms = PreparedView::RectSum(v.mask_sum, cc0, rr0, cc1, rr1);
+  const int ms = v.mask_sum.Count(cc0, rr0, cc1, rr1);
   const bool clipped = cc0 != c0 || cc1 != c1 || rr0 != r0 || rr1 != r1;
   if (!clipped && ms == area) return ViewVerdict::kFull;
-  const int vs = PreparedView::RectSum(v.valid_sum, cc0, rr0, cc1, rr1);
+  const int vs = v.valid_sum.Count(cc0, rr0, cc1, rr1);
   if (vs == 0) return ViewVerdict::kOutside;
   if (!clipped && ms == 0 && vs == area) return ViewVerdict::kEmpty;
   return ViewVerdict::kPartial;

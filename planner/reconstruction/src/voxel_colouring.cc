@@ -39,13 +39,10 @@ struct PackedFootprint {
   bool ok() const { return x0 <= x1 && y0 <= y1; }
 };
 
-// An entry of a tile's list: the footprint and voxel of a slot, kept inline so that re-rendering a
-// tile reads its list front to back (the per-view footprint arrays are large and hit at random).
-struct TileEntry {
-  PackedFootprint f;
-  uint32_t slot;
-  uint32_t voxel;
-};
+// An entry of a tile's list: a slot (its voxel slot_voxel_[slot], its footprint in the view's
+// footprint array). Only the slot: every surface voxel is listed in every view, and with the
+// footprint inline the lists were the largest part of the memory at 1 mm (issue #16's large workload).
+using TileEntry = uint32_t;
 
 struct ItemBuffer {
   cv::Rect roi;                // pixels covered (image coordinates)
@@ -167,18 +164,13 @@ class Colouring {
       b.tile_slots.assign(b.tile_dirty.size(), {});
     }
     surface_flag_.assign(g_.size(), 0);
-    dirty_.assign(g_.size(), 0);
-    tested_.assign(g_.size(), 0);
-    state_.assign(g_.size(), 0);
-    pending_colour_.assign(g_.size(), 0);
-    deviation_.assign(g_.size(), 0.0f);
     slot_.assign(g_.size(), kNone);
     footprints_.resize(views_.size());
     for (const uint32_t i : g_.SurfaceVoxels()) {
       AddSlot(i);
       surface_.push_back(i);
       surface_flag_[i] = 1;
-      dirty_[i] = 1;
+      St(i).dirty = 1;
     }
     if (o_.max_carve_depth_mm > 0) ComputeDepthLimit();
     if (o_.threads > 0) arena_ = std::make_unique<tbb::task_arena>(o_.threads);
@@ -204,16 +196,26 @@ class Colouring {
         auto& ch = changed[static_cast<std::size_t>(vi)];
         // Footprints of the voxels that became surface voxels since the last render.
         auto& fp = footprints_[static_cast<std::size_t>(vi)];
-        for (std::size_t k = fp.size(); k < slot_voxel_.size(); ++k) {
+        const std::size_t first_new = fp.size();
+        for (std::size_t k = first_new; k < slot_voxel_.size(); ++k) {
           const Eigen::Vector3i c = g_.Coord(slot_voxel_[k]);
-          const PackedFootprint f = Pack(FootprintOf(v, b.roi, g_.Centre(c.x(), c.y(), c.z()).cast<float>(), half));
-          fp.push_back(f);
-          if (!f.ok()) continue;
+          fp.push_back(Pack(FootprintOf(v, b.roi, g_.Centre(c.x(), c.y(), c.z()).cast<float>(), half)));
+        }
+        auto for_tiles = [&b](const PackedFootprint& f, auto&& fn) {
+          if (!f.ok()) return;
           for (int ty = (f.y0 - b.roi.y) / kTile; ty <= (f.y1 - b.roi.y) / kTile; ++ty)
             for (int tx = (f.x0 - b.roi.x) / kTile; tx <= (f.x1 - b.roi.x) / kTile; ++tx)
-              b.tile_slots[static_cast<std::size_t>(ty) * static_cast<std::size_t>(b.tiles_x) + static_cast<std::size_t>(tx)]
-                  .push_back({f, static_cast<uint32_t>(k), slot_voxel_[k]});
+              fn(static_cast<std::size_t>(ty) * static_cast<std::size_t>(b.tiles_x) + static_cast<std::size_t>(tx));
+        };
+        if (!b.rendered) {
+          // The first lists hold every surface voxel: sized exactly (growing them by doubling kept
+          // half again as much memory, the largest part of the colouring's at 1 mm).
+          std::vector<uint32_t> count(b.tile_slots.size(), 0);
+          for (std::size_t k = first_new; k < fp.size(); ++k) for_tiles(fp[k], [&](std::size_t t) { ++count[t]; });
+          for (std::size_t t = 0; t < count.size(); ++t) b.tile_slots[t].reserve(count[t]);
         }
+        for (std::size_t k = first_new; k < fp.size(); ++k)
+          for_tiles(fp[k], [&](std::size_t t) { b.tile_slots[t].push_back(static_cast<uint32_t>(k)); });
         if (!b.rendered) {
           b.rendered = true;
           b.id.swap(b.prev);
@@ -246,9 +248,7 @@ class Colouring {
         for (const uint32_t id : carved_) {
           const PackedFootprint f = fp[slot_[id]];
           if (!f.ok()) continue;
-          for (int ty = (f.y0 - b.roi.y) / kTile; ty <= (f.y1 - b.roi.y) / kTile; ++ty)
-            for (int tx = (f.x0 - b.roi.x) / kTile; tx <= (f.x1 - b.roi.x) / kTile; ++tx)
-              b.tile_dirty[static_cast<std::size_t>(ty) * static_cast<std::size_t>(b.tiles_x) + static_cast<std::size_t>(tx)] = 1;
+          for_tiles(f, [&](std::size_t t) { b.tile_dirty[t] = 1; });
           any = true;
         }
         if (!any) return;
@@ -277,11 +277,11 @@ class Colouring {
           const int X1 = std::min(X0 + kTile, b.roi.x + b.roi.width) - 1, Y1 = std::min(Y0 + kTile, b.roi.y + b.roi.height) - 1;
           auto& list = b.tile_slots[t];
           std::size_t keep = 0;
-          for (const TileEntry& e : list) {
-            if (!slot_alive_[e.slot]) continue;  // carved: dropped from the list
-            list[keep++] = e;
-            const PackedFootprint f = e.f;
-            const uint32_t id = e.voxel;
+          for (const TileEntry slot : list) {
+            if (!slot_alive_[slot]) continue;  // carved: dropped from the list
+            list[keep++] = slot;
+            const PackedFootprint f = fp[slot];
+            const uint32_t id = slot_voxel_[slot];
             const int x0 = std::max<int>(f.x0, X0), x1 = std::min<int>(f.x1, X1);
             const int y0 = std::max<int>(f.y0, Y0), y1 = std::min<int>(f.y1, Y1);
             for (int y = y0; y <= y1; ++y) {
@@ -313,7 +313,7 @@ class Colouring {
     carved_.clear();
     for (const auto& ch : changed)
       for (const uint32_t i : ch)
-        if (surface_flag_[i]) dirty_[i] = 1;
+        if (surface_flag_[i]) St(i).dirty = 1;
   }
 
   // Tests the dirty surface voxels (all of them on the first pass); colours the ones kept; returns
@@ -321,7 +321,7 @@ class Colouring {
   std::vector<uint32_t> Pass(bool carve, std::size_t& tests) {
     std::vector<uint32_t> todo;
     for (const uint32_t i : surface_)
-      if (dirty_[i]) todo.push_back(i);
+      if (St(i).dirty) todo.push_back(i);
     std::vector<Verdict> verdicts(todo.size());
     Run([&] {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, todo.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
@@ -331,26 +331,26 @@ class Colouring {
     for (std::size_t k = 0; k < todo.size(); ++k) {
       const uint32_t i = todo[k];
       const Verdict& v = verdicts[k];
-      dirty_[i] = 0;
+      St(i).dirty = 0;
       tests += v.tested;
-      state_[i] = !v.tested ? 0 : v.consistent ? 1 : 2;
-      tested_[i] = v.tested;
-      deviation_[i] = static_cast<float>(v.measured);
+      St(i).state = !v.tested ? 0 : v.consistent ? 1 : 2;
+      St(i).tested = v.tested;
+      St(i).deviation = static_cast<float>(v.measured);
       if (v.consistent || !v.tested) g_.colour[i] = v.colour;
-      else pending_colour_[i] = v.colour;
+      else St(i).pending_colour = v.colour;
     }
     std::vector<uint32_t> bad;
     if (!carve) {
       for (const uint32_t i : surface_)
-        if (state_[i] == 2) g_.colour[i] = pending_colour_[i];
+        if (St(i).state == 2) g_.colour[i] = St(i).pending_colour;
       return bad;
     }
     // Carve the inconsistent voxels that enough of their tested surface neighbours agree with: an
     // inconsistent voxel among consistent ones (a texture edge seen with parallax, a highlight) stays.
     for (const uint32_t i : surface_) {
-      if (state_[i] != 2) continue;
+      if (St(i).state != 2) continue;
       if (!Carvable(i)) {
-        g_.colour[i] = pending_colour_[i];
+        g_.colour[i] = St(i).pending_colour;
         continue;
       }
       int agree = 0, known = 0;
@@ -362,12 +362,12 @@ class Colouring {
             const int x = c.x() + dx, y = c.y() + dy, z = c.z() + dz;
             if (!g_.Inside(x, y, z)) continue;
             const std::size_t j = g_.Index(x, y, z);
-            if (!surface_flag_[j] || state_[j] == 0) continue;
+            if (!surface_flag_[j] || St(j).state == 0) continue;
             ++known;
-            agree += state_[j] == 2;
+            agree += St(j).state == 2;
           }
       if (known == 0 || agree >= o_.min_support * known) bad.push_back(i);
-      else g_.colour[i] = pending_colour_[i];
+      else g_.colour[i] = St(i).pending_colour;
     }
     return bad;
   }
@@ -376,8 +376,8 @@ class Colouring {
   std::pair<std::size_t, std::size_t> FinalState() const {
     std::size_t tested = 0, bad = 0;
     for (const uint32_t i : surface_) {
-      tested += state_[i] != 0;
-      bad += state_[i] == 2;
+      tested += St(i).state != 0;
+      bad += St(i).state == 2;
     }
     return {tested, bad};
   }
@@ -386,8 +386,8 @@ class Colouring {
     double s = 0;
     std::size_t n = 0;
     for (const uint32_t i : surface_)
-      if (tested_[i]) {
-        s += deviation_[i];
+      if (St(i).tested) {
+        s += St(i).deviation;
         ++n;
       }
     return n ? s / static_cast<double>(n) : 0.0;
@@ -622,10 +622,10 @@ class Colouring {
     for (const uint32_t i : bad) {
       const Eigen::Vector3i c = g_.Coord(i);
       if (topology && !IsSimpleVoxel(g_, c.x(), c.y(), c.z())) {
-        g_.colour[i] = pending_colour_[i];
+        g_.colour[i] = St(i).pending_colour;
         ++kept_topology;
       } else if (rays && !rays->MayRemove(i)) {
-        g_.colour[i] = pending_colour_[i];
+        g_.colour[i] = St(i).pending_colour;
         ++kept_silhouettes;
       } else {
         g_.occupied[i] = 0;  // removed now, so the next voxel's test sees it gone
@@ -660,8 +660,8 @@ class Colouring {
         const std::size_t j = g_.Index(x, y, z);
         if (g_.occupied[j] && !surface_flag_[j]) {
           surface_flag_[j] = 1;
-          dirty_[j] = 1;
           AddSlot(static_cast<uint32_t>(j));
+          St(j).dirty = 1;
           next.push_back(static_cast<uint32_t>(j));
         }
       }
@@ -712,14 +712,22 @@ class Colouring {
     slot_[id] = static_cast<uint32_t>(slot_voxel_.size());
     slot_voxel_.push_back(id);
     slot_alive_.push_back(1);
+    states_.emplace_back();
   }
   std::vector<uint8_t> surface_flag_;
   std::vector<uint8_t> depth_limit_;  // empty: no limit
-  std::vector<uint8_t> dirty_;        // surface voxels to (re)test: new, or their pixels changed
-  std::vector<uint8_t> tested_;       // the last test was made (enough views and pixels)
-  std::vector<float> deviation_;      // the last test's measure
-  std::vector<uint8_t> state_;        // 0 untested, 1 consistent, 2 inconsistent (last test)
-  std::vector<uint32_t> pending_colour_;  // colour of an inconsistent voxel, used if it stays
+  // Per slot (not per grid voxel: at 1 mm the grid has ~100 times more voxels than the surface).
+  struct SlotState {
+    uint8_t dirty = 0;           // to (re)test: new, or its pixels changed
+    uint8_t tested = 0;          // the last test was made (enough views and pixels)
+    uint8_t state = 0;           // 0 untested, 1 consistent, 2 inconsistent (last test)
+    float deviation = 0;         // the last test's measure
+    uint32_t pending_colour = 0;  // colour of an inconsistent voxel, used if it stays
+  };
+  std::vector<SlotState> states_;
+  // The state of a voxel that has a slot (every voxel that has been on the surface).
+  SlotState& St(std::size_t id) { return states_[slot_[id]]; }
+  const SlotState& St(std::size_t id) const { return states_[slot_[id]]; }
   std::unique_ptr<tbb::task_arena> arena_;
 
  public:
