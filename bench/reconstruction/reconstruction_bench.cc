@@ -188,7 +188,7 @@ struct LargeWorkload {
 
 const LargeWorkload& GetLarge() {
   static const LargeWorkload w = [] {
-    spdlog::set_level(spdlog::level::warn);
+    spdlog::set_level(spdlog::level::info);
     LargeWorkload x;
     sim::RigConfig rig;
     rig.quality.threads = 0;

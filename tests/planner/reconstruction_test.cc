@@ -458,6 +458,48 @@ TEST(ReconstructionMarchingCubes, VoxelisedTorusIsClosedManifoldGenusOne) {
   }
 }
 
+// RenderMask skips the triangles whose pixels are all set already: the mask must be the one every
+// face's fill gives (the reference here projects with the camera and fills each face itself).
+TEST(ReconstructionMarchingCubes, RenderMaskIsTheFillOfEveryFace) {
+  const double step = 0.002;
+  const Eigen::Vector3i n(60, 60, 30);
+  const Eigen::Vector3d origin(-0.06, -0.06, 0.0);
+  auto torus = [](const Eigen::Vector3d& p) {
+    return std::hypot(std::hypot(p.x(), p.y()) - 0.035, p.z() - 0.03) < 0.015 + 0.004 * std::sin(40 * p.x());
+  };
+  VoxelGrid g(origin, step, n);
+  const auto f = Voxelise(n, torus, step, origin);
+  for (std::size_t i = 0; i < f.size(); ++i) g.occupied[i] = f[i] > 0.5f ? 1 : 0;
+  const TriangleMesh m = VoxelSurface(g, ReconstructionOptions{});
+  ASSERT_GT(m.faces.size(), 5000u);
+  calib::CameraIntrinsics cam;
+  cam.k1 = -0.12;
+  cam.k2 = 0.03;
+  for (const double dist : {0.12, 0.35, 1.2}) {  // triangles of several pixels, about one, well under one
+    for (int k = 0; k < 4; ++k) {
+      const double a = k * 1.3;
+      const Eigen::Vector3d eye(dist * std::cos(a), dist * std::sin(a), 0.5 * dist);
+      const Eigen::Isometry3d table_from_camera = LookAt(eye, Eigen::Vector3d(0.01 * k, 0, 0.03), Eigen::Vector3d::UnitZ());
+      const cv::Mat got = RenderMask(m, cam, table_from_camera);
+      cv::Mat want(cam.height_px, cam.width_px, CV_8UC1, cv::Scalar(0));
+      const Eigen::Isometry3d camera_from_table = table_from_camera.inverse();
+      for (const auto& face : m.faces) {
+        cv::Point pts[3];
+        bool ok = true;
+        for (int j = 0; j < 3 && ok; ++j) {
+          const Eigen::Vector3d c = camera_from_table * m.vertices[static_cast<std::size_t>(face[j])];
+          const auto q = c.z() > 1e-6 ? cam.Project(c) : std::nullopt;
+          ok = q && q->allFinite() && std::abs(q->x()) <= 1e6 && std::abs(q->y()) <= 1e6;
+          if (ok) pts[j] = cv::Point(static_cast<int>(std::lround(q->x() * 16)), static_cast<int>(std::lround(q->y() * 16)));
+        }
+        if (ok) cv::fillConvexPoly(want, pts, 3, cv::Scalar(255), cv::LINE_8, 4);
+      }
+      ASSERT_GT(cv::countNonZero(want), 100) << "distance " << dist;
+      EXPECT_EQ(cv::countNonZero(got != want), 0) << "distance " << dist << " view " << k;
+    }
+  }
+}
+
 TEST(ReconstructionTopology, SimpleVoxelsAreTheOnesWhoseRemovalKeepsTheTopology) {
   VoxelGrid g(Eigen::Vector3d::Zero(), 0.002, Eigen::Vector3i(9, 9, 9));
   auto set = [&](int x, int y, int z, bool v) { g.occupied[g.Index(x, y, z)] = v ? 1 : 0; };

@@ -258,9 +258,11 @@ std::vector<std::pair<int, int>> BoundaryEdges(const TriangleMesh& m) {
   return out;
 }
 
-int ConnectedComponents(const TriangleMesh& m, std::vector<int>* labels) {
+namespace {
+
+// Face components through shared edges, from the sorted half-edges.
+int ComponentsOf(const TriangleMesh& m, const std::vector<HalfEdge>& h, std::vector<int>* labels) {
   UnionFind uf(m.faces.size());
-  const auto h = SortedHalfEdges(m);
   for (std::size_t i = 0; i + 1 < h.size(); ++i)
     if (h[i].key == h[i + 1].key) uf.Unite(h[i].face, h[i + 1].face);
   std::vector<int> label(m.faces.size(), -1);
@@ -273,6 +275,56 @@ int ConnectedComponents(const TriangleMesh& m, std::vector<int>* labels) {
   }
   if (labels) *labels = std::move(label);
   return count;
+}
+
+// Vertices whose faces do not form one fan (connected through the edges incident to the vertex).
+// The faces around each vertex are gathered in one array (offsets per vertex); a ring's faces are
+// joined through the neighbour vertices they share (a ring has a handful of faces: a linear search).
+std::size_t NonManifoldVertices(const TriangleMesh& m) {
+  const std::size_t nv = m.vertices.size();
+  std::vector<uint32_t> start(nv + 1, 0);
+  for (const auto& f : m.faces)
+    for (int k = 0; k < 3; ++k) ++start[static_cast<std::size_t>(f[k]) + 1];
+  for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  std::vector<std::pair<int, int>> ring(start[nv]);  // (other a, other b) per face around the vertex
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (const auto& f : m.faces)
+    for (int k = 0; k < 3; ++k) ring[fill[static_cast<std::size_t>(f[k])]++] = {f[(k + 1) % 3], f[(k + 2) % 3]};
+  std::size_t bad = 0;
+  std::vector<std::pair<int, int>> first;  // neighbour vertex -> first face index in the ring using it
+  std::vector<int> parent;
+  for (std::size_t v = 0; v < nv; ++v) {
+    const int n = static_cast<int>(start[v + 1] - start[v]);
+    if (n <= 1) continue;
+    const std::pair<int, int>* r = ring.data() + start[v];
+    parent.resize(static_cast<std::size_t>(n));
+    std::iota(parent.begin(), parent.end(), 0);
+    auto find = [&parent](int x) {
+      while (parent[static_cast<std::size_t>(x)] != x) x = parent[static_cast<std::size_t>(x)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(x)])];
+      return x;
+    };
+    first.clear();
+    for (int i = 0; i < n; ++i)
+      for (const int nb : {r[i].first, r[i].second}) {
+        auto it = std::find_if(first.begin(), first.end(), [nb](const std::pair<int, int>& e) { return e.first == nb; });
+        if (it == first.end()) {
+          first.emplace_back(nb, i);
+          continue;
+        }
+        const int a = find(it->second), b = find(i);
+        if (a != b) parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
+      }
+    int roots = 0;
+    for (int i = 0; i < n; ++i) roots += find(i) == i;
+    if (roots > 1) ++bad;
+  }
+  return bad;
+}
+
+}  // namespace
+
+int ConnectedComponents(const TriangleMesh& m, std::vector<int>* labels) {
+  return ComponentsOf(m, SortedHalfEdges(m), labels);
 }
 
 MeshTopology AnalyzeTopology(const TriangleMesh& m) {
@@ -294,27 +346,8 @@ MeshTopology AnalyzeTopology(const TriangleMesh& m) {
     if (k == 2 && h[i].from == h[i + 1].from) ++t.misoriented_edges;
     i = j;
   }
-
-  // Vertex manifoldness: the faces around each vertex must form one fan (connected through the
-  // edges incident to the vertex).
-  std::vector<std::vector<std::pair<int, int>>> around(m.vertices.size());  // (other a, other b) per face
-  for (const auto& f : m.faces)
-    for (int k = 0; k < 3; ++k) around[f[k]].emplace_back(f[(k + 1) % 3], f[(k + 2) % 3]);
-  for (const auto& ring : around) {
-    if (ring.size() <= 1) continue;
-    UnionFind uf(ring.size());
-    std::unordered_map<int, int> first;  // neighbour vertex -> first face index in ring using it
-    for (int i = 0; i < static_cast<int>(ring.size()); ++i)
-      for (int nb : {ring[i].first, ring[i].second}) {
-        auto [it, inserted] = first.emplace(nb, i);
-        if (!inserted) uf.Unite(it->second, i);
-      }
-    int roots = 0;
-    for (int i = 0; i < static_cast<int>(ring.size()); ++i) roots += uf.Find(i) == i;
-    if (roots > 1) ++t.nonmanifold_vertices;
-  }
-
-  t.components = ConnectedComponents(m);
+  t.nonmanifold_vertices = NonManifoldVertices(m);
+  t.components = ComponentsOf(m, h, nullptr);
   t.euler = static_cast<long>(t.vertices) - static_cast<long>(t.edges) + static_cast<long>(t.faces);
   t.manifold = t.nonmanifold_edges == 0 && t.nonmanifold_vertices == 0;
   t.closed = t.boundary_edges == 0 && t.nonmanifold_edges == 0 && t.faces > 0;

@@ -158,7 +158,24 @@ cv::Mat RenderMask(const TriangleMesh& mesh, const calib::CameraIntrinsics& came
       }
       pts[k] = cv::Point(static_cast<int>(std::lround(p.px[i].x() * kScale)), static_cast<int>(std::lround(p.px[i].y() * kScale)));
     }
-    if (ok) cv::fillConvexPoly(mask, pts, 3, cv::Scalar(255), cv::LINE_8, kShift);
+    if (!ok) continue;
+    // A triangle whose pixels (its box, one pixel wider than fillConvexPoly can reach) are all set
+    // already changes nothing: skipped (a closed mesh's back and inner faces mostly; the mask is the
+    // same, the fill calls are the cost at 1 mm: ~500 k small triangles per view).
+    const int x0 = std::max(0, (std::min({pts[0].x, pts[1].x, pts[2].x}) >> kShift) - 1);
+    const int x1 = std::min(mask.cols - 1, (std::max({pts[0].x, pts[1].x, pts[2].x}) >> kShift) + 2);
+    const int y0 = std::max(0, (std::min({pts[0].y, pts[1].y, pts[2].y}) >> kShift) - 1);
+    const int y1 = std::min(mask.rows - 1, (std::max({pts[0].y, pts[1].y, pts[2].y}) >> kShift) + 2);
+    bool all_set = x0 <= x1 && y0 <= y1 && x1 - x0 < 8 && y1 - y0 < 8;
+    for (int y = y0; all_set && y <= y1; ++y) {
+      const uint8_t* row = mask.ptr<uint8_t>(y);
+      for (int x = x0; x <= x1; ++x)
+        if (!row[x]) {
+          all_set = false;
+          break;
+        }
+    }
+    if (!all_set) cv::fillConvexPoly(mask, pts, 3, cv::Scalar(255), cv::LINE_8, kShift);
   }
   return mask;
 }

@@ -93,8 +93,8 @@ cv::Mat BlobsOfAtLeast(const cv::Mat& mask, int min_px) {
 // The area in pixels of one voxel's footprint in this view at the grid's solid centre (at least 2): a
 // hole in a silhouette smaller than that is no tunnel the voxels can hold (a pixel between two
 // voxels' projections).
-int VoxelFootprintPx(const PreparedView& v, const VoxelGrid& grid) {
-  const double px = v.f * grid.voxel_m / std::max(1e-6, (grid.SolidBounds().center() - v.centre).norm());
+int VoxelFootprintPx(const PreparedView& v, double voxel_m, const Eigen::Vector3d& solid_centre) {
+  const double px = v.f * voxel_m / std::max(1e-6, (solid_centre - v.centre).norm());
   return std::max(2, static_cast<int>(std::ceil(px * px)));
 }
 
@@ -227,11 +227,12 @@ std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, cons
   for (const int k : with_holes) views.push_back(set.impl().views[static_cast<std::size_t>(k)]);
   const std::vector<cv::Mat> covered = Reprojection(confirmed, views, o.threads);
   std::size_t reopened = 0;
+  const Eigen::Vector3d solid_centre = confirmed.SolidBounds().center();
   for (std::size_t i = 0; i < with_holes.size(); ++i) {
     const auto k = static_cast<std::size_t>(with_holes[i]);
     // Less than one voxel's footprint stays filled (VoxelFootprintPx).
     const cv::Mat again = BlobsOfAtLeast(candidates[i] & ~ToOriginalGeometry(covered[i], views[i].camera),
-                                         VoxelFootprintPx(views[i], confirmed));
+                                         VoxelFootprintPx(views[i], confirmed.voxel_m, solid_centre));
     reopened += static_cast<std::size_t>(cv::countNonZero(again));
     masks[k] &= ~again;
     set.SetMask(with_holes[i], set.Undistorted(with_holes[i], masks[k]));
@@ -334,35 +335,48 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     // handle) is kept; a tie keeps the repaired one.
     std::vector<cv::Mat> plain_masks = r.masks, plain_set_masks(views.size());
     for (std::size_t k = 0; k < views.size(); ++k) plain_set_masks[k] = set.impl().views[k].mask.clone();
-    auto topology_of = [&](const ViewSet& s, HullStats* stats) {
-      VoxelGrid g = VisualHull(s, o, stats);
+    // Each candidate's hull is kept as VisualHull made it: the one chosen is the hull itself (the
+    // masks are the ones it was made from), not made a third time.
+    struct Candidate {
+      VoxelGrid hull;
+      HullStats stats;
+      MeshTopology topology;
+    };
+    auto candidate = [&](const ViewSet& s) {
+      Candidate c;
+      c.hull = VisualHull(s, o, &c.stats);
+      VoxelGrid g = c.hull;
       RemoveSmallComponents(g, o.min_component_fraction, nullptr);
       CropToSolid(g, 2);
       FillCavities(g);
       ReconstructionOptions mo = o;
       mo.smooth = false;
-      return std::make_pair(std::move(g), AnalyzeTopology(VoxelSurface(g, mo)));
+      c.topology = AnalyzeTopology(VoxelSurface(g, mo));
+      return c;
     };
-    HullStats plain_stats;
-    auto [plain_hull, plain_topology] = topology_of(set, &plain_stats);
+    Candidate plain = candidate(set);
     const std::size_t filled = RepairSilhouettes(set, r.masks, views, o);
     if (filled) {
-      HullStats repaired_stats;
-      auto [repaired_hull, repaired_topology] = topology_of(set, &repaired_stats);
+      Candidate repaired = candidate(set);
       const bool keep_plain =
-          plain_topology.components < repaired_topology.components ||
-          (plain_topology.components == repaired_topology.components && plain_topology.genus < repaired_topology.genus);
+          plain.topology.components < repaired.topology.components ||
+          (plain.topology.components == repaired.topology.components && plain.topology.genus < repaired.topology.genus);
       spdlog::info("silhouettes: {} pixels that one view missed and the others see as object {} (hull {} piece(s), "
                    "genus {} with them; {}, {} without)",
-                   filled, keep_plain ? "left out" : "filled", repaired_topology.components, repaired_topology.genus,
-                   plain_topology.components, plain_topology.genus);
+                   filled, keep_plain ? "left out" : "filled", repaired.topology.components, repaired.topology.genus,
+                   plain.topology.components, plain.topology.genus);
       if (keep_plain) {
         r.masks = std::move(plain_masks);
         set.SetMasks(plain_set_masks);
+      } else {
+        plain = std::move(repaired);
       }
     }
+    r.voxels = std::move(plain.hull);
+    r.hull = plain.stats;
+  } else {
+    r.voxels = VisualHull(set, o, &r.hull);
   }
-  r.voxels = VisualHull(set, o, &r.hull);
   r.removed_component_voxels = RemoveSmallComponents(r.voxels, o.min_component_fraction, &r.voxel_components);
   const int pad = std::max(2 + static_cast<int>(std::ceil(o.bbox_margin_mm / o.voxel_mm)),
                            3 + static_cast<int>(std::ceil(o.close_radius_mm / o.voxel_mm)));
@@ -384,12 +398,13 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     std::size_t before = 0, after = 0;
     double agreement_sum = 0;
     int agreeing_views = 0;
+    const Eigen::Vector3d solid_centre = r.voxels.SolidBounds().center();
     for (std::size_t k = 0; k < views.size(); ++k) {
       if (set.UsedForHull(static_cast<int>(k))) {
         // A blob of the mask the hull does not reach at all (a board standing behind the region, which
         // the other views rule out) is clutter, not a disagreement about the object.
         const cv::Mat object_blobs = BlobsTouching(set.impl().views[k].mask, covered[k]);
-        const int holes_seen = CountHoles(object_blobs, VoxelFootprintPx(set.impl().views[k], r.voxels));
+        const int holes_seen = CountHoles(object_blobs, VoxelFootprintPx(set.impl().views[k], r.voxels.voxel_m, solid_centre));
         r.self_check.max_silhouette_holes = std::max(r.self_check.max_silhouette_holes, holes_seen);
         const double a = MaskIoU(object_blobs, covered[k]);
         agreement_sum += a;
@@ -430,7 +445,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
       colouring_failed = e.what();
       r.voxels = hull;
     }
-    r.closed_voxels = CloseWithin(r.voxels, limit, o.close_radius_mm / o.voxel_mm, o.preserve_topology);
+    r.closed_voxels = CloseWithin(r.voxels, limit, o.close_radius_mm / o.voxel_mm, o.preserve_topology, o.threads);
     if (colouring_failed.empty()) spdlog::info("voxel colouring: {} passes, {} voxels carved ({} refilled by the closing), {} surface voxels, mean "
                  "deviation {:.1f}, {:.3f} s",
                  r.colouring.iterations, r.colouring.carved, r.closed_voxels, r.colouring.surface_voxels,

@@ -200,9 +200,32 @@ std::vector<cv::Mat> Reprojection(const VoxelGrid& grid, const std::vector<Prepa
     Eigen::Matrix3d K;
     K << pv.camera.fx_px, 0, pv.camera.cx_px, 0, pv.camera.fy_px, pv.camera.cy_px, 0, 0, 1;
     const Eigen::Matrix3d Kinv = K.inverse();
+    // A voxel whose pixels are all set already changes nothing. Its pixels lie within a box around
+    // its centre's projection: the voxel is within its circumscribed sphere (radius rho), whose
+    // image is within f rho sqrt(1 + tan^2) / (depth - rho) of the centre's along each axis.
+    const double rho = 0.5 * std::sqrt(3.0) * s;
+    auto covered_already = [&](const Eigen::Vector3d& ctr) {
+      float hu, hv, hw;
+      pv.Project(static_cast<float>(ctr.x()), static_cast<float>(ctr.y()), static_cast<float>(ctr.z()), hu, hv, hw);
+      if (hw <= 2 * rho) return false;
+      const double u = hu / hw, v = hv / hw;
+      const double ru = rho * (pv.camera.fx_px + std::abs(u - pv.camera.cx_px)) / (hw - rho) + 1;
+      const double rv = rho * (pv.camera.fy_px + std::abs(v - pv.camera.cy_px)) / (hw - rho) + 1;
+      if (ru > 8 || rv > 8) return false;
+      const int x0 = std::max(0, static_cast<int>(std::floor(u - ru))), x1 = std::min(pv.w - 1, static_cast<int>(std::ceil(u + ru)));
+      const int y0 = std::max(0, static_cast<int>(std::floor(v - rv))), y1 = std::min(pv.h - 1, static_cast<int>(std::ceil(v + rv)));
+      if (x0 > x1 || y0 > y1) return false;
+      for (int py = y0; py <= y1; ++py) {
+        const uint8_t* row = m.ptr<uint8_t>(py);
+        for (int px = x0; px <= x1; ++px)
+          if (!row[px]) return false;
+      }
+      return true;
+    };
     for (const uint32_t id : surface) {
       const Eigen::Vector3i c = grid.Coord(id);
       const Eigen::Vector3d ctr = grid.Centre(c.x(), c.y(), c.z());
+      if (covered_already(ctr)) continue;
       const Eigen::Vector3d lo = ctr - Eigen::Vector3d::Constant(0.5 * s), hi = ctr + Eigen::Vector3d::Constant(0.5 * s);
       float umin, umax, vmin, vmax;
       if (!ProjectBox(pv, lo, hi, umin, umax, vmin, vmax)) continue;

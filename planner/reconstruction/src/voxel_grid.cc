@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/util/parallel.h"
 
 namespace ngarig::planner {
 
@@ -21,12 +22,29 @@ std::size_t VoxelGrid::Count() const {
   return static_cast<std::size_t>(std::count(occupied.begin(), occupied.end(), uint8_t{1}));
 }
 
-Eigen::AlignedBox3d VoxelGrid::SolidBounds() const {
+namespace {
+
+// The box of a grid's solid voxels (indices): per row along x, its first and last solid voxel.
+Eigen::AlignedBox3i SolidIndexBox(const VoxelGrid& g) {
   Eigen::AlignedBox3i b;
-  for (int z = 0; z < dims.z(); ++z)
-    for (int y = 0; y < dims.y(); ++y)
-      for (int x = 0; x < dims.x(); ++x)
-        if (occupied[Index(x, y, z)]) b.extend(Eigen::Vector3i(x, y, z));
+  const std::size_t nx = static_cast<std::size_t>(g.dims.x());
+  for (int z = 0; z < g.dims.z(); ++z)
+    for (int y = 0; y < g.dims.y(); ++y) {
+      const uint8_t* row = g.occupied.data() + g.Index(0, y, z);
+      const uint8_t* first = std::find_if(row, row + nx, [](uint8_t v) { return v != 0; });
+      if (first == row + nx) continue;
+      std::size_t last = nx - 1;
+      while (!row[last]) --last;
+      b.extend(Eigen::Vector3i(static_cast<int>(first - row), y, z));
+      b.extend(Eigen::Vector3i(static_cast<int>(last), y, z));
+    }
+  return b;
+}
+
+}  // namespace
+
+Eigen::AlignedBox3d VoxelGrid::SolidBounds() const {
+  const Eigen::AlignedBox3i b = SolidIndexBox(*this);
   Eigen::AlignedBox3d out;
   if (b.isEmpty()) return out;
   out.extend(origin + voxel_m * (b.min().cast<double>() - Eigen::Vector3d::Constant(0.5)));
@@ -174,38 +192,79 @@ std::size_t RemoveSmallComponents(VoxelGrid& g, double min_fraction, int* compon
 }
 
 std::size_t FillCavities(VoxelGrid& g) {
-  const std::size_t n = g.size();
-  const GridSteps steps(g.dims);
-  std::vector<uint8_t> outside(n, 0);
-  std::vector<uint32_t> stack;
-  const uint8_t* solid = g.occupied.data();
-  auto seed = [&](std::size_t i) {
-    if (!solid[i] && !outside[i]) {
-      outside[i] = 1;
-      stack.push_back(static_cast<uint32_t>(i));
-    }
-  };
+  // The empty space is 26-connected (the dual of the solid's 6-connectivity). It is labelled by runs
+  // along x (a row's empty voxels between solid ones): two runs of neighbouring rows (y and z each
+  // within one) touch where they overlap or meet diagonally (within one voxel in x); a run on the
+  // grid's border is outside. Union-find over the runs: at 1 mm the grid has ~10^7 empty voxels and
+  // ~10^5 runs (a voxel-by-voxel flood fill was the slowest step of the surface's clean-up).
   const Eigen::Vector3i d = g.dims;
-  for (int z = 0; z < d.z(); ++z)
-    for (int y = 0; y < d.y(); ++y) {
-      if (z == 0 || y == 0 || z == d.z() - 1 || y == d.y() - 1) {
-        for (int x = 0; x < d.x(); ++x) seed(g.Index(x, y, z));
-      } else {
-        seed(g.Index(0, y, z));
-        seed(g.Index(d.x() - 1, y, z));
+  const int nx = d.x(), ny = d.y(), nz = d.z();
+  if (g.size() == 0) return 0;
+  struct Run {
+    int x0, x1;  // inclusive
+  };
+  std::vector<Run> runs;
+  const std::size_t rows = static_cast<std::size_t>(ny) * static_cast<std::size_t>(nz);
+  std::vector<uint32_t> row_start(rows + 1, 0);
+  const uint8_t* solid = g.occupied.data();
+  for (std::size_t r = 0; r < rows; ++r) {
+    row_start[r] = static_cast<uint32_t>(runs.size());
+    const uint8_t* row = solid + r * static_cast<std::size_t>(nx);
+    for (int x = 0; x < nx;) {
+      if (row[x]) {
+        ++x;
+        continue;
+      }
+      const int x0 = x;
+      while (x < nx && !row[x]) ++x;
+      runs.push_back({x0, x - 1});
+    }
+  }
+  row_start[rows] = static_cast<uint32_t>(runs.size());
+  const uint32_t outside = static_cast<uint32_t>(runs.size());
+  std::vector<uint32_t> parent(runs.size() + 1);
+  for (uint32_t i = 0; i <= outside; ++i) parent[i] = i;
+  auto find = [&parent](uint32_t a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  auto unite = [&](uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return;
+    if (a == outside || (b != outside && a < b)) std::swap(a, b);
+    parent[a] = b;  // the outside stays a root
+  };
+  static const int kRowSteps[4][2] = {{1, 0}, {0, 1}, {1, 1}, {-1, 1}};  // (dy, dz): each pair of rows once
+  for (int z = 0; z < nz; ++z)
+    for (int y = 0; y < ny; ++y) {
+      const std::size_t r = static_cast<std::size_t>(z) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(y);
+      const bool border_row = y == 0 || z == 0 || y == ny - 1 || z == nz - 1;
+      for (uint32_t i = row_start[r]; i < row_start[r + 1]; ++i)
+        if (border_row || runs[i].x0 == 0 || runs[i].x1 == nx - 1) unite(i, outside);
+      for (const auto& step : kRowSteps) {
+        const int y2 = y + step[0], z2 = z + step[1];
+        if (y2 < 0 || y2 >= ny || z2 >= nz) continue;
+        const std::size_t r2 = static_cast<std::size_t>(z2) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(y2);
+        uint32_t i = row_start[r], j = row_start[r2];
+        while (i < row_start[r + 1] && j < row_start[r2 + 1]) {
+          const Run& a = runs[i];
+          const Run& b = runs[j];
+          if (a.x0 <= b.x1 + 1 && b.x0 <= a.x1 + 1) unite(i, j);
+          // The run that ends first meets no later run of the other row (runs are at least one
+          // solid voxel apart).
+          if (a.x1 + 1 <= b.x1) ++i;
+          else ++j;
+        }
       }
     }
-  // The empty space is 26-connected (the dual of the solid's 6-connectivity).
-  while (!stack.empty()) {
-    const uint32_t i = stack.back();
-    stack.pop_back();
-    steps.ForNeighbours<26>(i, seed);
-  }
   std::size_t filled = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    if (!solid[i] && !outside[i]) {
-      g.occupied[i] = 1;
-      ++filled;
+  for (std::size_t r = 0; r < rows; ++r)
+    for (uint32_t i = row_start[r]; i < row_start[r + 1]; ++i) {
+      if (find(i) == outside) continue;
+      uint8_t* row = g.occupied.data() + r * static_cast<std::size_t>(nx);
+      std::fill(row + runs[i].x0, row + runs[i].x1 + 1, uint8_t{1});
+      filled += static_cast<std::size_t>(runs[i].x1 - runs[i].x0 + 1);
     }
   return filled;
 }
@@ -247,41 +306,40 @@ void Edt1d(const double* f, double* d, int n, std::vector<int>& v, std::vector<d
 
 }  // namespace
 
-std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, const Eigen::Vector3i& n) {
+std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, const Eigen::Vector3i& n, int threads) {
   constexpr double kInf = 1e30;
   std::vector<double> d(target.size());
   for (std::size_t i = 0; i < target.size(); ++i) d[i] = target[i] ? 0.0 : kInf;
   const std::size_t nx = static_cast<std::size_t>(n.x()), ny = static_cast<std::size_t>(n.y());
   const std::size_t stride[3] = {1, nx, nx * ny};
-  std::vector<double> f, out;
-  std::vector<int> v;
-  std::vector<double> z;
   for (int axis = 0; axis < 3; ++axis) {
     const int len = n[axis];
-    f.resize(static_cast<std::size_t>(len));
-    out.resize(static_cast<std::size_t>(len));
     const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-    for (int j = 0; j < n[a2]; ++j)
+    util::ParallelFor(threads, n[a2], [&](int j) {
+      std::vector<double> f(static_cast<std::size_t>(len)), out(static_cast<std::size_t>(len)), z;
+      std::vector<int> v;
       for (int i = 0; i < n[a1]; ++i) {
         const std::size_t base = static_cast<std::size_t>(i) * stride[a1] + static_cast<std::size_t>(j) * stride[a2];
         for (int k = 0; k < len; ++k) f[static_cast<std::size_t>(k)] = d[base + static_cast<std::size_t>(k) * stride[axis]];
         Edt1d(f.data(), out.data(), len, v, z);
         for (int k = 0; k < len; ++k) d[base + static_cast<std::size_t>(k) * stride[axis]] = out[static_cast<std::size_t>(k)];
       }
+    });
   }
   std::vector<float> r(d.size());
   for (std::size_t i = 0; i < d.size(); ++i) r[i] = static_cast<float>(std::min(d[i], 1e30));
   return r;
 }
 
-std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double radius, bool keep_topology) {
+std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double radius, bool keep_topology,
+                        int threads) {
   if (radius <= 0) return 0;
   const float r2 = static_cast<float>(radius * radius);
-  const auto to_solid = SquaredDistanceTransform(g.occupied, g.dims);
+  const auto to_solid = SquaredDistanceTransform(g.occupied, g.dims, threads);
   std::vector<uint8_t> outside_dilated(g.size());
   for (std::size_t i = 0; i < g.size(); ++i) outside_dilated[i] = to_solid[i] > r2 ? 1 : 0;
   // Voxels beyond the grid are outside the dilation too: the grid's padding must exceed the radius.
-  const auto to_outside = SquaredDistanceTransform(outside_dilated, g.dims);
+  const auto to_outside = SquaredDistanceTransform(outside_dilated, g.dims, threads);
   std::size_t added = 0;
   std::vector<uint32_t> fill;
   for (std::size_t i = 0; i < g.size(); ++i)
@@ -313,11 +371,7 @@ std::size_t CloseWithin(VoxelGrid& g, const std::vector<uint8_t>& limit, double 
 }
 
 void CropToSolid(VoxelGrid& g, int pad) {
-  Eigen::AlignedBox3i b;
-  for (int z = 0; z < g.dims.z(); ++z)
-    for (int y = 0; y < g.dims.y(); ++y)
-      for (int x = 0; x < g.dims.x(); ++x)
-        if (g.occupied[g.Index(x, y, z)]) b.extend(Eigen::Vector3i(x, y, z));
+  const Eigen::AlignedBox3i b = SolidIndexBox(g);
   if (b.isEmpty()) return;
   const Eigen::Vector3i lo = b.min() - Eigen::Vector3i::Constant(pad);
   const Eigen::Vector3i n = b.sizes() + Eigen::Vector3i::Constant(1 + 2 * pad);

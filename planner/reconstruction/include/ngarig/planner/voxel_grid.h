@@ -57,13 +57,16 @@ bool IsSimpleVoxel(const VoxelGrid& grid, int x, int y, int z);
 std::size_t FillCavities(VoxelGrid& grid);
 
 // Squared Euclidean distance (in voxels squared) from every voxel to the nearest voxel where
-// `target` is nonzero (exact, separable; voxels beyond the grid count as not target).
-std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, const Eigen::Vector3i& dims);
+// `target` is nonzero (exact, separable; voxels beyond the grid count as not target). threads: 0 = all
+// cores, 1 = this thread (the lines of each pass are independent: the same result either way).
+std::vector<float> SquaredDistanceTransform(const std::vector<uint8_t>& target, const Eigen::Vector3i& dims,
+                                            int threads = 0);
 // Morphological closing of the solid voxels with a ball of `radius` voxels, kept inside `limit` (same
 // grid, nonzero = allowed): fills pits and tunnels narrower than the ball. Returns voxels added.
 // keep_topology: only voxels that are simple once added (IsSimpleVoxel) go in, so the closing fills
 // pits but never bridges a groove into a tunnel nor closes one.
-std::size_t CloseWithin(VoxelGrid& grid, const std::vector<uint8_t>& limit, double radius, bool keep_topology = false);
+std::size_t CloseWithin(VoxelGrid& grid, const std::vector<uint8_t>& limit, double radius, bool keep_topology = false,
+                        int threads = 0);
 
 // Shrinks the grid to the solid voxels' bounding box plus `pad` empty voxels on every side.
 void CropToSolid(VoxelGrid& grid, int pad);
