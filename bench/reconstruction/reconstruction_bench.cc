@@ -7,7 +7,9 @@
 
 #include <sys/resource.h>
 
+#include <fstream>
 #include <memory>
+#include <string>
 
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/silhouette.h"
@@ -176,11 +178,20 @@ void PaperWorkload(benchmark::State& state) {
 }
 BENCHMARK(PaperWorkload)->Arg(0)->Arg(3)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// VmHWM of /proc/self/status (MiB), or getrusage's peak where /proc is not there.
+double PeakRssMiB() {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;
+}
+
 // Issue #16's large workload: 36 views of 1280 x 960 (the default webcam at twice the resolution,
 // 10 degrees apart) at 1 mm voxels, the whole Reconstruct() (background silhouettes, repair, hull,
 // colouring, mesh, self-check). Target: <= 10 s wall on 2 cores and <= 1.5 GiB. peak_rss_MiB is the
-// process's peak resident memory after the run (the rendered inputs, ~270 MB, and the benchmark's
-// other workloads included: an upper bound).
+// peak resident memory while Reconstruct() runs (the rendered inputs, ~270 MB, included).
 struct LargeWorkload {
   std::vector<CalibratedView> views;
   ReconstructionOptions options;
@@ -188,7 +199,7 @@ struct LargeWorkload {
 
 const LargeWorkload& GetLarge() {
   static const LargeWorkload w = [] {
-    spdlog::set_level(spdlog::level::info);
+    spdlog::set_level(spdlog::level::warn);
     LargeWorkload x;
     sim::RigConfig rig;
     rig.quality.threads = 0;
@@ -212,10 +223,14 @@ const LargeWorkload& GetLarge() {
 void LargeWorkload36x1280x960At1mm(benchmark::State& state) {
   const auto& w = GetLarge();
   ReconstructionResult r;
+  // The peak resident memory of the reconstruction itself (its inputs, ~270 MB, included): Linux
+  // resets the process's high-water mark when "5" is written to /proc/self/clear_refs.
+  std::ofstream clear_refs("/proc/self/clear_refs");
+  clear_refs << "5" << std::flush;
+  const bool reset = static_cast<bool>(clear_refs);
   for (auto _ : state) r = Reconstruct(w.views, w.options);
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  state.counters["peak_rss_MiB"] = static_cast<double>(u.ru_maxrss) / 1024.0;
+  state.counters["peak_rss_MiB"] = PeakRssMiB();
+  state.counters["peak_rss_reset"] = reset ? 1 : 0;  // 0: the process's peak since it started
   state.counters["voxel_mm"] = r.voxel_mm;
   state.counters["hull_voxels"] = static_cast<double>(r.hull.voxels);
   state.counters["min_iou"] = r.min_reprojection_iou;
