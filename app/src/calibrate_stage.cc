@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -78,8 +79,12 @@ CalibrationFrames LoadCalibrationFrames(const fs::path& dir, const acq::Session&
   out.object_frames = out.frames.size();
   if (background_views) add_pass(session.background, true);
   ForEachParallel(static_cast<int>(out.frames.size()), [&](int k) {
-    out.frames[k].image = cv::imread(files[k].string(), cv::IMREAD_UNCHANGED);
+    std::ifstream in(files[k], std::ios::binary);
+    const std::vector<uchar> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!bytes.empty()) out.frames[k].image = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
     if (out.frames[k].image.empty()) throw acq::InputError("calibrate: cannot read " + files[k].string());
+    // JPEG's start-of-image marker: the refit counts the edges' gradient with its sign (ringing).
+    out.frames[k].jpeg = bytes.size() > 3 && bytes[0] == 0xFF && bytes[1] == 0xD8 && bytes[2] == 0xFF;
   });
   if (out.frames.size() > out.object_frames)
     spdlog::info("calibrate: {} object views and {} background-pass views", out.object_frames,

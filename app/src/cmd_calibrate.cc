@@ -67,6 +67,9 @@ void AddCommonOptions(CLI::App* cmd, CalibrateArgs& a) {
   AddDetectorOptions(cmd, a);
   cmd->add_flag("!--no-refit-with-camera", c.refit_with_camera,
                 "one solve only (default: the tags' edges refitted through the first solve's distortion, then a second)");
+  cmd->add_flag("--signed-jpeg-edges", c.signed_edges_on_jpeg,
+                "the refit pass counts JPEG frames' edge gradient with its sign (their ringing; helps long lenses, "
+                "hurts wide ones: docs/calibration.md)");
   cmd->add_flag("--refine-boards", c.refine_boards, "always refine the boards' poses on the plate (default: when the check finds one off)");
   cmd->add_flag("!--no-board-check", c.check_boards, "hold the boards at the layout file's poses, unchecked");
   cmd->add_flag("--fix-aspect", c.fix_aspect, "fx = fy");

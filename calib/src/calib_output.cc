@@ -130,6 +130,7 @@ std::string TurntableDetectionsJson(const FramesCalibration& r, const std::vecto
               {"pass", f.background ? "background" : "object"},
               {"width_px", f.image.cols},
               {"height_px", f.image.rows},
+              {"jpeg", f.jpeg},
               {"status", used ? "used" : "excluded"},
               {"reason", used || !v ? json(nullptr) : json(v->excluded)},
               {"tags_found", d.verdicts.size()},

@@ -182,7 +182,8 @@ FramesCalibration CalibrateTurntableFrames(const std::vector<TurntableFrame>& fr
       for (auto& t : views[k].tags) {
         auto c = t.corners_px;
         if (RefineQuadEdges(detector.image == DetectImage::kRaw ? gray : lin, c, std::clamp(0.05 * t.MinEdgePx(), 1.0, 2.0),
-                            &c1.camera)) {
+                            &c1.camera,
+                            frames[k].jpeg && options.signed_edges_on_jpeg ? EdgeGradient::kSigned : EdgeGradient::kRising)) {
           t.corners_px = c;
           t.edges_refitted = true;
         }

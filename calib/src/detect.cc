@@ -251,7 +251,8 @@ double Bilinear(const cv::Mat& g, double x, double y) {
 // a symmetric blur it is the edge itself). The samples are undistorted, a straight line is fitted to each
 // edge (weighted by the gradient), and the corners are where the lines meet, distorted back.
 bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px,
-                     const CameraIntrinsics* camera) {
+                     const CameraIntrinsics* camera, EdgeGradient gradient) {
+  const bool rising_only = gradient == EdgeGradient::kRising;
   auto undist = [&](const Eigen::Vector2d& px) -> Eigen::Vector2d {
     if (!camera) return px;
     const Eigen::Vector3d r = camera->Unproject(px);
@@ -289,13 +290,31 @@ bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corner
       // the gradient's sign across this edge: the one of the larger end-to-end difference
       const double sign = v.back() >= v.front() ? 1 : -1;
       double sg = 0, sgx = 0, gmax = 0;
-      for (int j = -m + 1; j <= m - 1; ++j) {
+      auto grad = [&](int j) {
         const std::size_t w = static_cast<std::size_t>(j + m);
-        const double g = sign * (v[w + 1] - v[w - 1]) / (2 * step);
-        if (g <= 0 || std::abs(j * step) > reach_px) continue;
-        sg += g;
-        sgx += g * j * step;
-        gmax = std::max(gmax, g);
+        return sign * (v[w + 1] - v[w - 1]) / (2 * step);
+      };
+      if (rising_only) {
+        for (int j = -m + 1; j <= m - 1; ++j) {
+          const double g = grad(j);
+          if (g <= 0 || std::abs(j * step) > reach_px) continue;
+          sg += g;
+          sgx += g * j * step;
+          gmax = std::max(gmax, g);
+        }
+      } else {
+        // Signed, outward from the peak on each side, stopping at a strong opposite gradient (below a
+        // quarter of the peak: the next edge of a narrow border seen obliquely, not the ringing's dip).
+        int jp = 0;
+        for (int j = -m + 1; j <= m - 1; ++j)
+          if (std::abs(j * step) <= reach_px && grad(j) > gmax) gmax = grad(jp = j);
+        for (int dir : {1, -1})
+          for (int j = dir > 0 ? jp : jp - 1; j >= -m + 1 && j <= m - 1 && std::abs(j * step) <= reach_px; j += dir) {
+            const double g = grad(j);
+            if (g < -0.25 * gmax) break;
+            sg += g;
+            sgx += g * j * step;
+          }
       }
       if (sg <= 0 || gmax * 2 < 4) continue;  // no edge here (less than 4 grey levels a pixel)
       const auto found = *q + (sgx / sg) * nrm;

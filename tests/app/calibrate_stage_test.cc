@@ -109,6 +109,7 @@ TEST_F(CalibrateStage, WritesDetectionsJsonThatTheSchemaAccepts) {
   int used = 0;
   for (const auto& v : d["views"]) {
     EXPECT_EQ(v["status"], "used") << v["name"];
+    EXPECT_FALSE(v["jpeg"].get<bool>()) << v["name"];  // PNG frames
     EXPECT_GT(v["tags_used"].get<int>(), 2) << v["name"];
     int n = 0;
     for (const auto& t : v["tags"]) {

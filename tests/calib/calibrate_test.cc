@@ -646,38 +646,46 @@ TEST(TurntableCalibration, ObjectPassAloneOnATeleHighRig) { CheckTargets("tele_h
 TEST(TurntableCalibration, ObjectPassAloneOnAHighDistortionRig) { CheckTargets("strong", false); }
 
 // Webcams send MJPEG (the rig's default fourcc): the default rig's object and background frames JPEG-encoded
-// (OpenCV's encoder) at quality 90 and 75, calibrated with the defaults. Measured over 8 seeds
-// (tests/calib/seed_study.py --jpeg Q, docs/calibration.md), both passes: the distortion's effect over the
-// whole image 0.141 px at quality 90, 0.280 px at 75 (PNG: 0.049), camera position 0.11 / 0.17 mm. At 75 the
-// 0.2 px target is missed: printed as TARGET NOT MET, not asserted (issue #19 says so). JPEG moves the tags'
-// edges outward in the linearised image (0.01 px at 90, 0.03 px at 75 against the truth; PNG 0.002), and
-// the refit through the first pass's distortion turns that into a distortion error.
+// (OpenCV's encoder) at quality 90 and 75, marked as JPEG (TurntableFrame::jpeg, as `ngarig calibrate` marks
+// a .jpg frame), calibrated with the defaults. JPEG moves the tags' edges outward in the linearised image
+// (0.01 px at 90, 0.03 px at 75 against the truth; PNG 0.002) where only the rising gradient counts, and
+// the refit through the first pass's distortion turns that into a distortion error: 8 seeds, 0.141 px at
+// 90, 0.280 px at 75 (docs/calibration.md). At 75 the 0.2 px target is missed: printed as TARGET NOT MET,
+// not asserted (issue #19). With signed_edges_on_jpeg (--signed-jpeg-edges) this rig's quality 75 meets it
+// (asserted); the option is off by default because it costs the wide and strongly distorted rigs more.
 TEST(TurntableCalibration, JpegFramesOnTheDefaultRig) {
   const Sweep& s = RenderSweep("default");
-  for (const int quality : {90, 75}) {
+  struct Case {
+    int quality;
+    bool signed_edges;
+  };
+  for (const Case& k : {Case{90, false}, Case{75, false}, Case{75, true}}) {
     std::vector<TurntableFrame> frames;
     for (int pass = 0; pass < 2; ++pass)
-      for (std::size_t k = 0; k < s.frames.size(); ++k) {
+      for (std::size_t v = 0; v < s.frames.size(); ++v) {
         std::vector<uchar> jpg;
-        ASSERT_TRUE(cv::imencode(".jpg", pass == 0 ? s.frames[k] : s.background[k], jpg, {cv::IMWRITE_JPEG_QUALITY, quality}));
-        frames.push_back({static_cast<int>(k), s.truth[k].turntable_deg, pass == 1, cv::imdecode(jpg, cv::IMREAD_COLOR)});
+        ASSERT_TRUE(cv::imencode(".jpg", pass == 0 ? s.frames[v] : s.background[v], jpg, {cv::IMWRITE_JPEG_QUALITY, k.quality}));
+        frames.push_back({static_cast<int>(v), s.truth[v].turntable_deg, pass == 1, cv::imdecode(jpg, cv::IMREAD_COLOR), true});
       }
-    const TurntableCalibration c = CalibrateTurntableFrames(frames, s.rig.boards).calibration;
+    CalibrationOptions o;
+    o.signed_edges_on_jpeg = k.signed_edges;
+    const TurntableCalibration c = CalibrateTurntableFrames(frames, s.rig.boards, {}, o).calibration;
     ASSERT_EQ(c.views.size(), frames.size());
+    const std::string name = std::to_string(k.quality) + (k.signed_edges ? " signed edges" : "");
     double pos = 0;
-    for (std::size_t k = 0; k < c.views.size(); ++k) {
-      EXPECT_TRUE(c.views[k].used) << "quality " << quality << " view " << k << ": " << c.views[k].excluded;
-      pos = std::max(pos, (c.views[k].table_from_camera.translation() - s.truth[k % s.truth.size()].table_from_camera.translation()).norm());
+    for (std::size_t v = 0; v < c.views.size(); ++v) {
+      EXPECT_TRUE(c.views[v].used) << name << " view " << v << ": " << c.views[v].excluded;
+      pos = std::max(pos, (c.views[v].table_from_camera.translation() - s.truth[v % s.truth.size()].table_from_camera.translation()).norm());
     }
     const double fx = 100 * (c.camera.fx_px / s.rig.camera.fx_px - 1), dist = DistortionDifference(s.rig.camera, c.camera);
-    std::cout << "[calib jpeg " << quality << "] fx " << fx << " %, distortion effect over the whole image " << dist
+    std::cout << "[calib jpeg " << name << "] fx " << fx << " %, distortion effect over the whole image " << dist
               << " px (target 0.2)" << (dist < 0.2 ? "" : " TARGET NOT MET") << ", camera position " << pos * 1e3
               << " mm, RMS " << c.rms_px << " px over " << c.corners << " corners\n";
-    EXPECT_LT(std::abs(fx), 0.3) << quality;
-    EXPECT_LT(pos, 0.5e-3) << quality;
-    EXPECT_LE(c.rms_px, 0.3) << quality;
-    if (quality >= 90) {
-      EXPECT_LT(dist, 0.2) << quality;
+    EXPECT_LT(std::abs(fx), 0.3) << name;
+    EXPECT_LT(pos, 0.5e-3) << name;
+    EXPECT_LE(c.rms_px, 0.3) << name;
+    if (k.quality >= 90 || k.signed_edges) {
+      EXPECT_LT(dist, 0.2) << name;
     }
   }
 }

@@ -166,6 +166,10 @@ TEST_F(RecordedRun, ReplaysToTheExpectedPanel) {
 TEST_F(RecordedRun, CalibrationAndMeshMatchTheRecording) {
   ASSERT_TRUE(exit_ == 0 || exit_ == 4) << exit_;  // 4: degraded, checked above
   if (std::getenv("NGARIG_UPDATE_GOLDEN")) GTEST_SKIP() << "NGARIG_UPDATE_GOLDEN: nothing compared";
+  // The session's frames are JPEG files: calibrate says so per view.
+  const json det = ReadJson(Run() / "calibration" / "detections.json");
+  ASSERT_FALSE(det["views"].empty());
+  for (const auto& v : det["views"]) EXPECT_TRUE(v.value("jpeg", false)) << v["name"];
   const json got = Summary(Run());
   const json want = ReadJson(Golden() / "expected" / "summary.json");
   EXPECT_NEAR(got["rms_px"].get<double>(), want["rms_px"].get<double>(), 0.02);

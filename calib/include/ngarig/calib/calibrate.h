@@ -47,6 +47,12 @@ struct CalibrationOptions {
   // edges are curved in the image and a straight fit biases its corners (sim: wide_low's distortion
   // effect 0.38 px with one pass).
   bool refit_with_camera = true;
+  // The refit pass on frames that were JPEG-compressed (TurntableFrame::jpeg) counts the edges' gradient
+  // with its sign (EdgeGradient::kSigned). JPEG's ringing moves the rising-only centroid outward; counting
+  // it helps some rigs and hurts others (sim, JPEG 75, 3 seeds, distortion effect over the whole image:
+  // default 0.28 -> 0.11 px, tele_high 0.30 -> 0.09, but wide_low 0.16 -> 0.32 and strong 0.10 -> 0.23:
+  // tags seen obliquely have a narrow border), so it is off by default (docs/calibration.md).
+  bool signed_edges_on_jpeg = false;
   // CalibrateTurntableFrames' frame checks (warnings naming the view): more than this fraction of the
   // pixels saturated (>= 250); the steepest edges (98th percentile of the gradient) less steep than this
   // fraction of the median frame's (blur). 0..1.

@@ -15,6 +15,10 @@ struct TurntableFrame {
   double commanded_deg = 0;    // the turntable angle commanded for it
   bool background = false;     // a frame of the background pass (the empty turntable), same camera
   cv::Mat image;               // 8-bit, 1 or 3 channels
+  // The frame was JPEG-compressed (an MJPG camera's frames, .jpg files; `ngarig calibrate` reads it from
+  // the file): with CalibrationOptions::signed_edges_on_jpeg the refit pass counts its tags' edge gradient
+  // with its sign (EdgeGradient::kSigned).
+  bool jpeg = false;
 };
 
 struct FramesCalibration {

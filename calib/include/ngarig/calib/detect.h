@@ -109,8 +109,16 @@ struct TagVerdict {
 // where the lines meet. False (corners unchanged) when an edge shows too little gradient or a corner would
 // move more than `reach_px`. With the camera, a tag's curved edges under strong distortion no longer bias
 // its corners (apriltag fits straight lines in the image).
+// gradient: how the gradient across an edge is counted (see EdgeGradient).
+enum class EdgeGradient {
+  kRising,  // only where it rises across the edge (apriltag's refine_edges): a clean image's edge profile
+  kSigned,  // with its sign, outward from the peak until a strong opposite gradient (below a quarter of the
+            // peak: the next edge): a JPEG frame's ringing, a dip beside each edge, counts against it
+            // there, where counting only the rise moves the edge outward (default rig: 0.010 px at quality
+            // 90, 0.029 px at 75)
+};
 bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corners, double reach_px,
-                     const CameraIntrinsics* camera = nullptr);
+                     const CameraIntrinsics* camera = nullptr, EdgeGradient gradient = EdgeGradient::kRising);
 
 // The linearised grey image of an 8-bit frame (1 or 3 channels): what DetectImage::kLinearised decodes.
 cv::Mat LinearisedGray(const cv::Mat& image);
