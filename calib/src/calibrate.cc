@@ -2,7 +2,8 @@
 #include "ngarig/calib/calibrate.h"
 #include "ngarig/util/units.h"
 
-#include <future>
+#include <optional>
+#include <tbb/task_group.h>
 #include <thread>
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
@@ -829,7 +830,8 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   // run beside the final solve when there are cores for it (vd and cmd are only read from here on).
   std::vector<TTViewData> cv_a, cv_b;
   std::vector<double> cv_ca, cv_cb;
-  std::future<TTCore> cv_fa, cv_fb;
+  std::optional<TTCore> cv_ra, cv_rb;
+  tbb::task_group cv_tasks;  // waited for below (and on unwinding by its destructor)
   const bool cv_run = o.cross_validate && [&] {
     for (std::size_t i = 0; i < vd.size(); ++i) {
       (i % 2 ? cv_b : cv_a).push_back(vd[i]);
@@ -839,8 +841,8 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
   }();
   const bool cv_parallel = cv_run && o.threads != 1 && std::thread::hardware_concurrency() > 1;
   if (cv_parallel) {
-    cv_fa = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_a, cv_ca, K0, oo, false); });
-    cv_fb = std::async(std::launch::async, [&] { return SolveTurntable(layout, w, h, cv_b, cv_cb, K0, oo, false); });
+    cv_tasks.run([&] { cv_ra = SolveTurntable(layout, w, h, cv_a, cv_ca, K0, oo, false); });
+    cv_tasks.run([&] { cv_rb = SolveTurntable(layout, w, h, cv_b, cv_cb, K0, oo, false); });
   }
   if (o.outlier_px > 0) core = SolveTurntable(layout, w, h, vd, cmd, K0, oo, true);
   out.camera = core.K;
@@ -903,8 +905,9 @@ TurntableCalibration CalibrateTurntable(const BoardLayout& layout, int w, int h,
     cv.views_a = static_cast<int>(cv_a.size());
     cv.views_b = static_cast<int>(cv_b.size());
     if (cv_run) {
-      const TTCore ra = cv_parallel ? cv_fa.get() : SolveTurntable(layout, w, h, cv_a, cv_ca, K0, oo, false);
-      const TTCore rb = cv_parallel ? cv_fb.get() : SolveTurntable(layout, w, h, cv_b, cv_cb, K0, oo, false);
+      if (cv_parallel) cv_tasks.wait();  // rethrows a half's error
+      const TTCore ra = cv_parallel ? *cv_ra : SolveTurntable(layout, w, h, cv_a, cv_ca, K0, oo, false);
+      const TTCore rb = cv_parallel ? *cv_rb : SolveTurntable(layout, w, h, cv_b, cv_cb, K0, oo, false);
       std::tie(cv.max_px, cv.rms_px) = ProjectionDifference(ra.K, rb.K);
       cv.done = true;
     } else {
