@@ -12,6 +12,7 @@
 
 #include "ngarig/util/atomic_write.h"
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/image_read.h"
 #include "ngarig/util/image_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
@@ -81,9 +82,9 @@ CalibrationFrames LoadCalibrationFrames(const fs::path& dir, const acq::Session&
   ForEachParallel(static_cast<int>(out.frames.size()), [&](int k) {
     std::ifstream in(files[k], std::ios::binary);
     const std::vector<uchar> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (!bytes.empty()) out.frames[k].image = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+    out.frames[k].image = util::DecodeImage(bytes, cv::IMREAD_UNCHANGED);
     if (out.frames[k].image.empty()) throw acq::InputError("calibrate: cannot read " + files[k].string());
-    // JPEG's start-of-image marker: the refit counts the edges' gradient with its sign (ringing).
+    // JPEG's start-of-image marker (with signed_edges_on_jpeg the refit treats its edges' ringing).
     out.frames[k].jpeg = bytes.size() > 3 && bytes[0] == 0xFF && bytes[1] == 0xD8 && bytes[2] == 0xFF;
   });
   if (out.frames.size() > out.object_frames)

@@ -306,8 +306,13 @@ bool RefineQuadEdges(const cv::Mat& gray, std::array<Eigen::Vector2d, 4>& corner
         // Signed, outward from the peak on each side, stopping at a strong opposite gradient (below a
         // quarter of the peak: the next edge of a narrow border seen obliquely, not the ringing's dip).
         int jp = 0;
-        for (int j = -m + 1; j <= m - 1; ++j)
-          if (std::abs(j * step) <= reach_px && grad(j) > gmax) gmax = grad(jp = j);
+        for (int j = -m + 1; j <= m - 1; ++j) {
+          const double g = grad(j);
+          if (std::abs(j * step) <= reach_px && g > gmax) {
+            gmax = g;
+            jp = j;
+          }
+        }
         for (int dir : {1, -1})
           for (int j = dir > 0 ? jp : jp - 1; j >= -m + 1 && j <= m - 1 && std::abs(j * step) <= reach_px; j += dir) {
             const double g = grad(j);

@@ -1,4 +1,5 @@
 #include "ngarig/planner/mesh.h"
+#include "ngarig/util/union_find.h"
 
 #include <algorithm>
 #include <cmath>
@@ -16,19 +17,7 @@ uint64_t EdgeKey(int a, int b) {
   return (uint64_t{lo} << 32) | hi;
 }
 
-struct UnionFind {
-  std::vector<int> parent;
-  explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
-  int Find(int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void Unite(int a, int b) {
-    a = Find(a);
-    b = Find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
-  }
-};
+using util::UnionFind;
 
 // One entry per face corner edge, sorted by undirected edge.
 struct HalfEdge {
@@ -292,30 +281,21 @@ std::size_t NonManifoldVertices(const TriangleMesh& m) {
     for (int k = 0; k < 3; ++k) ring[fill[static_cast<std::size_t>(f[k])]++] = {f[(k + 1) % 3], f[(k + 2) % 3]};
   std::size_t bad = 0;
   std::vector<std::pair<int, int>> first;  // neighbour vertex -> first face index in the ring using it
-  std::vector<int> parent;
+  UnionFind uf;
   for (std::size_t v = 0; v < nv; ++v) {
     const int n = static_cast<int>(start[v + 1] - start[v]);
     if (n <= 1) continue;
     const std::pair<int, int>* r = ring.data() + start[v];
-    parent.resize(static_cast<std::size_t>(n));
-    std::iota(parent.begin(), parent.end(), 0);
-    auto find = [&parent](int x) {
-      while (parent[static_cast<std::size_t>(x)] != x) x = parent[static_cast<std::size_t>(x)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(x)])];
-      return x;
-    };
+    uf.Reset(static_cast<std::size_t>(n));
     first.clear();
     for (int i = 0; i < n; ++i)
       for (const int nb : {r[i].first, r[i].second}) {
         auto it = std::find_if(first.begin(), first.end(), [nb](const std::pair<int, int>& e) { return e.first == nb; });
-        if (it == first.end()) {
-          first.emplace_back(nb, i);
-          continue;
-        }
-        const int a = find(it->second), b = find(i);
-        if (a != b) parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
+        if (it == first.end()) first.emplace_back(nb, i);
+        else uf.Unite(it->second, i);
       }
     int roots = 0;
-    for (int i = 0; i < n; ++i) roots += find(i) == i;
+    for (int i = 0; i < n; ++i) roots += uf.Find(i) == i;
     if (roots > 1) ++bad;
   }
   return bad;

@@ -202,7 +202,8 @@ std::vector<cv::Mat> Reprojection(const VoxelGrid& grid, const std::vector<Prepa
     const Eigen::Matrix3d Kinv = K.inverse();
     // A voxel whose pixels are all set already changes nothing. Its pixels lie within a box around
     // its centre's projection: the voxel is within its circumscribed sphere (radius rho), whose
-    // image is within f rho sqrt(1 + tan^2) / (depth - rho) of the centre's along each axis.
+    // image is within f rho sqrt(1 + tan^2) / (depth - rho) <= rho (f + |u - c|) / (depth - rho) of
+    // the centre's along each axis (tan = (u - c) / f, the centre's direction off the axis).
     const double rho = 0.5 * std::sqrt(3.0) * s;
     auto covered_already = [&](const Eigen::Vector3d& ctr) {
       float hu, hv, hw;

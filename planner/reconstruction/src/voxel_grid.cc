@@ -8,6 +8,7 @@
 
 #include "ngarig/planner/reconstruction_options.h"
 #include "ngarig/util/parallel.h"
+#include "ngarig/util/union_find.h"
 
 namespace ngarig::planner {
 
@@ -221,27 +222,16 @@ std::size_t FillCavities(VoxelGrid& g) {
     }
   }
   row_start[rows] = static_cast<uint32_t>(runs.size());
-  const uint32_t outside = static_cast<uint32_t>(runs.size());
-  std::vector<uint32_t> parent(runs.size() + 1);
-  for (uint32_t i = 0; i <= outside; ++i) parent[i] = i;
-  auto find = [&parent](uint32_t a) {
-    while (parent[a] != a) a = parent[a] = parent[parent[a]];
-    return a;
-  };
-  auto unite = [&](uint32_t a, uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (a == outside || (b != outside && a < b)) std::swap(a, b);
-    parent[a] = b;  // the outside stays a root
-  };
+  // Node 0 is the outside (it stays a root), run i is node i + 1.
+  util::UnionFind sets(runs.size() + 1);
+  auto node = [](uint32_t run) { return static_cast<int>(run) + 1; };
   static const int kRowSteps[4][2] = {{1, 0}, {0, 1}, {1, 1}, {-1, 1}};  // (dy, dz): each pair of rows once
   for (int z = 0; z < nz; ++z)
     for (int y = 0; y < ny; ++y) {
       const std::size_t r = static_cast<std::size_t>(z) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(y);
       const bool border_row = y == 0 || z == 0 || y == ny - 1 || z == nz - 1;
       for (uint32_t i = row_start[r]; i < row_start[r + 1]; ++i)
-        if (border_row || runs[i].x0 == 0 || runs[i].x1 == nx - 1) unite(i, outside);
+        if (border_row || runs[i].x0 == 0 || runs[i].x1 == nx - 1) sets.Unite(node(i), 0);
       for (const auto& step : kRowSteps) {
         const int y2 = y + step[0], z2 = z + step[1];
         if (y2 < 0 || y2 >= ny || z2 >= nz) continue;
@@ -250,7 +240,7 @@ std::size_t FillCavities(VoxelGrid& g) {
         while (i < row_start[r + 1] && j < row_start[r2 + 1]) {
           const Run& a = runs[i];
           const Run& b = runs[j];
-          if (a.x0 <= b.x1 + 1 && b.x0 <= a.x1 + 1) unite(i, j);
+          if (a.x0 <= b.x1 + 1 && b.x0 <= a.x1 + 1) sets.Unite(node(i), node(j));
           // The run that ends first meets no later run of the other row (runs are at least one
           // solid voxel apart).
           if (a.x1 + 1 <= b.x1) ++i;
@@ -261,7 +251,7 @@ std::size_t FillCavities(VoxelGrid& g) {
   std::size_t filled = 0;
   for (std::size_t r = 0; r < rows; ++r)
     for (uint32_t i = row_start[r]; i < row_start[r + 1]; ++i) {
-      if (find(i) == outside) continue;
+      if (sets.Find(node(i)) == 0) continue;
       uint8_t* row = g.occupied.data() + r * static_cast<std::size_t>(nx);
       std::fill(row + runs[i].x0, row + runs[i].x1 + 1, uint8_t{1});
       filled += static_cast<std::size_t>(runs[i].x1 - runs[i].x0 + 1);

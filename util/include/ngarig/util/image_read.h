@@ -7,12 +7,22 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <string>
+#include <vector>
 
 namespace ngarig::util {
 
 inline cv::Mat ReadImage(const std::string& path, int flags) {
   try {
     return cv::imread(path, flags);
+  } catch (const cv::Exception&) {
+    return {};
+  }
+}
+
+// The same for a file's bytes already read (cv::imdecode).
+inline cv::Mat DecodeImage(const std::vector<uchar>& bytes, int flags) {
+  try {
+    return bytes.empty() ? cv::Mat() : cv::imdecode(bytes, flags);
   } catch (const cv::Exception&) {
     return {};
   }
