@@ -177,7 +177,7 @@ int RunPlanStage(const PlanStageOptions& so) {
               << Fixed(ax.segment.length() * 1000, 1) << " mm  score " << Fixed(ax.score_m2 * 1e4, 1)
               << " cm2  gap " << Fixed(ax.eigen_gap, 2) << (ax.ill_defined ? " ILL-DEFINED" : "") << "  width "
               << Fixed(ax.checks.width_m * 1000, 1) << " mm  "
-              << (ax.checks.passed ? "grasp ok" : "grasp fails") << "\n";
+              << (ax.checks.passed ? "grasp ok" : "grasp fails") << "  epsilon " << Fixed(ax.checks.epsilon, 4) << "\n";
   }
   std::cout << "wrote " << out.string() << (so.render.empty() ? "" : " and " + so.render.string());
   for (const auto& picture : overlays) std::cout << ", " << picture.string();

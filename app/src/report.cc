@@ -349,7 +349,9 @@ void AxesSection(std::ostream& h, const fs::path& dir) {
     for (const auto& p : Pngs(dir / "plan")) h << Img(p, p.filename().string(), p.filename() == "axes.png" ? 900 : 480);
     for (const auto& p : Pngs(dir / "report", "axes_view_")) h << Img(p, "axes on " + p.stem().string(), 480, true);
     h << "<table><tr><th>rank</th><th>score (cm²)</th><th>direction</th><th>point (mm)</th><th>length (mm)</th>"
-         "<th>width (mm)</th><th>eigen-gap</th><th>grasp check</th></tr>\n";
+         "<th>width (mm)</th><th>eigen-gap</th><th>grasp check</th>"
+         "<th title=\"Ferrari-Canny epsilon (L1) of the contacts: the wrench resisted in every direction per unit "
+         "normal force, torques over the object's radius (docs/nga.md, Grasp quality)\">epsilon</th></tr>\n";
     for (const auto& a : (*axes)["axes"]) {
       const auto& d = a["direction"];
       const auto& p = a["point"];
@@ -360,7 +362,9 @@ void AxesSection(std::ostream& h, const fs::path& dir) {
         << "</td><td>" << fmt::format("{:.1f}", a["segment"].value("length_m", 0.0) * 1e3) << "</td><td>"
         << fmt::format("{:.1f}", a.value("width_m", 0.0) * 1e3) << "</td><td>" << fmt::format("{:.2f}", a.value("eigen_gap", 0.0))
         << (a.value("ill_defined", false) ? " ill-defined" : "") << "</td><td>"
-        << (a.contains("checks") && a["checks"].value("passed", false) ? "passed" : "fails") << "</td></tr>\n";
+        << (a.contains("checks") && a["checks"].value("passed", false) ? "passed" : "fails") << "</td><td>"
+        << (a.contains("checks") && a["checks"].contains("epsilon") ? fmt::format("{:.4f}", a["checks"].value("epsilon", 0.0)) : "-")
+        << "</td></tr>\n";
     }
     h << "</table>";
   } else {

@@ -52,7 +52,7 @@ void BM_Plan(benchmark::State& state) {
   o.max_edge_m = 0;  // the meshes are fine already; measure the planner, not the splitting
   const NgaPlanner planner(o);
   std::size_t axes = 0;
-  double prep = 0, surf = 0, coup = 0, idx = 0, iter = 0;
+  double prep = 0, surf = 0, coup = 0, idx = 0, iter = 0, qual = 0;
   for (auto _ : state) {
     auto r = planner.Plan(mesh);
     axes = r.axes.size();
@@ -61,6 +61,7 @@ void BM_Plan(benchmark::State& state) {
     coup += r.timings.couples_ms;
     idx += r.timings.index_ms;
     iter += r.timings.iterations_ms;
+    qual += r.timings.quality_ms;
     benchmark::DoNotOptimize(r);
   }
   const double n = static_cast<double>(state.iterations());
@@ -71,6 +72,7 @@ void BM_Plan(benchmark::State& state) {
   state.counters["couples_ms"] = coup / n;
   state.counters["index_ms"] = idx / n;
   state.counters["iterations_ms"] = iter / n;
+  state.counters["quality_ms"] = qual / n;
 }
 
 // The steps on their own (CPU time is the honest figure on a loaded machine).

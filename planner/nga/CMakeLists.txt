@@ -1,5 +1,5 @@
 # ngarig_nga: mega-surfaces, facing couples, the quadratic criterion, positioning, confining, grasp
-# checks, axes.json (docs/nga.md). ngarig_nga_render: the plan's pictures (OpenCV, kept apart so the
+# checks, the Ferrari–Canny epsilon, axes.json (docs/nga.md). ngarig_nga_render: the plan's pictures (OpenCV, kept apart so the
 # planner itself needs only Eigen).
 ngarig_module(ngarig_nga
   SOURCES
@@ -11,6 +11,7 @@ ngarig_module(ngarig_nga
     src/nga_planner.cc
     src/nga_json.cc
     src/nga_shapes.cc
+    src/grasp_quality.cc
   PUBLIC_LINKS
     ngarig_util  # ngarig/util/input_error.h in public headers
     Eigen3::Eigen
@@ -18,6 +19,7 @@ ngarig_module(ngarig_nga
   PRIVATE_LINKS
     spdlog::spdlog
     TBB::tbb
+    Qhull::qhull_r  # grasp_quality.cc: the wrench hull
     nlohmann_json::nlohmann_json)
 
 ngarig_module(ngarig_nga_render

@@ -31,3 +31,12 @@ ngarig_add_gtest(planner_reconstruction_observed_test MODULE planner LABELS unit
 ngarig_add_gtest(planner_nga_tessellation_test MODULE planner LABELS unit
   SOURCES nga_tessellation_test.cc
   LINKS ngarig_nga ngarig_reconstruction ngarig_test_doubles)
+# Issue #18 item 4: the Ferrari–Canny epsilon of each axis's contacts.
+ngarig_add_gtest(planner_grasp_quality_test MODULE planner LABELS unit
+  SOURCES grasp_quality_test.cc
+  LINKS ngarig_nga)
+# The same epsilon recomputed from axes.json by an independent brute force (numpy, no hull library) on a
+# box, the YCB soup can and, when present, ../shared/data/ycb.
+ngarig_add_script_test(planner/axes_epsilon_matches_an_independent_brute_force LABELS unit TIMEOUT 300
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/grasp_quality_check.py $<TARGET_FILE:ngarig>
+          ${CMAKE_CURRENT_BINARY_DIR}/grasp_quality_work)

@@ -308,3 +308,20 @@ GraspChecks EvaluateGrasp(const MeshLineCaster& caster, const Eigen::Vector3d& c
 }
 
 }  // namespace ngarig::planner
+
+namespace ngarig::planner {
+
+GraspQuality ContactQuality(const GraspChecks& g, const Eigen::Vector3d& u, const NgaMeshStats& mesh,
+                            const NgaOptions& o) {
+  if (!g.contacts_found) return {};
+  GraspQualityOptions q;
+  q.friction = o.friction;
+  q.cone_edges = o.quality_cone_edges;
+  q.contact_patch_radius_m = o.contact_patch_radius_m;
+  q.centre_of_mass = mesh.centre_of_mass;
+  q.torque_length_m = mesh.max_radius_m > 0 ? mesh.max_radius_m : 1.0;
+  q.axis = u;
+  return FerrariCannyL1({{g.contact_a, -g.normal_a}, {g.contact_b, -g.normal_b}}, q);
+}
+
+}  // namespace ngarig::planner

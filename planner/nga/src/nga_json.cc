@@ -77,6 +77,8 @@ json Options(const NgaOptions& o) {
           {"plate_clearance_m", o.plate_clearance_m},
           {"closing_samples", o.closing_samples},
           {"position_samples", o.position_samples},
+          {"quality_cone_edges", o.quality_cone_edges},
+          {"contact_patch_radius_m", o.contact_patch_radius_m},
           {"robot_from_table", rft}};
 }
 
@@ -108,7 +110,17 @@ std::string AxesToJson(const NgaResult& r, const NgaOptions& o, const AxesJsonCo
                {"flipped", m.flipped},
                {"area_m2", R(m.area_m2, 1e-12)},
                {"volume_m3", R(m.volume_m3, 1e-15)},
-               {"bbox", {{"min", V(m.box_min)}, {"max", V(m.box_max)}}}};
+               {"bbox", {{"min", V(m.box_min)}, {"max", V(m.box_max)}}},
+               {"centre_of_mass", V(m.centre_of_mass)},
+               {"max_radius_m", R(m.max_radius_m)}};
+  // What checks.epsilon was computed with, so a controller (or another tool) can rebuild the
+  // primitive wrenches from the contacts (ngarig/planner/grasp_quality.h, docs/nga.md).
+  j["grasp_quality"] = {{"method", "ferrari_canny_l1"},
+                        {"friction", o.friction},
+                        {"cone_edges", o.quality_cone_edges},
+                        {"contact_patch_radius_m", o.contact_patch_radius_m},
+                        {"torque_origin", V(m.centre_of_mass)},
+                        {"torque_length_m", R(m.max_radius_m > 0 ? m.max_radius_m : 1.0)}};
   j["summary"] = {{"surfaces", r.surfaces.size()},
                   {"couples", r.couples.size()},
                   {"iterations", r.iterations.size()},
@@ -164,6 +176,7 @@ std::string AxesToJson(const NgaResult& r, const NgaOptions& o, const AxesJsonCo
                  {"width_m", R(c.width_m)},
                  {"plate_clear", c.plate_clear},
                  {"hand_min_z_m", R(c.hand_min_z_m)},
+                 {"epsilon", R(c.epsilon, 1e-9)},
                  {"contacts",
                   json::array({{{"point", V(c.contact_a)}, {"normal", V(c.normal_a)}},
                                {{"point", V(c.contact_b)}, {"normal", V(c.normal_b)}}})}}},
@@ -181,7 +194,8 @@ std::string AxesToJson(const NgaResult& r, const NgaOptions& o, const AxesJsonCo
   const NgaTimings& t = r.timings;
   j["timings_ms"] = {{"prepare", R(t.prepare_ms, 1e-3)},   {"surfaces", R(t.surfaces_ms, 1e-3)},
                      {"couples", R(t.couples_ms, 1e-3)},   {"index", R(t.index_ms, 1e-3)},
-                     {"iterations", R(t.iterations_ms, 1e-3)}, {"total", R(t.total_ms, 1e-3)}};
+                     {"iterations", R(t.iterations_ms, 1e-3)}, {"quality", R(t.quality_ms, 1e-3)},
+                     {"total", R(t.total_ms, 1e-3)}};
   return j.dump(2) + "\n";
 }
 

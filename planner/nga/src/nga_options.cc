@@ -75,6 +75,9 @@ void NgaOptions::Check() const {
     bad("closing_samples must be in 1..360, got " + std::to_string(closing_samples));
   if (position_samples < 1 || position_samples > 1000)
     bad("position_samples must be in 1..1000, got " + std::to_string(position_samples));
+  if (quality_cone_edges < 3 || quality_cone_edges > 64)
+    bad("quality_cone_edges must be in 3..64, got " + std::to_string(quality_cone_edges));
+  range("contact_patch_radius_m", contact_patch_radius_m, 0, 0.05, false, false, " m");
   if (!robot_from_table.allFinite()) bad("robot_from_table has a non-finite entry");
   const Eigen::Matrix3d R = robot_from_table.topLeftCorner<3, 3>();
   if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || R.determinant() < 0 ||
@@ -119,6 +122,7 @@ constexpr DoubleField kDoubles[] = {
     {"plate_clearance_m", &NgaOptions::plate_clearance_m},
     {"normal_radius_m", &NgaOptions::normal_radius_m},
     {"influence_area_power", &NgaOptions::influence_area_power},
+    {"contact_patch_radius_m", &NgaOptions::contact_patch_radius_m},
 };
 constexpr IntField kInts[] = {
     {"surface_smoothing", &NgaOptions::surface_smoothing},
@@ -127,6 +131,7 @@ constexpr IntField kInts[] = {
     {"rank_failed_last", &NgaOptions::rank_failed_last},
     {"position_samples", &NgaOptions::position_samples},
     {"partner_area_weights", &NgaOptions::partner_area_weights},
+    {"quality_cone_edges", &NgaOptions::quality_cone_edges},
 };
 
 }  // namespace

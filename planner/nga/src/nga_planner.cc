@@ -231,13 +231,16 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
   });
   if (static_cast<int>(found.size()) > o.axes) found.resize(o.axes);
   for (std::size_t k = 0; k < found.size(); ++k) found[k].rank = static_cast<int>(k) + 1;
+  r.timings.iterations_ms = sw.Lap();
+  // Grasp quality of the panel's axes only (reported, not ranked by: ~0.5 ms each).
+  for (NgaAxis& a : found) a.checks.epsilon = ContactQuality(a.checks, a.direction, p.stats, o).epsilon;
+  r.timings.quality_ms = sw.Lap();
   r.axes = std::move(found);
   if (r.axes.empty())
     warn("the criterion found directions but no axis could be positioned inside the object");
   else if (r.axes.front().ill_defined)
     warn("the first axis is ill-defined (eigen-gap " + Fmt(r.axes.front().eigen_gap) +
          "): the object has no preferred grasping direction (sphere, plate or a single couple)");
-  r.timings.iterations_ms = sw.Lap();
   r.timings.total_ms = total.Lap();
   return r;
 }

@@ -278,6 +278,24 @@ PreparedMesh PrepareMesh(const TriangleMesh& input, const NgaOptions& o) {
   }
   p.stats.faces = nf;
   p.stats.area_m2 = area;
+  // Centre of mass: the volume centroid (signed tetrahedra from the origin) of a closed mesh; the
+  // area centroid when the mesh encloses no volume or is open.
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero(), area_moment = Eigen::Vector3d::Zero();
+  double six_volume = 0;
+  for (std::size_t i = 0; i < nf; ++i) {
+    const auto& f = m.faces[i];
+    const double v6 = m.vertices[f[0]].dot(m.vertices[f[1]].cross(m.vertices[f[2]]));
+    six_volume += v6;
+    moment += v6 * (m.vertices[f[0]] + m.vertices[f[1]] + m.vertices[f[2]]) / 4.0;
+    area_moment += p.areas[i] * p.centroids[i];
+  }
+  if (p.stats.closed && six_volume > 0)
+    p.stats.centre_of_mass = moment / six_volume;
+  else if (area > 0)
+    p.stats.centre_of_mass = area_moment / area;
+  for (const auto& f : m.faces)
+    for (int k = 0; k < 3; ++k)
+      p.stats.max_radius_m = std::max(p.stats.max_radius_m, (m.vertices[f[k]] - p.stats.centre_of_mass).norm());
   p.stats.box_min = box.min();
   p.stats.box_max = box.max();
   for (const auto& w : p.warnings) spdlog::warn("planner: {}", w);

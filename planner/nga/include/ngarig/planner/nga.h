@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "ngarig/planner/grasp_quality.h"
 #include "ngarig/planner/mesh.h"
 #include "ngarig/planner/nga_options.h"
 
@@ -35,6 +36,10 @@ struct NgaMeshStats {
   bool closed = false, manifold = false, oriented = false;
   bool flipped = false;             // the mesh was inside out (negative volume) and was flipped
   double area_m2 = 0, volume_m3 = 0;
+  // Centre of mass (uniform density: the volume centroid of a closed mesh, else the area centroid)
+  // and the largest vertex distance from it: the grasp quality's torque origin and length.
+  Eigen::Vector3d centre_of_mass = Eigen::Vector3d::Zero();
+  double max_radius_m = 0;
   Eigen::Vector3d box_min = Eigen::Vector3d::Zero(), box_max = Eigen::Vector3d::Zero();
 };
 
@@ -194,6 +199,10 @@ struct GraspChecks {
   bool plate_clear = false;              // the finger boxes stay above z = plate_clearance_m
   double hand_min_z_m = 0;
   bool passed = false;                   // all of the above
+  // Ferrari–Canny epsilon (L1) of the two contacts (grasp_quality.h; NgaOptions::friction,
+  // quality_cone_edges, contact_patch_radius_m, torques about the centre of mass over its radius).
+  // 0 when no contacts were found or the linearised cones do not close the grasp.
+  double epsilon = 0;
 };
 
 // Evaluates a grasp at `centre` on the axis u with the fingers closing along `binormal` (unit,
@@ -201,6 +210,9 @@ struct GraspChecks {
 GraspChecks EvaluateGrasp(const MeshLineCaster& caster, const Eigen::Vector3d& centre, const Eigen::Vector3d& u,
                           const Eigen::Vector3d& binormal, const std::vector<FacingCouple>& couples,
                           const std::vector<int>& axis_couples, const NgaOptions& options, GraspFrame* frame);
+// The Ferrari–Canny epsilon of checks' contacts (0 when none were found) for the grasp along u.
+GraspQuality ContactQuality(const GraspChecks& checks, const Eigen::Vector3d& u, const NgaMeshStats& mesh,
+                            const NgaOptions& options);
 
 // ---- the panel ------------------------------------------------------------------------------
 
@@ -235,6 +247,7 @@ struct NgaIteration {
 
 struct NgaTimings {
   double prepare_ms = 0, surfaces_ms = 0, couples_ms = 0, index_ms = 0, iterations_ms = 0, total_ms = 0;
+  double quality_ms = 0;  // the panel's grasp quality (epsilon), after the iterations
 };
 
 struct NgaResult {

@@ -118,6 +118,13 @@ struct NgaOptions {
   // positions tried along the confined segment, nearest to the class centre first.
   int closing_samples = 12;
   int position_samples = 9;
+  // Grasp quality (ngarig/planner/grasp_quality.h, docs/nga.md "Grasp quality"): each axis's grasp
+  // carries the Ferrari–Canny epsilon (L1) of its two contacts under `friction`, the cones
+  // linearised with this many edges (3..64), soft fingers with this contact patch radius (the
+  // torsional friction a two-finger grasp needs: 0 = point contacts, epsilon 0 for every two-finger
+  // grasp; 0..0.05 m). Reported only: it does not change the panel.
+  int quality_cone_edges = 8;
+  double contact_patch_radius_m = 0.005;
   // The robot's base frame: x_robot = robot_from_table * x_table (rigid, 4 x 4). Default identity.
   Eigen::Matrix4d robot_from_table = Eigen::Matrix4d::Identity();
 
