@@ -2,75 +2,39 @@
 
 #include <fmt/format.h>
 
-#include <charconv>
-#include <cmath>
-#include <cstdlib>
 #include <sstream>
 
 namespace ngarig::planner {
 namespace {
 
-// The shortest text that reads back as v (from_chars; CLI11's strtold is checked in app's CliNumber).
-std::string Number(double v) { return fmt::format("{}", v); }
-
-double ParseNumber(const std::string& text) {
-  double v = 0;
-  const char* end = text.data() + text.size();
-  const auto r = std::from_chars(text.data(), end, v);
-  if (text.empty() || r.ec != std::errc() || r.ptr != end || !std::isfinite(v))
-    throw InputError(fmt::format("'{}' is not a number", text));
-  return v;
-}
-
-int ParseInteger(const std::string& text) {
-  int v = 0;
-  const char* end = text.data() + text.size();
-  const auto r = std::from_chars(text.data(), end, v);
-  if (text.empty() || r.ec != std::errc() || r.ptr != end)
-    throw InputError(fmt::format("'{}' is not a whole number", text));
-  return v;
-}
-
-bool ParseBool(const std::string& text) {
-  if (text == "true") return true;
-  if (text == "false") return false;
-  throw InputError(fmt::format("'{}' is not true or false", text));
-}
-
+using util::FormatOptionNumber;
+using util::ParseOptionBool;
+using util::ParseOptionNumber;
 using O = ReconstructionOptions;
 using S = SilhouetteOptions;
 using F = ReconstructionOptionField;
 
 F Num(const char* key, double O::*m, const char* unit, const char* help) {
-  return {key, "number", unit, help, {}, [m](const O& o) { return Number(o.*m); },
-          [m](O& o, const std::string& t) { o.*m = ParseNumber(t); }};
+  return util::NumberOption<O>(key, util::Field(m), unit, help);
 }
 F Int(const char* key, int O::*m, const char* unit, const char* help) {
-  return {key, "integer", unit, help, {}, [m](const O& o) { return std::to_string(o.*m); },
-          [m](O& o, const std::string& t) { o.*m = ParseInteger(t); }};
+  return util::IntegerOption<O>(key, util::Field(m), unit, help);
 }
-F Bool(const char* key, bool O::*m, const char* help) {
-  return {key, "bool", "", help, {}, [m](const O& o) { return std::string(o.*m ? "true" : "false"); },
-          [m](O& o, const std::string& t) { o.*m = ParseBool(t); }};
-}
+F Bool(const char* key, bool O::*m, const char* help) { return util::BoolOption<O>(key, util::Field(m), help); }
 F SilNum(const char* key, double S::*m, const char* unit, const char* help) {
-  return {key, "number", unit, help, {}, [m](const O& o) { return Number(o.silhouette.*m); },
-          [m](O& o, const std::string& t) { o.silhouette.*m = ParseNumber(t); }};
+  return util::NumberOption<O>(key, util::Field(&O::silhouette, m), unit, help);
 }
 F SilInt(const char* key, int S::*m, const char* unit, const char* help) {
-  return {key, "integer", unit, help, {}, [m](const O& o) { return std::to_string(o.silhouette.*m); },
-          [m](O& o, const std::string& t) { o.silhouette.*m = ParseInteger(t); }};
+  return util::IntegerOption<O>(key, util::Field(&O::silhouette, m), unit, help);
 }
 F SilBool(const char* key, bool S::*m, const char* help) {
-  return {key, "bool", "", help, {}, [m](const O& o) { return std::string(o.silhouette.*m ? "true" : "false"); },
-          [m](O& o, const std::string& t) { o.silhouette.*m = ParseBool(t); }};
+  return util::BoolOption<O>(key, util::Field(&O::silhouette, m), help);
 }
 // A name field: its enum's name functions.
 template <class E>
 F Name(const char* key, E O::*m, std::vector<std::string> choices, const char* (*name)(E), E (*from)(const std::string&),
        const char* help) {
-  return {key, "name", "", help, std::move(choices), [m, name](const O& o) { return std::string(name(o.*m)); },
-          [m, from](O& o, const std::string& t) { o.*m = from(t); }};
+  return util::NameOption<O>(key, util::Field(m), std::move(choices), name, from, help);
 }
 
 F Region() {
@@ -80,8 +44,8 @@ F Region() {
           [](const O& o) {
             if (o.region.isEmpty()) return std::string();
             const auto &a = o.region.min(), &b = o.region.max();
-            return fmt::format("{},{},{},{},{},{}", Number(a.x()), Number(a.y()), Number(a.z()), Number(b.x()),
-                               Number(b.y()), Number(b.z()));
+            return fmt::format("{},{},{},{},{},{}", FormatOptionNumber(a.x()), FormatOptionNumber(a.y()), FormatOptionNumber(a.z()),
+                               FormatOptionNumber(b.x()), FormatOptionNumber(b.y()), FormatOptionNumber(b.z()));
           },
           [](O& o, const std::string& t) {
             if (t.empty()) {
@@ -90,7 +54,7 @@ F Region() {
             }
             std::vector<double> v;
             std::stringstream in(t);
-            for (std::string tok; std::getline(in, tok, ',');) v.push_back(ParseNumber(tok));
+            for (std::string tok; std::getline(in, tok, ',');) v.push_back(ParseOptionNumber(tok));
             if (v.size() != 6 || !(v[3] > v[0] && v[4] > v[1] && v[5] > v[2]))
               throw InputError("give six numbers x0,y0,z0,x1,y1,z1 (metres) with x1 > x0, y1 > y0, z1 > z0");
             o.region = Eigen::AlignedBox3d(Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector3d(v[3], v[4], v[5]));
@@ -207,7 +171,7 @@ void SetReconstructionOption(ReconstructionOptions& o, const std::string& key, c
     throw InputError(fmt::format("reconstruction options: no option '{}' (known: {})", key, known));
   }
   try {
-    if (inverted) f->set(o, ParseBool(value) ? "false" : "true");
+    if (inverted) f->set(o, ParseOptionBool(value) ? "false" : "true");
     else f->set(o, value);
   } catch (const InputError& e) {
     throw InputError(fmt::format("{}: {}", key, e.what()));

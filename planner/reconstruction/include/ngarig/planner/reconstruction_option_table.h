@@ -3,25 +3,18 @@
 // kind, unit, help line, and how to read and write it as text. The rig configuration's reconstruction
 // section, `ngarig config init`, `ngarig reconstruct --set KEY=VALUE`, run.json's options and the docs'
 // key list are all made from this table, so no option is settable in one place and not another.
-#include <functional>
 #include <string>
 #include <vector>
 
 #include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/util/option_table.h"
 
 namespace ngarig::planner {
 
-struct ReconstructionOptionField {
-  std::string key;   // reconstruction.KEY in rig.yaml; silhouette fields are silhouette_* (silhouette = the method)
-  std::string kind;  // number | integer | bool | name | box
-  std::string unit;  // mm, px, deg, m, levels, fraction, ... ("" where none)
-  std::string help;  // one line
-  std::vector<std::string> choices;  // kind name: the accepted names
-  // The value as text (numbers exact: they read back to the same double) and from text; `set` throws
-  // InputError naming the key and the accepted form. Neither checks ranges: ReconstructionOptions::Check.
-  std::function<std::string(const ReconstructionOptions&)> get;
-  std::function<void(ReconstructionOptions&, const std::string&)> set;
-};
+// key: reconstruction.KEY in rig.yaml; silhouette fields are silhouette_* (silhouette = the method).
+// kind: number | integer | bool | name | box (util/option_table.h). Neither get nor set checks ranges:
+// ReconstructionOptions::Check.
+using ReconstructionOptionField = util::OptionField<ReconstructionOptions>;
 
 // In the order `config init` lists them.
 const std::vector<ReconstructionOptionField>& ReconstructionOptionFields();
