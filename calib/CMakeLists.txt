@@ -10,6 +10,7 @@ ngarig_module(ngarig_calib
     src/calibrate.cc
     src/calib_output.cc
     src/calibrate_frames.cc
+    src/option_table.cc
   PUBLIC_LINKS
     ngarig_util  # ngarig/util/input_error.h in public headers
     Eigen3::Eigen

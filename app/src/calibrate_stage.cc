@@ -16,6 +16,7 @@
 #include "ngarig/util/image_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
+#include "ngarig/calib/option_table.h"
 
 namespace ngarig::app {
 
@@ -180,6 +181,53 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
   if (o.pictures) DrawCalibrationPictures(out.out_dir / "pictures", c, in.frames, layout);
   if (o.write_session) StoreCamerasInSession(dir, session, c, out.out_dir);
   return out;
+}
+
+namespace {
+
+// Every key of a table as typed JSON; and --set KEY=VALUE for those that differ from `d`.
+template <class O>
+void AddKeys(const std::vector<util::OptionField<O>>& fields, const O& o, const O& d, nlohmann::json& j,
+             std::vector<std::string>* cmd) {
+  for (const auto& f : fields) {
+    const std::string v = f.get(o);
+    if (f.kind == "number") j[f.key] = util::ParseOptionNumber(v);
+    else if (f.kind == "integer") j[f.key] = util::ParseOptionInteger(v);
+    else if (f.kind == "bool") j[f.key] = v == "true";
+    else j[f.key] = v;
+    if (cmd && v != f.get(d)) cmd->insert(cmd->end(), {"--set", f.key + "=" + v});
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> CalibrateStageCommand(const fs::path& session, const CalibrateStageOptions& o) {
+  std::vector<std::string> cmd = {"ngarig", "calibrate", session.string()};
+  const CalibrateStageOptions d;
+  if (!o.layout.empty()) cmd.insert(cmd.end(), {"--layout", o.layout});
+  if (!o.out.empty()) cmd.insert(cmd.end(), {"--out", o.out});
+  if (o.border_px != d.border_px) cmd.insert(cmd.end(), {"--border-px", util::FormatOptionNumber(o.border_px)});
+  if (!o.pictures) cmd.push_back("--no-pictures");
+  if (!o.write_session) cmd.push_back("--no-session-update");
+  if (!o.background_views) cmd.push_back("--object-views-only");
+  nlohmann::json ignored;
+  AddKeys(calib::CalibrationOptionFields(), o.calibration, d.calibration, ignored, &cmd);
+  AddKeys(calib::DetectorOptionFields(), o.detector, d.detector, ignored, &cmd);
+  return cmd;
+}
+
+nlohmann::json ToJson(const CalibrateStageOptions& o) {
+  nlohmann::json calibration = nlohmann::json::object(), detector = nlohmann::json::object();
+  AddKeys(calib::CalibrationOptionFields(), o.calibration, o.calibration, calibration, nullptr);
+  AddKeys(calib::DetectorOptionFields(), o.detector, o.detector, detector, nullptr);
+  return {{"layout", o.layout},
+          {"out", o.out},
+          {"border_px", o.border_px},
+          {"pictures", o.pictures},
+          {"write_session", o.write_session},
+          {"background_views", o.background_views},
+          {"calibration", calibration},
+          {"detector", detector}};
 }
 
 }  // namespace ngarig::app

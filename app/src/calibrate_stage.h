@@ -1,4 +1,5 @@
 #pragma once
+#include <nlohmann/json.hpp>
 // The calibrate stage on a session folder (docs/calibration.md): reads session.json and the frames,
 // calibrates from the AprilTag boards (calib::CalibrateTurntableFrames), writes SESSION/calibration/
 // {camera.yaml, camera_info.yaml, calibration.json, pictures/} and every view's camera (K, distortion,
@@ -36,6 +37,14 @@ struct CalibrateStageResult {
 // The session's board layout: SESSION/boards.{json,yaml,yml} if present, else the simulated rig's boards
 // (session.json x_sim.rig.boards), else the default rig layout (with a warning). `source` says which.
 calib::BoardLayout SessionBoardLayout(const std::filesystem::path& dir, const acq::Session& session, std::string& source);
+
+// The command line that re-runs the stage with these options ("ngarig", "calibrate", SESSION, ...): the
+// layout, the flags that differ from the defaults, and --set KEY=VALUE for every table key that differs
+// (calib/option_table.h); and the options as JSON, every key of both tables (run.json).
+std::vector<std::string> CalibrateStageCommand(const std::filesystem::path& session, const CalibrateStageOptions& o);
+nlohmann::json ToJson(const CalibrateStageOptions& o);
+// Reads such a command back (args start at "calibrate"; SESSION into *session). Throws InputError.
+CalibrateStageOptions ParseCalibrateCommand(const std::vector<std::string>& args, std::string* session = nullptr);
 
 // Throws InputError (bad session, too few usable views).
 CalibrateStageResult CalibrateSession(const std::filesystem::path& dir, const CalibrateStageOptions& options);

@@ -20,6 +20,7 @@
 #include "ngarig/util/atomic_write.h"
 #include "ngarig/acquisition/file_system.h"
 #include "ngarig/calib/calib_output.h"
+#include "ngarig/calib/option_table.h"
 #include "ngarig/util/image_read.h"
 
 namespace ngarig::app {
@@ -40,7 +41,34 @@ struct CalibrateArgs {
   // detect
   std::string family = "tag36h11";
   std::string pictures_dir;
+  std::vector<std::string> set;  // --set KEY=VALUE (calib/option_table.h)
 };
+
+// --set KEY=VALUE: any detector_* or calibration key of the tables (rig.yaml's calibration keys); the
+// flags above set the same fields. detect takes the detector's keys only. Then both structs checked.
+void ApplySets(CalibrateArgs& a, bool detector_only) {
+  for (const std::string& kv : a.set) {
+    const auto eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw util::InputError("--set " + kv + ": write KEY=VALUE (e.g. --set outlier_px=2)");
+    const std::string key = kv.substr(0, eq), value = kv.substr(eq + 1);
+    const bool detector_key = util::FindOption(calib::DetectorOptionFields(), key) != nullptr;
+    if (detector_only && !detector_key && util::FindOption(calib::CalibrationOptionFields(), key))
+      throw util::InputError("--set " + kv + ": calibrate detect takes the detector's keys only (" +
+                       util::OptionKeys(calib::DetectorOptionFields()) + ")");
+    if (detector_only && key == "detector_family")
+      throw util::InputError("--set " + kv + ": calibrate detect takes the family as --family (or from --layout)");
+    bool known = false;
+    try {
+      known = calib::SetCalibrationKey(a.stage.detector, a.stage.calibration, key, value);
+    } catch (const util::InputError& e) {
+      throw util::InputError("--set " + kv + ": " + e.what());
+    }
+    if (!known) throw util::InputError("--set " + kv + ": no option '" + key + "' (known: " + calib::CalibrationKeys() + ")");
+  }
+  a.stage.detector.Check();
+  a.stage.calibration.Check();
+}
 
 void AddDetectorOptions(CLI::App* cmd, CalibrateArgs& a) {
   auto& d = a.stage.detector;
@@ -60,6 +88,9 @@ void AddDetectorOptions(CLI::App* cmd, CalibrateArgs& a) {
       ->capture_default_str();
   cmd->add_flag("!--no-refit-edges", d.refit_edges, "keep apriltag's corners (default: each tag's edges refitted)");
   cmd->add_flag("--subpix", d.subpix, "cv::cornerSubPix on the tag corners");
+  cmd->add_option("--set", a.set,
+                  "any calibration or detector_* option by its rig.yaml key, KEY=VALUE (docs/calibration.md, "
+                  "`ngarig config init`), e.g. --set outlier_px=2; repeatable");
 }
 
 void AddCommonOptions(CLI::App* cmd, CalibrateArgs& a) {
@@ -92,13 +123,17 @@ void PrintSummary(const calib::CameraIntrinsics& K, const calib::IntrinsicsSigma
   for (const auto& w : warnings) std::cout << "warning: " << w << "\n";
 }
 
-int RunCalibrateSession(CalibrateArgs& a) {
+// The session command's stage options from its arguments (--set applied, both structs checked).
+CalibrateStageOptions SessionStageOptions(CalibrateArgs& a) {
   if (a.session.empty()) throw std::invalid_argument("ngarig calibrate: give SESSION (or 'calibrate intrinsics IMAGES...')");
+  ApplySets(a, false);
   a.stage.pictures = !a.no_pictures;
   if (!a.layout.empty()) a.stage.layout = a.layout;
   if (!a.out.empty()) a.stage.out = a.out;
-  return RunCalibrateStage(a.session, a.stage);
+  return a.stage;
 }
+
+int RunCalibrateSession(CalibrateArgs& a) { return RunCalibrateStage(a.session, SessionStageOptions(a)); }
 
 }  // namespace
 
@@ -208,6 +243,7 @@ void DrawIntrinsicsPictures(const fs::path& out, const calib::IntrinsicsCalibrat
 
 int RunCalibrateIntrinsics(CalibrateArgs& a) {
   if (a.images.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give the images");
+  ApplySets(a, false);
   if (a.layout.empty() == a.chessboard.empty())
     throw std::invalid_argument("ngarig calibrate intrinsics: give either --layout FILE or --chessboard COLSxROWS");
   if (a.out.empty()) throw std::invalid_argument("ngarig calibrate intrinsics: give --out DIR");
@@ -235,6 +271,7 @@ int RunCalibrateIntrinsics(CalibrateArgs& a) {
 // detections.json (the same format as a calibration's); with --layout, each tag's verdict for that layout.
 int RunCalibrateDetect(CalibrateArgs& a) {
   if (a.images.empty()) throw std::invalid_argument("ngarig calibrate detect: give the images");
+  ApplySets(a, true);
   std::optional<calib::BoardLayout> layout;
   if (!a.layout.empty()) {
     layout = calib::LoadBoardLayout(a.layout);
@@ -290,14 +327,24 @@ int RunCalibrateDetect(CalibrateArgs& a) {
 
 }  // namespace
 
-void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
-  auto a = std::make_shared<CalibrateArgs>();
+namespace {
+
+struct CalibrateCommands {
+  CLI::App* session;
+  CLI::App* intrinsics;
+  CLI::App* detect;
+};
+
+// The calibrate command and its two subcommands, their options bound to `a`.
+CalibrateCommands AddCalibrateCommand(CLI::App& app, const std::shared_ptr<CalibrateArgs>& a) {
   auto* cmd = app.add_subcommand("calibrate", "Calibrate from the AprilTag boards in a session's frames; also `calibrate intrinsics`, `calibrate detect` (docs/calibration.md)");
   cmd->add_option("SESSION", a->session, "session folder");
   cmd->add_option("--layout", a->layout, "board layout file (default: the session's)");
   cmd->add_option("--out", a->out, "output folder (default SESSION/calibration)");
   AddCommonOptions(cmd, *a);
   cmd->add_flag("!--no-session-update", a->stage.write_session, "do not write the cameras into session.json");
+  cmd->add_option("--border-px", a->stage.border_px, "tags with a corner nearer the image border are dropped, px")
+      ->capture_default_str();
   cmd->add_flag("!--object-views-only", a->stage.background_views,
                 "calibrate from the object pass only (default: the background pass's frames too, when the session has one)");
   auto* intr = cmd->add_subcommand("intrinsics", "Intrinsics from a hand-held sequence of a board layout or a chessboard");
@@ -307,7 +354,6 @@ void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
   intr->add_option("--square-mm", a->square_mm, "chessboard square, millimetres")->capture_default_str();
   intr->add_option("--out", a->out, "output folder")->required();
   AddCommonOptions(intr, *a);
-  intr->callback([&action, a] { action = [a] { return RunCalibrateIntrinsics(*a); }; });
   auto* det = cmd->add_subcommand("detect", "The tags found in photos, printed and written as detections.json (repeated ids allowed)");
   det->add_option("IMAGES", a->images, "the images")->required();
   det->add_option("--layout", a->layout, "board layout file: also say which tags it would keep, and why not the others");
@@ -316,9 +362,27 @@ void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
   det->add_option("--pictures", a->pictures_dir, "also draw each image's detections into this folder");
   det->add_option("--border-px", a->stage.border_px, "with --layout: tags this near the border are rejected, px")->capture_default_str();
   AddDetectorOptions(det, *a);
-  det->callback([&action, a] { action = [a] { return RunCalibrateDetect(*a); }; });
-  cmd->callback([&action, a, intr, det] {
-    if (intr->parsed() || det->parsed()) return;
+  return {cmd, intr, det};
+}
+
+}  // namespace
+
+CalibrateStageOptions ParseCalibrateCommand(const std::vector<std::string>& args, std::string* session) {
+  CLI::App app{"ngarig"};
+  auto a = std::make_shared<CalibrateArgs>();
+  AddCalibrateCommand(app, a);
+  ParseStageArgs(app, args);
+  if (session) *session = a->session;
+  return SessionStageOptions(*a);
+}
+
+void RegisterCalibrateCommand(CLI::App& app, CommandAction& action) {
+  auto a = std::make_shared<CalibrateArgs>();
+  const CalibrateCommands c = AddCalibrateCommand(app, a);
+  c.intrinsics->callback([&action, a] { action = [a] { return RunCalibrateIntrinsics(*a); }; });
+  c.detect->callback([&action, a] { action = [a] { return RunCalibrateDetect(*a); }; });
+  c.session->callback([&action, a, c] {
+    if (c.intrinsics->parsed() || c.detect->parsed()) return;
     action = [a] { return RunCalibrateSession(*a); };
   });
 }

@@ -162,6 +162,9 @@ PipelinePlan PlanRun(const PipelineArgs& a) {
                                     a.sim ? std::string("--sim") : "--can " + can + " --camera " + camera,
                                     a.config.empty() ? "" : " --config " + a.config);
   p.calibrate.layout = cfg.layout;
+  p.calibrate.border_px = cfg.border_px;
+  p.calibrate.detector = cfg.detector;
+  p.calibrate.calibration = cfg.calibration;
   p.reconstruct.session = p.dir;
   p.reconstruct.reconstruction = cfg.reconstruction;
   p.plan.session = p.dir;
@@ -212,14 +215,9 @@ Stage StageFor(const std::string& name, const PipelinePlan& p) {
              {"resume", p.scan.resume},
              {"config_file", p.scan_config_file.string()}}};
   if (name == "calibrate") {
-    std::vector<std::string> cmd = {"ngarig", "calibrate", d};
-    if (!p.calibrate.layout.empty()) cmd.insert(cmd.end(), {"--layout", p.calibrate.layout});
-    return {[&p] { return RunCalibrateStage(p.dir, p.calibrate); },
-            cmd,
-            {{"session", d},
-             {"layout", p.calibrate.layout},
-             {"background_views", p.calibrate.background_views},
-             {"pictures", p.calibrate.pictures}}};
+    nlohmann::json options = ToJson(p.calibrate);
+    options["session"] = d;
+    return {[&p] { return RunCalibrateStage(p.dir, p.calibrate); }, CalibrateStageCommand(d, p.calibrate), options};
   }
   if (name == "reconstruct")
     return {[&p] { return RunReconstructStage(p.reconstruct); }, ReconstructStageCommand(p.reconstruct),

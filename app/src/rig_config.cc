@@ -14,6 +14,7 @@
 #include "ngarig/acquisition/errors.h"
 #include "ngarig/acquisition/scan_config.h"
 #include "ngarig/acquisition/yaml_config.h"
+#include "ngarig/calib/option_table.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/planner/reconstruction_options.h"
@@ -76,17 +77,64 @@ std::string PlanOptionsYaml() {
   return out;
 }
 
-// `config init`'s reconstruction section, from the table: every key at its default, its unit and help.
-std::string ReconstructionSectionYaml() {
-  const planner::ReconstructionOptions d;
-  std::string out = "reconstruction:              # docs/reconstruction.md; every key of the options (issue #17)\n";
-  for (const auto& f : planner::ReconstructionOptionFields()) {
+// `config init`'s calibration keys from the tables (calib/option_table.h): each at its default.
+template <class O>
+std::string KeysYaml(const std::vector<util::OptionField<O>>& fields, const O& d) {
+  std::string out;
+  for (const auto& f : fields) {
     std::string value = f.get(d);
     if (value.empty()) value = "\"\"";
     const std::string line = fmt::format("  {}: {}", f.key, value);
     out += fmt::format("{:<28} # {}{}\n", line, f.help, f.unit.empty() ? "" : " (" + f.unit + ")");
   }
   return out;
+}
+
+std::string CalibrationKeysYaml() {
+  return KeysYaml(calib::CalibrationOptionFields(), calib::CalibrationOptions{}) +
+         KeysYaml(calib::DetectorOptionFields(), calib::DetectorOptions{});
+}
+
+// The calibration section: the layout, the border, and every key of the two tables.
+void ParseCalibration(const YAML::Node& root, const std::string& source, RigConfig& c) {
+  Section(root, "calibration", source,
+          {{"layout", [&](const YAML::Node& n, const std::string& w) { c.layout = As<std::string>(n, w, "a string"); }},
+           {"border_px",
+            [&](const YAML::Node& n, const std::string& w) {
+              const double v = As<double>(n, w, "a number (px)");
+              if (!(v >= 0 && v <= 1000)) throw InputError(fmt::format("{}: {} is outside [0, 1000] px", w, v));
+              c.border_px = v;
+            }}},
+          [&](const std::pair<YAML::Node, YAML::Node>& kv, const std::string& w) {
+            const std::string key = kv.first.as<std::string>();
+            const auto* d = util::FindOption(calib::DetectorOptionFields(), key);
+            const auto* k = util::FindOption(calib::CalibrationOptionFields(), key);
+            if (!d && !k)
+              throw InputError(fmt::format("{}: unknown key (known: layout, border_px, {})", w, calib::CalibrationKeys()));
+            const std::string& kind = d ? d->kind : k->kind;
+            std::string text;
+            if (kind == "bool") text = As<bool>(kv.second, w, "true or false") ? "true" : "false";
+            else if (kind == "number") text = util::FormatOptionNumber(As<double>(kv.second, w, "a number"));
+            else if (kind == "integer") text = std::to_string(As<int>(kv.second, w, "an integer"));
+            else text = As<std::string>(kv.second, w, "a name");
+            try {
+              calib::SetCalibrationKey(c.detector, c.calibration, key, text);
+            } catch (const std::invalid_argument& e) {
+              throw InputError(fmt::format("{}: {}", w, e.what()));
+            }
+          });
+  try {
+    c.detector.Check();
+    c.calibration.Check();
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: calibration: {}", source, e.what()));
+  }
+}
+
+// `config init`'s reconstruction section, from the table: every key at its default, its unit and help.
+std::string ReconstructionSectionYaml() {
+  return "reconstruction:              # docs/reconstruction.md; every key of the options (issue #17)\n" +
+         KeysYaml(planner::ReconstructionOptionFields(), planner::ReconstructionOptions{});
 }
 
 void ParsePlan(const YAML::Node& root, const std::string& source, RigConfig& c) {
@@ -206,7 +254,7 @@ RigConfig ParseRigConfig(const std::string& text, const std::string& source) {
           {{"can_interface", String(c.can_interface)},
            {"camera_device", String(c.camera_device)},
            {"sim_rig", String(c.sim_rig)}});
-  Section(root, "calibration", source, {{"layout", String(c.layout)}});
+  ParseCalibration(root, source, c);
   ParseReconstruction(root, source, c);
   ParsePlan(root, source, c);
   Section(root, "export", source,
@@ -324,7 +372,8 @@ camera:                      # the webcam (V4L2)
 
 calibration:
   layout: ""                 # board layout file (docs/calibration.md); "" = the session's own
-
+  border_px: 3               # tags with a corner nearer the image border are dropped, px
+)" + CalibrationKeysYaml() + R"(
 )";
 }
 

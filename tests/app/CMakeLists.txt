@@ -62,6 +62,7 @@ ngarig_add_script_test(app/ngarig_bad_input_corpus_exits_2_naming_the_file LABEL
 ngarig_add_gtest(app_stages_test MODULE app LABELS integration TIMEOUT 300
   SOURCES stages_test.cc
   LINKS ngarig_app nlohmann_json::nlohmann_json)
+target_include_directories(app_stages_test PRIVATE ${PROJECT_SOURCE_DIR}/app/src)  # calibrate_stage.h
 
 # `ngarig run` on a full disk (issue #17): a 1 MiB tmpfs in a private mount namespace (unshare): exit 5
 # naming the file, the motor stopped (the sim drive's own state), the session whole and resumable; a later

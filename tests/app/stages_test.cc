@@ -16,7 +16,9 @@
 #include "ngarig/app/rig_config.h"
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/cia402.h"
+#include "ngarig/calib/option_table.h"
 #include "ngarig/planner/reconstruction_option_table.h"
+#include "calibrate_stage.h"
 #include "ngarig/test/support.h"
 
 #include <fmt/format.h>
@@ -293,6 +295,94 @@ TEST(StageCommands, EveryReconstructionOptionIsInRigYamlConfigInitAndTheCommand)
     ADD_FAILURE() << "accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("bad.yaml: reconstruction.silhouette_min_blob_px"), std::string::npos) << e.what();
+  }
+}
+
+// Every key of a table a little off its default (valid for Check()); appended to `yaml` as KEY: "VALUE".
+template <class O>
+void ChangeEveryField(const std::vector<util::OptionField<O>>& fields, O& o, std::string* yaml) {
+  for (const auto& f : fields) {
+    const std::string d = f.get(o);
+    std::string v;
+    if (f.kind == "number") v = fmt::format("{}", std::stod(d) == 0 ? 0.001 : std::stod(d) * 1.01);
+    else if (f.kind == "integer") v = std::to_string(std::stoi(d) + 1);
+    else if (f.kind == "bool") v = d == "true" ? "false" : "true";
+    else v = f.choices.at(f.choices.at(0) == d ? 1 : 0);
+    f.set(o, v);
+    EXPECT_NE(f.get(o), d) << f.key;
+    *yaml += "  " + f.key + ": \"" + v + "\"\n";
+  }
+}
+
+// Issue #17, options declared once: every field of CalibrationOptions and DetectorOptions can be set in
+// rig.yaml's calibration section, is listed by `config init` at its default, and the recorded calibrate
+// command reads back into it (and `ngarig calibrate --set` names a bad key or value).
+TEST(StageCommands, EveryCalibrationOptionIsInRigYamlConfigInitAndTheCommand) {
+  CalibrateStageOptions want;
+  want.layout = "/tmp/boards.yaml";
+  want.border_px = 4.5;
+  std::string yaml = "calibration:\n  layout: /tmp/boards.yaml\n  border_px: 4.5\n";
+  ChangeEveryField(calib::CalibrationOptionFields(), want.calibration, &yaml);
+  ChangeEveryField(calib::DetectorOptionFields(), want.detector, &yaml);
+  ASSERT_NO_THROW(want.calibration.Check());
+  ASSERT_NO_THROW(want.detector.Check());
+  const RigConfig c = ParseRigConfig(yaml, "every.yaml");
+  CalibrateStageOptions got;
+  got.layout = c.layout;
+  got.border_px = c.border_px;
+  got.calibration = c.calibration;
+  got.detector = c.detector;
+  EXPECT_EQ(ToJson(got).dump(2), ToJson(want).dump(2));
+  // config init: every key once, at its default.
+  const YAML::Node init = YAML::Load(DefaultRigConfigYaml())["calibration"];
+  ASSERT_TRUE(init && init.IsMap());
+  std::set<std::string> listed;
+  for (const auto& kv : init) listed.insert(kv.first.as<std::string>());
+  for (const auto& f : calib::CalibrationOptionFields()) {
+    EXPECT_TRUE(listed.count(f.key)) << f.key;
+    if (init[f.key]) {
+      EXPECT_EQ(init[f.key].as<std::string>(), f.get(calib::CalibrationOptions{})) << f.key;
+    }
+  }
+  for (const auto& f : calib::DetectorOptionFields()) {
+    EXPECT_TRUE(listed.count(f.key)) << f.key;
+    if (init[f.key]) {
+      EXPECT_EQ(init[f.key].as<std::string>(), f.get(calib::DetectorOptions{})) << f.key;
+    }
+  }
+  EXPECT_EQ(listed.size(), 2 + calib::CalibrationOptionFields().size() + calib::DetectorOptionFields().size());
+  // The command made from them reads back into every field.
+  want.pictures = false;
+  want.background_views = false;
+  want.write_session = false;
+  const auto cmd = CalibrateStageCommand("/tmp/a session", want);
+  std::string session;
+  const CalibrateStageOptions back = ParseCalibrateCommand(AfterProgram(cmd), &session);
+  EXPECT_EQ(session, "/tmp/a session");
+  EXPECT_EQ(ToJson(back).dump(2), ToJson(want).dump(2)) << ShellJoined(cmd);
+  // The defaults give the short command.
+  EXPECT_EQ(CalibrateStageCommand("S", CalibrateStageOptions{}), (std::vector<std::string>{"ngarig", "calibrate", "S"}));
+  // Bad values name the file and key (rig.yaml) or the --set word (command line).
+  try {
+    ParseRigConfig("calibration: {outlier_px: far}\n", "bad.yaml");
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.yaml: calibration.outlier_px"), std::string::npos) << e.what();
+  }
+  try {
+    ParseRigConfig("calibration: {min_views: 0}\n", "range.yaml");
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("range.yaml: calibration: "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("min_views"), std::string::npos) << e.what();
+  }
+  for (const char* bad : {"nokey=1", "outlier_px=far", "outlier_px", "detector_image=sideways"}) {
+    try {
+      ParseCalibrateCommand({"calibrate", "S", "--set", bad});
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("--set ") + bad), std::string::npos) << e.what();
+    }
   }
 }
 

@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "ngarig/calib/calibrate.h"
+#include "ngarig/calib/detect.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_options.h"
 
@@ -33,6 +35,9 @@ struct RigConfig {
   std::string sim_rig;                // empty: the embedded default rig
   // calibration
   std::string layout;                 // board layout file; empty: the session's own
+  double border_px = 3.0;             // tags with a corner nearer the image border are dropped, px
+  calib::DetectorOptions detector;    // every detector_* key (calib/option_table.h), checked
+  calib::CalibrationOptions calibration;  // every other key of the section, checked
   // reconstruction: the options `ngarig reconstruct` takes, parsed and checked
   planner::ReconstructionOptions reconstruction;
   // plan: the planner's options, the profile applied first and the other keys over it
