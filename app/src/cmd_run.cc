@@ -394,9 +394,11 @@ void PrintRunSummary(const fs::path& dir, const RunRecord& run, std::ostream& ou
       const auto& dv = a["direction"];
       // An ill-defined axis ranks by a fraction of its score (ill_defined_rank_factor): said, so that
       // the scores down the list need not fall.
-      out << fmt::format("    #{} score {:.1f} cm2  dir ({:.3f}, {:.3f}, {:.3f})  {}{}\n", a.value("rank", 0),
+      const bool checks = a.contains("checks");
+      out << fmt::format("    #{} score {:.1f} cm2  dir ({:.3f}, {:.3f}, {:.3f})  {}  epsilon {:.4f}{}\n", a.value("rank", 0),
                          a.value("score_m2", 0.0) * 1e4, dv[0].get<double>(), dv[1].get<double>(), dv[2].get<double>(),
-                         a.contains("checks") && a["checks"].value("passed", false) ? "grasp ok" : "grasp fails",
+                         checks && a["checks"].value("passed", false) ? "grasp ok" : "grasp fails",
+                         checks ? a["checks"].value("epsilon", 0.0) : 0.0,
                          a.value("ill_defined", false) ? "  ill-defined (ranked by a fraction of its score)" : "");
     }
   }
