@@ -174,6 +174,13 @@ TEST(GraspQuality, CentreOfMassIsTheVolumeCentroid) {
   const PreparedMesh box = PrepareMesh(shapes::Box(0.12, 0.06, 0.04), o);
   EXPECT_NEAR((box.stats.centre_of_mass - Eigen::Vector3d(0, 0, 0.02)).norm(), 0, 1e-9);
   EXPECT_NEAR(box.stats.max_radius_m, std::sqrt(0.06 * 0.06 + 0.03 * 0.03 + 0.02 * 0.02), 1e-9);
+  // The same box split finely: the same centre (the tessellation does not move it).
+  const PreparedMesh fine = PrepareMesh(shapes::Box(0.12, 0.06, 0.04, 0.002), o);
+  EXPECT_NEAR((fine.stats.centre_of_mass - box.stats.centre_of_mass).norm(), 0, 1e-9);
+  // The mug's handle is on its -x side: the centre moves that way, off the body's axis.
+  const PreparedMesh mug = PrepareMesh(shapes::Mug(), o);
+  EXPECT_LT(mug.stats.centre_of_mass.x(), -0.001);
+  EXPECT_NEAR(mug.stats.centre_of_mass.y(), 0, 1e-6);
 }
 
 }  // namespace
