@@ -146,7 +146,11 @@ INSTANTIATE_TEST_SUITE_P(Subset, SuiteCase,
                                            std::make_tuple("sphere", "glaze"),
                                            // an open cavity under a rim: the silhouette rule kept
                                            // one-voxel spikes above it, worse than the hull
-                                           std::make_tuple("mug", "glaze")),
+                                           std::make_tuple("mug", "glaze"),
+                                           // dark-grey patches over the dark plate: the hull loses them and
+                                           // colouring dug 20 mm pits under them (hull 5.5 mm), "ok";
+                                           // the run-away check falls back to the hull
+                                           std::make_tuple("sphere", "patches")),
                          [](const auto& param_info) {
                            return std::string(std::get<0>(param_info.param)) + "_" + std::get<1>(param_info.param);
                          });

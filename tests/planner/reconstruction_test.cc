@@ -1031,6 +1031,45 @@ SyntheticScene RestingBox(double bottom_m) {
   return s;
 }
 
+// Run-away carving (issue #16): the per-pass counts of the suite's cases, shortened. Carving that removes
+// a hull's excess thins out (teapot glaze, cylinder glaze); a pit dug under a silhouette's miss goes on
+// as strongly or grows (sphere and bottle with patches). The pass compared is the one the depth reaches.
+TEST(ReconstructionSelfCheck, CarvingThatDoesNotThinOutIsRunAway) {
+  ReconstructionOptions o;  // 2 mm, 20 mm: pass 10, ratio 0.7
+  const std::vector<std::size_t> teapot_glaze = {3983, 3568, 3245, 2916, 2314, 1849, 1538, 1220, 928, 770, 575, 318, 169, 49, 17, 4};
+  const std::vector<std::size_t> cylinder_glaze = {765, 660, 567, 464, 354, 269, 184, 142, 85, 56, 16, 7, 4, 2, 1};
+  const std::vector<std::size_t> mug_glaze = {1092, 962, 926, 860, 818, 811, 753, 723, 721, 687, 638, 650, 640};
+  const std::vector<std::size_t> sphere_patches = {344, 272, 280, 329, 401, 439, 484, 511, 531, 548, 557, 555};
+  const std::vector<std::size_t> bottle_patches = {590, 464, 477, 452, 482, 505, 491, 510, 485, 491, 466, 463};
+  for (const auto* legit : {&teapot_glaze, &cylinder_glaze, &mug_glaze}) {
+    const RunawayCheck c = CheckRunawayCarving(*legit, o);
+    EXPECT_EQ(c.pass, 10);
+    EXPECT_FALSE(c.runaway) << c.ratio;
+    EXPECT_LT(c.ratio, 0.7);
+  }
+  for (const auto* pit : {&sphere_patches, &bottle_patches}) {
+    const RunawayCheck c = CheckRunawayCarving(*pit, o);
+    EXPECT_TRUE(c.runaway) << c.ratio;
+  }
+  EXPECT_NEAR(CheckRunawayCarving(sphere_patches, o).ratio, 548.0 / 344.0, 1e-12);
+  // Stopped before the depth: nothing to judge.
+  const RunawayCheck short_run = CheckRunawayCarving({500, 500, 500}, o);
+  EXPECT_EQ(short_run.ratio, 0);
+  EXPECT_FALSE(short_run.runaway);
+  // The pass follows the voxel: 1 mm voxels compare pass 20; a 0 limit turns it off.
+  o.voxel_mm = 1;
+  std::vector<std::size_t> flat(25, 400);
+  EXPECT_EQ(CheckRunawayCarving(flat, o).pass, 20);
+  EXPECT_TRUE(CheckRunawayCarving(flat, o).runaway);
+  o.self_check_max_runaway_ratio = 0;
+  EXPECT_FALSE(CheckRunawayCarving(flat, o).runaway);
+  o.self_check_max_runaway_ratio = 0.7;
+  o.self_check_runaway_depth_mm = 0;
+  EXPECT_EQ(CheckRunawayCarving(flat, o).pass, 0);
+  EXPECT_FALSE(CheckRunawayCarving(flat, o).runaway);
+  EXPECT_TRUE(CheckRunawayCarving({}, ReconstructionOptions{}).pass == 0);
+}
+
 TEST(ReconstructionSelfCheck, AHullThatFloatsAbovePlateIsDegraded) {
   ReconstructionOptions o = Fast();
   o.colouring = false;

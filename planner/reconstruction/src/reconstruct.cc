@@ -270,6 +270,18 @@ double EffectiveVoxelMm(const std::vector<CalibratedView>& views, const Reconstr
   return std::floor(e * scale) / scale;
 }
 
+RunawayCheck CheckRunawayCarving(const std::vector<std::size_t>& carved_per_pass, const ReconstructionOptions& o) {
+  RunawayCheck c;
+  if (o.self_check_runaway_depth_mm <= 0 || carved_per_pass.empty() || carved_per_pass.front() == 0) return c;
+  // Each pass removes one layer of the current surface: pass k reaches about k voxels below the hull.
+  c.pass = std::max(2, static_cast<int>(std::ceil(o.self_check_runaway_depth_mm / o.voxel_mm - 1e-9)));
+  if (static_cast<int>(carved_per_pass.size()) >= c.pass)
+    c.ratio = static_cast<double>(carved_per_pass[static_cast<std::size_t>(c.pass - 1)]) /
+              static_cast<double>(carved_per_pass.front());
+  c.runaway = o.self_check_max_runaway_ratio > 0 && c.ratio > o.self_check_max_runaway_ratio;
+  return c;
+}
+
 ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const ReconstructionOptions& options) {
   options.Check();
   if (views.empty()) throw InputError("reconstruction: no views given");
@@ -532,6 +544,19 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
       why.push_back(fmt::format("the coloured mesh fits the silhouettes worse (reprojection IoU mean {:.3f}, min {:.3f}; "
                                 "hull {:.3f}, {:.3f})",
                                 sc.coloured_iou_mean, sc.coloured_iou_min, sc.hull_iou_mean, sc.hull_iou_min));
+    // Run-away carving: still as strong as its first pass this deep below the hull.
+    const auto& per_pass = r.colouring.carved_per_pass;
+    const RunawayCheck run = CheckRunawayCarving(per_pass, o);
+    sc.runaway_pass = run.pass;
+    sc.runaway_ratio = run.ratio;
+    sc.runaway_carving = run.runaway;
+    if (run.runaway)
+      why.push_back(fmt::format(
+          "carving did not settle: pass {} ({:.0f} mm below the hull) still removed {} voxels against the first "
+          "pass's {} (ratio {:.2f} > {:.2f}): it dug under what a silhouette missed instead of down to a "
+          "consistent surface",
+          run.pass, run.pass * o.voxel_mm, per_pass[run.pass - 1], per_pass.front(), run.ratio,
+          o.self_check_max_runaway_ratio));
     if (sc.inconsistent_fraction > o.self_check_max_inconsistent)
       why.push_back(fmt::format("{:.0f} % of the final surface still fails the consistency test (the test does not fit "
                                 "these images: a higher --threshold or --adaptive)",

@@ -77,6 +77,7 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                  {"removed_small_component_voxels", r.removed_component_voxels},
                  {"cavity_voxels_filled", r.cavity_voxels_filled},
                  {"colouring_passes", r.colouring.iterations},
+                 {"carved_per_pass", r.colouring.carved_per_pass},
                  {"surface_voxels", r.colouring.surface_voxels},
                  {"mean_colour_deviation", r.colouring.mean_deviation},
                  {"hull_cells_tested", r.hull.cells_tested},
@@ -115,6 +116,9 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
                        {"extra_tunnel", sc.extra_tunnel},
                        {"max_silhouette_holes", sc.max_silhouette_holes},
                        {"unseen_tunnels", sc.unseen_tunnels},
+                       {"runaway_carving", sc.runaway_carving},
+                       {"runaway_ratio", sc.runaway_ratio},
+                       {"runaway_pass", sc.runaway_pass},
                        {"silhouette_agreement", {{"min", sc.silhouette_agreement_min},
                                                  {"mean", sc.silhouette_agreement_mean},
                                                  {"least_agreeing_view", sc.least_agreeing_view}}}};

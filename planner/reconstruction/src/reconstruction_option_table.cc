@@ -108,6 +108,10 @@ std::vector<F> MakeFields() {
                   "more of the final surface failing the test is degraded"));
   f.push_back(Num("self_check_min_silhouette_agreement", &O::self_check_min_silhouette_agreement, "IoU",
                   "a view's silhouette covering less of the hull's is degraded"));
+  f.push_back(Num("self_check_runaway_depth_mm", &O::self_check_runaway_depth_mm, "mm",
+                  "run-away carving: the pass this deep below the hull is compared with the first"));
+  f.push_back(Num("self_check_max_runaway_ratio", &O::self_check_max_runaway_ratio, "fraction",
+                  "... carving more than this of the first pass's there: the hull, degraded (0: off)"));
   f.push_back(Int("self_check_max_plate_gap_voxels", &O::self_check_max_plate_gap_voxels, "voxels",
                   "a hull floating higher above the plate is degraded"));
   // surface

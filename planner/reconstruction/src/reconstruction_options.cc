@@ -107,6 +107,8 @@ void ReconstructionOptions::Check() const {
   Range("self_check_iou_margin", self_check_iou_margin, 0, 0.5);
   Range("self_check_max_inconsistent", self_check_max_inconsistent, 0, 1);
   Range("self_check_min_silhouette_agreement", self_check_min_silhouette_agreement, 0, 1);
+  Range("self_check_runaway_depth_mm", self_check_runaway_depth_mm, 0, 1000);
+  Range("self_check_max_runaway_ratio", self_check_max_runaway_ratio, 0, 10);
   Range("self_check_max_plate_gap_voxels", self_check_max_plate_gap_voxels, 0, 1000);
   if (threads < 0 || threads > 1024) Bad("threads must be in 0..1024 (0 = all cores)");
   silhouette.Check();

@@ -757,6 +757,7 @@ ColouringStats ColourVoxels(VoxelGrid& grid, const ViewSet& set, const Reconstru
     st.iterations = it + 1;
     if (bad.empty()) break;
     st.carved += bad.size();
+    st.carved_per_pass.push_back(bad.size());
     c.Carve(bad);
     spdlog::debug("colouring pass {}: carved {} voxels ({} in all), {} surface voxels", it + 1, bad.size(), st.carved,
                   c.surface().size());

@@ -75,6 +75,17 @@ inline constexpr long long kMaxGridVoxels = 300'000'000;
 // it lies in at least min_views images. Throws ReconstructionError when nothing is left.
 VoxelGrid VisualHull(const ViewSet& views, const ReconstructionOptions& options, HullStats* stats = nullptr);
 
+// The self-check's run-away carving test (ReconstructionOptions::self_check_max_runaway_ratio) on the
+// voxels each colouring pass removed: the pass about self_check_runaway_depth_mm below the hull
+// (1-based; 0 when the test is off or nothing was carved), what it removed over the first pass's
+// (0 when carving stopped before it), and whether that is above the limit.
+struct RunawayCheck {
+  int pass = 0;
+  double ratio = 0;
+  bool runaway = false;
+};
+RunawayCheck CheckRunawayCarving(const std::vector<std::size_t>& carved_per_pass, const ReconstructionOptions& options);
+
 struct ColouringStats {
   int iterations = 0;
   std::size_t carved = 0;           // voxels removed by the consistency test
@@ -86,6 +97,7 @@ struct ColouringStats {
   std::size_t surface_voxels = 0;   // at the end
   std::size_t coloured = 0;         // surface voxels given a colour
   double mean_deviation = 0;        // mean dR+dG+dB of the final surface voxels, 8-bit levels
+  std::vector<std::size_t> carved_per_pass;  // voxels each pass removed, in order
   std::size_t tested_final = 0;      // final surface voxels the last test could judge
   std::size_t inconsistent_final = 0;  // ... of which still fail it (kept for topology or silhouettes)
 };
@@ -175,6 +187,11 @@ struct SelfCheck {
   // (tunnels no camera saw through, carved by several views together): degraded.
   int max_silhouette_holes = 0;
   bool unseen_tunnels = false;
+  // Carving at self_check_runaway_depth_mm below the hull still removed this share of what its first
+  // pass removed (0: it never got that deep); above self_check_max_runaway_ratio it fell back.
+  double runaway_ratio = 0;
+  int runaway_pass = 0;             // the pass compared (1-based), 0 when not checked
+  bool runaway_carving = false;
   bool degraded() const {
     return fell_back || silhouettes_disagree || floats_above_plate || several_pieces || extra_tunnel || unseen_tunnels;
   }

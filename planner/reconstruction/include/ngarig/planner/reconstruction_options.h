@@ -207,6 +207,17 @@ struct ReconstructionOptions {
   // With ground_plane: a visual hull whose lowest voxel lies more than this many voxels above the
   // plate does not stand on it (SelfCheck::floats_above_plate): degraded.
   int self_check_max_plate_gap_voxels = 3;  // 0..1000
+  // Run-away carving (SelfCheck::runaway_carving): carving that removes a hull's excess thins out
+  // pass by pass as it nears the surface (the excess tapers); carving that digs a pit where a view's
+  // silhouette missed the object finds no consistent surface below and goes on as strongly, or more
+  // (the pit's walls fail too). When the pass that reaches self_check_runaway_depth_mm below the
+  // hull (that depth over voxel_mm passes) still carves more than self_check_max_runaway_ratio of
+  // what the first pass carved, the result is the hull (degraded). Measured on issue #16's suite (2 mm,
+  // 20 mm): every case it catches is worse than its hull (sphere, cone, torus, bottle, dumbbell with
+  // patches: ratio 0.73 - 1.59); the largest ratio of a case better than its hull: 0.63 (mug glaze,
+  // a cavity dug layer by layer); teapot glaze 0.19. 0 turns it off.
+  double self_check_runaway_depth_mm = 20;   // 0..1000
+  double self_check_max_runaway_ratio = 0.7; // 0 (off)..10
 
   // ---- surface ------------------------------------------------------------------------------
   SurfaceMethod surface = SurfaceMethod::kMarchingCubes;
