@@ -1,5 +1,6 @@
 // The calibrate stage: session IO around calib::CalibrateTurntableFrames.
 #include "calibrate_stage.h"
+#include "option_json.h"
 #include "parallel_io.h"
 
 #include <spdlog/spdlog.h>
@@ -183,24 +184,6 @@ CalibrateStageResult CalibrateSession(const fs::path& dir, const CalibrateStageO
   return out;
 }
 
-namespace {
-
-// Every key of a table as typed JSON; and --set KEY=VALUE for those that differ from `d`.
-template <class O>
-void AddKeys(const std::vector<util::OptionField<O>>& fields, const O& o, const O& d, nlohmann::json& j,
-             std::vector<std::string>* cmd) {
-  for (const auto& f : fields) {
-    const std::string v = f.get(o);
-    if (f.kind == "number") j[f.key] = util::ParseOptionNumber(v);
-    else if (f.kind == "integer") j[f.key] = util::ParseOptionInteger(v);
-    else if (f.kind == "bool") j[f.key] = v == "true";
-    else j[f.key] = v;
-    if (cmd && v != f.get(d)) cmd->insert(cmd->end(), {"--set", f.key + "=" + v});
-  }
-}
-
-}  // namespace
-
 std::vector<std::string> CalibrateStageCommand(const fs::path& session, const CalibrateStageOptions& o) {
   std::vector<std::string> cmd = {"ngarig", "calibrate", session.string()};
   const CalibrateStageOptions d;
@@ -210,16 +193,15 @@ std::vector<std::string> CalibrateStageCommand(const fs::path& session, const Ca
   if (!o.pictures) cmd.push_back("--no-pictures");
   if (!o.write_session) cmd.push_back("--no-session-update");
   if (!o.background_views) cmd.push_back("--object-views-only");
-  nlohmann::json ignored;
-  AddKeys(calib::CalibrationOptionFields(), o.calibration, d.calibration, ignored, &cmd);
-  AddKeys(calib::DetectorOptionFields(), o.detector, d.detector, ignored, &cmd);
+  AddSetWords(calib::CalibrationOptionFields(), o.calibration, d.calibration, cmd);
+  AddSetWords(calib::DetectorOptionFields(), o.detector, d.detector, cmd);
   return cmd;
 }
 
 nlohmann::json ToJson(const CalibrateStageOptions& o) {
   nlohmann::json calibration = nlohmann::json::object(), detector = nlohmann::json::object();
-  AddKeys(calib::CalibrationOptionFields(), o.calibration, o.calibration, calibration, nullptr);
-  AddKeys(calib::DetectorOptionFields(), o.detector, o.detector, detector, nullptr);
+  AddOptionsJson(calib::CalibrationOptionFields(), o.calibration, calibration);
+  AddOptionsJson(calib::DetectorOptionFields(), o.detector, detector);
   return {{"layout", o.layout},
           {"out", o.out},
           {"border_px", o.border_px},

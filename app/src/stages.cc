@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ngarig/app/stages.h"
+#include "option_json.h"
 #include "ngarig/planner/reconstruction_option_table.h"
 
 namespace ngarig::app {
@@ -11,13 +12,7 @@ using nlohmann::json;
 // Every field of the table (planner/reconstruction_option_table.h), typed.
 json ToJson(const planner::ReconstructionOptions& o) {
   json j = json::object();
-  for (const auto& f : planner::ReconstructionOptionFields()) {
-    const std::string v = f.get(o);
-    if (f.kind == "number") j[f.key] = std::stod(v);
-    else if (f.kind == "integer") j[f.key] = std::stoi(v);
-    else if (f.kind == "bool") j[f.key] = v == "true";
-    else j[f.key] = v;
-  }
+  AddOptionsJson(planner::ReconstructionOptionFields(), o, j);
   return j;
 }
 
