@@ -29,6 +29,15 @@ using acq::yaml::As;
 using acq::yaml::Section;
 using Handler = acq::yaml::KeyHandler;
 
+// A table field's value (util/option_table.h) as its `set` takes it: YAML's own forms (yes/no, 1e-3)
+// read as YAML reads them, then handed over as text.
+std::string OptionText(const std::string& kind, const YAML::Node& n, const std::string& where) {
+  if (kind == "bool") return As<bool>(n, where, "true or false") ? "true" : "false";
+  if (kind == "number") return util::FormatOptionNumber(As<double>(n, where, "a number"));
+  if (kind == "integer") return std::to_string(As<int>(n, where, "an integer"));
+  return As<std::string>(n, where, kind == "box" ? "x0,y0,z0,x1,y1,z1 in metres, or \"\"" : "a name");
+}
+
 // Every ReconstructionOptions field by its key (planner/reconstruction_option_table.h), and the older names.
 void ParseReconstruction(const YAML::Node& root, const std::string& source, RigConfig& c) {
   planner::ReconstructionOptions o;
@@ -40,12 +49,7 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
       for (const auto& g : planner::ReconstructionOptionFields()) known += (known.empty() ? "" : ", ") + g.key;
       throw InputError(fmt::format("{}: unknown key (known: {})", w, known));
     }
-    // YAML's own forms (yes/no, 1e-3) read as YAML reads them, then handed over as text.
-    std::string text;
-    if (f->kind == "bool") text = As<bool>(kv.second, w, "true or false") ? "true" : "false";
-    else if (f->kind == "number") text = fmt::format("{}", As<double>(kv.second, w, "a number"));
-    else if (f->kind == "integer") text = std::to_string(As<int>(kv.second, w, "an integer"));
-    else text = As<std::string>(kv.second, w, f->kind == "box" ? "x0,y0,z0,x1,y1,z1 in metres, or \"\"" : "a name");
+    const std::string text = OptionText(f->kind, kv.second, w);
     try {
       planner::SetReconstructionOption(o, key, text);
     } catch (const std::invalid_argument& e) {
@@ -111,12 +115,7 @@ void ParseCalibration(const YAML::Node& root, const std::string& source, RigConf
             const auto* k = util::FindOption(calib::CalibrationOptionFields(), key);
             if (!d && !k)
               throw InputError(fmt::format("{}: unknown key (known: layout, border_px, {})", w, calib::CalibrationKeys()));
-            const std::string& kind = d ? d->kind : k->kind;
-            std::string text;
-            if (kind == "bool") text = As<bool>(kv.second, w, "true or false") ? "true" : "false";
-            else if (kind == "number") text = util::FormatOptionNumber(As<double>(kv.second, w, "a number"));
-            else if (kind == "integer") text = std::to_string(As<int>(kv.second, w, "an integer"));
-            else text = As<std::string>(kv.second, w, "a name");
+            const std::string text = OptionText(d ? d->kind : k->kind, kv.second, w);
             try {
               calib::SetCalibrationKey(c.detector, c.calibration, key, text);
             } catch (const std::invalid_argument& e) {

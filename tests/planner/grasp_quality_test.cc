@@ -1,7 +1,7 @@
 // The Ferrari–Canny epsilon (planner/nga/grasp_quality.h, issue #18 item 4): the hull distance on
 // wrench sets whose answer is known exactly, the invariances the figure must have, the physics it
 // must order right, and its place in the planner's panel. The same figures are recomputed from
-// axes.json by an independent implementation (scipy's Qhull) in grasp_quality_check.py.
+// axes.json by an independent brute force (numpy, no hull library) in grasp_quality_check.py.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
