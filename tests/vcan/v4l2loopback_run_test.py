@@ -17,6 +17,12 @@ sim`, the same drive process, the same rig) and against the rig's true camera:
   spread between runs of one scene is issue #18's, a few degrees, not this path's), and the same
   number of axes.
 
+The reference run also exports over CAN (`export: {target: can}`) to `ngarig sim gripper --can IFACE`, a
+fourth process, and is held to it: the session's can.log holds the SDO traffic, and the gripper stores
+every axis of axes.json in rank order, each direction within the CAN signals' resolution (|cos| >
+0.9999). (This was E2eVcan.RunOverCanWithTheDriveAndTheGripperAsProcesses, a run of its own; one run
+now checks both, which saves one emulated run in the vcan suite.)
+
 Usage: v4l2loopback_run_test.py <ngarig> [interface]   (exit 0 pass, 1 fail, 77 skip)
 """
 import glob
@@ -87,6 +93,31 @@ def angle_deg(u, v):
     return math.degrees(math.acos(min(1.0, d)))
 
 
+def check_gripper_export(run_dir, store):
+    """The reference run's CAN traffic is in its session, and the gripper process holds its panel."""
+    with open(os.path.join(run_dir, "can.log")) as f:
+        expect(f") {iface} 601#" in f.read(), "the session's can.log holds no SDO traffic to node 1 (601#)")
+    for _ in range(50):
+        if os.path.exists(store):
+            break
+        time.sleep(0.1)
+    if not expect(os.path.exists(store), f"ngarig sim gripper stored nothing ({store})"):
+        return
+    with open(os.path.join(run_dir, "axes.json")) as f:
+        axes = json.load(f)["axes"]
+    with open(store) as f:
+        stored = [json.loads(line) for line in f if line.strip()]
+    lines = [line for line in stored if "rank" in line]
+    if not expect(len(lines) == len(axes), f"the gripper stored {len(lines)} axes, axes.json has {len(axes)}"):
+        return
+    for line, a in zip(lines, axes):
+        expect(line["rank"] == a["rank"], f"stored rank {line['rank']}, axes.json {a['rank']}")
+        if expect("axis" in line, f"stored line without an axis: {line}"):
+            dot = abs(sum(x * y for x, y in zip(line["axis"], a["direction"])))
+            expect(dot > 0.9999, f"rank {a['rank']}: stored axis {line['axis']} vs {a['direction']} (|cos| {dot:.6f})")
+    print(f"[reference] the gripper process holds the panel: {len(lines)} axes over CAN")
+
+
 def main():
     dev = loopback_device()
     if not dev:
@@ -102,7 +133,14 @@ def main():
         f.write("camera: {width_px: 640, height_px: 480, fourcc: YUYV, buffer_size: 2, frame_timeout_ms: 60000}\n"
                 "drive: {boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 10, master_heartbeat_period_ms: 100, drive_consumer_factor: 5}\n"
                 "export: {target: jsonl}\n")
+    cfg_ref = os.path.join(work, "rig-reference.yaml")
+    with open(cfg) as f:
+        text = f.read()
+    with open(cfg_ref, "w") as f:
+        f.write(text.replace("export: {target: jsonl}", f"export: {{target: can, interface: {iface}}}"))
+    store = os.path.join(work, "gripper_store.jsonl")
     drive = subprocess.Popen([ngarig, "--log-level", "warn", "sim", "drive", "--can", iface])
+    gripper = subprocess.Popen([ngarig, "--log-level", "warn", "sim", "gripper", "--can", iface, "--store", store])
     # One renderer thread: the VM has two CPUs, and ngarig's heartbeat must keep its period.
     feeder = subprocess.Popen([ngarig, "--log-level", "info", "sim", "camera", "--device", dev, "--can", iface,
                                "--threads", "1"])
@@ -124,7 +162,7 @@ def main():
         if rc not in (0, 4):
             print(out[-4000:])
         ref = os.path.join(work, "reference")
-        rc_ref, out_ref, dt_ref = run(["run", "--can", iface, "--camera", "sim", "--config", cfg, "--out", ref])
+        rc_ref, out_ref, dt_ref = run(["run", "--can", iface, "--camera", "sim", "--config", cfg_ref, "--out", ref])
         print(f"[reference] ngarig run --camera sim: exit {rc_ref} in {dt_ref:.0f} s")
         if rc_ref not in (0, 4):
             print(out_ref[-4000:])
@@ -155,8 +193,9 @@ def main():
             d = angle_deg(b["axes"][0], a["axes"][0])
             print(f"top axis {d:.2f} deg from the reference's (the panel's run-to-run spread: issue #18)")
             expect(d <= 10.0, f"top axis {d:.2f} deg from the reference's: not the same axis (limit 10)")
+        check_gripper_export(ref, store)
     finally:
-        vcan_helpers.stop(feeder, drive)
+        vcan_helpers.stop(feeder, gripper, drive)
         vcan_helpers.remove_work(work)
     return vcan_helpers.finish(failures)
 
