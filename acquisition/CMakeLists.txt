@@ -11,6 +11,7 @@ ngarig_module(ngarig_acquisition
     src/scan_controller.cc
     src/turntable_stage.cc
     src/scan_config.cc
+    src/option_tables.cc
   PUBLIC_LINKS
     ngarig_firmware_iface
     ngarig_calib

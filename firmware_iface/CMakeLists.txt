@@ -13,6 +13,7 @@ ngarig_module(ngarig_firmware_iface
     src/pdo.cc
     src/cia402.cc
     src/turntable.cc
+    src/turntable_option_table.cc
     src/gripper_protocol.cc
     src/gripper_export.cc
     src/virtual_bus.cc

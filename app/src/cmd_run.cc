@@ -32,6 +32,8 @@
 #include "ngarig/app/stages.h"
 #include "calibrate_stage.h"
 #include "ngarig/acquisition/scan_config.h"
+#include "ngarig/calib/option_table.h"
+#include "ngarig/planner/reconstruction_option_table.h"
 #include "version.h"
 
 namespace ngarig::app {
@@ -108,6 +110,44 @@ fs::path RunFolder(const PipelineArgs& a, const std::vector<std::string>& stages
   return dir;
 }
 
+// --set SECTION.KEY=VALUE over the rig configuration, section by section through the options tables; the
+// options are checked again and scan-config.yaml is written from the effective scan options.
+void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
+  for (const std::string& kv : a.set) {
+    const auto eq = kv.find('='), dot = kv.find('.');
+    if (eq == std::string::npos || dot == std::string::npos || dot > eq)
+      throw acq::InputError("--set " + kv + ": write SECTION.KEY=VALUE (e.g. --set drive.sdo_timeout_ms=1000)");
+    const std::string section = kv.substr(0, dot), key = kv.substr(dot + 1, eq - dot - 1), value = kv.substr(eq + 1);
+    if (section != "calibration" && section != "reconstruction") {
+      acq::SetScanConfigKey(p.scan.config, kv.substr(0, eq), value);  // its messages name --set
+      continue;
+    }
+    bool known = true;
+    try {
+      if (section == "calibration")
+        known = calib::SetCalibrationKey(p.calibrate.detector, p.calibrate.calibration, key, value);
+      else
+        planner::SetReconstructionOption(p.reconstruct.reconstruction, key, value);
+    } catch (const std::invalid_argument& e) {
+      throw acq::InputError(fmt::format("--set {}: {}", kv, e.what()));
+    }
+    if (!known) throw acq::InputError(fmt::format("--set {}: no calibration key '{}' (known: {})", kv, key, calib::CalibrationKeys()));
+  }
+  if (a.set.empty()) return;
+  try {
+    acq::CheckScanConfig(p.scan.config, "--set");
+    p.calibrate.detector.Check();
+    p.calibrate.calibration.Check();
+    p.reconstruct.reconstruction.Check();
+  } catch (const std::invalid_argument& e) {
+    throw acq::InputError(fmt::format("--set: {}", e.what()));
+  }
+  p.scan_yaml = acq::ScanConfigYaml(p.scan.config);
+  std::string words;
+  for (const std::string& kv : a.set) words += " --set " + kv;
+  p.scan.resume_command += words;
+}
+
 PipelinePlan PlanRun(const PipelineArgs& a) {
   const int sources = (a.sim ? 1 : 0) + (!a.can.empty() ? 1 : 0) + (!a.from.empty() ? 1 : 0);
   if (a.from.empty() && a.resume.empty() && sources != 1)
@@ -180,6 +220,7 @@ PipelinePlan PlanRun(const PipelineArgs& a) {
     p.exporting.can = cfg.export_interface.empty() ? (can.empty() ? cfg.can_interface : can) : cfg.export_interface;
     if (cfg.export_node) p.exporting.node = cfg.export_node;
   }
+  ApplyRunSets(a, p);
   return p;
 }
 
@@ -419,6 +460,9 @@ void RegisterRunCommand(CLI::App& app, CommandAction& action) {
       ->check(CLI::IsMember({"none", "jsonl", "can"}));
   run->add_option("--sim-faults", a->sim_faults, "with --sim: fault injection for the simulated drive (JSON)");
   run->add_option("--stage-log-level", a->log_level, "log level of the stages (default: as --log-level)");
+  run->add_option("--set", a->set,
+                  "SECTION.KEY=VALUE over rig.yaml, for sections scan, checks, camera, drive, calibration and "
+                  "reconstruction (every key `ngarig config init` lists), e.g. --set drive.sdo_timeout_ms=1000; repeatable");
   run->callback([&action, a] { action = [a] { return RunPipeline(*a); }; });
 }
 

@@ -46,6 +46,7 @@ namespace fs = std::filesystem;
 struct ScanArgs {
   bool sim = false;
   std::string can, camera, out, config, resume, sim_rig, sim_faults;
+  std::vector<std::string> set;  // --set SECTION.KEY=VALUE over the configuration's scan sections
 };
 
 // The camera named by --camera: "test[:FAULT,...]" (the test pattern at the drive's actual angle), a
@@ -91,9 +92,18 @@ ScanStageOptions ToStageOptions(const ScanArgs& a) {
     // With a real drive and no --camera: the configuration's camera (rig.camera_device, else camera.device).
     if (o.camera.empty() && !a.sim) o.camera = !rc.camera_device.empty() ? rc.camera_device : o.config.camera.device;
   }
-  o.resume_command = fmt::format("ngarig scan {}{}{} --resume {}", a.sim ? std::string("--sim") : "--can " + a.can,
+  std::string set_words;
+  for (const std::string& kv : a.set) {
+    const auto eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw acq::InputError("--set " + kv + ": write SECTION.KEY=VALUE (e.g. --set drive.sdo_timeout_ms=1000)");
+    acq::SetScanConfigKey(o.config, kv.substr(0, eq), kv.substr(eq + 1));
+    set_words += " --set " + kv;
+  }
+  if (!a.set.empty()) acq::CheckScanConfig(o.config, "--set");
+  o.resume_command = fmt::format("ngarig scan {}{}{}{} --resume {}", a.sim ? std::string("--sim") : "--can " + a.can,
                                  a.camera.empty() ? "" : " --camera " + a.camera,
-                                 a.config.empty() ? "" : " --config " + a.config, o.dir.string());
+                                 a.config.empty() ? "" : " --config " + a.config, set_words, o.dir.string());
   return o;
 }
 
@@ -381,6 +391,9 @@ void RegisterScanCommand(CLI::App& app, CommandAction& action) {
                    "the rig configuration (rig.yaml, `ngarig config init`: every section checked, its scan, checks, "
                    "camera and drive sections and rig.sim_rig used) or a file of those sections alone (docs/rig-config.md)");
   scan->add_option("--resume", a->resume, "continue an incomplete session after its last good view");
+  scan->add_option("--set", a->set,
+                   "SECTION.KEY=VALUE over the configuration, for sections scan, checks, camera and drive (every key "
+                   "`ngarig config init` lists), e.g. --set drive.profile_velocity_deg_s=45; repeatable");
   scan->add_option("--sim-rig", a->sim_rig, "with --sim: the simulated rig file for the rendered camera (docs/sim-rig.md)");
   scan->add_option("--sim-faults", a->sim_faults,
                    "with --sim: fault injection for the simulated drive (JSON, keys in docs/sim-drive.md)");

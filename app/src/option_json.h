@@ -1,6 +1,6 @@
 #pragma once
 // An options table's fields as typed JSON (run.json's stages[].options): numbers, integers and bools
-// as such, names and boxes as text (util/option_table.h).
+// as such (an unset optional number as null), names, texts and boxes as text (util/option_table.h).
 #include <nlohmann/json.hpp>
 
 #include <string>
@@ -15,7 +15,8 @@ void AddOptionsJson(const std::vector<util::OptionField<O>>& fields, const O& o,
   for (const auto& f : fields) {
     const std::string v = f.get(o);
     if (f.kind == "number") j[f.key] = util::ParseOptionNumber(v);
-    else if (f.kind == "integer") j[f.key] = util::ParseOptionInteger(v);
+    else if (f.kind == "integer") j[f.key] = util::ParseOptionWhole<long long>(v);
+    else if (f.kind == "optional_number") j[f.key] = v == "null" ? nlohmann::json() : nlohmann::json(util::ParseOptionNumber(v));
     else if (f.kind == "bool") j[f.key] = v == "true";
     else j[f.key] = v;
   }

@@ -12,9 +12,11 @@
 #include <sstream>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/acquisition/option_tables.h"
 #include "ngarig/acquisition/scan_config.h"
 #include "ngarig/acquisition/yaml_config.h"
 #include "ngarig/calib/option_table.h"
+#include "ngarig/firmware_iface/turntable_option_table.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/planner/reconstruction_options.h"
@@ -28,15 +30,7 @@ using acq::InputError;
 using acq::yaml::As;
 using acq::yaml::Section;
 using Handler = acq::yaml::KeyHandler;
-
-// A table field's value (util/option_table.h) as its `set` takes it: YAML's own forms (yes/no, 1e-3)
-// read as YAML reads them, then handed over as text.
-std::string OptionText(const std::string& kind, const YAML::Node& n, const std::string& where) {
-  if (kind == "bool") return As<bool>(n, where, "true or false") ? "true" : "false";
-  if (kind == "number") return util::FormatOptionNumber(As<double>(n, where, "a number"));
-  if (kind == "integer") return std::to_string(As<int>(n, where, "an integer"));
-  return As<std::string>(n, where, kind == "box" ? "x0,y0,z0,x1,y1,z1 in metres, or \"\"" : "a name");
-}
+using acq::yaml::OptionText;
 
 // Every ReconstructionOptions field by its key (planner/reconstruction_option_table.h), and the older names.
 void ParseReconstruction(const YAML::Node& root, const std::string& source, RigConfig& c) {
@@ -81,7 +75,7 @@ std::string PlanOptionsYaml() {
   return out;
 }
 
-// `config init`'s calibration keys from the tables (calib/option_table.h): each at its default.
+// `config init`'s keys of one table: each at its default, with its help line and unit.
 template <class O>
 std::string KeysYaml(const std::vector<util::OptionField<O>>& fields, const O& d) {
   std::string out;
@@ -296,79 +290,17 @@ rig:
 }
 
 std::string DriveSectionYaml() {
-  return R"(drive:                       # the CiA 402 drive of the turntable (docs/drive.md)
-  node_id: 1
-  motor_counts_per_rev: 4096 # encoder counts per motor revolution
-  gear_ratio: 50             # motor revolutions per turntable revolution
-  profile_velocity_deg_s: 90 # turntable degrees per second
-  profile_acceleration_deg_s2: 180
-  profile_deceleration_deg_s2: 180
-  position_window_deg: 0.01  # "target reached" = within this for window_time_ms (0x6067/0x6068)
-  window_time_ms: 10
-  settle_timeout_ms: 10000
-  homing_method: 37          # CiA 402 homing method (37/35: the current position is home)
-  homing_timeout_ms: 30000
-  heartbeat_period_ms: 100   # written to the drive's 0x1017
-  heartbeat_consumer_factor: 3      # ngarig gives up on the drive after factor x period + margin
-  heartbeat_consumer_margin_ms: 50  #   (350 ms: jitter and one lost heartbeat are tolerated)
-  sdo_timeout_ms: 300
-  sdo_retries: 1             # attempts after a timed-out SDO request
-  boot_timeout_ms: 5000
-  state_timeout_ms: 1000     # per CiA 402 state transition (and the quick stop's way to standstill)
-  stop_timeout_ms: 3000      # the whole halt sequence (quick stop, disable voltage), bus-off included
-  reset_communication_on_connect: true
-  homing_fallback_method: 35 # tried when the drive refuses homing_method; 0 = none
-  max_fault_resets: 1
-  use_pdo: true              # false: SDO only
-  use_drive_pdo_mapping: false  # true: the drive's own RPDO1/TPDO1, for drives whose PDOs cannot be remapped
-  sdo_poll_period_ms: 5      # SDO-only mode: status poll period
-  pdo_resend_period_ms: 100  # PDO mode: RPDO1 sent again while a set-point waits for its answer; 0 = never
-  master_node_id: 127        # ngarig's own heartbeat: 0x700 + this id
-  master_heartbeat_period_ms: 50    # 0 = none (and the drive does not supervise ngarig)
-  drive_supervision: true    # configure the drive's heartbeat consumer (0x1016) and 0x6007; restored on exit
-  drive_consumer_factor: 3   # the drive stops the motor within factor x period of losing ngarig (150 ms)
-  abort_connection_option: 3 # 0x6007: 0 none, 1 fault, 2 disable voltage, 3 quick stop
-
-)";
+  return "drive:                       # the CiA 402 drive of the turntable (docs/drive.md)\n" +
+         KeysYaml(fw::TurntableOptionFields(), fw::TurntableOptions{}) + "\n";
 }
 
 std::string ScanCameraCalibrationYaml() {
-  return R"(scan:                        # the scan (docs/acquisition.md)
-  steps: 20                  # views
-  step_deg: 18
-  extra_settle_ms: 200       # after "target reached"
-  flush_frames: 4            # stale camera frames dropped after each move
-  capture_retries: 3
-  background_pass: false     # scan the empty turntable first (for silhouettes)
-  move_timeout_s: 30
-  homing: home               # home | current (take the current position as 0)
-  return_to_zero: true
-  position_tolerance_deg: 0.5
-  poll_interval_ms: 20
-
-checks:                      # frame checks before a frame is accepted
-  enabled: true
-  black_mean_max: 8
-  black_p99_max: 24
-  saturated_level: 250
-  saturated_fraction_max: 0.5
-  frozen: true
-  blur_ratio_min: 0.3        # variance of the Laplacian against the session's median
-  blur_min_history: 3
-
-camera:                      # the webcam (V4L2)
-  device: /dev/video0        # used when neither --camera nor rig.camera_device names one
-  width_px: 1280
-  height_px: 720
-  fourcc: MJPG               # MJPG | YUYV
-  exposure: 150              # device units; locked where the device allows
-  gain: 0
-  white_balance_k: 4600
-  buffer_size: 1
-  frame_timeout_ms: 2000     # longest wait for one frame before the camera counts as stalled
-  flagged_frames_tolerated: 0  # frames the driver flags corrupt dropped in a row; 0: the first stops the scan
-  require_locked: false      # true: a setting that does not stick is an error, not a warning
-
+  return "scan:                        # the scan (docs/acquisition.md)\n" +
+         KeysYaml(acq::ScanOptionFields(), acq::ScanOptions{}) +
+         "\nchecks:                      # frame checks before a frame is accepted\n" +
+         KeysYaml(acq::FrameCheckOptionFields(), acq::FrameCheckOptions{}) +
+         "\ncamera:                      # the webcam (V4L2)\n" +
+         KeysYaml(acq::CameraOptionFields(), acq::V4l2CameraOptions{}) + R"(
 calibration:
   layout: ""                 # board layout file (docs/calibration.md); "" = the session's own
   border_px: 3               # tags with a corner nearer the image border are dropped, px

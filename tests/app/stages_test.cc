@@ -11,7 +11,10 @@
 #include <random>
 #include <thread>
 
+#include "ngarig/acquisition/option_tables.h"
+#include "ngarig/acquisition/scan_config.h"
 #include "ngarig/acquisition/session.h"
+#include "ngarig/firmware_iface/turntable_option_table.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/app/rig_config.h"
 #include "ngarig/firmware_iface/candump_log.h"
@@ -24,6 +27,7 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -232,22 +236,32 @@ plan:
   EXPECT_EQ(ToJson(p).dump(), ToJson(DefaultPlanStageOptions(planner::NgaProfile::kScan)).dump());
 }
 
-// Every ReconstructionOptions field, a little off its default (valid for Check()).
-planner::ReconstructionOptions EveryFieldChanged(std::string* yaml) {
-  planner::ReconstructionOptions o;
-  if (yaml) *yaml = "reconstruction:\n";
-  for (const auto& f : planner::ReconstructionOptionFields()) {
+// Every key of a table a little off its default (valid for Check(); `chosen` where a generic change is not:
+// texts, ranges that end at the default, products that must stay whole); appended to `yaml` as KEY: "VALUE".
+template <class O>
+void ChangeEveryField(const std::vector<util::OptionField<O>>& fields, O& o, std::string* yaml,
+                      const std::map<std::string, std::string>& chosen = {}) {
+  for (const auto& f : fields) {
     const std::string d = f.get(o);
     std::string v;
-    if (f.kind == "number") v = fmt::format("{}", std::stod(d) == 0 ? 0.001 : std::stod(d) * 1.01);
+    if (chosen.count(f.key)) v = chosen.at(f.key);
+    else if (f.kind == "number") v = fmt::format("{}", std::stod(d) == 0 ? 0.001 : std::stod(d) * 1.01);
+    else if (f.kind == "optional_number") v = d == "null" ? "4000" : "null";
     else if (f.kind == "integer") v = std::to_string(std::stoi(d) + 1);
     else if (f.kind == "bool") v = d == "true" ? "false" : "true";
-    else if (f.kind == "box") v = "-0.1,-0.2,0.001,0.1,0.2,0.3";
     else v = f.choices.at(f.choices.at(0) == d ? 1 : 0);
     f.set(o, v);
     EXPECT_NE(f.get(o), d) << f.key;
-    if (yaml) *yaml += "  " + f.key + ": \"" + v + "\"\n";
+    *yaml += "  " + f.key + ": \"" + v + "\"\n";
   }
+}
+
+// Every ReconstructionOptions field, a little off its default (valid for Check()).
+planner::ReconstructionOptions EveryFieldChanged(std::string* yaml) {
+  planner::ReconstructionOptions o;
+  std::string text = "reconstruction:\n";
+  ChangeEveryField(planner::ReconstructionOptionFields(), o, &text, {{"region", "-0.1,-0.2,0.001,0.1,0.2,0.3"}});
+  if (yaml) *yaml = text;
   // Names that need their own inputs to be valid (a colour-model silhouette, a convex hull) stay valid.
   return o;
 }
@@ -298,20 +312,68 @@ TEST(StageCommands, EveryReconstructionOptionIsInRigYamlConfigInitAndTheCommand)
   }
 }
 
-// Every key of a table a little off its default (valid for Check()); appended to `yaml` as KEY: "VALUE".
-template <class O>
-void ChangeEveryField(const std::vector<util::OptionField<O>>& fields, O& o, std::string* yaml) {
-  for (const auto& f : fields) {
-    const std::string d = f.get(o);
-    std::string v;
-    if (f.kind == "number") v = fmt::format("{}", std::stod(d) == 0 ? 0.001 : std::stod(d) * 1.01);
-    else if (f.kind == "integer") v = std::to_string(std::stoi(d) + 1);
-    else if (f.kind == "bool") v = d == "true" ? "false" : "true";
-    else v = f.choices.at(f.choices.at(0) == d ? 1 : 0);
-    f.set(o, v);
-    EXPECT_NE(f.get(o), d) << f.key;
-    *yaml += "  " + f.key + ": \"" + v + "\"\n";
+// Issue #17, options declared once: every field of the scan's four sections (ScanOptions, FrameCheckOptions,
+// V4l2CameraOptions, TurntableOptions) can be set in rig.yaml, is listed by `config init` at its default,
+// survives scan-config.yaml (ScanConfigYaml, what `ngarig run` keeps in the session), and `--set
+// SECTION.KEY=VALUE` sets the same fields.
+TEST(StageCommands, EveryScanSectionOptionIsInRigYamlConfigInitAndSet) {
+  acq::ScanConfig want;
+  std::string yaml = "scan:\n";
+  ChangeEveryField(acq::ScanOptionFields(), want.scan, &yaml, {{"steps", "19"}});
+  yaml += "checks:\n";
+  ChangeEveryField(acq::FrameCheckOptionFields(), want.scan.checks, &yaml);
+  yaml += "camera:\n";
+  ChangeEveryField(acq::CameraOptionFields(), want.camera, &yaml, {{"device", "/dev/video7"}, {"fourcc", "YUYV"}});
+  yaml += "drive:\n";
+  ChangeEveryField(fw::TurntableOptionFields(), want.drive, &yaml,
+                   {{"gear_ratio", "51"}, {"master_node_id", "126"}, {"abort_connection_option", "2"}});
+  ASSERT_NO_THROW(acq::CheckScanConfig(want, "want"));
+  const std::string want_yaml = acq::ScanConfigYaml(want);
+  // rig.yaml's sections read into every field (compared through the table-made text).
+  const RigConfig c = ParseRigConfig(yaml, "every.yaml");
+  const acq::ScanConfig got = acq::ParseScanConfig(c.scan_yaml, "every.yaml");
+  EXPECT_EQ(acq::ScanConfigYaml(got), want_yaml);
+  EXPECT_EQ(got.drive.sdo_timeout, want.drive.sdo_timeout);
+  EXPECT_EQ(got.camera.exposure, want.camera.exposure);
+  // scan-config.yaml reads back into the same options.
+  EXPECT_EQ(acq::ScanConfigYaml(acq::ParseScanConfig(want_yaml, "scan-config.yaml")), want_yaml);
+  // --set SECTION.KEY=VALUE: every key, from the defaults to the same options.
+  acq::ScanConfig by_set;
+  const YAML::Node changed = YAML::Load(yaml);
+  for (const std::string& key : acq::ScanConfigKeys()) {
+    const auto dot = key.find('.');
+    acq::SetScanConfigKey(by_set, key, changed[key.substr(0, dot)][key.substr(dot + 1)].as<std::string>());
   }
+  EXPECT_EQ(acq::ScanConfigYaml(by_set), want_yaml);
+  // config init: every key of the four sections once, at its default.
+  const YAML::Node init = YAML::Load(DefaultRigConfigYaml());
+  std::set<std::string> listed;
+  for (const char* section : {"scan", "checks", "camera", "drive"})
+    for (const auto& kv : init[section]) listed.insert(std::string(section) + "." + kv.first.as<std::string>());
+  const auto keys = acq::ScanConfigKeys();
+  EXPECT_EQ(listed, std::set<std::string>(keys.begin(), keys.end()));
+  EXPECT_EQ(acq::ScanConfigYaml(acq::ParseScanConfig(ParseRigConfig(DefaultRigConfigYaml(), "init").scan_yaml, "init")),
+            acq::ScanConfigYaml(acq::ScanConfig{}));
+  // Bad words name the key and what is accepted.
+  acq::ScanConfig bad;
+  for (const auto& [kv, says] : std::vector<std::pair<std::string, std::string>>{
+           {"drive.nope", "no such key"},
+           {"nope", "no such key"},
+           {"drive.window_time_ms", "not a whole number (0 or more)"},  // -1 into a uint32_t
+           {"camera.exposure", "not a number"},
+           {"scan.homing", "home"}}) {
+    try {
+      acq::SetScanConfigKey(bad, kv, kv == "drive.window_time_ms" ? "-1" : "x");
+      ADD_FAILURE() << kv << " was taken";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("--set"), std::string::npos) << e.what();
+    }
+  }
+  // A YAML null leaves an optional field unset; out-of-range values are Check()'s.
+  EXPECT_FALSE(acq::ParseScanConfig("camera: {exposure: null}\n", "n.yaml").camera.exposure);
+  EXPECT_THROW(acq::ParseScanConfig("drive: {master_node_id: 128}\n", "n.yaml"), std::invalid_argument);
+  EXPECT_THROW(acq::ParseScanConfig("drive: {motor_counts_per_rev: 4294967296}\n", "n.yaml"), std::invalid_argument);
 }
 
 // Issue #17, options declared once: every field of CalibrationOptions and DetectorOptions can be set in

@@ -1,22 +1,17 @@
 #pragma once
-// The scan's configuration file (`ngarig scan --config FILE`), YAML (or JSON):
+// The scan's configuration file (`ngarig scan --config FILE`), YAML (or JSON), sections scan, checks,
+// camera and drive: every key of the tables in option_tables.h and turntable_option_table.h (`ngarig
+// config init` writes them all at their defaults, docs/rig-config.md), e.g.
 //
-//   scan:   {steps: 20, step_deg: 18, extra_settle_ms: 200, flush_frames: 4, capture_retries: 3,
-//            background_pass: false, move_timeout_s: 30, homing: home, return_to_zero: true,
-//            position_tolerance_deg: 0.5, poll_interval_ms: 20}
-//   checks: {enabled: true, black_mean_max: 8, black_p99_max: 24, saturated_level: 250,
-//            saturated_fraction_max: 0.5, frozen: true, blur_ratio_min: 0.3, blur_min_history: 3}
-//   camera: {device: /dev/video0, width_px: 1280, height_px: 720, fourcc: MJPG, exposure: 150, gain: 0,
-//            white_balance_k: 4600, buffer_size: 1, require_locked: false}
-//   drive:  {node_id: 1, motor_counts_per_rev: 4096, gear_ratio: 50, profile_velocity_deg_s: 90,
-//            profile_acceleration_deg_s2: 180, profile_deceleration_deg_s2: 180, position_window_deg: 0.01,
-//            window_time_ms: 10, settle_timeout_ms: 10000, homing_timeout_ms: 30000, heartbeat_period_ms: 100,
-//            homing_method: 37, use_pdo: true}
+//   scan:   {steps: 20, step_deg: 18, background_pass: false}
+//   camera: {device: /dev/video0, width_px: 1280, height_px: 720, fourcc: MJPG, exposure: null}
+//   drive:  {node_id: 1, profile_velocity_deg_s: 90, sdo_timeout_ms: 300}
 //
 // Every section and key is optional (defaults as in the Options structs); an unknown key or a wrong
 // type is an InputError naming it (docs/acquisition.md).
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "ngarig/acquisition/scan_options.h"
 #include "ngarig/acquisition/v4l2_camera.h"
@@ -33,5 +28,16 @@ struct ScanConfig {
 // Parses YAML text; `source` names it in errors. Throws InputError.
 ScanConfig ParseScanConfig(const std::string& text, const std::string& source = "<config>");
 ScanConfig LoadScanConfig(const std::filesystem::path& path);
+
+// `--set SECTION.KEY=VALUE` (section scan, checks, camera or drive): sets one key through its table.
+// Throws InputError naming the key and what is accepted; CheckScanConfig after the last one.
+void SetScanConfigKey(ScanConfig& c, const std::string& section_key, const std::string& value);
+// The three structs' Check()s (out_dir aside); InputError prefixed with `source`.
+void CheckScanConfig(const ScanConfig& c, const std::string& source);
+// The four sections with every key at its value in `c` (YAML, block style): what ParseScanConfig reads
+// back into the same options. `ngarig run` keeps it in the session as scan-config.yaml.
+std::string ScanConfigYaml(const ScanConfig& c);
+// Every key of the four sections, qualified ("drive.sdo_timeout_ms"), in config init's order.
+std::vector<std::string> ScanConfigKeys();
 
 }  // namespace ngarig::acq

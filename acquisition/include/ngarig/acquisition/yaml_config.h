@@ -10,12 +10,15 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "ngarig/acquisition/errors.h"
+#include "ngarig/util/option_table.h"
 #include "ngarig/util/yaml_guard.h"
 
 namespace ngarig::acq::yaml {
@@ -63,6 +66,47 @@ inline void Section(const YAML::Node& root, const char* name, const std::string&
       throw InputError(fmt::format("{}: unknown key (known: {})", where, known));
     }
   }
+}
+
+// A table field's value (util/option_table.h) as the field's `set` takes it: YAML's own forms (yes/no,
+// 1e-3, null) read as YAML reads them, then handed over as text.
+inline std::string OptionText(const std::string& kind, const YAML::Node& n, const std::string& where) {
+  if (kind == "bool") return As<bool>(n, where, "true or false") ? "true" : "false";
+  if (kind == "number") return util::FormatOptionNumber(As<double>(n, where, "a number"));
+  if (kind == "optional_number")
+    return n.IsNull() ? "null" : util::FormatOptionNumber(As<double>(n, where, "a number, or null (unset)"));
+  if (kind == "integer") return std::to_string(As<int64_t>(n, where, "an integer"));
+  if (kind == "box") return As<std::string>(n, where, "x0,y0,z0,x1,y1,z1 in metres, or \"\"");
+  return As<std::string>(n, where, kind == "name" ? "a name" : "a string");
+}
+
+// Sets field `key` of `o` from a YAML value through the table; false when the table has no such key.
+template <class O>
+bool SetTableKey(const std::vector<util::OptionField<O>>& fields, O& o, const std::string& key,
+                 const YAML::Node& value, const std::string& where) {
+  const util::OptionField<O>* f = util::FindOption(fields, key);
+  if (!f) return false;
+  const std::string text = OptionText(f->kind, value, where);
+  try {
+    f->set(o, text);
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: {}", where, e.what()));
+  }
+  return true;
+}
+
+// Section `name` of `root` read through an options table (every key of the table; `extra` for keys
+// outside it). An unknown key is an InputError listing the known ones.
+template <class O>
+void TableSection(const YAML::Node& root, const char* name, const std::string& source,
+                  const std::vector<util::OptionField<O>>& fields, O& o,
+                  const std::map<std::string, KeyHandler>& extra = {}) {
+  Section(root, name, source, extra, [&](const std::pair<YAML::Node, YAML::Node>& kv, const std::string& where) {
+    if (SetTableKey(fields, o, kv.first.as<std::string>(), kv.second, where)) return;
+    std::string known;
+    for (const auto& [k, h] : extra) known += k + ", ";
+    throw InputError(fmt::format("{}: unknown key (known: {}{})", where, known, util::OptionKeys(fields)));
+  });
 }
 
 // Parses `text` as YAML, turning a syntax error into "SOURCE: not valid YAML: ...". Aliases,

@@ -9,10 +9,14 @@
 //
 // Ranges are not checked here: the struct's Check() does, after every key is set.
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
+#include <optional>
 #include <string>
 #include <system_error>
+#include <type_traits>
 #include <vector>
 
 #include "ngarig/util/input_error.h"
@@ -22,7 +26,7 @@ namespace ngarig::util {
 template <class O>
 struct OptionField {
   std::string key;   // the rig.yaml key and the --set name
-  std::string kind;  // number | integer | bool | name | box
+  std::string kind;  // number | optional_number | integer | bool | name | text | box
   std::string unit;  // mm, px, deg, fraction, ... ("" where none)
   std::string help;  // one line
   std::vector<std::string> choices;  // kind name: the accepted names
@@ -54,13 +58,21 @@ inline double ParseOptionNumber(const std::string& text) {
   return v;
 }
 
-inline int ParseOptionInteger(const std::string& text) {
-  int v = 0;
+// A whole number that fits T (an unsigned T refuses a sign: '-1' is not read as 4294967295).
+template <class T = int>
+T ParseOptionWhole(const std::string& text) {
+  static_assert(std::is_integral_v<T>);
+  T v = 0;
   const char* end = text.data() + text.size();
   const auto r = std::from_chars(text.data(), end, v);
-  if (text.empty() || r.ec != std::errc() || r.ptr != end) throw InputError("'" + text + "' is not a whole number");
+  if (r.ec == std::errc::result_out_of_range)
+    throw InputError("'" + text + "' is outside " + std::to_string(std::numeric_limits<T>::min()) + ".." +
+                     std::to_string(std::numeric_limits<T>::max()));
+  if (text.empty() || r.ec != std::errc() || r.ptr != end)
+    throw InputError("'" + text + "' is not a whole number" + (std::is_unsigned_v<T> ? " (0 or more)" : ""));
   return v;
 }
+inline int ParseOptionInteger(const std::string& text) { return ParseOptionWhole<int>(text); }
 
 inline bool ParseOptionBool(const std::string& text) {
   if (text == "true") return true;
@@ -84,11 +96,41 @@ OptionField<O> NumberOption(std::string key, Access at, std::string unit, std::s
           [at](const O& o) { return FormatOptionNumber(at(o)); },
           [at](O& o, const std::string& t) { at(o) = ParseOptionNumber(t); }};
 }
+// Any integer field (int, uint32_t, ...): the text must fit the field's type.
 template <class O, class Access>
 OptionField<O> IntegerOption(std::string key, Access at, std::string unit, std::string help) {
   return {std::move(key), "integer", std::move(unit), std::move(help), {},
           [at](const O& o) { return std::to_string(at(o)); },
-          [at](O& o, const std::string& t) { at(o) = ParseOptionInteger(t); }};
+          [at](O& o, const std::string& t) {
+            using T = std::remove_reference_t<decltype(at(o))>;
+            at(o) = ParseOptionWhole<T>(t);
+          }};
+}
+// A std::chrono::milliseconds field, written as whole milliseconds (the key names the unit: *_ms).
+template <class O, class Access>
+OptionField<O> MillisecondsOption(std::string key, Access at, std::string help) {
+  return {std::move(key), "integer", "ms", std::move(help), {},
+          [at](const O& o) { return std::to_string(at(o).count()); },
+          [at](O& o, const std::string& t) { at(o) = std::chrono::milliseconds(ParseOptionWhole<int64_t>(t)); }};
+}
+// A std::optional<double> field: "null" (YAML's null) leaves it unset.
+template <class O, class Access>
+OptionField<O> OptionalNumberOption(std::string key, Access at, std::string unit, std::string help) {
+  return {std::move(key), "optional_number", std::move(unit), std::move(help), {},
+          [at](const O& o) { return at(o) ? FormatOptionNumber(*at(o)) : std::string("null"); },
+          [at](O& o, const std::string& t) {
+            if (t == "null" || t.empty())
+              at(o).reset();
+            else
+              at(o) = ParseOptionNumber(t);
+          }};
+}
+// A std::string field, taken as it is.
+template <class O, class Access>
+OptionField<O> TextOption(std::string key, Access at, std::string help) {
+  return {std::move(key), "text", "", std::move(help), {},
+          [at](const O& o) { return std::string(at(o)); },
+          [at](O& o, const std::string& t) { at(o) = t; }};
 }
 template <class O, class Access>
 OptionField<O> BoolOption(std::string key, Access at, std::string help) {
