@@ -74,6 +74,26 @@ TEST(Cli, RunChecksEverythingBeforeAnyStage) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
+// --set SECTION.KEY=VALUE on run and scan: a bad word exits 2 naming it, before anything starts.
+TEST(Cli, RunAndScanSetWordsAreCheckedBeforeAnyStage) {
+  test::TempDir dir;
+  const auto out = dir.path() / "s";
+  for (const std::vector<std::string>& words : std::vector<std::vector<std::string>>{
+           {"run", "drive.nope=1"},
+           {"run", "drive.node_id=300"},           // out of range: Check()
+           {"run", "reconstruction.voxel_mm=x"},
+           {"run", "calibration.no_such_key=1"},
+           {"run", "voxel_mm=2"},                  // no section
+           {"scan", "reconstruction.voxel_mm=2"},  // scan takes the scan's sections only
+           {"scan", "camera.exposure=bright"}}) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(Ngarig({words[0], "--sim", "--out", out.string(), "--set", words[1]}), kExitBadInput) << words[1];
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_NE(err.find("--set"), std::string::npos) << err;
+    EXPECT_FALSE(std::filesystem::exists(out)) << words[1];
+  }
+}
+
 TEST(Cli, ReconstructRejectsABadRegionWithAMessage) {
   test::TempDir dir;
   for (const char* region : {"1,2,3", "0,0,0,1,1,x", "0,0,0,-1,1,1", "0,0,0,1,1,1,5"}) {
