@@ -16,7 +16,7 @@ Cases:
   fault (ENODEV, VIDIOC_QBUF, the streaming error, V4L2_BUF_FLAG_ERROR, VIDIOC_STREAMON), the motor
   seen stopped on the wire after the fault (the drive's statusword leaves "operation enabled" within
   2 s and stays out of it), the session whole (every listed frame decodes at its listed size, no
-  temporaries, no unlisted files in frames/), and `scan --resume` completing it to 20 views once the
+  temporaries, no unlisted files in frames/), and `scan --resume` completing it (10 views) once the
   fault is gone (for disconnect: the module reloaded; after the streamon error, which fails before
   the first session.json, a second scan into the same folder);
 - inject_v4l2_buf_flag_error with `flagged_frames_tolerated: 1`: the flagged buffer is dropped with a
@@ -146,7 +146,13 @@ def operation_enabled(sw):
     return (sw & 0x6F) == 0x27
 
 
-def write_config(path, dev_width=640, dev_height=480, tolerated=0):
+# The fault cases scan 10 views 36 degrees apart (the fault comes at the 5th; the resume takes the other
+# 5): what they judge is the stop, the session and the resume, not the view count; the clean scan keeps
+# the rig's 20 views.
+FAULT_STEPS = 10
+
+
+def write_config(path, dev_width=640, dev_height=480, tolerated=0, steps=20):
     # Generous timeouts: the VM emulates the CPU (TCG); the drive's consumer of ngarig's heartbeat 5
     # periods of 100 ms (an emulated thread may wake tens of ms late). MJPG, exposure and
     # white balance are asked for on purpose: vivid offers none of them, and the scan must record that,
@@ -157,7 +163,8 @@ def write_config(path, dev_width=640, dev_height=480, tolerated=0):
             " buffer_size: 1, flagged_frames_tolerated: %d}\n"
             "drive: {node_id: %d, boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 5,"
             " master_heartbeat_period_ms: 100, drive_consumer_factor: 5, profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
-            "scan: {extra_settle_ms: 50}\n" % (dev_width, dev_height, tolerated, NODE))
+            "scan: {extra_settle_ms: 50, steps: %d, step_deg: %g}\n"
+            % (dev_width, dev_height, tolerated, NODE, steps, 360.0 / steps))
 
 
 def run_scan(args, timeout=240):
@@ -254,7 +261,7 @@ def fault_case(dev, work, cfg, wire, case):
     control = "inject_v4l2_buf_flag_error" if case == "tolerated_buf_flag_error" else case
     if case == "tolerated_buf_flag_error":
         cfg = os.path.join(work, "rig-tolerant.yaml")
-        write_config(cfg, tolerated=1)
+        write_config(cfg, tolerated=1, steps=FAULT_STEPS)
     session = os.path.join(work, case)
     before_streamon = control == "inject_vidioc_streamon_error"
     if before_streamon:
@@ -315,17 +322,17 @@ def fault_case(dev, work, cfg, wire, case):
     if control == "disconnect":
         dev = reload_vivid()
     if rc == 0:
-        check_session_whole(case, session, want_views=20, want_complete=True)
+        check_session_whole(case, session, want_views=FAULT_STEPS, want_complete=True)
     elif os.path.exists(os.path.join(session, "session.json")):
         rc, out, dt = run_scan(["--camera", dev, "--config", cfg, "--resume", session])
         print(f"[{case}] resume: exit {rc} in {dt:.1f} s")
         if expect(case, rc == 0, f"resume exit {rc}:\n{out[-3000:]}"):
-            check_session_whole(case + " (resumed)", session, want_views=20, want_complete=True)
+            check_session_whole(case + " (resumed)", session, want_views=FAULT_STEPS, want_complete=True)
     else:
         rc, out, dt = run_scan(["--camera", dev, "--config", cfg, "--out", session])
         print(f"[{case}] second try: exit {rc} in {dt:.1f} s")
         if expect(case, rc == 0, f"second scan exit {rc}:\n{out[-3000:]}"):
-            check_session_whole(case + " (second try)", session, want_views=20, want_complete=True)
+            check_session_whole(case + " (second try)", session, want_views=FAULT_STEPS, want_complete=True)
     return dev
 
 
@@ -341,6 +348,8 @@ def main():
     work = tempfile.mkdtemp(prefix="ngarig-v4l2-")
     cfg = os.path.join(work, "rig.yaml")
     write_config(cfg)
+    cfg_fault = os.path.join(work, "rig-fault.yaml")
+    write_config(cfg_fault, steps=FAULT_STEPS)
     wire = Wire()
     drive = subprocess.Popen([ngarig, "--log-level", "warn", "sim", "drive", "--can", iface, "--node", str(NODE)])
     try:
@@ -350,7 +359,7 @@ def main():
             if c == "clean":
                 clean_scan(dev, work, cfg)
             elif c:
-                dev = fault_case(dev, work, cfg, wire, c)
+                dev = fault_case(dev, work, cfg_fault, wire, c)
         print(f"{len(cases.split(','))} cases in {time.time() - t0:.1f} s")
     finally:
         vcan_helpers.stop(drive)

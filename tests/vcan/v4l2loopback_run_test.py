@@ -133,9 +133,6 @@ def main():
         f.write("camera: {width_px: 640, height_px: 480, fourcc: YUYV, buffer_size: 2, frame_timeout_ms: 60000}\n"
                 "drive: {boot_timeout_ms: 20000, sdo_timeout_ms: 1000, heartbeat_consumer_factor: 10, master_heartbeat_period_ms: 100, drive_consumer_factor: 5,"
                 " profile_velocity_deg_s: 180, profile_acceleration_deg_s2: 720}\n"
-                # 4 mm voxels: what is compared is the camera path (both runs alike); the emulated CPU
-                # spends half as long in the reconstruction (native: 2.4 s against 5.2 s at 2 mm).
-                "reconstruction: {voxel_mm: 4}\n"
                 "export: {target: jsonl}\n")
     cfg_ref = os.path.join(work, "rig-reference.yaml")
     with open(cfg) as f:
