@@ -13,51 +13,16 @@
 
 namespace ngarig::acq {
 
-ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
-  const YAML::Node root = yaml::Load(text, source);
-  ScanConfig c;
-  if (!root || root.IsNull()) return c;
-  if (!root.IsMap()) throw InputError(source + ": expected a mapping with sections scan, checks, camera, drive");
-  for (const auto& kv : root) {
-    const std::string k = kv.first.as<std::string>();
-    if (k != "scan" && k != "checks" && k != "camera" && k != "drive")
-      throw InputError(fmt::format("{}: {}: unknown section (known: scan, checks, camera, drive)", source, k));
-  }
-  // Every key through its section's table (option_tables.h, turntable_option_table.h).
-  yaml::TableSection(root, "scan", source, ScanOptionFields(), c.scan);
-  yaml::TableSection(root, "checks", source, FrameCheckOptionFields(), c.scan.checks);
-  yaml::TableSection(root, "camera", source, CameraOptionFields(), c.camera);
-  yaml::TableSection(root, "drive", source, fw::TurntableOptionFields(), c.drive);
-  // Check everything here so a bad file fails before any device is touched (out_dir comes later).
-  CheckScanConfig(c, source);
-  return c;
-}
-
-void CheckScanConfig(const ScanConfig& c, const std::string& source) {
-  ScanOptions probe = c.scan;
-  if (probe.out_dir.empty()) probe.out_dir = "-";
-  try {
-    probe.Check();
-    c.camera.Check();
-    c.drive.Check();
-  } catch (const std::invalid_argument& e) {
-    throw InputError(fmt::format("{}: {}", source, e.what()));
-  }
-}
-
 namespace {
 
-template <class O>
-bool SetIn(const std::vector<util::OptionField<O>>& fields, O& o, const std::string& section, const std::string& key,
-           const std::string& value) {
-  if (!util::FindOption(fields, key)) return false;
-  util::SetOption(fields, o, key, value, section);
-  return true;
-}
-
-template <class O>
-void AddKeys(const char* section, const std::vector<util::OptionField<O>>& fields, std::vector<std::string>& out) {
-  for (const auto& f : fields) out.push_back(std::string(section) + "." + f.key);
+// The four sections and their tables, in config init's order: the one place that names them.
+// `c` is a ScanConfig or a const one; f(section, fields, options).
+template <class C, class F>
+void ForEachSection(C& c, F&& f) {
+  f("scan", ScanOptionFields(), c.scan);
+  f("checks", FrameCheckOptionFields(), c.scan.checks);
+  f("camera", CameraOptionFields(), c.camera);
+  f("drive", fw::TurntableOptionFields(), c.drive);
 }
 
 template <class O>
@@ -77,23 +42,50 @@ void EmitSection(YAML::Emitter& e, const char* section, const std::vector<util::
 
 }  // namespace
 
+ScanConfig ParseScanConfig(const std::string& text, const std::string& source) {
+  const YAML::Node root = yaml::Load(text, source);
+  ScanConfig c;
+  if (!root || root.IsNull()) return c;
+  if (!root.IsMap()) throw InputError(source + ": expected a mapping with sections scan, checks, camera, drive");
+  for (const auto& kv : root) {
+    const std::string k = kv.first.as<std::string>();
+    if (k != "scan" && k != "checks" && k != "camera" && k != "drive")
+      throw InputError(fmt::format("{}: {}: unknown section (known: scan, checks, camera, drive)", source, k));
+  }
+  ForEachSection(c, [&](const char* section, const auto& fields, auto& o) {
+    yaml::TableSection(root, section, source, fields, o);
+  });
+  // Check everything here so a bad file fails before any device is touched (out_dir comes later).
+  CheckScanConfig(c, source);
+  return c;
+}
+
+void CheckScanConfig(const ScanConfig& c, const std::string& source) {
+  ScanOptions probe = c.scan;
+  if (probe.out_dir.empty()) probe.out_dir = "-";
+  try {
+    probe.Check();
+    c.camera.Check();
+    c.drive.Check();
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: {}", source, e.what()));
+  }
+}
+
 std::string ScanConfigYaml(const ScanConfig& c) {
   YAML::Emitter e;
   e << YAML::BeginMap;
-  EmitSection(e, "scan", ScanOptionFields(), c.scan);
-  EmitSection(e, "checks", FrameCheckOptionFields(), c.scan.checks);
-  EmitSection(e, "camera", CameraOptionFields(), c.camera);
-  EmitSection(e, "drive", fw::TurntableOptionFields(), c.drive);
+  ForEachSection(c, [&](const char* section, const auto& fields, const auto& o) { EmitSection(e, section, fields, o); });
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";
 }
 
 std::vector<std::string> ScanConfigKeys() {
   std::vector<std::string> out;
-  AddKeys("scan", ScanOptionFields(), out);
-  AddKeys("checks", FrameCheckOptionFields(), out);
-  AddKeys("camera", CameraOptionFields(), out);
-  AddKeys("drive", fw::TurntableOptionFields(), out);
+  const ScanConfig defaults;
+  ForEachSection(defaults, [&](const char* section, const auto& fields, const auto&) {
+    for (const auto& f : fields) out.push_back(std::string(section) + "." + f.key);
+  });
   return out;
 }
 
@@ -101,18 +93,27 @@ void SetScanConfigKey(ScanConfig& c, const std::string& section_key, const std::
   const auto dot = section_key.find('.');
   const std::string section = dot == std::string::npos ? "" : section_key.substr(0, dot);
   const std::string key = dot == std::string::npos ? section_key : section_key.substr(dot + 1);
-  try {
-    if ((section == "scan" && SetIn(ScanOptionFields(), c.scan, section, key, value)) ||
-        (section == "checks" && SetIn(FrameCheckOptionFields(), c.scan.checks, section, key, value)) ||
-        (section == "camera" && SetIn(CameraOptionFields(), c.camera, section, key, value)) ||
-        (section == "drive" && SetIn(fw::TurntableOptionFields(), c.drive, section, key, value)))
-      return;
-  } catch (const InputError& e) {
-    throw InputError(fmt::format("--set {}: {}", section, e.what()));
-  }
-  throw InputError(fmt::format("--set {}: no such key; give SECTION.KEY=VALUE with SECTION one of scan, checks, camera, "
-                               "drive (`ngarig config init` lists every key)",
-                               section_key));
+  bool set = false;
+  ForEachSection(c, [&](const char* name, const auto& fields, auto& o) {
+    if (set || section != name || !util::FindOption(fields, key)) return;
+    try {
+      util::SetOption(fields, o, key, value, section);
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("--set {}: {}", section, e.what()));
+    }
+    set = true;
+  });
+  if (!set)
+    throw InputError(fmt::format("--set {}: no such key; give SECTION.KEY=VALUE with SECTION one of scan, checks, "
+                                 "camera, drive (`ngarig config init` lists every key)",
+                                 section_key));
+}
+
+void SetScanConfigWord(ScanConfig& c, const std::string& word) {
+  const auto eq = word.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw InputError("--set " + word + ": write SECTION.KEY=VALUE (e.g. --set drive.sdo_timeout_ms=1000)");
+  SetScanConfigKey(c, word.substr(0, eq), word.substr(eq + 1));
 }
 
 ScanConfig LoadScanConfig(const std::filesystem::path& path) {

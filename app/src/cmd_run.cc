@@ -119,7 +119,7 @@ void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
       throw acq::InputError("--set " + kv + ": write SECTION.KEY=VALUE (e.g. --set drive.sdo_timeout_ms=1000)");
     const std::string section = kv.substr(0, dot), key = kv.substr(dot + 1, eq - dot - 1), value = kv.substr(eq + 1);
     if (section != "calibration" && section != "reconstruction") {
-      acq::SetScanConfigKey(p.scan.config, kv.substr(0, eq), value);  // its messages name --set
+      acq::SetScanConfigWord(p.scan.config, kv);  // its messages name --set
       continue;
     }
     bool known = true;

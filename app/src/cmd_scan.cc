@@ -94,10 +94,7 @@ ScanStageOptions ToStageOptions(const ScanArgs& a) {
   }
   std::string set_words;
   for (const std::string& kv : a.set) {
-    const auto eq = kv.find('=');
-    if (eq == std::string::npos || eq == 0)
-      throw acq::InputError("--set " + kv + ": write SECTION.KEY=VALUE (e.g. --set drive.sdo_timeout_ms=1000)");
-    acq::SetScanConfigKey(o.config, kv.substr(0, eq), kv.substr(eq + 1));
+    acq::SetScanConfigWord(o.config, kv);
     set_words += " --set " + kv;
   }
   if (!a.set.empty()) acq::CheckScanConfig(o.config, "--set");

@@ -32,6 +32,8 @@ ScanConfig LoadScanConfig(const std::filesystem::path& path);
 // `--set SECTION.KEY=VALUE` (section scan, checks, camera or drive): sets one key through its table.
 // Throws InputError naming the key and what is accepted; CheckScanConfig after the last one.
 void SetScanConfigKey(ScanConfig& c, const std::string& section_key, const std::string& value);
+// The same from one `SECTION.KEY=VALUE` word (an InputError when it is not of that form).
+void SetScanConfigWord(ScanConfig& c, const std::string& word);
 // The three structs' Check()s (out_dir aside); InputError prefixed with `source`.
 void CheckScanConfig(const ScanConfig& c, const std::string& source);
 // The four sections with every key at its value in `c` (YAML, block style): what ParseScanConfig reads

@@ -72,7 +72,6 @@ T ParseOptionWhole(const std::string& text) {
     throw InputError("'" + text + "' is not a whole number" + (std::is_unsigned_v<T> ? " (0 or more)" : ""));
   return v;
 }
-inline int ParseOptionInteger(const std::string& text) { return ParseOptionWhole<int>(text); }
 
 inline bool ParseOptionBool(const std::string& text) {
   if (text == "true") return true;
