@@ -433,14 +433,15 @@ void PrintRunSummary(const fs::path& dir, const RunRecord& run, std::ostream& ou
     out << fmt::format("  axes: {}\n", (*ax)["axes"].size());
     for (const auto& a : (*ax)["axes"]) {
       const auto& dv = a["direction"];
-      // An ill-defined axis ranks by a fraction of its score (ill_defined_rank_factor): said, so that
-      // the scores down the list need not fall.
+      // An axis near or below the ill-defined threshold ranks by a fraction of its score (rank_weight):
+      // said, so that the scores down the list need not fall.
       const bool checks = a.contains("checks");
-      out << fmt::format("    #{} score {:.1f} cm2  dir ({:.3f}, {:.3f}, {:.3f})  {}  epsilon {:.4f}{}\n", a.value("rank", 0),
+      out << fmt::format("    #{} score {:.1f} cm2  dir ({:.3f}, {:.3f}, {:.3f})  {}  epsilon {:.4f}{}{}\n", a.value("rank", 0),
                          a.value("score_m2", 0.0) * 1e4, dv[0].get<double>(), dv[1].get<double>(), dv[2].get<double>(),
                          checks && a["checks"].value("passed", false) ? "grasp ok" : "grasp fails",
                          checks ? a["checks"].value("epsilon", 0.0) : 0.0,
-                         a.value("ill_defined", false) ? "  ill-defined (ranked by a fraction of its score)" : "");
+                         a.value("ill_defined", false) ? "  ill-defined" : "",
+                         a.value("rank_weight", 1.0) < 1 ? fmt::format(" (ranked by {:.2f} of its score)", a.value("rank_weight", 1.0)) : "");
     }
   }
 }

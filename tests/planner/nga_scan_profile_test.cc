@@ -194,7 +194,7 @@ TEST(NgaRanking, AxesFailingTheGraspChecksRankLast) {
   // The paper's panel of this teapot holds an axis that fails (a horizontal one across the spout).
   ASSERT_LT(passing(a), static_cast<long>(a.axes.size()));
   for (std::size_t k = 1; k < a.axes.size(); ++k) {
-    const auto key = [&](const NgaAxis& x) { return x.score_m2 * (x.ill_defined ? paper.ill_defined_rank_factor : 1.0); };
+    const auto key = [](const NgaAxis& x) { return x.score_m2 * x.rank_weight; };
     EXPECT_GE(key(a.axes[k - 1]), key(a.axes[k]));
   }
   // Failing axes last, and the panel holds at least as many passing axes.

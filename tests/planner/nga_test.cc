@@ -600,13 +600,94 @@ TEST(NgaPlanner, HonoursThePanelSizeAndRanksByScore) {
   const NgaResult full = NgaPlanner(o).Plan(shapes::Mug());
   for (std::size_t k = 0; k < full.axes.size(); ++k) {
     EXPECT_EQ(full.axes[k].rank, static_cast<int>(k) + 1);
-    auto key = [&](const NgaAxis& a) { return a.score_m2 * (a.ill_defined ? o.ill_defined_rank_factor : 1.0); };
+    auto key = [](const NgaAxis& a) { return a.score_m2 * a.rank_weight; };
     if (k > 0) {
       EXPECT_LE(key(full.axes[k]), key(full.axes[k - 1]));
     }
     for (int c : full.axes[k].couples) EXPECT_LT(c, static_cast<int>(full.couples.size()));
   }
   EXPECT_LE(full.iterations.size(), static_cast<std::size_t>(4 * o.axes));
+}
+
+TEST(NgaRanking, TheRankWeightRampsAcrossTheIllDefinedThreshold) {
+  EXPECT_DOUBLE_EQ(DefinitenessRamp(0.04, 0.1, 0.5), 0.0);
+  EXPECT_DOUBLE_EQ(DefinitenessRamp(0.05, 0.1, 0.5), 0.0);
+  EXPECT_NEAR(DefinitenessRamp(0.1, 0.1, 0.5), 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(DefinitenessRamp(0.15, 0.1, 0.5), 1.0);
+  EXPECT_DOUBLE_EQ(DefinitenessRamp(0.3, 0.1, 0.5), 1.0);
+  // ramp 0: the step at the threshold (the rule before the ramp).
+  EXPECT_DOUBLE_EQ(DefinitenessRamp(0.0999, 0.1, 0.0), 0.0);
+  EXPECT_DOUBLE_EQ(DefinitenessRamp(0.1, 0.1, 0.0), 1.0);
+  NgaOptions bad;
+  bad.ill_defined_ramp = 1.5;
+  EXPECT_THROW(bad.Check(), std::invalid_argument);
+}
+
+// A square bar 60 x 60 x h mm (one tessellation stretched along z), swept in 0.5 mm steps across the
+// height where the bar axis's eigen-gap crosses ill_defined_gap (0.1). The rank weight must follow
+// the gap continuously: between two bars it moves by at most the ramp's slope times the gap's move,
+// (1 - ill_defined_rank_factor) / (2 ramp ill_defined_gap) = 5 per unit of gap. (The gap itself moves
+// by up to ~0.06 between bars 0.5 mm apart: the couples come from patches of a fixed size, so the
+// criterion changes in steps with the geometry; printed, docs/nga.md "Where the order jumps".) With
+// the ramp off the same sweep shows the factor's step (the test can see one).
+TEST(NgaRanking, TheRankWeightFollowsTheEigenGapContinuously) {
+  struct Step {
+    double gap, key, weight;
+    bool ill;
+  };
+  const auto sweep = [](double ramp) {
+    NgaOptions o = Gripper110();
+    o.ill_defined_ramp = ramp;
+    std::vector<Step> steps;
+    const TriangleMesh base = shapes::Box(0.06, 0.06, 0.06);
+    for (double h = 0.0620; h <= 0.0760 + 1e-9; h += 0.0005) {
+      TriangleMesh bar = base;
+      for (Eigen::Vector3d& v : bar.vertices) v.z() *= h / 0.06;
+      const NgaResult r = NgaPlanner(o).Plan(bar);
+      const auto it = std::find_if(r.axes.begin(), r.axes.end(), [](const NgaAxis& a) { return std::abs(a.direction.z()) > 0.99; });
+      if (it == r.axes.end()) {
+        ADD_FAILURE() << "no axis along the bar at h " << h;
+        continue;
+      }
+      steps.push_back({it->eigen_gap, it->score_m2 * it->rank_weight, it->rank_weight, it->ill_defined});
+      EXPECT_GE(it->rank_weight, o.ill_defined_rank_factor - 1e-12);
+      EXPECT_LE(it->rank_weight, 1.0 + 1e-12);
+      // The flag keeps the plain threshold (no free plane here: the two large eigenvalues are equal).
+      EXPECT_EQ(it->ill_defined, it->eigen_gap < o.ill_defined_gap) << "h " << h;
+    }
+    return steps;
+  };
+  const NgaOptions d;
+  const double slope = (1 - d.ill_defined_rank_factor) / (2 * d.ill_defined_ramp * d.ill_defined_gap);
+  // Largest |weight change| - slope * |gap change| over neighbouring bars (<= 0: within the bound).
+  const auto excess = [&](const std::vector<Step>& s) {
+    double worst = -1;
+    for (std::size_t k = 1; k < s.size(); ++k)
+      worst = std::max(worst, std::abs(s[k].weight - s[k - 1].weight) - slope * std::abs(s[k].gap - s[k - 1].gap));
+    return worst;
+  };
+  const auto key_jump = [](const std::vector<Step>& s) {
+    double worst = 0, gap_move = 0;
+    for (std::size_t k = 1; k < s.size(); ++k) {
+      worst = std::max(worst, std::abs(s[k].key - s[k - 1].key) / std::max(s[k].key, s[k - 1].key));
+      gap_move = std::max(gap_move, std::abs(s[k].gap - s[k - 1].gap));
+    }
+    std::printf("  largest relative change of the bar axis's rank key between neighbouring bars %.3f "
+                "(the eigen-gap moves by up to %.3f)\n", worst, gap_move);
+    return worst;
+  };
+  const auto ramped = sweep(d.ill_defined_ramp), stepped = sweep(0.0);
+  ASSERT_GE(ramped.size(), 20u);
+  // The sweep crosses the threshold: flagged at the start, clear at the end.
+  EXPECT_TRUE(ramped.front().ill);
+  EXPECT_FALSE(ramped.back().ill);
+  EXPECT_LE(excess(ramped), 1e-9);
+  EXPECT_GT(excess(stepped), 0.2);
+  std::printf("ramp %.2f:\n", d.ill_defined_ramp);
+  const double kr = key_jump(ramped);
+  std::printf("step (ramp 0):\n");
+  const double ks = key_jump(stepped);
+  EXPECT_LT(kr, ks);
 }
 
 TEST(NgaPlanner, TooLargeForTheGripperGivesNoAxesAndSaysWhy) {

@@ -123,6 +123,12 @@ std::vector<FacingCouple> FindFacingCouples(const std::vector<MegaSurface>& s, c
   return out;
 }
 
+double DefinitenessRamp(double value, double threshold, double ramp) {
+  const double lo = threshold * (1 - ramp), hi = threshold * (1 + ramp);
+  if (!(hi > lo)) return value >= threshold ? 1.0 : 0.0;
+  return std::clamp((value - lo) / (hi - lo), 0.0, 1.0);
+}
+
 Eigen::Vector3d CanonicalDirection(const Eigen::Vector3d& u) {
   if (std::abs(u.z()) > 0.1) return u.z() < 0 ? Eigen::Vector3d(-u) : u;
   if (std::abs(u.x()) > 0.1) return u.x() < 0 ? Eigen::Vector3d(-u) : u;

@@ -69,6 +69,7 @@ json Options(const NgaOptions& o) {
           {"duplicate_angle_deg", o.duplicate_angle_deg},
           {"duplicate_distance_m", o.duplicate_distance_m},
           {"ill_defined_rank_factor", o.ill_defined_rank_factor},
+          {"ill_defined_ramp", o.ill_defined_ramp},
           {"rank_failed_last", o.rank_failed_last},
           {"finger_width_m", o.finger_width_m},
           {"finger_thickness_m", o.finger_thickness_m},
@@ -156,6 +157,7 @@ std::string AxesToJson(const NgaResult& r, const NgaOptions& o, const AxesJsonCo
     }
     json ja = {{"rank", a.rank},
                {"score_m2", R(a.score_m2, 1e-10)},
+               {"rank_weight", R(a.rank_weight, 1e-6)},
                {"area_m2", R(a.area_m2, 1e-10)},
                {"weight", R(a.weight, 1e-12)},
                {"iteration", a.iteration},

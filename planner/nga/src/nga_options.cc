@@ -62,6 +62,7 @@ void NgaOptions::Check() const {
   range("duplicate_angle_deg", duplicate_angle_deg, 0, 90, false, false);
   range("duplicate_distance_m", duplicate_distance_m, 0, 1, false, false);
   range("ill_defined_rank_factor", ill_defined_rank_factor, 0, 1, false, false);
+  range("ill_defined_ramp", ill_defined_ramp, 0, 1, false, false);
   if (partner_area_weights != 0 && partner_area_weights != 1)
     bad("partner_area_weights must be 0 or 1, got " + std::to_string(partner_area_weights));
   if (rank_failed_last != 0 && rank_failed_last != 1)
@@ -115,6 +116,7 @@ constexpr DoubleField kDoubles[] = {
     {"duplicate_angle_deg", &NgaOptions::duplicate_angle_deg},
     {"duplicate_distance_m", &NgaOptions::duplicate_distance_m},
     {"ill_defined_rank_factor", &NgaOptions::ill_defined_rank_factor},
+    {"ill_defined_ramp", &NgaOptions::ill_defined_ramp},
     {"finger_width_m", &NgaOptions::finger_width_m},
     {"finger_thickness_m", &NgaOptions::finger_thickness_m},
     {"finger_length_m", &NgaOptions::finger_length_m},

@@ -132,9 +132,11 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
 
   std::vector<NgaAxis> found;
   bool isotropic = false;  // the object as a whole prefers no direction (sphere, cube)
+  double first_spread = 1;  // the first solve's (l3 - l1) / l3
   // When the first solve is undetermined within a plane (a plate), every later direction in that
   // plane is another member of the same undetermined family.
   std::vector<Eigen::Vector3d> free_planes;
+  double first_gap = 1;     // the first solve's eigen-gap (the free plane's definiteness)
   const double sin_infl = std::sin(o.influent_deg * detail::kDeg);
   const int max_it = o.max_iterations > 0 ? o.max_iterations : 4 * o.axes;
   // The panel is full when it holds K axes (K passing axes with rank_failed_last).
@@ -150,10 +152,19 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
     const Eigen::Vector3d u = rec.solution.direction;
     if (it == 0) {
       const Eigen::Vector3d& ev = rec.solution.eigenvalues;
-      isotropic = ev[2] <= 0 || (ev[2] - ev[0]) / ev[2] < o.ill_defined_gap;
+      first_spread = ev[2] > 0 ? (ev[2] - ev[0]) / ev[2] : 0.0;
+      isotropic = first_spread < o.ill_defined_gap;
+      first_gap = rec.solution.eigen_gap;
     }
     const bool in_free_plane = std::any_of(free_planes.begin(), free_planes.end(),
                                            [&](const Eigen::Vector3d& n) { return std::abs(n.dot(u)) <= sin_infl; });
+    // The rank weight, continuous in what the flags threshold: the direction's own gap, the object's
+    // spread and (for a free plane) the first gap or the angle out of the plane, whichever is larger.
+    double definite = std::min(DefinitenessRamp(rec.solution.eigen_gap, o.ill_defined_gap, o.ill_defined_ramp),
+                               DefinitenessRamp(first_spread, o.ill_defined_gap, o.ill_defined_ramp));
+    for (const Eigen::Vector3d& n : free_planes)
+      definite = std::min(definite, std::max(DefinitenessRamp(first_gap, o.ill_defined_gap, o.ill_defined_ramp),
+                                             DefinitenessRamp(std::abs(n.dot(u)), sin_infl, o.ill_defined_ramp)));
     // Only the first solve speaks for the object as a whole (a plate: free within its plane).
     if (it == 0 && rec.solution.ill_defined && rec.solution.free_plane_normal.squaredNorm() > 0)
       free_planes.push_back(rec.solution.free_plane_normal);
@@ -181,6 +192,7 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
       ax.weight = cls.weight;
       ax.eigen_gap = rec.solution.eigen_gap;
       ax.ill_defined = rec.solution.ill_defined || isotropic || in_free_plane;
+      ax.rank_weight = o.ill_defined_rank_factor + (1 - o.ill_defined_rank_factor) * definite;
       ax.couples = cls.couples;
       GraspChoice g = ChooseGrasp(caster, r.couples, r.influence, cls, u, *seg, o);
       ax.checks = g.checks;
@@ -224,7 +236,7 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
     if (stalled || rec.remaining_weight < o.min_remaining_weight) break;
   }
 
-  auto key = [&](const NgaAxis& a) { return a.score_m2 * (a.ill_defined ? o.ill_defined_rank_factor : 1.0); };
+  auto key = [](const NgaAxis& a) { return a.score_m2 * a.rank_weight; };
   std::stable_sort(found.begin(), found.end(), [&](const NgaAxis& a, const NgaAxis& b) {
     if (o.rank_failed_last && a.checks.passed != b.checks.passed) return a.checks.passed;
     return key(a) > key(b);

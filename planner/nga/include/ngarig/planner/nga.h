@@ -207,6 +207,10 @@ struct GraspChecks {
 
 // Evaluates a grasp at `centre` on the axis u with the fingers closing along `binormal` (unit,
 // perpendicular to u): contacts are the outermost crossings of the closing line within the opening.
+// The rank weight's ramp: 0 for value <= threshold * (1 - ramp), 1 for value >= threshold * (1 + ramp),
+// linear in between; with ramp 0 the step (0 below the threshold, 1 at or above it).
+double DefinitenessRamp(double value, double threshold, double ramp);
+
 GraspChecks EvaluateGrasp(const MeshLineCaster& caster, const Eigen::Vector3d& centre, const Eigen::Vector3d& u,
                           const Eigen::Vector3d& binormal, const std::vector<FacingCouple>& couples,
                           const std::vector<int>& axis_couples, const NgaOptions& options, GraspFrame* frame);
@@ -217,8 +221,11 @@ GraspQuality ContactQuality(const GraspChecks& checks, const Eigen::Vector3d& u,
 // ---- the panel ------------------------------------------------------------------------------
 
 struct NgaAxis {
-  int rank = 0;                 // 1 = best: by score, times ill_defined_rank_factor when ill-defined
+  int rank = 0;                 // 1 = best: by score_m2 * rank_weight
   double score_m2 = 0;          // effective area of the mega-surfaces that generated the axis
+  // In [ill_defined_rank_factor, 1]: 1 for a well-defined axis, the factor for one far below the
+  // threshold, continuous in between (NgaOptions::ill_defined_ramp).
+  double rank_weight = 1;
   double area_m2 = 0;           // their plain area
   double weight = 0;            // sum of zeta w of its couples when it was found
   int iteration = 0;            // criterion solve that produced it (0-based)

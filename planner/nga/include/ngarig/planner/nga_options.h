@@ -100,6 +100,13 @@ struct NgaOptions {
   // by earlier axes), an ill-defined axis's score multiplied by this (its direction is only one
   // choice within a plane). 1: ignore definiteness; 0: ill-defined axes last. [0, 1].
   double ill_defined_rank_factor = 0.5;
+  // The rank weight goes from ill_defined_rank_factor to 1 continuously: linearly while the axis's
+  // eigen-gap (and the object's first spread, and the axis's angle out of a free plane) rises from
+  // ill_defined_gap * (1 - ramp) to ill_defined_gap * (1 + ramp), so an axis whose gap sits at the
+  // threshold cannot jump between ranks on a difference far below the mesh's accuracy (docs/nga.md,
+  // "Where the order jumps"). The ill_defined flag keeps the plain threshold. 0: the step at
+  // ill_defined_gap (the rule before). [0, 1].
+  double ill_defined_ramp = 0.5;
   // 1 (default): axes that fail the grasp checks (step 7) are ranked after every axis that passes,
   // and the panel's K counts passing axes: the iteration goes on while fewer than K pass, so a panel
   // of K holds K graspable axes when the object has them (the failing ones fill the remaining places
