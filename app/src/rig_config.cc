@@ -283,7 +283,7 @@ std::string HeadAndRigYaml() {
 
 rig:
   can_interface: can0        # the turntable drive's SocketCAN interface (--can overrides)
-  camera_device: /dev/video0 # V4L2 device (--camera overrides)
+  camera_device: /dev/video0 # the camera, as --camera takes it (which overrides): a V4L2 device (/dev/video0 or 0), a recorded session folder, sim, or test[:FAULT,...]
   sim_rig: ""                # `--sim` only: a simulated rig file (docs/sim-rig.md); "" = the built-in rig
 
 )";

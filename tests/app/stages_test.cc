@@ -480,6 +480,30 @@ TEST(StageCommands, ConfigInitListsEveryKeyEverySectionKnows) {
     EXPECT_TRUE(root["plan"][key]) << key;
 }
 
+// docs/rig-config.md carries every key as `config init` prints it (made from the same tables), between
+// two markers: the document cannot drift from the code. NGARIG_UPDATE_GOLDEN=1 rewrites that part.
+TEST(StageCommands, TheRigConfigDocumentCarriesConfigInit) {
+  const fs::path doc = test::DataDir() / ".." / ".." / "docs" / "rig-config.md";
+  std::string text;
+  {
+    std::ifstream in(doc);
+    ASSERT_TRUE(in) << doc;
+    text.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const std::string begin = "<!-- ngarig config init: begin -->\n", end = "<!-- ngarig config init: end -->";
+  const auto a = text.find(begin), b = text.find(end);
+  ASSERT_NE(a, std::string::npos) << doc << " has no " << begin;
+  ASSERT_NE(b, std::string::npos) << doc << " has no " << end;
+  ASSERT_LT(a, b);
+  const std::string want = "```yaml\n" + DefaultRigConfigYaml() + "```\n";
+  if (std::getenv("NGARIG_UPDATE_GOLDEN")) {
+    std::ofstream(doc) << text.substr(0, a + begin.size()) + want + text.substr(b);
+    GTEST_SKIP() << "NGARIG_UPDATE_GOLDEN: wrote " << doc << " (nothing compared)";
+  }
+  EXPECT_EQ(text.substr(a + begin.size(), b - a - begin.size()), want)
+      << doc << " differs from `ngarig config init`: run this test with NGARIG_UPDATE_GOLDEN=1";
+}
+
 TEST(CancelToken, CancelKeepsTheFirstReasonAndStopsWhatIsRegistered) {
   CancelToken t;
   EXPECT_FALSE(t.reason());
