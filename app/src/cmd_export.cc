@@ -1,4 +1,4 @@
-// ngarig export AXES.json (--can IFACE [--node N] | --jsonl FILE|-)
+// ngarig export AXES.json (--can IFACE [--node N] | --jsonl FILE|- | --candump FILE|-)
 // Sends the panel of an axes.json to the gripper controller as CAN frames (layout:
 // firmware_iface/gripper.dbc; protocol: docs/gripper-export.md), and/or writes it as JSON lines
 // for controllers that take files.
@@ -37,8 +37,11 @@ void WriteJsonLines(const std::string& path, const std::string& text) {
 }  // namespace
 
 int RunExportStage(const ExportStageOptions& a) {
-  if (a.can.empty() && a.jsonl.empty())
-    throw std::invalid_argument("ngarig export: give --can IFACE (send to the gripper controller) and/or --jsonl FILE|-");
+  if (a.can.empty() && a.jsonl.empty() && a.candump.empty())
+    throw std::invalid_argument(
+        "ngarig export: give --can IFACE (send to the gripper controller) and/or --jsonl FILE|- or --candump FILE|-");
+  if (a.jsonl == "-" && a.candump == "-")
+    throw std::invalid_argument("ngarig export: --jsonl - and --candump - cannot both write to stdout");
   AxesRecordOptions ro;
   ro.frame = a.frame == "table" ? fw::PanelFrame::kTable : fw::PanelFrame::kRobot;
   ro.max_axes = a.max_axes;
@@ -50,13 +53,26 @@ int RunExportStage(const ExportStageOptions& a) {
   o.retransmit_timeout = std::chrono::milliseconds(a.retransmit_ms);
   o.max_tries = a.max_tries;
   o.timeout = std::chrono::milliseconds(static_cast<int64_t>(a.timeout_s * 1000));
+  o.transfer_id = a.transfer_id;
   o.Check();
 
   // With the panel on stdout, the summary goes to the log (stderr) so stdout stays JSON lines.
-  const bool quiet_stdout = a.jsonl == "-";
+  const bool quiet_stdout = a.jsonl == "-" || a.candump == "-";
   if (!a.jsonl.empty()) {
     WriteJsonLines(a.jsonl, fw::PanelToJsonLines(panel));
     if (!quiet_stdout) std::cout << "wrote " << panel.axes.size() << " axes to " << a.jsonl << "\n";
+  }
+  if (!a.candump.empty()) {
+    // The frames in transfer order, 1 ms apart from t = 0 (candump -L has a time on every line).
+    const auto frames = fw::gripper::EncodeTransfer(panel, a.node, static_cast<uint8_t>(std::max(a.transfer_id, 0)));
+    std::string text;
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      fw::CanFrame f = frames[k];
+      f.timestamp = std::chrono::milliseconds(static_cast<int64_t>(k));
+      text += fw::FormatCandumpLogLine(f, "can0") + "\n";
+    }
+    WriteJsonLines(a.candump, text);
+    if (!quiet_stdout) std::cout << "wrote the " << frames.size() << " frames of the transfer to " << a.candump << "\n";
   }
   if (a.can.empty()) return kExitOk;
 
@@ -85,6 +101,8 @@ std::vector<std::string> ExportStageCommand(const ExportStageOptions& o) {
   std::vector<std::string> v = {"ngarig", "export", o.axes.string()};
   if (!o.can.empty()) v.insert(v.end(), {"--can", o.can});
   if (!o.jsonl.empty()) v.insert(v.end(), {"--jsonl", o.jsonl});
+  if (!o.candump.empty()) v.insert(v.end(), {"--candump", o.candump});
+  if (o.transfer_id != d.transfer_id) v.insert(v.end(), {"--transfer-id", std::to_string(o.transfer_id)});
   if (o.frame != d.frame) v.insert(v.end(), {"--frame", o.frame});
   if (o.node != d.node) v.insert(v.end(), {"--node", std::to_string(o.node)});
   if (o.max_axes != d.max_axes) v.insert(v.end(), {"--max-axes", std::to_string(o.max_axes)});
@@ -102,6 +120,12 @@ void RegisterExportCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--can", args->can, "CAN interface of the gripper controller (e.g. can0, vcan0; virtual:NAME: in-process)");
   cmd->add_option("--node", args->node, "gripper controller node")->check(CLI::Range(1, 8))->capture_default_str();
   cmd->add_option("--jsonl", args->jsonl, "also write the panel as JSON lines to FILE, or - for stdout");
+  cmd->add_option("--candump", args->candump,
+                  "also write the transfer's frames (what --can sends first) as candump -L lines to FILE, or - for "
+                  "stdout; needs no CAN (canplayer replays it)");
+  cmd->add_option("--transfer-id", args->transfer_id,
+                  "the transfer id, 0..255 (default: from the clock and the panel; 0 for --candump alone)")
+      ->check(CLI::Range(0, 255));
   cmd->add_option("--frame", args->frame, "grasp frame to send: robot (through robot_from_table) or table")
       ->check(CLI::IsMember({"robot", "table"}))
       ->capture_default_str();

@@ -28,6 +28,11 @@ ngarig_add_gtest(firmware_iface_gripper_export_test MODULE firmware_iface LABELS
   LINKS ngarig_firmware_iface nlohmann_json::nlohmann_json)
 target_compile_definitions(firmware_iface_gripper_export_test PRIVATE
   NGARIG_GRIPPER_DBC="${PROJECT_SOURCE_DIR}/firmware_iface/gripper.dbc")
+# The same frames judged by an independent CAN stack: `ngarig export --candump` decoded by canmatrix
+# through gripper.dbc, every value against axes.json, both checksums recomputed in Python.
+ngarig_add_script_test(firmware_iface/gripper_frames_decoded_by_canmatrix_match_axes_json LABELS unit TIMEOUT 120
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/gripper_dbc_canmatrix_check.py $<TARGET_FILE:ngarig>
+          ${PROJECT_SOURCE_DIR}/firmware_iface/gripper.dbc ${CMAKE_CURRENT_BINARY_DIR}/gripper_canmatrix_work)
 # The panel export between processes over a vcan: `ngarig export` -> `ngarig sim gripper --store`
 # (label vcan: tests/vcan/run-vcan-suite runs it; skipped without the interface).
 ngarig_add_gtest(firmware_iface_gripper_vcan_test MODULE vcan LABELS vcan TIMEOUT 600

@@ -94,6 +94,10 @@ struct ExportStageOptions {
   std::filesystem::path axes;   // axes.json
   std::string can;              // the gripper controller's bus; empty: no CAN
   std::string jsonl;            // a JSON-lines file, or "-" for stdout; empty: none
+  // The transfer's frames as candump -L lines (what --can sends first, no retransmissions, on
+  // interface `can0`), to FILE or "-"; empty: none. Needs no CAN (canplayer can replay it).
+  std::string candump;
+  int transfer_id = -1;         // 0..255, or -1: derived from the clock and the panel (with --candump: 0)
   std::string frame = "robot";  // robot | table
   int node = 1;                 // 1..8
   int max_axes = 0;             // 0: all
