@@ -87,6 +87,18 @@ fw::GripperPanel AxesJsonToPanel(const std::string& text, const std::string& sou
     r.width_ok = Boolean(checks, "width_ok", cw, source);
     r.plate_clear = Boolean(checks, "plate_clear", cw, source);
     r.worst_contact_angle_deg = Number(checks, "worst_contact_angle_deg", cw, source);
+    r.epsilon = Number(checks, "epsilon", cw, source);
+    // rank_weight: written since the continuous rank weight (issue #18); an older axes.json ranked an
+    // ill-defined axis by options.ill_defined_rank_factor (0.5 when not recorded) and every other by 1.
+    if (a.contains("rank_weight")) {
+      r.rank_weight = Number(a, "rank_weight", where, source);
+    } else {
+      const json* opt = j.contains("options") && j["options"].is_object() ? &j["options"] : nullptr;
+      const double factor = opt && opt->contains("ill_defined_rank_factor") && (*opt)["ill_defined_rank_factor"].is_number()
+                                ? (*opt)["ill_defined_rank_factor"].get<double>()
+                                : 0.5;
+      r.rank_weight = r.ill_defined ? factor : 1.0;
+    }
     panel.axes.push_back(r);
   }
   std::stable_sort(panel.axes.begin(), panel.axes.end(),

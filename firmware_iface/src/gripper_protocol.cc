@@ -59,6 +59,8 @@ std::vector<MessageSpec> MakeMessages() {
   m[9] = {Msg::kRigStatus, "RIG_STATUS", "NGARIG",
           {U("Counter", 0, 8), U("State", 8, 4, 1, 0, 3), U("Stage", 12, 4, 1, 0, 5),
            U("Progress", 16, 8, 1, 0, 100, "%"), U("ErrorCode", 24, 16), U("Axes", 40, 8), CrcSig()}};
+  m[10] = {Msg::kAxisGrasp, "AXIS_GRASP", "NGARIG",
+           {Seq(), U("Epsilon", 8, 16, 1.0 / 65535, 0, 1), U("RankWeight", 24, 16, 1e-4, 0, 1), CrcSig()}};
   return m;
 }
 
@@ -342,8 +344,18 @@ Verdict Decode(const CanFrame& f, int node, RigStatus* out) {
 
 // ---- axis frames ---------------------------------------------------------------------------------
 
+Msg PartMessage(int part) {
+  if (part < 0 || part >= kFramesPerAxis) throw InputError(fmt::format("gripper axis part {} is outside 0..{}", part, kFramesPerAxis - 1));
+  return part == 5 ? Msg::kAxisGrasp : static_cast<Msg>(static_cast<int>(Msg::kAxisPosition) + part);
+}
+int MessagePart(Msg m) {
+  if (m == Msg::kAxisGrasp) return 5;
+  const int p = static_cast<int>(m) - static_cast<int>(Msg::kAxisPosition);
+  return p >= 0 && p <= 4 ? p : -1;
+}
+
 namespace {
-Msg PartMsg(int part) { return static_cast<Msg>(static_cast<int>(Msg::kAxisPosition) + part); }
+Msg PartMsg(int part) { return PartMessage(part); }
 using Names = std::array<std::string_view, 3>;
 constexpr Names kPositionNames = {"PositionX", "PositionY", "PositionZ"};
 constexpr Names kAxisNames = {"AxisX", "AxisY", "AxisZ"};
@@ -359,8 +371,7 @@ std::array<double, 3> GetVec(const std::array<uint8_t, 8>& d, Msg m, const Names
 }  // namespace
 
 CanFrame EncodeAxisPart(const AxisRecord& r, int part, uint8_t seq, uint8_t transfer_id, int node) {
-  if (part < 0 || part >= kFramesPerAxis) throw InputError(fmt::format("gripper axis part {} is outside 0..4", part));
-  const Msg m = PartMsg(part);
+  const Msg m = PartMsg(part);  // throws for a part outside 0..5
   std::array<uint8_t, 8> d{};
   Put(d, m, "Seq", seq);
   switch (part) {
@@ -371,6 +382,10 @@ CanFrame EncodeAxisPart(const AxisRecord& r, int part, uint8_t seq, uint8_t tran
       PutPhys(d, m, "Rank", r.rank);
       PutPhys(d, m, "Width", r.width_m);
       PutPhys(d, m, "Score", r.score_m2);
+      break;
+    case 5:
+      PutPhys(d, m, "Epsilon", r.epsilon);
+      PutPhys(d, m, "RankWeight", r.rank_weight);
       break;
     default:
       PutPhys(d, m, "EigenGap", r.eigen_gap);
@@ -390,8 +405,8 @@ CanFrame EncodeAxisPart(const AxisRecord& r, int part, uint8_t seq, uint8_t tran
 Verdict DecodeAxisPart(const CanFrame& f, int node, uint8_t transfer_id, AxisRecord* into, int* part, uint8_t* seq) {
   const auto id = ParseId(f.id);
   if (!id || id->second != node || f.extended || f.rtr || f.error) return Verdict::kOtherId;
-  const int p = static_cast<int>(id->first) - static_cast<int>(Msg::kAxisPosition);
-  if (p < 0 || p >= kFramesPerAxis) return Verdict::kOtherId;
+  const int p = MessagePart(id->first);
+  if (p < 0) return Verdict::kOtherId;
   const Msg m = id->first;
   const Verdict v = Open(f, m, node, transfer_id, {}, nullptr);
   if (v != Verdict::kOk) return v;
@@ -411,6 +426,11 @@ Verdict DecodeAxisPart(const CanFrame& f, int node, uint8_t transfer_id, AxisRec
       r.rank = static_cast<int>(Get(d, m, "Rank"));
       r.width_m = GetPhys(d, m, "Width");
       r.score_m2 = GetPhys(d, m, "Score");
+      break;
+    case 5:
+      if (f.data[5] != 0 || f.data[6] != 0) return Verdict::kBadValue;  // reserved bits 40..55
+      r.epsilon = GetPhys(d, m, "Epsilon");
+      r.rank_weight = GetPhys(d, m, "RankWeight");
       break;
     default:
       r.eigen_gap = GetPhys(d, m, "EigenGap");
@@ -499,6 +519,8 @@ double Quant(Msg m, std::string_view signal, double v) {
 }
 
 std::string Num(double v) { return fmt::format("{:.10g}", v); }
+// For the signals of resolution 1/65535 (10 digits would lose up to 5e-11 of the quantised value).
+std::string Fine(double v) { return fmt::format("{:.15g}", v); }
 std::string Vec(const std::array<double, 3>& v) { return fmt::format("[{:.10g},{:.10g},{:.10g}]", v[0], v[1], v[2]); }
 const char* Bool(bool b) { return b ? "true" : "false"; }
 
@@ -532,6 +554,8 @@ void CheckPanel(const GripperPanel& panel) {
     CheckValue(i, r, Msg::kAxisChecks, "EigenGap", "eigen_gap", r.eigen_gap);
     CheckValue(i, r, Msg::kAxisChecks, "WorstContactAngle", "worst_contact_angle_deg", r.worst_contact_angle_deg);
     CheckValue(i, r, Msg::kAxisChecks, "SegmentLength", "segment_length_m", r.segment_length_m);
+    CheckValue(i, r, Msg::kAxisGrasp, "Epsilon", "epsilon", r.epsilon);
+    CheckValue(i, r, Msg::kAxisGrasp, "RankWeight", "rank_weight", r.rank_weight);
   }
 }
 
@@ -547,6 +571,8 @@ AxisRecord QuantiseAxis(const AxisRecord& r) {
   q.eigen_gap = Quant(Msg::kAxisChecks, "EigenGap", r.eigen_gap);
   q.worst_contact_angle_deg = Quant(Msg::kAxisChecks, "WorstContactAngle", r.worst_contact_angle_deg);
   q.segment_length_m = Quant(Msg::kAxisChecks, "SegmentLength", r.segment_length_m);
+  q.epsilon = Quant(Msg::kAxisGrasp, "Epsilon", r.epsilon);
+  q.rank_weight = Quant(Msg::kAxisGrasp, "RankWeight", r.rank_weight);
   return q;
 }
 
@@ -557,7 +583,7 @@ GripperPanel QuantisePanel(const GripperPanel& panel) {
 }
 
 std::string PanelToJsonLines(const GripperPanel& panel) {
-  std::string out = fmt::format(R"({{"format":"ngarig-gripper-panel","version":1,"frame":"{}","axes":{}}})",
+  std::string out = fmt::format(R"({{"format":"ngarig-gripper-panel","version":2,"frame":"{}","axes":{}}})",
                                 ToString(panel.frame), panel.axes.size());
   out += "\n";
   for (const AxisRecord& raw : panel.axes) {
@@ -565,10 +591,11 @@ std::string PanelToJsonLines(const GripperPanel& panel) {
     out += fmt::format(
         R"({{"rank":{},"position_m":{},"axis":{},"approach":{},"width_m":{},"score_m2":{},"eigen_gap":{},)"
         R"("segment_length_m":{},"worst_contact_angle_deg":{},"ill_defined":{},"passed":{},"contacts_found":{},)"
-        R"("force_closure":{},"width_ok":{},"plate_clear":{}}})",
+        R"("force_closure":{},"width_ok":{},"plate_clear":{},"epsilon":{},"rank_weight":{}}})",
         a.rank, Vec(a.position_m), Vec(a.axis), Vec(a.approach), Num(a.width_m), Num(a.score_m2), Num(a.eigen_gap),
         Num(a.segment_length_m), Num(a.worst_contact_angle_deg), Bool(a.ill_defined), Bool(a.passed),
-        Bool(a.contacts_found), Bool(a.force_closure), Bool(a.width_ok), Bool(a.plate_clear));
+        Bool(a.contacts_found), Bool(a.force_closure), Bool(a.width_ok), Bool(a.plate_clear), Fine(a.epsilon),
+        Fine(a.rank_weight));
     out += "\n";
   }
   return out;

@@ -40,6 +40,7 @@ void SimGripper::OnFrame(const fw::CanFrame& frame) {
     case gp::Msg::kAxisApproach:
     case gp::Msg::kAxisQuality:
     case gp::Msg::kAxisChecks:
+    case gp::Msg::kAxisGrasp:
     case gp::Msg::kPanelEnd:
       ++stats_.frames;
       OnTransferFrame(frame, id->first);

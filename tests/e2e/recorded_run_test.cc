@@ -160,6 +160,13 @@ TEST_F(RecordedRun, ReplaysToTheExpectedPanel) {
     EXPECT_LT(DistanceMm(g["position_m"], w["position_m"]), 5.0);
     EXPECT_NEAR(g["score_m2"].get<double>(), w["score_m2"].get<double>(), 0.05 * w["score_m2"].get<double>());
     EXPECT_NEAR(g["width_m"].get<double>(), w["width_m"].get<double>(), 0.005);
+    // The grasp quality sent to the controller (protocol version 2): a force-closed grasp has a
+    // positive epsilon, near the recording's.
+    EXPECT_NEAR(g["epsilon"].get<double>(), w["epsilon"].get<double>(), 0.2 * w["epsilon"].get<double>() + 1e-4);
+    if (g["force_closure"].get<bool>()) {
+      EXPECT_GT(g["epsilon"].get<double>(), 0);
+    }
+    EXPECT_NEAR(g["rank_weight"].get<double>(), w["rank_weight"].get<double>(), 0.05);
   }
 }
 

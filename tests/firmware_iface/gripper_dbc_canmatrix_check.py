@@ -6,10 +6,10 @@ a robot frame that is neither the table's nor a pure shift, then `ngarig export 
 frames of the transfer. Every frame is decoded by canmatrix (python3-canmatrix, not ngarig's code)
 through firmware_iface/gripper.dbc, and held to what axes.json says:
 
-- the frame order of docs/gripper-export.md (PANEL_BEGIN, five parts per axis in rank order,
+- the frame order of docs/gripper-export.md (PANEL_BEGIN, six parts per axis in rank order,
   PANEL_END) at the node's ids, the sequence counter k mod 256, TransferId, AxisCount, Version, Frame;
 - every physical value (position, axis, approach, width, score, eigen-gap, worst contact angle,
-  segment length) within half a step of the DBC's resolution of the axes.json value, and each flag;
+  segment length, epsilon, rank weight) within half a step of the DBC's resolution of the axes.json value, and each flag;
 - the Crc signal of every frame (CRC-8/SAE-J1850 over id, transfer key and bytes 0..6) and the
   PanelCrc (CRC-16/CCITT-FALSE over bytes 1..6 of the axis frames), both recomputed here.
 
@@ -91,6 +91,7 @@ def main():
 
     failures = []
     checked_frames = 0
+    epsilons = []
 
     def check(ok, what):
         if not ok:
@@ -107,9 +108,9 @@ def main():
         frames = read_candump(log_path)
         n = len(axes)
         check(n >= 1, "%s: no axes planned" % name)
-        check(len(frames) == 2 + 5 * n, "%s: %d frames for %d axes (want 2 + 5 N)" % (name, len(frames), n))
+        check(len(frames) == 2 + 6 * n, "%s: %d frames for %d axes (want 2 + 6 N)" % (name, len(frames), n))
         order = ["PANEL_BEGIN"] + ["AXIS_POSITION", "AXIS_DIRECTION", "AXIS_APPROACH", "AXIS_QUALITY",
-                                   "AXIS_CHECKS"] * n + ["PANEL_END"]
+                                   "AXIS_CHECKS", "AXIS_GRASP"] * n + ["PANEL_END"]
         decoded = []
         for k, ((ident, data), want) in enumerate(zip(frames, order)):
             check(ident == ids[want] + NODE - 1, "%s frame %d: id 0x%X, want %s of node %d (0x%X)" %
@@ -131,7 +132,7 @@ def main():
             check(sig["AxisCount"] == n, "%s %s: AxisCount %d, want %d" % (name, m, sig["AxisCount"], n))
             check(sig["PanelCrc"] == panel_crc, "%s %s: PanelCrc 0x%04X, recomputed 0x%04X" %
                   (name, m, sig["PanelCrc"], panel_crc))
-        check(decoded[0][1]["Version"] == 1, "%s: Version %d" % (name, decoded[0][1]["Version"]))
+        check(decoded[0][1]["Version"] == 2, "%s: Version %d" % (name, decoded[0][1]["Version"]))
         check(decoded[0][1]["Frame"] == 0, "%s: Frame %d, want 0 (robot)" % (name, decoded[0][1]["Frame"]))
 
         def near(got, want, step, what):
@@ -140,8 +141,8 @@ def main():
 
         unit = 1 / 32767
         for i, a in enumerate(axes):
-            parts = {m: phys for m, _, phys in decoded[1 + 5 * i:6 + 5 * i]}
-            flags = {m: sig for m, sig, _ in decoded[1 + 5 * i:6 + 5 * i]}
+            parts = {m: phys for m, _, phys in decoded[1 + 6 * i:7 + 6 * i]}
+            flags = {m: sig for m, sig, _ in decoded[1 + 6 * i:7 + 6 * i]}
             g = a["grasp"]["robot"]
             for c, xyz in enumerate("XYZ"):
                 near(parts["AXIS_POSITION"]["Position" + xyz], g["position"][c], 1e-4, "axis %d position %s" % (i + 1, xyz))
@@ -154,6 +155,10 @@ def main():
             near(ch["EigenGap"], a["eigen_gap"], 1e-4, "axis %d eigen-gap" % (i + 1))
             near(ch["WorstContactAngle"], a["checks"]["worst_contact_angle_deg"], 0.05, "axis %d worst contact angle" % (i + 1))
             near(ch["SegmentLength"], a["segment"]["length_m"], 1e-4, "axis %d segment length" % (i + 1))
+            near(parts["AXIS_GRASP"]["Epsilon"], a["checks"]["epsilon"], 1 / 65535, "axis %d epsilon" % (i + 1))
+            near(parts["AXIS_GRASP"]["RankWeight"], a["rank_weight"], 1e-4, "axis %d rank weight" % (i + 1))
+            check(all(b == 0 for b in frames[6 + 6 * i][1][5:7]), "%s: axis %d AXIS_GRASP reserved bytes not 0" % (name, i + 1))
+            epsilons.append(a["checks"]["epsilon"])
             for sig_name, value in (("IllDefined", a["ill_defined"]), ("Passed", a["checks"]["passed"]),
                                     ("ContactsFound", a["checks"]["contacts_found"]),
                                     ("ForceClosure", a["checks"]["force_closure"]),
@@ -163,6 +168,8 @@ def main():
         print("%s: %d axes, %d frames decoded by canmatrix %s through %s" %
               (name, n, len(frames), getattr(canmatrix, "__version__", "?"), os.path.basename(dbc_path)))
 
+    # Not a vacuous comparison: some axes carry a positive epsilon (force-closed grasps).
+    check(any(e > 0 for e in epsilons), "no axis with a positive epsilon: the epsilon comparison proved nothing")
     for f in failures:
         print("FAIL " + f)
     print("%d frames checked, %d failures" % (checked_frames, len(failures)))

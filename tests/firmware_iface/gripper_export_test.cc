@@ -113,6 +113,8 @@ AxisRecord RandomAxis(std::mt19937_64& rng, int rank) {
   r.force_closure = unit01(rng) < 0.5;
   r.width_ok = unit01(rng) < 0.5;
   r.plate_clear = unit01(rng) < 0.5;
+  r.epsilon = 0.3 * unit01(rng);
+  r.rank_weight = 0.5 + 0.5 * unit01(rng);
   return r;
 }
 
@@ -150,7 +152,7 @@ TEST(GripperProtocol, IdsStayInTheBlockClearOfCanopen) {
       EXPECT_EQ(back->second, node);
     }
   EXPECT_FALSE(gp::ParseId(0x67F));
-  EXPECT_FALSE(gp::ParseId(0x6D0));  // reserved messages 10, 11
+  EXPECT_FALSE(gp::ParseId(0x6D8));  // reserved message 11
   EXPECT_FALSE(gp::ParseId(0x701));
   EXPECT_THROW(gp::CanId(gp::Msg::kPanelAck, 0), InputError);
   EXPECT_THROW(gp::CanId(gp::Msg::kPanelAck, 9), InputError);
@@ -204,15 +206,18 @@ TEST(GripperDbc, DecodingEncoderOutputWithTheDbcGivesTheRecord) {
   };
   const GripperPanel panel = RandomPanel(20, 1);
   const auto frames = gp::EncodeTransfer(panel, 1, 0x5A);
-  ASSERT_EQ(frames.size(), 102U);
+  ASSERT_EQ(frames.size(), 122U);  // 2 + 6 x 20
   for (size_t i = 0; i < panel.axes.size(); ++i) {
     const AxisRecord& r = panel.axes[i];
-    auto f = [&](int part) -> const CanFrame& { return frames[1 + 5 * i + static_cast<size_t>(part)]; };
+    auto f = [&](int part) -> const CanFrame& { return frames[1 + 6 * i + static_cast<size_t>(part)]; };
     auto phys = [&](int part, const char* m, const char* s) { return DbcPhysical(Find(msg(m), s), f(part).data); };
-    for (int p = 0; p < 5; ++p) {
-      EXPECT_EQ(f(p).id, msg(std::string(gp::Spec(static_cast<gp::Msg>(p + 1)).name)).id);
-      EXPECT_EQ(phys(p, "AXIS_POSITION", "Seq"), static_cast<double>((1 + 5 * i + static_cast<size_t>(p)) & 0xFF));
+    const char* names[] = {"AXIS_POSITION", "AXIS_DIRECTION", "AXIS_APPROACH", "AXIS_QUALITY", "AXIS_CHECKS", "AXIS_GRASP"};
+    for (int p = 0; p < 6; ++p) {
+      EXPECT_EQ(f(p).id, msg(names[p]).id);
+      EXPECT_EQ(phys(p, "AXIS_POSITION", "Seq"), static_cast<double>((1 + 6 * i + static_cast<size_t>(p)) & 0xFF));
     }
+    EXPECT_NEAR(phys(5, "AXIS_GRASP", "Epsilon"), r.epsilon, 0.5 / 65535 + 1e-12);
+    EXPECT_NEAR(phys(5, "AXIS_GRASP", "RankWeight"), r.rank_weight, 0.5e-4 + 1e-12);
     const char* xyz[] = {"X", "Y", "Z"};
     for (size_t c = 0; c < 3; ++c) {
       EXPECT_NEAR(phys(0, "AXIS_POSITION", (std::string("Position") + xyz[c]).c_str()), r.position_m[c], 0.5e-4 + 1e-12);
@@ -236,8 +241,8 @@ TEST(GripperDbc, DecodingEncoderOutputWithTheDbcGivesTheRecord) {
   // Begin and End through the DBC.
   EXPECT_EQ(DbcPhysical(Find(msg("PANEL_BEGIN"), "AxisCount"), frames[0].data), 20);
   EXPECT_EQ(DbcPhysical(Find(msg("PANEL_BEGIN"), "TransferId"), frames[0].data), 0x5A);
-  EXPECT_EQ(DbcPhysical(Find(msg("PANEL_BEGIN"), "Version"), frames[0].data), 1);
-  EXPECT_EQ(DbcPhysical(Find(msg("PANEL_END"), "Seq"), frames.back().data), 101);
+  EXPECT_EQ(DbcPhysical(Find(msg("PANEL_BEGIN"), "Version"), frames[0].data), 2);
+  EXPECT_EQ(DbcPhysical(Find(msg("PANEL_END"), "Seq"), frames.back().data), 121);
   EXPECT_EQ(DbcPhysical(Find(msg("PANEL_END"), "PanelCrc"), frames.back().data),
             DbcPhysical(Find(msg("PANEL_BEGIN"), "PanelCrc"), frames[0].data));
   // Status frames through the DBC.
@@ -268,7 +273,7 @@ TEST(GripperProtocol, TransferDecodesToTheQuantisedPanel) {
   for (int node : {1, 5, 8}) {
     const GripperPanel panel = RandomPanel(6, 2 + static_cast<uint64_t>(node));
     const auto frames = gp::EncodeTransfer(panel, node, 200);
-    ASSERT_EQ(frames.size(), 32U);
+    ASSERT_EQ(frames.size(), 38U);  // 2 + 6 x 6
     gp::PanelBegin b;
     ASSERT_EQ(gp::Decode(frames[0], node, &b), gp::Verdict::kOk);
     EXPECT_EQ(b.axis_count, 6);
@@ -276,17 +281,18 @@ TEST(GripperProtocol, TransferDecodesToTheQuantisedPanel) {
     gp::PanelEnd e;
     ASSERT_EQ(gp::Decode(frames.back(), node, &e), gp::Verdict::kOk);
     EXPECT_EQ(e.panel_crc, b.panel_crc);
-    EXPECT_EQ(e.seq, 31);
-    EXPECT_EQ(gp::PanelCrc(std::span<const CanFrame>(frames).subspan(1, 30)), b.panel_crc);
+    EXPECT_EQ(e.seq, 37);
+    EXPECT_EQ(gp::PanelCrc(std::span<const CanFrame>(frames).subspan(1, 36)), b.panel_crc);
     GripperPanel got;
     got.axes.resize(6);
     for (size_t k = 1; k + 1 < frames.size(); ++k) {
       int part = -1;
       uint8_t seq = 0;
-      ASSERT_EQ(gp::DecodeAxisPart(frames[k], node, 200, &got.axes[(k - 1) / 5], &part, &seq), gp::Verdict::kOk);
-      EXPECT_EQ(part, static_cast<int>((k - 1) % 5));
+      ASSERT_EQ(gp::DecodeAxisPart(frames[k], node, 200, &got.axes[(k - 1) / 6], &part, &seq), gp::Verdict::kOk);
+      EXPECT_EQ(part, static_cast<int>((k - 1) % 6));
       EXPECT_EQ(seq, k);
-      EXPECT_EQ(gp::ExpectedMessage(static_cast<int>(k), 6), static_cast<gp::Msg>(1 + part));
+      EXPECT_EQ(gp::ExpectedMessage(static_cast<int>(k), 6), gp::PartMessage(part));
+      EXPECT_EQ(gp::MessagePart(gp::PartMessage(part)), part);
     }
     EXPECT_EQ(got, QuantisePanel(panel));
     for (size_t i = 0; i < 6; ++i) {
@@ -365,9 +371,9 @@ TEST(GripperProtocol, BadFramesAreRejectedWithTheirReason) {
   gp::WriteRaw(dir.data, gp::Signal(gp::Msg::kAxisDirection, "AxisX"), -32768);
   dir.data[7] = gp::FrameCrc(dir.id, 9, dir.data);
   EXPECT_EQ(gp::DecodeAxisPart(dir, 2, 9, &r, &part, &seq), gp::Verdict::kBadValue);
-  // Begin with another version.
+  // Begin with another version (1: five parts per axis, what a version-2 receiver must not take).
   CanFrame b = frames[0];
-  gp::WriteRaw(b.data, gp::Signal(gp::Msg::kPanelBegin, "Version"), 2);
+  gp::WriteRaw(b.data, gp::Signal(gp::Msg::kPanelBegin, "Version"), 1);
   b.data[7] = gp::FrameCrc(b.id, 9, b.data);
   gp::PanelBegin pb;
   EXPECT_EQ(gp::Decode(b, 2, &pb), gp::Verdict::kBadValue);
@@ -406,7 +412,7 @@ TEST(GripperProtocol, JsonLinesHoldTheQuantisedPanel) {
   ASSERT_TRUE(std::getline(in, line));
   const auto head = nlohmann::json::parse(line);
   EXPECT_EQ(head["format"], "ngarig-gripper-panel");
-  EXPECT_EQ(head["version"], 1);
+  EXPECT_EQ(head["version"], 2);
   EXPECT_EQ(head["frame"], "table");
   EXPECT_EQ(head["axes"], 3);
   const GripperPanel q = QuantisePanel(p);
@@ -424,7 +430,9 @@ TEST(GripperProtocol, JsonLinesHoldTheQuantisedPanel) {
     EXPECT_NEAR(j["eigen_gap"].get<double>(), q.axes[i].eigen_gap, 1e-12);
     EXPECT_EQ(j["passed"], q.axes[i].passed);
     EXPECT_EQ(j["ill_defined"], q.axes[i].ill_defined);
-    EXPECT_EQ(j.size(), 15U);
+    EXPECT_NEAR(j["epsilon"].get<double>(), q.axes[i].epsilon, 1e-12);
+    EXPECT_NEAR(j["rank_weight"].get<double>(), q.axes[i].rank_weight, 1e-12);
+    EXPECT_EQ(j.size(), 17U);
   }
   EXPECT_FALSE(std::getline(in, line));
   EXPECT_EQ(PanelToJsonLines(q), text);  // quantising is idempotent

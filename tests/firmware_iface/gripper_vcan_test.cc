@@ -158,6 +158,8 @@ void ExpectStoredEqualsAxesJson(const std::string& stored, const std::filesystem
     EXPECT_NEAR(s["segment_length_m"].get<double>(), a["segment"]["length_m"].get<double>(), 0.5e-4 + 1e-9);
     EXPECT_NEAR(s["worst_contact_angle_deg"].get<double>(), a["checks"]["worst_contact_angle_deg"].get<double>(),
                 0.025 + 1e-9);
+    EXPECT_NEAR(s["epsilon"].get<double>(), a["checks"]["epsilon"].get<double>(), 0.5 / 65535 + 1e-9);
+    EXPECT_NEAR(s["rank_weight"].get<double>(), a["rank_weight"].get<double>(), 0.5e-4 + 1e-9);
     EXPECT_EQ(s["ill_defined"], a["ill_defined"]);
     for (const char* k : {"passed", "contacts_found", "force_closure", "width_ok", "plate_clear"})
       EXPECT_EQ(s[k], a["checks"][k]) << k;

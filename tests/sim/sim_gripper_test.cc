@@ -58,6 +58,8 @@ fw::GripperPanel Panel(int n, uint64_t salt, bool fixed = false) {
     r.worst_contact_angle_deg = 30 * unit01(rng);
     r.passed = r.contacts_found = r.force_closure = r.width_ok = r.plate_clear = (i % 2 == 0);
     r.ill_defined = (i % 3 == 2);
+    r.epsilon = r.force_closure ? 0.2 * unit01(rng) : 0.0;
+    r.rank_weight = r.ill_defined ? 0.5 + 0.4 * unit01(rng) : 1.0;
     p.axes.push_back(r);
   }
   return p;
@@ -114,11 +116,11 @@ TEST(SimGripper, CleanTransferStoresTheQuantisedPanel) {
   EXPECT_EQ(*rig.gripper.panel(), stored);
   EXPECT_EQ(fw::PanelToJsonLines(stored), fw::PanelToJsonLines(panel));
   const auto& s = ex.stats();
-  EXPECT_EQ(s.frames_in_transfer, 32);
-  EXPECT_EQ(s.frames_sent, 32);  // no retransmission on a clean bus
+  EXPECT_EQ(s.frames_in_transfer, 38);  // 2 + 6 x 6
+  EXPECT_EQ(s.frames_sent, 38);  // no retransmission on a clean bus
   EXPECT_EQ(s.retransmissions, 0);
   const auto& g = rig.gripper.stats();
-  EXPECT_EQ(g.accepted, 32);
+  EXPECT_EQ(g.accepted, 38);
   EXPECT_EQ(g.duplicates, 0);
   EXPECT_EQ(g.checksum_errors, 0);
   EXPECT_EQ(g.panels_stored, 1);
@@ -187,7 +189,7 @@ TEST(SimGripper, TransfersSurviveDropDelayReorderAndCorruption) {
 }
 
 TEST(SimGripper, LargePanelWrapsTheSequenceCounter) {
-  const fw::GripperPanel panel = Panel(100, 3);  // 502 frames: the 8-bit counter wraps
+  const fw::GripperPanel panel = Panel(100, 3);  // 602 frames: the 8-bit counter wraps
   VirtualBusFaults d;
   d.drop_rate = 0.1;
   d.seed = 5 + test::Seed();
@@ -198,7 +200,7 @@ TEST(SimGripper, LargePanelWrapsTheSequenceCounter) {
   rig.Run(ex);
   ASSERT_TRUE(rig.gripper.panel());
   EXPECT_EQ(*rig.gripper.panel(), fw::QuantisePanel(panel));
-  EXPECT_EQ(ex.stats().frames_in_transfer, 502);
+  EXPECT_EQ(ex.stats().frames_in_transfer, 602);
 }
 
 TEST(SimGripper, FramesOfAnotherTransferFailTheirChecksum) {
@@ -250,7 +252,7 @@ TEST(SimGripper, AWrongPanelCrcIsRejectedAndTheSenderGivesUpAfterItsAttempts) {
   }
   ASSERT_TRUE(last);
   EXPECT_EQ(last->status, gp::AckStatus::kRejected);
-  EXPECT_EQ(last->next_expected, 7);
+  EXPECT_EQ(last->next_expected, gp::TransferFrameCount(1));  // every frame received (8)
 
   // The sender restarts with the next transfer id, and throws after max_attempts.
   fw::GripperExportOptions o;

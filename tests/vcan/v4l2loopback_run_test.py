@@ -115,6 +115,9 @@ def check_gripper_export(run_dir, store):
         if expect("axis" in line, f"stored line without an axis: {line}"):
             dot = abs(sum(x * y for x, y in zip(line["axis"], a["direction"])))
             expect(dot > 0.9999, f"rank {a['rank']}: stored axis {line['axis']} vs {a['direction']} (|cos| {dot:.6f})")
+        # Protocol version 2: the grasp quality reaches the controller.
+        expect(abs(line.get("epsilon", -1) - a["checks"]["epsilon"]) <= 0.5 / 65535 + 1e-9,
+               f"rank {a['rank']}: stored epsilon {line.get('epsilon')} vs {a['checks']['epsilon']}")
     print(f"[reference] the gripper process holds the panel: {len(lines)} axes over CAN")
 
 

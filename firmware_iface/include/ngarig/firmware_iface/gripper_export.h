@@ -48,6 +48,8 @@ struct AxisRecord {
   bool force_closure = false;
   bool width_ok = false;
   bool plate_clear = false;
+  double epsilon = 0;                           // Ferrari-Canny epsilon of the grasp's contacts, 0..1, 1/65535
+  double rank_weight = 1;                       // the planner's rank weight (score x weight ranks), 0..1, 1e-4
   bool operator==(const AxisRecord&) const = default;
 };
 
@@ -86,9 +88,11 @@ inline constexpr uint32_t kIdBlockFirst = 0x680;
 inline constexpr uint32_t kIdBlockLast = 0x6DF;
 inline constexpr int kMaxNode = 8;
 inline constexpr int kMaxAxes = 100;
-inline constexpr int kFramesPerAxis = 5;
+inline constexpr int kFramesPerAxis = 6;
 inline constexpr int kMaxWindow = 16;  // frames acknowledged selectively beyond NextExpected
-inline constexpr uint8_t kProtocolVersion = 1;
+// 2: a sixth axis part (AXIS_GRASP: epsilon, rank weight); a version-1 controller rejects the
+// transfer at PANEL_BEGIN (its Version check), not halfway through.
+inline constexpr uint8_t kProtocolVersion = 2;
 
 enum class Msg : uint8_t {
   kPanelBegin = 0,    // master -> gripper: starts a transfer
@@ -101,8 +105,9 @@ enum class Msg : uint8_t {
   kPanelAck = 7,      // gripper -> master: selective acknowledgement and transfer status
   kPanelStart = 8,    // panel button -> master (issue #9, `ngarig serve`)
   kRigStatus = 9,     // master -> panel: busy / done / error code (issue #9)
+  kAxisGrasp = 10,    // master -> gripper: axis part 5 (grasp quality, protocol version 2)
 };
-inline constexpr int kMessageCount = 10;
+inline constexpr int kMessageCount = 11;
 
 // The CAN id of message m for gripper node 1..kMaxNode.
 uint32_t CanId(Msg m, int node);
@@ -215,17 +220,20 @@ Verdict Decode(const CanFrame& f, int node, PanelAck* out);
 Verdict Decode(const CanFrame& f, int node, PanelStart* out);
 Verdict Decode(const CanFrame& f, int node, RigStatus* out);
 
-// Axis frames: part 0..4 = AxisPosition, AxisDirection, AxisApproach, AxisQuality, AxisChecks.
+// Axis frames: part 0..5 = AxisPosition, AxisDirection, AxisApproach, AxisQuality, AxisChecks, AxisGrasp.
 // The record's values must pass CheckPanel.
 CanFrame EncodeAxisPart(const AxisRecord& r, int part, uint8_t seq, uint8_t transfer_id, int node);
 // Verifies the frame (id, length, checksum with key transfer_id, ranges) and sets the fields of
 // *into that the part carries; *part and *seq receive the part number and the sequence counter.
 Verdict DecodeAxisPart(const CanFrame& f, int node, uint8_t transfer_id, AxisRecord* into, int* part, uint8_t* seq);
 
-// The frames of one transfer, by index k: 0 PanelBegin, 1 + 5 i + p axis i part p, the last
-// (1 + 5 N) PanelEnd; the sequence counter of frame k is k mod 256. Runs CheckPanel.
+// The frames of one transfer, by index k: 0 PanelBegin, 1 + 6 i + p axis i part p, the last
+// (1 + 6 N) PanelEnd; the sequence counter of frame k is k mod 256. Runs CheckPanel.
 std::vector<CanFrame> EncodeTransfer(const GripperPanel& panel, int node, uint8_t transfer_id);
-int TransferFrameCount(int axis_count);  // 2 + 5 N
+int TransferFrameCount(int axis_count);  // 2 + 6 N
+// The message of axis part 0..kFramesPerAxis-1, and the part of an axis message (-1 for any other).
+Msg PartMessage(int part);
+int MessagePart(Msg m);
 // The message frame k of a transfer of N axes must be.
 Msg ExpectedMessage(int index, int axis_count);
 // CRC-16 over bytes 1..6 (between the sequence counter and the Crc) of the axis frames, in order.
