@@ -29,18 +29,11 @@ with contextlib.redirect_stdout(io.StringIO()):
     import canmatrix
     import canmatrix.formats
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "support", "python"))
+from ngarig_test_meshes import write_box  # noqa: E402
+
 NODE = 3
 TRANSFER_ID = 77
-
-
-def write_box(path, sx, sy, sz):
-    v = [(x, y, z) for x in (-sx / 2, sx / 2) for y in (-sy / 2, sy / 2) for z in (0.0, sz)]
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    with open(path, "w") as f:
-        for p in v:
-            f.write("v %.6f %.6f %.6f\n" % p)
-        for a, b, c, d in quads:
-            f.write("f %d %d %d\nf %d %d %d\n" % (a + 1, b + 1, c + 1, a + 1, c + 1, d + 1))
 
 
 def crc8_sae_j1850(data):

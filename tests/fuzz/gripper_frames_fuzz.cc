@@ -64,9 +64,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     f.extended = (flags & 0x02) != 0;
     f.rtr = (flags & 0x04) != 0;
     if ((flags & 0x01) && msg < gp::kMessageCount) {
-      const bool keyed = msg <= static_cast<int>(gp::Msg::kPanelAck);
+      const bool keyed = msg <= static_cast<int>(gp::Msg::kPanelAck) || msg == static_cast<int>(gp::Msg::kAxisGrasp);
       uint8_t key = keyed ? f.data[1] : 0;  // TransferId of Begin/End/Ack
-      if (msg >= 1 && msg <= 5) key = r[1];  // axis frames carry no key: take it from the dlc byte
+      // Axis frames carry no key: take it from the dlc byte.
+      if (gp::MessagePart(static_cast<gp::Msg>(msg)) >= 0) key = r[1];
       f.data[7] = gp::FrameCrc(f.id, key, f.data);
     }
     g.OnFrame(f);
