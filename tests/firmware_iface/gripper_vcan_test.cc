@@ -214,7 +214,8 @@ TEST(GripperVcan, ExportedPanelIsStoredByTheSimulatedControllerProcess) {
     ASSERT_TRUE(WaitForFile(stored1, 10s)) << "gripper: " << Slurp(g1.log());
   }
   EXPECT_EQ(Slurp(stored1), sent);
-  EXPECT_EQ(warm.frames, 2 + 5 * static_cast<int>(nlohmann::json::parse(Slurp(axes))["axes"].size()))
+  // Protocol version 2 (docs/gripper-export.md): PANEL_BEGIN, six parts per axis, PANEL_END.
+  EXPECT_EQ(warm.frames, 2 + 6 * static_cast<int>(nlohmann::json::parse(Slurp(axes))["axes"].size()))
       << warm.output;  // nothing lost on a vcan
   EXPECT_EQ(warm.retransmitted, 0) << warm.output;
   EXPECT_FALSE(std::filesystem::exists(stored2));  // node 2 took nothing of node 1's panel
