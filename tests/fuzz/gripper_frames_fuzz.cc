@@ -4,7 +4,7 @@
 // and re-encodes to the frames that carried it.
 //
 // Input: records of 11 bytes: [selector] [dlc] [8 data bytes] [flags]. selector: bits 0..3 the
-// message (0..11, 10 and 11 outside the protocol), bits 4..6 node - 1; flags bit 0: fix up the
+// message (0..15, 11..15 outside the protocol), bits 4..6 node - 1; flags bit 0: fix up the
 // CRC-8 (key: the TransferId field for panel messages, as a real sender would, so the fuzzer gets
 // past the checksum), bit 1: extended id, bit 2: RTR, bits 4..7: clock advance in ms.
 #include <cstddef>
