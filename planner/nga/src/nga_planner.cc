@@ -153,7 +153,7 @@ NgaResult NgaPlanner::Plan(const PreparedMesh& p) const {
     if (it == 0) {
       const Eigen::Vector3d& ev = rec.solution.eigenvalues;
       first_spread = ev[2] > 0 ? (ev[2] - ev[0]) / ev[2] : 0.0;
-      isotropic = first_spread < o.ill_defined_gap;
+      isotropic = ev[2] <= 0 || first_spread < o.ill_defined_gap;
       first_gap = rec.solution.eigen_gap;
     }
     const bool in_free_plane = std::any_of(free_planes.begin(), free_planes.end(),
