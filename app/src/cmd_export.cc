@@ -24,7 +24,8 @@
 namespace ngarig::app {
 namespace {
 
-void WriteJsonLines(const std::string& path, const std::string& text) {
+// Writes text to PATH atomically, or to stdout for "-".
+void WriteTextFile(const std::string& path, const std::string& text) {
   if (path == "-") {
     std::cout << text << std::flush;
     return;
@@ -59,7 +60,7 @@ int RunExportStage(const ExportStageOptions& a) {
   // With the panel on stdout, the summary goes to the log (stderr) so stdout stays JSON lines.
   const bool quiet_stdout = a.jsonl == "-" || a.candump == "-";
   if (!a.jsonl.empty()) {
-    WriteJsonLines(a.jsonl, fw::PanelToJsonLines(panel));
+    WriteTextFile(a.jsonl, fw::PanelToJsonLines(panel));
     if (!quiet_stdout) std::cout << "wrote " << panel.axes.size() << " axes to " << a.jsonl << "\n";
   }
   if (!a.candump.empty()) {
@@ -71,7 +72,7 @@ int RunExportStage(const ExportStageOptions& a) {
       f.timestamp = std::chrono::milliseconds(static_cast<int64_t>(k));
       text += fw::FormatCandumpLogLine(f, "can0") + "\n";
     }
-    WriteJsonLines(a.candump, text);
+    WriteTextFile(a.candump, text);
     if (!quiet_stdout) std::cout << "wrote the " << frames.size() << " frames of the transfer to " << a.candump << "\n";
   }
   if (a.can.empty()) return kExitOk;

@@ -344,18 +344,25 @@ Verdict Decode(const CanFrame& f, int node, RigStatus* out) {
 
 // ---- axis frames ---------------------------------------------------------------------------------
 
+namespace {
+// The message of each axis part, in transfer order (part 5 came with protocol version 2).
+constexpr std::array<Msg, kFramesPerAxis> kPartMessages = {Msg::kAxisPosition, Msg::kAxisDirection,
+                                                           Msg::kAxisApproach, Msg::kAxisQuality,
+                                                           Msg::kAxisChecks,   Msg::kAxisGrasp};
+}  // namespace
+
 Msg PartMessage(int part) {
-  if (part < 0 || part >= kFramesPerAxis) throw InputError(fmt::format("gripper axis part {} is outside 0..{}", part, kFramesPerAxis - 1));
-  return part == 5 ? Msg::kAxisGrasp : static_cast<Msg>(static_cast<int>(Msg::kAxisPosition) + part);
+  if (part < 0 || part >= kFramesPerAxis)
+    throw InputError(fmt::format("gripper axis part {} is outside 0..{}", part, kFramesPerAxis - 1));
+  return kPartMessages[static_cast<size_t>(part)];
 }
 int MessagePart(Msg m) {
-  if (m == Msg::kAxisGrasp) return 5;
-  const int p = static_cast<int>(m) - static_cast<int>(Msg::kAxisPosition);
-  return p >= 0 && p <= 4 ? p : -1;
+  for (int p = 0; p < kFramesPerAxis; ++p)
+    if (kPartMessages[static_cast<size_t>(p)] == m) return p;
+  return -1;
 }
 
 namespace {
-Msg PartMsg(int part) { return PartMessage(part); }
 using Names = std::array<std::string_view, 3>;
 constexpr Names kPositionNames = {"PositionX", "PositionY", "PositionZ"};
 constexpr Names kAxisNames = {"AxisX", "AxisY", "AxisZ"};
@@ -371,7 +378,7 @@ std::array<double, 3> GetVec(const std::array<uint8_t, 8>& d, Msg m, const Names
 }  // namespace
 
 CanFrame EncodeAxisPart(const AxisRecord& r, int part, uint8_t seq, uint8_t transfer_id, int node) {
-  const Msg m = PartMsg(part);  // throws for a part outside 0..5
+  const Msg m = PartMessage(part);  // throws for a part outside 0..5
   std::array<uint8_t, 8> d{};
   Put(d, m, "Seq", seq);
   switch (part) {
@@ -455,7 +462,7 @@ int TransferFrameCount(int axis_count) { return 2 + kFramesPerAxis * axis_count;
 Msg ExpectedMessage(int index, int axis_count) {
   if (index <= 0) return Msg::kPanelBegin;
   if (index >= 1 + kFramesPerAxis * axis_count) return Msg::kPanelEnd;
-  return PartMsg((index - 1) % kFramesPerAxis);
+  return PartMessage((index - 1) % kFramesPerAxis);
 }
 
 uint16_t PanelCrc(std::span<const CanFrame> axis_frames) {
