@@ -18,6 +18,24 @@ namespace ngarig::fw {
 using namespace cia402;
 using std::chrono::nanoseconds;
 
+namespace {
+
+// A waiting step's clock: set at the step's first call, its deadline from then and the status stamp then
+// (a status is fresh when its stamp is newer than `mark`).
+struct WaitClock {
+  bool started = false;
+  nanoseconds deadline{0};
+  uint64_t mark = 0;
+  void StartOnce(nanoseconds now, nanoseconds timeout, uint64_t marker) {
+    if (started) return;
+    started = true;
+    deadline = now + timeout;
+    mark = marker;
+  }
+};
+
+}  // namespace
+
 // ---- statusword / controlword ----
 
 DriveState DecodeStatusword(uint16_t sw) {
@@ -422,18 +440,15 @@ Cia402Master::Action Cia402Master::SdoReadStep(uint16_t index, uint8_t sub,
 }
 
 Cia402Master::Action Cia402Master::ConfirmModeStep(int8_t mode) {
-  struct St {
-    bool started = false, inflight = false, got = false;
-    nanoseconds deadline{0}, next{0};
+  struct St : WaitClock {
+    bool inflight = false, got = false;
+    nanoseconds next{0};
     SdoResult res;
     int last = 0;
   };
   auto st = std::make_shared<St>();
   return [this, st, mode](nanoseconds now) -> bool {
-    if (!st->started) {
-      st->started = true;
-      st->deadline = now + options_.state_timeout;
-    }
+    st->StartOnce(now, options_.state_timeout, marker_);
     if (st->inflight) {
       if (!st->got) return false;
       st->inflight = false;
@@ -469,18 +484,9 @@ Cia402Master::Action Cia402Master::WaitCwWrites() {
 
 Cia402Master::Action Cia402Master::WaitFresh(std::function<bool(const DriveStatus&)> pred, nanoseconds timeout,
                                              std::function<std::exception_ptr()> on_timeout) {
-  struct St {
-    bool started = false;
-    nanoseconds deadline{0};
-    uint64_t mark = 0;
-  };
-  auto st = std::make_shared<St>();
+  auto st = std::make_shared<WaitClock>();
   return [this, st, pred = std::move(pred), timeout, on_timeout = std::move(on_timeout)](nanoseconds now) -> bool {
-    if (!st->started) {
-      st->started = true;
-      st->deadline = now + timeout;
-      st->mark = marker_;
-    }
+    st->StartOnce(now, timeout, marker_);
     if (cw_writes_inflight_ == 0 && status_.valid && status_.stamp > st->mark && pred(status_)) return true;
     if (now >= st->deadline) std::rethrow_exception(on_timeout());
     return false;
@@ -839,16 +845,9 @@ void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
   });
   // A set-point acknowledge still set from the previous set-point must be gone first.
   {
-    struct St {
-      bool started = false;
-      nanoseconds deadline{0};
-    };
-    auto st = std::make_shared<St>();
+    auto st = std::make_shared<WaitClock>();
     Push("wait for bit 12 clear", [this, st](nanoseconds now) -> bool {
-      if (!st->started) {
-        st->started = true;
-        st->deadline = now + options_.setpoint_ack_timeout;
-      }
+      st->StartOnce(now, options_.setpoint_ack_timeout, marker_);
       if (cw_writes_inflight_ == 0 && !(status_.statusword & kSwSetPointAcknowledge)) return true;
       if (now >= st->deadline)
         throw DriveStateError(fmt::format("node {}: set-point acknowledge (bit 12) still set {} ms after the "
@@ -866,18 +865,9 @@ void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
     return true;
   });
   {
-    struct St {
-      bool started = false;
-      nanoseconds deadline{0};
-      uint64_t mark = 0;
-    };
-    auto st = std::make_shared<St>();
+    auto st = std::make_shared<WaitClock>();
     Push("wait for set-point acknowledge (bit 12)", [this, st, base](nanoseconds now) -> bool {
-      if (!st->started) {
-        st->started = true;
-        st->deadline = now + options_.setpoint_ack_timeout;
-        st->mark = marker_;
-      }
+      st->StartOnce(now, options_.setpoint_ack_timeout, marker_);
       CheckMotionHealth("the move");
       if (cw_writes_inflight_ == 0 && status_.stamp > st->mark && (status_.statusword & kSwSetPointAcknowledge)) {
         SendControlword(base);  // clear bit 4
@@ -896,18 +886,9 @@ void Cia402Master::Move(int32_t target, uint32_t window, nanoseconds timeout) {
     });
   }
   {
-    struct St {
-      bool started = false;
-      nanoseconds deadline{0};
-      uint64_t mark = 0;
-    };
-    auto st = std::make_shared<St>();
+    auto st = std::make_shared<WaitClock>();
     Push("wait for target reached (bit 10)", [this, st, target, window, timeout](nanoseconds now) -> bool {
-      if (!st->started) {
-        st->started = true;
-        st->deadline = now + timeout;
-        st->mark = marker_;  // the status must be newer than the bit-4 clear
-      }
+      st->StartOnce(now, timeout, marker_);  // the status must be newer than the bit-4 clear
       CheckMotionHealth("the move");
       const int64_t err = static_cast<int64_t>(status_.position) - target;
       if (cw_writes_inflight_ == 0 && status_.stamp > st->mark && (status_.statusword & kSwTargetReached) &&
@@ -984,18 +965,9 @@ void Cia402Master::Home(int8_t method, int8_t fallback_method, nanoseconds timeo
     return true;
   });
   {
-    struct St {
-      bool started = false;
-      nanoseconds deadline{0};
-      uint64_t mark = 0;
-    };
-    auto st = std::make_shared<St>();
+    auto st = std::make_shared<WaitClock>();
     Push("wait for homing attained (bits 10 and 12)", [this, st, timeout](nanoseconds now) -> bool {
-      if (!st->started) {
-        st->started = true;
-        st->deadline = now + timeout;
-        st->mark = marker_;
-      }
+      st->StartOnce(now, timeout, marker_);
       CheckMotionHealth("homing");  // mode_ is 6 here: bit 13 is the homing error, checked below
       const uint16_t sw = status_.statusword;
       if (cw_writes_inflight_ == 0 && status_.stamp > st->mark) {
