@@ -1,5 +1,7 @@
 #include "ngarig/planner/nga_options.h"
 
+#include "ngarig/util/option_table.h"
+
 #include <Eigen/LU>
 #include <cmath>
 #include <numbers>
@@ -88,53 +90,66 @@ void NgaOptions::Check() const {
 
 namespace {
 
-struct DoubleField {
-  const char* name;
-  double NgaOptions::*field;
-};
-struct IntField {
-  const char* name;
-  int NgaOptions::*field;
-};
-constexpr DoubleField kDoubles[] = {
-    {"max_object_extent_m", &NgaOptions::max_object_extent_m},
-    {"min_object_extent_m", &NgaOptions::min_object_extent_m},
-    {"max_edge_m", &NgaOptions::max_edge_m},
-    {"parallelism_deg", &NgaOptions::parallelism_deg},
-    {"pad_area_m2", &NgaOptions::pad_area_m2},
-    {"max_patch_radius_m", &NgaOptions::max_patch_radius_m},
-    {"min_patch_fraction", &NgaOptions::min_patch_fraction},
-    {"friction", &NgaOptions::friction},
-    {"max_facing_deg", &NgaOptions::max_facing_deg},
-    {"max_opening_m", &NgaOptions::max_opening_m},
-    {"ill_defined_gap", &NgaOptions::ill_defined_gap},
-    {"influent_deg", &NgaOptions::influent_deg},
-    {"cluster_radius_m", &NgaOptions::cluster_radius_m},
-    {"min_class_fraction", &NgaOptions::min_class_fraction},
-    {"reducing_coefficient", &NgaOptions::reducing_coefficient},
-    {"min_remaining_weight", &NgaOptions::min_remaining_weight},
-    {"duplicate_angle_deg", &NgaOptions::duplicate_angle_deg},
-    {"duplicate_distance_m", &NgaOptions::duplicate_distance_m},
-    {"ill_defined_rank_factor", &NgaOptions::ill_defined_rank_factor},
-    {"ill_defined_ramp", &NgaOptions::ill_defined_ramp},
-    {"finger_width_m", &NgaOptions::finger_width_m},
-    {"finger_thickness_m", &NgaOptions::finger_thickness_m},
-    {"finger_length_m", &NgaOptions::finger_length_m},
-    {"finger_tip_beyond_m", &NgaOptions::finger_tip_beyond_m},
-    {"plate_clearance_m", &NgaOptions::plate_clearance_m},
-    {"normal_radius_m", &NgaOptions::normal_radius_m},
-    {"influence_area_power", &NgaOptions::influence_area_power},
-    {"contact_patch_radius_m", &NgaOptions::contact_patch_radius_m},
-};
-constexpr IntField kInts[] = {
-    {"surface_smoothing", &NgaOptions::surface_smoothing},
-    {"normal_smoothing", &NgaOptions::normal_smoothing}, {"axes", &NgaOptions::axes},
-    {"max_iterations", &NgaOptions::max_iterations},     {"closing_samples", &NgaOptions::closing_samples},
-    {"rank_failed_last", &NgaOptions::rank_failed_last},
-    {"position_samples", &NgaOptions::position_samples},
-    {"partner_area_weights", &NgaOptions::partner_area_weights},
-    {"quality_cone_edges", &NgaOptions::quality_cone_edges},
-};
+using O = NgaOptions;
+using F = NgaOptionField;
+
+F Num(const char* key, double O::*m, const char* unit, const char* help) {
+  return util::NumberOption<O>(key, util::Field(m), unit, help);
+}
+F Int(const char* key, int O::*m, const char* unit, const char* help) {
+  return util::IntegerOption<O>(key, util::Field(m), unit, help);
+}
+
+// In the order the names were listed before the table (run.json's and the recorded commands' order).
+std::vector<F> MakeFields() {
+  return {
+      Num("max_object_extent_m", &O::max_object_extent_m, "m", "a larger bounding-box side is rejected (a mesh in mm?)"),
+      Num("min_object_extent_m", &O::min_object_extent_m, "m", "a smaller largest side is rejected (a mesh in km?)"),
+      Num("max_edge_m", &O::max_edge_m, "m", "longer edges are split before the growth (0: off)"),
+      Num("parallelism_deg", &O::parallelism_deg, "deg", "a face's normal within this of its mega-surface's mean normal"),
+      Num("pad_area_m2", &O::pad_area_m2, "m^2", "a mega-surface's area cap: one finger pad"),
+      Num("max_patch_radius_m", &O::max_patch_radius_m, "m",
+          "a mega-surface's faces within this of its seed (0: 1.2 sqrt(pad_area_m2 / pi))"),
+      Num("min_patch_fraction", &O::min_patch_fraction, "fraction",
+          "smaller regions (of pad_area_m2) merged into the most parallel neighbour"),
+      Num("friction", &O::friction, "", "Coulomb friction mu of the finger pads"),
+      Num("max_facing_deg", &O::max_facing_deg, "deg", "alpha_max, couples facing within it (<= 0: atan(friction))"),
+      Num("max_opening_m", &O::max_opening_m, "m", "d_max, the gripper's maximum opening"),
+      Num("ill_defined_gap", &O::ill_defined_gap, "fraction",
+          "relative eigen-gap below which an axis is flagged ill-defined (and the object isotropic)"),
+      Num("influent_deg", &O::influent_deg, "deg", "a couple supports an axis within this of its grasping plane"),
+      Num("cluster_radius_m", &O::cluster_radius_m, "m", "grid cell of the influent couples' midpoints' classes"),
+      Num("min_class_fraction", &O::min_class_fraction, "fraction", "classes below this of the influent weight give no axis"),
+      Num("reducing_coefficient", &O::reducing_coefficient, "fraction", "an axis's couples' influence multiplied by this"),
+      Num("min_remaining_weight", &O::min_remaining_weight, "fraction", "the iteration stops below this remaining weight"),
+      Num("duplicate_angle_deg", &O::duplicate_angle_deg, "deg", "a new axis within this angle ..."),
+      Num("duplicate_distance_m", &O::duplicate_distance_m, "m", "... and this distance of a panel axis is a duplicate"),
+      Num("ill_defined_rank_factor", &O::ill_defined_rank_factor, "fraction",
+          "an ill-defined axis ranks by this share of its score (1: ignore, 0: last)"),
+      Num("ill_defined_ramp", &O::ill_defined_ramp, "fraction",
+          "the rank weight ramps over ill_defined_gap x (1 -+ this) (0: a step)"),
+      Num("finger_width_m", &O::finger_width_m, "m", "finger box: width along the axis"),
+      Num("finger_thickness_m", &O::finger_thickness_m, "m", "finger box: thickness along the closing direction"),
+      Num("finger_length_m", &O::finger_length_m, "m", "finger box: length along the approach direction"),
+      Num("finger_tip_beyond_m", &O::finger_tip_beyond_m, "m", "the fingertip reaches this past the contact line"),
+      Num("plate_clearance_m", &O::plate_clearance_m, "m", "the hand stays this high above the plate top"),
+      Num("normal_radius_m", &O::normal_radius_m, "m", "growth normals averaged over this radius (0: per face)"),
+      Num("influence_area_power", &O::influence_area_power, "", "a mega-surface's influence (area / pad)^p (0: the paper)"),
+      Num("contact_patch_radius_m", &O::contact_patch_radius_m, "m",
+          "soft-finger patch radius of the grasp quality epsilon (0: point contacts)"),
+      Int("surface_smoothing", &O::surface_smoothing, "passes", "Taubin smoothing of the vertices first (0: off)"),
+      Int("normal_smoothing", &O::normal_smoothing, "passes", "1-ring normal averaging before the growth (0: off)"),
+      Int("axes", &O::axes, "axes", "K, the size of the ranked panel"),
+      Int("max_iterations", &O::max_iterations, "solves", "criterion solves at most (0: 4 x axes)"),
+      Int("closing_samples", &O::closing_samples, "directions", "closing directions tried around the axis"),
+      Int("rank_failed_last", &O::rank_failed_last, "0 or 1",
+          "axes failing the grasp checks rank after passing ones, K counts passing ones (0: the paper)"),
+      Int("position_samples", &O::position_samples, "positions", "grasp positions tried along the confined segment"),
+      Int("partner_area_weights", &O::partner_area_weights, "0 or 1",
+          "eq. (3) normalised by the partners' area, not their number (0: the paper)"),
+      Int("quality_cone_edges", &O::quality_cone_edges, "edges", "friction cone edges of the grasp quality epsilon"),
+  };
+}
 
 }  // namespace
 
@@ -153,37 +168,34 @@ void ApplyNgaProfile(NgaOptions& o, NgaProfile p) {
   o.min_class_fraction = p == NgaProfile::kScan ? 0.002 : defaults.min_class_fraction;
 }
 
+const std::vector<NgaOptionField>& NgaOptionFields() {
+  static const std::vector<NgaOptionField> fields = MakeFields();
+  return fields;
+}
+
 std::vector<std::string> NgaOptionNames() {
   std::vector<std::string> names;
-  for (const auto& f : kDoubles) names.emplace_back(f.name);
-  for (const auto& f : kInts) names.emplace_back(f.name);
+  for (const auto& f : NgaOptionFields()) names.push_back(f.key);
   return names;
 }
 
 double GetNgaOption(const NgaOptions& o, const std::string& name) {
-  for (const auto& f : kDoubles)
-    if (name == f.name) return o.*f.field;
-  for (const auto& f : kInts)
-    if (name == f.name) return o.*f.field;
-  throw NgaInputError("planner options: no option '" + name + "'");
+  const NgaOptionField* f = util::FindOption(NgaOptionFields(), name);
+  if (!f) throw NgaInputError("planner options: no option '" + name + "'");
+  return util::ParseOptionNumber(f->get(o));
 }
 
 void SetNgaOption(NgaOptions& o, const std::string& name, double value) {
-  for (const auto& f : kDoubles)
-    if (name == f.name) {
-      o.*f.field = value;
-      return;
-    }
-  for (const auto& f : kInts)
-    if (name == f.name) {
-      if (!std::isfinite(value) || std::floor(value) != value || std::abs(value) > 1e9)
-        throw NgaInputError("planner options: " + name + " must be a whole number, got " + Num(value));
-      o.*f.field = static_cast<int>(value);
-      return;
-    }
-  std::string known;
-  for (const auto& n : NgaOptionNames()) known += (known.empty() ? "" : ", ") + n;
-  throw NgaInputError("planner options: no option '" + name + "' (known: " + known + ")");
+  const NgaOptionField* f = util::FindOption(NgaOptionFields(), name);
+  if (!f)
+    throw NgaInputError("planner options: no option '" + name + "' (known: " + util::OptionKeys(NgaOptionFields()) + ")");
+  if (f->kind == "integer" && (!std::isfinite(value) || std::floor(value) != value || std::abs(value) > 1e9))
+    throw NgaInputError("planner options: " + name + " must be a whole number, got " + Num(value));
+  try {
+    f->set(o, f->kind == "integer" ? std::to_string(static_cast<long long>(value)) : util::FormatOptionNumber(value));
+  } catch (const util::InputError& e) {
+    throw NgaInputError("planner options: " + name + ": " + e.what());
+  }
 }
 
 }  // namespace ngarig::planner

@@ -2,6 +2,7 @@
 // Options of the Natural Grasping Axis planner (paper section 2, docs/nga.md). Lengths in metres,
 // angles in degrees, areas in square metres. Every constant of the method is here.
 #include "ngarig/util/input_error.h"
+#include "ngarig/util/option_table.h"
 #include <Eigen/Core>
 #include <stdexcept>
 #include <string>
@@ -157,7 +158,13 @@ NgaProfile NgaProfileFromName(const std::string& name);  // "cad" | "scan"; thro
 const char* NgaProfileName(NgaProfile p);
 void ApplyNgaProfile(NgaOptions& o, NgaProfile p);
 
-std::vector<std::string> NgaOptionNames();
+// Every numeric field of NgaOptions declared once (issue #17): key (the field's name, SI units), kind
+// (number | integer), unit, help line, get/set as text (no range check: NgaOptions::Check). The rig
+// configuration's plan section, `config init`, `ngarig plan --option`, run.json and axes.json's options
+// are made from it; robot_from_table (a matrix) is set on its own.
+using NgaOptionField = util::OptionField<NgaOptions>;
+const std::vector<NgaOptionField>& NgaOptionFields();
+std::vector<std::string> NgaOptionNames();  // the table's keys, in its order
 // The numeric option `name` (as SetNgaOption takes it); throws NgaInputError for an unknown name.
 double GetNgaOption(const NgaOptions& options, const std::string& name);
 
