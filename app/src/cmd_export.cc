@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -24,6 +25,13 @@
 namespace ngarig::app {
 namespace {
 
+// The flag of a table key: --max-axes for max_axes.
+std::string FlagOf(std::string key) {
+  for (char& c : key)
+    if (c == '_') c = '-';
+  return "--" + key;
+}
+
 // Writes text to PATH atomically, or to stdout for "-".
 void WriteTextFile(const std::string& path, const std::string& text) {
   if (path == "-") {
@@ -35,7 +43,45 @@ void WriteTextFile(const std::string& path, const std::string& text) {
   util::WriteFileAtomic(p, text);
 }
 
+// What the exporter takes of the stage's options.
+fw::GripperExportOptions ExporterOptions(const ExportStageOptions& a) {
+  fw::GripperExportOptions o;
+  o.node = a.node;
+  o.retransmit_timeout = std::chrono::milliseconds(a.retransmit_ms);
+  o.max_tries = a.max_tries;
+  o.window = a.window;
+  o.max_attempts = a.max_attempts;
+  o.timeout = std::chrono::milliseconds(static_cast<int64_t>(std::llround(a.timeout_s * 1000)));
+  o.transfer_id = a.transfer_id;
+  return o;
+}
+
 }  // namespace
+
+void ExportStageOptions::Check() const {
+  if (frame != "robot" && frame != "table")
+    throw std::invalid_argument("export options: frame must be robot or table, got '" + frame + "'");
+  if (max_axes < 0 || max_axes > 100)
+    throw std::invalid_argument("export options: max_axes must be in 0..100, got " + std::to_string(max_axes));
+  if (!(timeout_s >= 0.001 && timeout_s <= 600))
+    throw std::invalid_argument("export options: timeout_s must be in [0.001, 600] s, got " + CliNumber(timeout_s));
+  // the exporter's ranges (GripperExportOptions::Check), named by this table's keys
+  auto whole = [](const char* key, int v, int lo, int hi) {
+    if (v < lo || v > hi)
+      throw std::invalid_argument(fmt::format("export options: {} must be in {}..{}, got {}", key, lo, hi, v));
+  };
+  whole("node", node, 1, fw::gripper::kMaxNode);
+  whole("retransmit_ms", retransmit_ms, 1, 10000);
+  whole("max_tries", max_tries, 1, 1000);
+  whole("window", window, 1, fw::gripper::kMaxWindow);
+  whole("max_attempts", max_attempts, 1, 10);
+  whole("transfer_id", transfer_id, -1, 255);
+  try {
+    ExporterOptions(*this).Check();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("export options: ") + e.what());
+  }
+}
 
 int RunExportStage(const ExportStageOptions& a) {
   if (a.can.empty() && a.jsonl.empty() && a.candump.empty())
@@ -49,13 +95,8 @@ int RunExportStage(const ExportStageOptions& a) {
   const fw::GripperPanel panel = ReadAxesJson(a.axes.string(), ro);
   fw::CheckPanel(panel);  // out-of-range values: exit 2, before anything is sent or written
 
-  fw::GripperExportOptions o;
-  o.node = a.node;
-  o.retransmit_timeout = std::chrono::milliseconds(a.retransmit_ms);
-  o.max_tries = a.max_tries;
-  o.timeout = std::chrono::milliseconds(static_cast<int64_t>(a.timeout_s * 1000));
-  o.transfer_id = a.transfer_id;
-  o.Check();
+  a.Check();
+  const fw::GripperExportOptions o = ExporterOptions(a);
 
   // With the panel on stdout, the summary goes to the log (stderr) so stdout stays JSON lines.
   const bool quiet_stdout = a.jsonl == "-" || a.candump == "-";
@@ -104,12 +145,10 @@ std::vector<std::string> ExportStageCommand(const ExportStageOptions& o) {
   if (!o.jsonl.empty()) v.insert(v.end(), {"--jsonl", o.jsonl});
   if (!o.candump.empty()) v.insert(v.end(), {"--candump", o.candump});
   if (o.transfer_id != d.transfer_id) v.insert(v.end(), {"--transfer-id", std::to_string(o.transfer_id)});
-  if (o.frame != d.frame) v.insert(v.end(), {"--frame", o.frame});
+  if (o.frame != d.frame) v.insert(v.end(), {"--frame", o.frame});  // where it stood before the table
   if (o.node != d.node) v.insert(v.end(), {"--node", std::to_string(o.node)});
-  if (o.max_axes != d.max_axes) v.insert(v.end(), {"--max-axes", std::to_string(o.max_axes)});
-  if (o.retransmit_ms != d.retransmit_ms) v.insert(v.end(), {"--retransmit-ms", std::to_string(o.retransmit_ms)});
-  if (o.max_tries != d.max_tries) v.insert(v.end(), {"--max-tries", std::to_string(o.max_tries)});
-  if (o.timeout_s != d.timeout_s) v.insert(v.end(), {"--timeout-s", CliNumber(o.timeout_s)});
+  for (const auto& f : ExportOptionFields())
+    if (f.key != "frame" && f.get(o) != f.get(d)) v.insert(v.end(), {FlagOf(f.key), f.get(o)});
   return v;
 }
 
@@ -127,21 +166,27 @@ void RegisterExportCommand(CLI::App& app, CommandAction& action) {
   cmd->add_option("--transfer-id", args->transfer_id,
                   "the transfer id, 0..255 (default: from the clock and the panel; 0 for --candump alone)")
       ->check(CLI::Range(0, 255));
-  cmd->add_option("--frame", args->frame, "grasp frame to send: robot (through robot_from_table) or table")
-      ->check(CLI::IsMember({"robot", "table"}))
-      ->capture_default_str();
-  cmd->add_option("--max-axes", args->max_axes, "send at most this many axes, best ranks first (0 = all)")
-      ->check(CLI::Range(0, 100))
-      ->capture_default_str();
-  cmd->add_option("--retransmit-ms", args->retransmit_ms, "resend an unacknowledged frame after this long, ms")
-      ->check(CLI::Range(1, 10000))
-      ->capture_default_str();
-  cmd->add_option("--max-tries", args->max_tries, "sends of one frame before giving up (exit 3)")
-      ->check(CLI::Range(1, 1000))
-      ->capture_default_str();
-  cmd->add_option("--timeout-s", args->timeout_s, "give up on the whole transfer after this long, s (exit 3)")
-      ->check(CLI::Range(0.001, 600.0))
-      ->capture_default_str();
+  // The table's fields as flags (--max-axes for max_axes, ...), ranges checked by ExportStageOptions::Check.
+  const ExportStageOptions defaults;
+  for (const auto& f : ExportOptionFields()) {
+    auto* opt = cmd->add_option_function<std::string>(
+        FlagOf(f.key), [args, &f](const std::string& text) { f.set(*args, text); },
+        f.help + (f.unit.empty() ? "" : " (" + f.unit + ")"));
+    opt->default_str(f.get(defaults));
+    // the text read as the table reads it (a parse error, exit 2, naming the flag); ranges: Check()
+    opt->check(CLI::Validator(
+        [&f](std::string& text) {
+          ExportStageOptions scratch;
+          try {
+            f.set(scratch, text);
+          } catch (const std::invalid_argument& e) {
+            return std::string(e.what());
+          }
+          return std::string();
+        },
+        ""));
+    opt->type_name(f.kind == "name" ? "robot|table" : f.kind == "integer" ? "INT" : "NUMBER");
+  }
   cmd->callback([&action, args] { action = [args] { return RunExportStage(*args); }; });
 }
 

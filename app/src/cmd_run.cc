@@ -118,6 +118,17 @@ void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
     if (eq == std::string::npos || dot == std::string::npos || dot > eq)
       throw acq::InputError("--set " + kv + ": write SECTION.KEY=VALUE (e.g. --set drive.sdo_timeout_ms=1000)");
     const std::string section = kv.substr(0, dot), key = kv.substr(dot + 1, eq - dot - 1), value = kv.substr(eq + 1);
+    if (section == "export" || section == "plan") {
+      try {
+        if (section == "export")
+          util::SetOption(ExportOptionFields(), p.exporting, key, value, "export");
+        else
+          planner::SetNgaOption(p.plan.nga, key, util::ParseOptionNumber(value));
+      } catch (const std::invalid_argument& e) {
+        throw acq::InputError(fmt::format("--set {}: {}", kv, e.what()));
+      }
+      continue;
+    }
     if (section != "calibration" && section != "reconstruction") {
       acq::SetScanConfigWord(p.scan.config, kv);  // its messages name --set
       continue;
@@ -139,6 +150,8 @@ void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
     p.calibrate.detector.Check();
     p.calibrate.calibration.Check();
     p.reconstruct.reconstruction.Check();
+    p.plan.nga.Check();
+    p.exporting.Check();
   } catch (const std::invalid_argument& e) {
     throw acq::InputError(fmt::format("--set: {}", e.what()));
   }
@@ -213,6 +226,7 @@ PipelinePlan PlanRun(const PipelineArgs& a) {
   p.plan.profile = cfg.plan_profile;
   p.plan.nga = cfg.plan;
   p.plan.robot_from_table_file = p.robot_file;
+  p.exporting = cfg.exporting;  // export.frame, max_axes, retransmit_ms, ... (ExportOptionFields)
   p.exporting.axes = p.dir / "axes.json";
   if (p.export_target == "jsonl") {
     p.exporting.jsonl = (p.dir / cfg.export_file).string();
@@ -462,8 +476,9 @@ void RegisterRunCommand(CLI::App& app, CommandAction& action) {
   run->add_option("--sim-faults", a->sim_faults, "with --sim: fault injection for the simulated drive (JSON)");
   run->add_option("--stage-log-level", a->log_level, "log level of the stages (default: as --log-level)");
   run->add_option("--set", a->set,
-                  "SECTION.KEY=VALUE over rig.yaml, for sections scan, checks, camera, drive, calibration and "
-                  "reconstruction (every key `ngarig config init` lists), e.g. --set drive.sdo_timeout_ms=1000; repeatable");
+                  "SECTION.KEY=VALUE over rig.yaml, for sections scan, checks, camera, drive, calibration, "
+                  "reconstruction, plan (its options by name) and export (frame, max_axes, retransmit_ms, ...): every "
+                  "key `ngarig config init` lists, e.g. --set drive.sdo_timeout_ms=1000; repeatable");
   run->callback([&action, a] { action = [a] { return RunPipeline(*a); }; });
 }
 

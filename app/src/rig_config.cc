@@ -58,8 +58,8 @@ void ParseReconstruction(const YAML::Node& root, const std::string& source, RigC
   c.reconstruction = o;
 }
 
-// Every other planner option by its name (planner::NgaOptionNames, the planner's member table), at the
-// scan profile's value: `config init` lists them all (docs/nga.md says what each does).
+// Every other planner option from its table (planner::NgaOptionFields), at the scan profile's value, with
+// its help line and unit: `config init` lists them all, commented out.
 std::string PlanOptionsYaml() {
   planner::NgaOptions d;
   planner::ApplyNgaProfile(d, planner::NgaProfile::kScan);
@@ -67,10 +67,12 @@ std::string PlanOptionsYaml() {
   planner::ApplyNgaProfile(cad, planner::NgaProfile::kCad);
   // Commented out: a key given overrides the profile, so the file stays the defaults under either profile.
   std::string out = "  # every other planner option by its name (docs/nga.md); uncomment to set (it then overrides the profile):\n";
-  for (const std::string& name : planner::NgaOptionNames()) {
-    if (name == "max_opening_m" || name == "friction" || name == "axes") continue;  // the keys above
-    const double v = planner::GetNgaOption(d, name), c = planner::GetNgaOption(cad, name);
-    out += fmt::format("  # {}: {}{}\n", name, v, v == c ? "" : fmt::format("   (scan profile; cad: {})", c));
+  for (const auto& f : planner::NgaOptionFields()) {
+    if (f.key == "max_opening_m" || f.key == "friction" || f.key == "axes") continue;  // the keys above
+    const std::string v = f.get(d), c = f.get(cad);
+    const std::string line = fmt::format("  # {}: {}", f.key, v);
+    out += fmt::format("{:<30} # {}{}{}\n", line, f.help, f.unit.empty() ? "" : " (" + f.unit + ")",
+                       v == c ? "" : "; scan profile, cad: " + c);
   }
   return out;
 }
@@ -259,7 +261,24 @@ RigConfig ParseRigConfig(const std::string& text, const std::string& source) {
             }},
            {"interface", String(c.export_interface)},
            {"node", Node(c.export_node)},
-           {"file", String(c.export_file)}});
+           {"file", String(c.export_file)}},
+          [&](const std::pair<YAML::Node, YAML::Node>& kv, const std::string& w) {
+            const std::string key = kv.first.as<std::string>();
+            const auto* f = util::FindOption(ExportOptionFields(), key);
+            if (!f)
+              throw InputError(fmt::format("{}: unknown key (known: target, interface, node, file, {})", w,
+                                           util::OptionKeys(ExportOptionFields())));
+            try {
+              f->set(c.exporting, OptionText(f->kind, kv.second, w));
+            } catch (const std::invalid_argument& e) {
+              throw InputError(fmt::format("{}: {}", w, e.what()));
+            }
+          });
+  try {
+    c.exporting.Check();
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: export: {}", source, e.what()));
+  }
   if (c.export_file.empty() || std::filesystem::path(c.export_file).is_absolute() ||
       c.export_file.find("..") != std::string::npos)
     throw InputError(fmt::format("{}: export.file must be a relative path inside the session folder", source));
@@ -321,13 +340,12 @@ plan:                        # the Natural Grasping Axis planner (docs/nga.md); 
     R: [1, 0, 0, 0, 1, 0, 0, 0, 1]
     t: [0, 0, 0]
 )" + PlanOptionsYaml() + R"(
-
 export:                      # where the axes go (docs/gripper-export.md)
   target: jsonl              # none | jsonl (a file in the session) | can (the gripper controller)
   interface: ""              # can: the gripper controller's bus; "" = rig.can_interface
   node: 0                    # can: the controller's node; 0 = the protocol's default
   file: axes.jsonl           # jsonl: JSON lines, one axis per line, in the session folder
-
+)" + KeysYaml(ExportOptionFields(), ExportStageOptions{}) + R"(
 serve:                       # appliance mode (`ngarig serve`)
   interface: ""              # the panel button's bus; "" = rig.can_interface
   node: 0                    # 0 = the protocol's default

@@ -43,9 +43,31 @@ json ToJson(const PlanStageOptions& o) {
 }
 
 json ToJson(const ExportStageOptions& o) {
-  return {{"axes", o.axes.string()}, {"can", o.can},         {"jsonl", o.jsonl},
-          {"frame", o.frame},        {"node", o.node},       {"max_axes", o.max_axes},
-          {"retransmit_ms", o.retransmit_ms}, {"max_tries", o.max_tries}, {"timeout_s", o.timeout_s}};
+  json j = {{"axes", o.axes.string()}, {"can", o.can}, {"jsonl", o.jsonl}, {"node", o.node}};
+  AddOptionsJson(ExportOptionFields(), o, j);
+  return j;
+}
+
+const std::vector<util::OptionField<ExportStageOptions>>& ExportOptionFields() {
+  using O = ExportStageOptions;
+  auto whole = [](const char* key, int O::*m, const char* unit, const char* help) {
+    return util::IntegerOption<O>(key, util::Field(m), unit, help);
+  };
+  static const std::vector<util::OptionField<O>> fields = {
+      {"frame", "name", "", "grasp frame sent: robot (through plan.robot_from_table) or table", {"robot", "table"},
+       [](const O& o) { return o.frame; },
+       [](O& o, const std::string& t) {
+         if (t != "robot" && t != "table") throw util::InputError("'" + t + "' is not robot or table");
+         o.frame = t;
+       }},
+      whole("max_axes", &O::max_axes, "axes", "send at most this many axes, best ranks first (0: all)"),
+      whole("retransmit_ms", &O::retransmit_ms, "ms", "resend an unacknowledged frame after this long"),
+      whole("max_tries", &O::max_tries, "sends", "sends of one frame before giving up (exit 3)"),
+      whole("window", &O::window, "frames", "frames in flight beyond the controller's next expected one"),
+      whole("max_attempts", &O::max_attempts, "transfers", "whole transfers when the controller rejects one"),
+      util::NumberOption<O>("timeout_s", util::Field(&O::timeout_s), "s", "give up on the whole transfer after this long (exit 3)"),
+  };
+  return fields;
 }
 
 }  // namespace ngarig::app

@@ -83,6 +83,10 @@ TEST(Cli, RunAndScanSetWordsAreCheckedBeforeAnyStage) {
            {"run", "drive.node_id=300"},           // out of range: Check()
            {"run", "reconstruction.voxel_mm=x"},
            {"run", "calibration.no_such_key=1"},
+           {"run", "plan.friction=9"},             // out of range: NgaOptions::Check()
+           {"run", "plan.no_such_option=1"},
+           {"run", "export.window=17"},            // out of range: ExportStageOptions::Check()
+           {"run", "export.frame=sideways"},
            {"run", "voxel_mm=2"},                  // no section
            {"scan", "reconstruction.voxel_mm=2"},  // scan takes the scan's sections only
            {"scan", "camera.exposure=bright"}}) {

@@ -8,6 +8,7 @@
 
 #include "axes_records.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/app/stages.h"
 #include "ngarig/planner/nga.h"
 #include "ngarig/planner/nga_json.h"
 #include "ngarig/planner/nga_shapes.h"
@@ -129,6 +130,48 @@ TEST(ExportCli, ExitCodesForBadInputAndAMissingInterface) {
   EXPECT_FALSE(std::filesystem::exists(dir / "x.jsonl"));  // nothing written for a bad panel
   // No such interface (and no AF_CAN on most CI kernels): a hardware fault, exit 3.
   EXPECT_EQ(RunCli({"ngarig", "export", axes.string(), "--can", "nosuchcan9"}), kExitHardware);
+}
+
+// The export options' table (issue #17) makes the flags: each takes its key with dashes, reaches the
+// stage, and a bad value exits 2 before anything is written; the recorded command line reads back.
+TEST(ExportCli, TheOptionTableMakesTheFlags) {
+  test::TempDir dir("ngarig-export");
+  const auto axes = dir / "axes.json";
+  std::ofstream(axes) << Box().json;
+  ASSERT_GT(Box().result.axes.size(), 2u);
+  const auto out = dir / "two.jsonl";
+  ASSERT_EQ(RunCli({"ngarig", "export", axes.string(), "--jsonl", out.string(), "--max-axes", "2", "--frame", "table"}),
+            kExitOk);
+  std::istringstream in(Slurp(out));
+  std::string head;
+  std::getline(in, head);
+  EXPECT_EQ(nlohmann::json::parse(head)["axes"].get<int>(), 2);
+  EXPECT_EQ(nlohmann::json::parse(head)["frame"].get<std::string>(), "table");
+  for (const std::vector<std::string>& bad : std::vector<std::vector<std::string>>{
+           {"--window", "17"}, {"--window", "0"}, {"--max-attempts", "11"}, {"--max-tries", "many"},
+           {"--timeout-s", "0"}, {"--retransmit-ms", "0"}, {"--frame", "sideways"}, {"--max-axes", "101"}}) {
+    const auto x = dir / "x.jsonl";
+    std::vector<std::string> argv = {"ngarig", "export", axes.string(), "--jsonl", x.string()};
+    argv.insert(argv.end(), bad.begin(), bad.end());
+    EXPECT_EQ(RunCli(argv), kExitBadInput) << bad[0] << " " << bad[1];
+    EXPECT_FALSE(std::filesystem::exists(x)) << bad[0];
+  }
+  ExportStageOptions o;
+  o.axes = axes;
+  o.jsonl = (dir / "again.jsonl").string();
+  o.window = 4;
+  o.max_attempts = 3;
+  o.timeout_s = 2.5;
+  o.max_axes = 1;
+  const std::vector<std::string> cmd = ExportStageCommand(o);
+  const std::string line = ShellJoined(cmd);
+  for (const char* word : {"--window 4", "--max-attempts 3", "--timeout-s 2.5", "--max-axes 1"})
+    EXPECT_NE(line.find(word), std::string::npos) << line;
+  EXPECT_EQ(line.find("--max-tries"), std::string::npos) << line;  // at its default
+  EXPECT_EQ(RunCli(cmd), kExitOk) << line;
+  const nlohmann::json j = ToJson(o);
+  for (const auto& f : ExportOptionFields()) EXPECT_TRUE(j.contains(f.key)) << f.key;
+  EXPECT_EQ(j["window"].get<int>(), 4);
 }
 
 }  // namespace

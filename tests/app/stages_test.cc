@@ -478,6 +478,48 @@ TEST(StageCommands, ConfigInitListsEveryKeyEverySectionKnows) {
   }
   for (const char* key : {"max_opening_mm", "friction", "axes", "profile", "robot_from_table"})
     EXPECT_TRUE(root["plan"][key]) << key;
+  // Uncommented, every planner line is a key the plan section takes, at the value the profile gives.
+  std::string uncommented;
+  std::stringstream lines(init);
+  for (std::string line; std::getline(lines, line);) {
+    const bool option = line.rfind("  # ", 0) == 0 && line.find(": ") != std::string::npos &&
+                        line.find("every other planner option") == std::string::npos;
+    uncommented += (option ? "  " + line.substr(4) : line) + "\n";
+  }
+  const RigConfig all = ParseRigConfig(uncommented, "uncommented.yaml");
+  const RigConfig plain = ParseRigConfig(init, "init.yaml");
+  for (const std::string& name : planner::NgaOptionNames())
+    EXPECT_EQ(planner::GetNgaOption(all.plan, name), planner::GetNgaOption(plain.plan, name)) << name;
+}
+
+// rig.yaml's export section takes every field of the export options' table (issue #17), and names the
+// file and key of a bad one.
+TEST(StageCommands, TheExportSectionTakesEveryExportOption) {
+  const RigConfig c = ParseRigConfig(
+      "export: {target: can, node: 2, frame: table, max_axes: 3, retransmit_ms: 20, max_tries: 5, window: 4, "
+      "max_attempts: 3, timeout_s: 2.5}\n",
+      "x.yaml");
+  EXPECT_EQ(c.export_target, "can");
+  EXPECT_EQ(c.export_node, 2);
+  EXPECT_EQ(c.exporting.frame, "table");
+  EXPECT_EQ(c.exporting.max_axes, 3);
+  EXPECT_EQ(c.exporting.retransmit_ms, 20);
+  EXPECT_EQ(c.exporting.max_tries, 5);
+  EXPECT_EQ(c.exporting.window, 4);
+  EXPECT_EQ(c.exporting.max_attempts, 3);
+  EXPECT_DOUBLE_EQ(c.exporting.timeout_s, 2.5);
+  for (const auto& [text, expect] : std::vector<std::pair<std::string, std::string>>{
+           {"export: {window: 17}\n", "x.yaml: export: export options: "},
+           {"export: {max_tries: many}\n", "export.max_tries"},
+           {"export: {frame: sideways}\n", "export.frame"},
+           {"export: {retries: 3}\n", "known: target, interface, node, file, frame, max_axes"}}) {
+    try {
+      ParseRigConfig(text, "x.yaml");
+      ADD_FAILURE() << text << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << text << ": " << e.what();
+    }
+  }
 }
 
 // docs/rig-config.md carries every key as `config init` prints it (made from the same tables), between

@@ -22,6 +22,7 @@
 #include "ngarig/calib/detect.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/app/stages.h"
 
 namespace ngarig::app {
 
@@ -53,6 +54,9 @@ struct RigConfig {
   std::string export_interface;         // can: the gripper controller's bus (default: rig.can_interface)
   int export_node = 0;                  // can: 0 = the exporter's default
   std::string export_file = "axes.jsonl";  // jsonl: relative to the session folder
+  // every other key of the section (ExportOptionFields: frame, max_axes, retransmit_ms, ...), checked;
+  // its axes, can, jsonl and node are set by `run` from the keys above
+  ExportStageOptions exporting;
   // serve
   std::string serve_interface;        // the panel button's bus (default: rig.can_interface)
   int serve_node = 0;                 // 0 = the protocol's default

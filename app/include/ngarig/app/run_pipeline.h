@@ -22,7 +22,8 @@ struct PipelineArgs {
   std::string export_target;  // overrides export.target when set
   std::string sim_faults;     // --sim: sim drive fault injection (JSON file)
   std::string log_level;      // the stages' log level; empty: the run's (`ngarig --log-level`)
-  // --set SECTION.KEY=VALUE over rig.yaml: sections scan, checks, camera, drive, calibration, reconstruction
+  // --set SECTION.KEY=VALUE over rig.yaml: sections scan, checks, camera, drive, calibration, reconstruction,
+  // plan, export
   std::vector<std::string> set;
   // The scan stops the motor on SIGINT/SIGTERM itself; a caller that owns the signals (`ngarig serve`)
   // sets false and stops the scan through `cancel` (one token per run).

@@ -23,6 +23,7 @@
 #include "ngarig/acquisition/scan_config.h"
 #include "ngarig/planner/nga_options.h"
 #include "ngarig/planner/reconstruction_options.h"
+#include "ngarig/util/option_table.h"
 
 namespace ngarig::app {
 
@@ -100,11 +101,20 @@ struct ExportStageOptions {
   int transfer_id = -1;         // 0..255, or -1: derived from the clock and the panel (with --candump: 0)
   std::string frame = "robot";  // robot | table
   int node = 1;                 // 1..8
-  int max_axes = 0;             // 0: all
-  int retransmit_ms = 50;
-  int max_tries = 20;
-  double timeout_s = 10;
+  // The fields below are in ExportOptionFields() (rig.yaml export.KEY, `ngarig export --KEY-WITH-DASHES`).
+  int max_axes = 0;             // 0..100, 0: all
+  int retransmit_ms = 50;       // 1..10000
+  int max_tries = 20;           // 1..1000
+  int window = 16;              // frames in flight, 1..16 (fw::gripper::kMaxWindow)
+  int max_attempts = 2;         // whole transfers when the controller rejects one, 1..10
+  double timeout_s = 10;        // 0.001..600
+  // Throws InputError naming the field (frame, max_axes, and the exporter's ranges: GripperExportOptions).
+  void Check() const;
 };
+// Every ExportStageOptions field a user sets by name (issue #17: options declared once): frame,
+// max_axes, retransmit_ms, max_tries, window, max_attempts, timeout_s. rig.yaml's export section and
+// `ngarig export`'s flags (--max-axes, ...) are made from it. No range check here: Check().
+const std::vector<util::OptionField<ExportStageOptions>>& ExportOptionFields();
 int RunExportStage(const ExportStageOptions& o);
 
 // ---- glue ----

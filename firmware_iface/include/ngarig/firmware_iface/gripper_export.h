@@ -255,7 +255,7 @@ struct GripperExportOptions {
 };
 
 struct GripperExportStats {
-  int frames_in_transfer = 0;   // 2 + 5 N
+  int frames_in_transfer = 0;   // 2 + 6 N (kFramesPerAxis)
   int frames_sent = 0;          // including retransmissions
   int retransmissions = 0;
   int acks_received = 0;        // acks of this transfer that passed their checksum
