@@ -9,7 +9,7 @@ ngarig_add_gtest(planner_nga_test MODULE planner LABELS unit
   LINKS ngarig_nga ngarig_nga_render nlohmann_json::nlohmann_json)
 ngarig_add_gtest(planner_nga_teapot_test MODULE planner LABELS unit
   SOURCES nga_teapot_test.cc
-  LINKS ngarig_nga ngarig_nga_render ngarig_sim)
+  LINKS ngarig_nga ngarig_nga_render ngarig_sim nlohmann_json::nlohmann_json TBB::tbb)
 ngarig_add_gtest(planner_reconstruction_test MODULE planner LABELS unit TIMEOUT 300
   SOURCES reconstruction_test.cc
   LINKS ngarig_reconstruction ngarig_test_doubles nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc)

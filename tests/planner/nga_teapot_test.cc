@@ -7,12 +7,15 @@
 // (lid/base); the spout and handle axes are located by their grasp contacts, which must lie on that
 // part (|x| beyond the body's 11 cm radius), and must pass the grasp checks.
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <cmath>
 #include <numbers>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "ngarig/planner/nga.h"
+#include "ngarig/planner/nga_json.h"
 #include "ngarig/planner/nga_render.h"
 #include "ngarig/sim/teapot.h"
 #include "ngarig/test/support.h"
@@ -41,6 +44,27 @@ std::string Describe(const NgaResult& r) {
       << (a.checks.passed ? " ok" : " fails") << " contacts " << a.checks.contact_a.transpose() << " / "
       << a.checks.contact_b.transpose() << "\n";
   return s.str();
+}
+
+// Issue #18, determinism: the panel does not depend on the number of threads (the planner's parallel loops
+// split the work into fixed ranges joined in order). The teapot with the scan profile (the most couples),
+// planned on the machine's threads and with TBB held to one: the same axes.json panel, digit for digit.
+TEST(NgaDeterminism, ThePanelDoesNotDependOnTheThreadCount) {
+  const TriangleMesh mesh = sim::MakeTeapot();
+  NgaOptions o;
+  ApplyNgaProfile(o, NgaProfile::kScan);
+  auto panel = [&] {
+    const nlohmann::json j = nlohmann::json::parse(AxesToJson(NgaPlanner(o).Plan(mesh), o, {}));
+    return j.at("axes").dump();
+  };
+  const std::string many = panel();
+  std::string one;
+  {
+    tbb::global_control only(tbb::global_control::max_allowed_parallelism, 1);
+    one = panel();
+  }
+  EXPECT_GT(many.size(), 100u);
+  EXPECT_EQ(one, many);
 }
 
 class NgaTeapot : public ::testing::Test {

@@ -1135,6 +1135,27 @@ TEST(ReconstructionPipeline, SpheresAndBoxFromBackgroundSilhouettes) {
   ASSERT_TRUE(r.mesh.HasColors());
 }
 
+// Issue #18, determinism: one scene reconstructed with 1 and 2 worker threads (silhouettes from the
+// backgrounds, colouring on) gives the same result, voxel for voxel and vertex for vertex.
+TEST(ReconstructionPipeline, TheResultDoesNotDependOnTheThreadCount) {
+  const SyntheticScene scene = Spheres();
+  auto views = RenderRing(scene, Ring(20));
+  for (auto& v : views) v.mask = cv::Mat();
+  ReconstructionOptions o = Fast();
+  o.threads = 1;
+  const auto one = Reconstruct(views, o);
+  o.threads = 2;
+  const auto two = Reconstruct(views, o);
+  EXPECT_GT(one.colouring.coloured, 0u);
+  EXPECT_EQ(one.hull.voxels, two.hull.voxels);
+  EXPECT_EQ(one.colouring.coloured, two.colouring.coloured);
+  ASSERT_EQ(one.mesh.vertices.size(), two.mesh.vertices.size());
+  ASSERT_EQ(one.mesh.faces.size(), two.mesh.faces.size());
+  EXPECT_TRUE(one.mesh.vertices == two.mesh.vertices);
+  EXPECT_TRUE(one.mesh.faces == two.mesh.faces);
+  EXPECT_EQ(one.min_reprojection_iou, two.min_reprojection_iou);
+}
+
 TEST(ReconstructionPipeline, TorusKeepsItsHoleWhereTheConvexHullFillsIt) {
   const SyntheticScene scene = FlatTorus();
   const auto views = RenderRing(scene, Ring(20));
