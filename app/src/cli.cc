@@ -128,7 +128,9 @@ std::string CliNumber(double v) {
 std::string ShellJoined(const std::vector<std::string>& args) {
   std::string s;
   for (const auto& a : args) {
-    const bool quote = a.find_first_of(" \t\"'$`\\") != std::string::npos || a.empty();
+    // Quoted unless every character is one a POSIX shell takes literally in a word.
+    const bool quote = a.empty() || a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                                          "0123456789_-./:=,+@%") != std::string::npos;
     std::string q = a;
     if (quote) {
       q = "'";

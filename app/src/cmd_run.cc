@@ -156,9 +156,7 @@ void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
     throw acq::InputError(fmt::format("--set: {}", e.what()));
   }
   p.scan_yaml = acq::ScanConfigYaml(p.scan.config);
-  std::string words;
-  for (const std::string& kv : a.set) words += " --set " + kv;
-  p.scan.resume_command += words;
+  for (const std::string& kv : a.set) p.scan.resume_command += " " + ShellJoined({"--set", kv});
 }
 
 PipelinePlan PlanRun(const PipelineArgs& a) {
@@ -211,9 +209,14 @@ PipelinePlan PlanRun(const PipelineArgs& a) {
   scan.resume = !a.resume.empty();
   scan.handle_signals = a.handle_signals;
   scan.cancel = a.cancel;
-  scan.resume_command = fmt::format("ngarig run --resume {} {}{}", p.dir.string(),
-                                    a.sim ? std::string("--sim") : "--can " + can + " --camera " + camera,
-                                    a.config.empty() ? "" : " --config " + a.config);
+  // A command line a shell reads back as it was meant (paths with spaces or quotes quoted).
+  std::vector<std::string> resume = {"ngarig", "run", "--resume", p.dir.string()};
+  if (a.sim)
+    resume.push_back("--sim");
+  else
+    resume.insert(resume.end(), {"--can", can, "--camera", camera});
+  if (!a.config.empty()) resume.insert(resume.end(), {"--config", a.config});
+  scan.resume_command = ShellJoined(resume);
   p.calibrate.layout = cfg.layout;
   p.calibrate.border_px = cfg.border_px;
   p.calibrate.detector = cfg.detector;

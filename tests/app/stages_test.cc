@@ -29,6 +29,7 @@
 
 #include <map>
 #include <set>
+#include <cstdio>
 #include <sstream>
 
 namespace ngarig::app {
@@ -520,6 +521,26 @@ TEST(StageCommands, TheExportSectionTakesEveryExportOption) {
       EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << text << ": " << e.what();
     }
   }
+}
+
+// ShellJoined's lines (the recorded commands, the resume command) read back word for word by a real
+// shell (/bin/sh printing each word NUL-terminated): spaces, quotes, ; & | $ ` * ? ~ # and a newline.
+TEST(StageCommands, ShellJoinedLinesReadBackThroughTheShell) {
+  const std::vector<std::string> words = {"ngarig", "run", "--resume", "/tmp/a b/it's", "--set",
+                                          "scan.x=1;b", "a&b|c", "$HOME", "`id`", "*.png", "?", "#x",
+                                          "~", "line\nbreak", "", "--set", "reconstruction.region=0,0,0,1,1,1"};
+  const std::string cmd = "printf '%s\\0' " + ShellJoined(std::vector<std::string>(words.begin() + 1, words.end()));
+  FILE* sh = popen(cmd.c_str(), "r");
+  ASSERT_NE(sh, nullptr);
+  std::string out;
+  char buf[256];
+  for (std::size_t n; (n = fread(buf, 1, sizeof buf, sh)) > 0;) out.append(buf, n);
+  ASSERT_EQ(pclose(sh), 0) << cmd;
+  std::vector<std::string> back;
+  for (std::size_t a = 0, b; (b = out.find('\0', a)) != std::string::npos; a = b + 1) back.push_back(out.substr(a, b - a));
+  EXPECT_EQ(back, std::vector<std::string>(words.begin() + 1, words.end())) << ShellJoined(words);
+  EXPECT_EQ(ShellJoined({"ngarig", "--set", "reconstruction.region=0,0,0,1,1,1"}),
+            "ngarig --set reconstruction.region=0,0,0,1,1,1");  // plain words stay unquoted
 }
 
 // docs/rig-config.md carries every key as `config init` prints it (made from the same tables), between
