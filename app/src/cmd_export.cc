@@ -89,13 +89,12 @@ int RunExportStage(const ExportStageOptions& a) {
         "ngarig export: give --can IFACE (send to the gripper controller) and/or --jsonl FILE|- or --candump FILE|-");
   if (a.jsonl == "-" && a.candump == "-")
     throw std::invalid_argument("ngarig export: --jsonl - and --candump - cannot both write to stdout");
+  a.Check();  // the options before any file is read
   AxesRecordOptions ro;
   ro.frame = a.frame == "table" ? fw::PanelFrame::kTable : fw::PanelFrame::kRobot;
   ro.max_axes = a.max_axes;
   const fw::GripperPanel panel = ReadAxesJson(a.axes.string(), ro);
   fw::CheckPanel(panel);  // out-of-range values: exit 2, before anything is sent or written
-
-  a.Check();
   const fw::GripperExportOptions o = ExporterOptions(a);
 
   // With the panel on stdout, the summary goes to the log (stderr) so stdout stays JSON lines.
@@ -145,7 +144,7 @@ std::vector<std::string> ExportStageCommand(const ExportStageOptions& o) {
   if (!o.jsonl.empty()) v.insert(v.end(), {"--jsonl", o.jsonl});
   if (!o.candump.empty()) v.insert(v.end(), {"--candump", o.candump});
   if (o.transfer_id != d.transfer_id) v.insert(v.end(), {"--transfer-id", std::to_string(o.transfer_id)});
-  if (o.frame != d.frame) v.insert(v.end(), {"--frame", o.frame});  // where it stood before the table
+  if (o.frame != d.frame) v.insert(v.end(), {"--frame", o.frame});  // before --node, as earlier records have it
   if (o.node != d.node) v.insert(v.end(), {"--node", std::to_string(o.node)});
   for (const auto& f : ExportOptionFields())
     if (f.key != "frame" && f.get(o) != f.get(d)) v.insert(v.end(), {FlagOf(f.key), f.get(o)});

@@ -122,6 +122,8 @@ void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
       try {
         if (section == "export")
           util::SetOption(ExportOptionFields(), p.exporting, key, value, "export");
+        else if (key == "max_opening_mm")  // rig.yaml's name for it
+          p.plan.nga.max_opening_m = util::ParseOptionNumber(value) / 1000;
         else
           planner::SetNgaOption(p.plan.nga, key, util::ParseOptionNumber(value));
       } catch (const std::invalid_argument& e) {

@@ -85,6 +85,7 @@ TEST(Cli, RunAndScanSetWordsAreCheckedBeforeAnyStage) {
            {"run", "calibration.no_such_key=1"},
            {"run", "plan.friction=9"},             // out of range: NgaOptions::Check()
            {"run", "plan.no_such_option=1"},
+           {"run", "plan.max_opening_mm=5000"},    // rig.yaml's mm key, out of range
            {"run", "export.window=17"},            // out of range: ExportStageOptions::Check()
            {"run", "export.frame=sideways"},
            {"run", "voxel_mm=2"},                  // no section

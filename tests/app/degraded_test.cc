@@ -90,5 +90,35 @@ TEST_F(Degraded, RunGoesOnShowsTheStageDegradedAndExitsFour) {
   EXPECT_NE(page.str().find("Degraded:"), std::string::npos);
 }
 
+// `run --set plan.KEY=V --set export.KEY=V` (issue #17: the plan and export sections through their
+// tables) reach the stages: run.json records the effective options, and the JSON lines hold what the
+// export options asked for.
+TEST_F(Degraded, RunSetReachesThePlanAndExportStages) {
+  const fs::path cfg = dir_->path() / "rig4.yaml";
+  std::ofstream(cfg) << "reconstruction:\n  voxel_mm: 4\n";
+  const fs::path out = dir_->path() / "run-set";
+  ASSERT_EQ(Ngarig({"run", "--from", Session().string(), "--out", out.string(), "--stages", "reconstruct,plan,export",
+                    "--config", cfg.string(), "--set", "plan.friction=0.8", "--set", "plan.max_opening_mm=200",
+                    "--set", "export.max_axes=2", "--set", "export.frame=table", "--set", "export.window=4"}),
+            kExitOk);
+  const auto run = Read(out / "run.json");
+  ASSERT_EQ(run["stages"].size(), 3u);
+  const auto& plan = run["stages"][1]["options"]["nga"];
+  EXPECT_DOUBLE_EQ(plan.value("friction", 0.0), 0.8);
+  EXPECT_DOUBLE_EQ(plan.value("max_opening_m", 0.0), 0.2);
+  const auto& exporting = run["stages"][2]["options"];
+  EXPECT_EQ(exporting.value("max_axes", 0), 2);
+  EXPECT_EQ(exporting.value("frame", ""), "table");
+  EXPECT_EQ(exporting.value("window", 0), 4);
+  std::ifstream lines(out / "axes.jsonl");
+  std::string head;
+  ASSERT_TRUE(std::getline(lines, head));
+  const auto h = nlohmann::json::parse(head);
+  EXPECT_EQ(h.value("frame", ""), "table");
+  EXPECT_LE(h.value("axes", 99), 2);
+  const auto axes = Read(out / "axes.json");
+  EXPECT_DOUBLE_EQ(axes["options"].value("friction", 0.0), 0.8);
+}
+
 }  // namespace
 }  // namespace ngarig::app
