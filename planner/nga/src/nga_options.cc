@@ -91,63 +91,55 @@ void NgaOptions::Check() const {
 namespace {
 
 using O = NgaOptions;
-using F = NgaOptionField;
-
-F Num(const char* key, double O::*m, const char* unit, const char* help) {
-  return util::NumberOption<O>(key, util::Field(m), unit, help);
-}
-F Int(const char* key, int O::*m, const char* unit, const char* help) {
-  return util::IntegerOption<O>(key, util::Field(m), unit, help);
-}
 
 // In the order the names were listed before the table (run.json's and the recorded commands' order).
-std::vector<F> MakeFields() {
+std::vector<NgaOptionField> MakeFields() {
   return {
-      Num("max_object_extent_m", &O::max_object_extent_m, "m", "a larger bounding-box side is rejected (a mesh in mm?)"),
-      Num("min_object_extent_m", &O::min_object_extent_m, "m", "a smaller largest side is rejected (a mesh in km?)"),
-      Num("max_edge_m", &O::max_edge_m, "m", "longer edges are split before the growth (0: off)"),
-      Num("parallelism_deg", &O::parallelism_deg, "deg", "a face's normal within this of its mega-surface's mean normal"),
-      Num("pad_area_m2", &O::pad_area_m2, "m^2", "a mega-surface's area cap: one finger pad"),
-      Num("max_patch_radius_m", &O::max_patch_radius_m, "m",
+      util::NumberOption<O>("max_object_extent_m", util::Field(&O::max_object_extent_m), "m", "a larger bounding-box side is rejected (a mesh in mm?)"),
+      util::NumberOption<O>("min_object_extent_m", util::Field(&O::min_object_extent_m), "m", "a smaller largest side is rejected (a mesh in km?)"),
+      util::NumberOption<O>("max_edge_m", util::Field(&O::max_edge_m), "m", "longer edges are split before the growth (0: off)"),
+      util::NumberOption<O>("parallelism_deg", util::Field(&O::parallelism_deg), "deg", "a face's normal within this of its mega-surface's mean normal"),
+      util::NumberOption<O>("pad_area_m2", util::Field(&O::pad_area_m2), "m^2", "a mega-surface's area cap: one finger pad"),
+      util::NumberOption<O>("max_patch_radius_m", util::Field(&O::max_patch_radius_m), "m",
           "a mega-surface's faces within this of its seed (0: 1.2 sqrt(pad_area_m2 / pi))"),
-      Num("min_patch_fraction", &O::min_patch_fraction, "fraction",
+      util::NumberOption<O>("min_patch_fraction", util::Field(&O::min_patch_fraction), "fraction",
           "smaller regions (of pad_area_m2) merged into the most parallel neighbour"),
-      Num("friction", &O::friction, "", "Coulomb friction mu of the finger pads"),
-      Num("max_facing_deg", &O::max_facing_deg, "deg", "alpha_max, couples facing within it (<= 0: atan(friction))"),
-      Num("max_opening_m", &O::max_opening_m, "m", "d_max, the gripper's maximum opening"),
-      Num("ill_defined_gap", &O::ill_defined_gap, "fraction",
+      util::NumberOption<O>("friction", util::Field(&O::friction), "", "Coulomb friction mu of the finger pads"),
+      util::NumberOption<O>("max_facing_deg", util::Field(&O::max_facing_deg), "deg", "alpha_max, couples facing within it (<= 0: atan(friction))"),
+      util::NumberOption<O>("max_opening_m", util::Field(&O::max_opening_m), "m", "d_max, the gripper's maximum opening"),
+      util::NumberOption<O>("ill_defined_gap", util::Field(&O::ill_defined_gap), "fraction",
           "relative eigen-gap below which an axis is flagged ill-defined (and the object isotropic)"),
-      Num("influent_deg", &O::influent_deg, "deg", "a couple supports an axis within this of its grasping plane"),
-      Num("cluster_radius_m", &O::cluster_radius_m, "m", "grid cell of the influent couples' midpoints' classes"),
-      Num("min_class_fraction", &O::min_class_fraction, "fraction", "classes below this of the influent weight give no axis"),
-      Num("reducing_coefficient", &O::reducing_coefficient, "fraction", "an axis's couples' influence multiplied by this"),
-      Num("min_remaining_weight", &O::min_remaining_weight, "fraction", "the iteration stops below this remaining weight"),
-      Num("duplicate_angle_deg", &O::duplicate_angle_deg, "deg", "a new axis within this angle ..."),
-      Num("duplicate_distance_m", &O::duplicate_distance_m, "m", "... and this distance of a panel axis is a duplicate"),
-      Num("ill_defined_rank_factor", &O::ill_defined_rank_factor, "fraction",
+      util::NumberOption<O>("influent_deg", util::Field(&O::influent_deg), "deg", "a couple supports an axis within this of its grasping plane"),
+      util::NumberOption<O>("cluster_radius_m", util::Field(&O::cluster_radius_m), "m", "grid cell of the influent couples' midpoints' classes"),
+      util::NumberOption<O>("min_class_fraction", util::Field(&O::min_class_fraction), "fraction", "classes below this of the influent weight give no axis"),
+      util::NumberOption<O>("reducing_coefficient", util::Field(&O::reducing_coefficient), "fraction", "an axis's couples' influence multiplied by this"),
+      util::NumberOption<O>("min_remaining_weight", util::Field(&O::min_remaining_weight), "fraction", "the iteration stops below this remaining weight"),
+      util::NumberOption<O>("duplicate_angle_deg", util::Field(&O::duplicate_angle_deg), "deg", "a new axis within this angle ..."),
+      util::NumberOption<O>("duplicate_distance_m", util::Field(&O::duplicate_distance_m), "m", "... and this distance of a panel axis is a duplicate"),
+      util::NumberOption<O>("ill_defined_rank_factor", util::Field(&O::ill_defined_rank_factor), "fraction",
           "an ill-defined axis ranks by this share of its score (1: ignore, 0: last)"),
-      Num("ill_defined_ramp", &O::ill_defined_ramp, "fraction",
+      util::NumberOption<O>("ill_defined_ramp", util::Field(&O::ill_defined_ramp), "fraction",
           "the rank weight ramps over ill_defined_gap x (1 -+ this) (0: a step)"),
-      Num("finger_width_m", &O::finger_width_m, "m", "finger box: width along the axis"),
-      Num("finger_thickness_m", &O::finger_thickness_m, "m", "finger box: thickness along the closing direction"),
-      Num("finger_length_m", &O::finger_length_m, "m", "finger box: length along the approach direction"),
-      Num("finger_tip_beyond_m", &O::finger_tip_beyond_m, "m", "the fingertip reaches this past the contact line"),
-      Num("plate_clearance_m", &O::plate_clearance_m, "m", "the hand stays this high above the plate top"),
-      Num("normal_radius_m", &O::normal_radius_m, "m", "growth normals averaged over this radius (0: per face)"),
-      Num("influence_area_power", &O::influence_area_power, "", "a mega-surface's influence (area / pad)^p (0: the paper)"),
-      Num("contact_patch_radius_m", &O::contact_patch_radius_m, "m",
+      util::NumberOption<O>("finger_width_m", util::Field(&O::finger_width_m), "m", "finger box: width along the axis"),
+      util::NumberOption<O>("finger_thickness_m", util::Field(&O::finger_thickness_m), "m", "finger box: thickness along the closing direction"),
+      util::NumberOption<O>("finger_length_m", util::Field(&O::finger_length_m), "m", "finger box: length along the approach direction"),
+      util::NumberOption<O>("finger_tip_beyond_m", util::Field(&O::finger_tip_beyond_m), "m", "the fingertip reaches this past the contact line"),
+      util::NumberOption<O>("plate_clearance_m", util::Field(&O::plate_clearance_m), "m", "the hand stays this high above the plate top"),
+      util::NumberOption<O>("normal_radius_m", util::Field(&O::normal_radius_m), "m", "growth normals averaged over this radius (0: per face)"),
+      util::NumberOption<O>("influence_area_power", util::Field(&O::influence_area_power), "", "a mega-surface's influence (area / pad)^p (0: the paper)"),
+      util::NumberOption<O>("contact_patch_radius_m", util::Field(&O::contact_patch_radius_m), "m",
           "soft-finger patch radius of the grasp quality epsilon (0: point contacts)"),
-      Int("surface_smoothing", &O::surface_smoothing, "passes", "Taubin smoothing of the vertices first (0: off)"),
-      Int("normal_smoothing", &O::normal_smoothing, "passes", "1-ring normal averaging before the growth (0: off)"),
-      Int("axes", &O::axes, "axes", "K, the size of the ranked panel"),
-      Int("max_iterations", &O::max_iterations, "solves", "criterion solves at most (0: 4 x axes)"),
-      Int("closing_samples", &O::closing_samples, "directions", "closing directions tried around the axis"),
-      Int("rank_failed_last", &O::rank_failed_last, "0 or 1",
+      util::IntegerOption<O>("surface_smoothing", util::Field(&O::surface_smoothing), "passes", "Taubin smoothing of the vertices first (0: off)"),
+      util::IntegerOption<O>("normal_smoothing", util::Field(&O::normal_smoothing), "passes", "1-ring normal averaging before the growth (0: off)"),
+      util::IntegerOption<O>("axes", util::Field(&O::axes), "axes", "K, the size of the ranked panel"),
+      util::IntegerOption<O>("max_iterations", util::Field(&O::max_iterations), "solves", "criterion solves at most (0: 4 x axes)"),
+      util::IntegerOption<O>("closing_samples", util::Field(&O::closing_samples), "directions", "closing directions tried around the axis"),
+      util::IntegerOption<O>("rank_failed_last", util::Field(&O::rank_failed_last), "0 or 1",
           "axes failing the grasp checks rank after passing ones, K counts passing ones (0: the paper)"),
-      Int("position_samples", &O::position_samples, "positions", "grasp positions tried along the confined segment"),
-      Int("partner_area_weights", &O::partner_area_weights, "0 or 1",
+      util::IntegerOption<O>("position_samples", util::Field(&O::position_samples), "positions", "grasp positions tried along the confined segment"),
+      util::IntegerOption<O>("partner_area_weights", util::Field(&O::partner_area_weights), "0 or 1",
           "eq. (3) normalised by the partners' area, not their number (0: the paper)"),
-      Int("quality_cone_edges", &O::quality_cone_edges, "edges", "friction cone edges of the grasp quality epsilon"),
+      util::IntegerOption<O>("quality_cone_edges", util::Field(&O::quality_cone_edges), "edges", "friction cone edges of the grasp quality epsilon"),
   };
 }
 
