@@ -62,7 +62,9 @@ TEST(PlannerOptions, EveryNgaOptionInTheTableReachesItsOwnField) {
     } catch (const NgaInputError& e) {
       EXPECT_EQ(std::string(e.what()).rfind("planner options: " + f.key + " ", 0), 0u) << e.what();
     }
-    if (f.kind == "integer") EXPECT_THROW(SetNgaOption(o, f.key, 2.5), NgaInputError);
+    if (f.kind == "integer") {
+      EXPECT_THROW(SetNgaOption(o, f.key, 2.5), NgaInputError);
+    }
   }
   NgaOptions o;
   try {
