@@ -108,7 +108,7 @@ struct ExportStageOptions {
   int window = 16;              // frames in flight, 1..16 (fw::gripper::kMaxWindow)
   int max_attempts = 2;         // whole transfers when the controller rejects one, 1..10
   double timeout_s = 10;        // 0.001..600
-  // Throws InputError naming the field (frame, max_axes, and the exporter's ranges: GripperExportOptions).
+  // Throws std::invalid_argument (exit 2) naming the key and its range (the exporter's ranges under this table's keys).
   void Check() const;
 };
 // Every ExportStageOptions field a user sets by name (issue #17: options declared once): frame,
