@@ -63,24 +63,21 @@ void ExportStageOptions::Check() const {
     throw std::invalid_argument("export options: frame must be robot or table, got '" + frame + "'");
   if (max_axes < 0 || max_axes > 100)
     throw std::invalid_argument("export options: max_axes must be in 0..100, got " + std::to_string(max_axes));
-  if (!(timeout_s >= 0.001 && timeout_s <= 600))
-    throw std::invalid_argument("export options: timeout_s must be in [0.001, 600] s, got " + CliNumber(timeout_s));
-  // the exporter's ranges (GripperExportOptions::Check), named by this table's keys
+  using G = fw::GripperExportOptions;
+  if (!(timeout_s >= 0.001 && timeout_s * 1000 <= G::kMaxTimeoutMs))
+    throw std::invalid_argument(fmt::format("export options: timeout_s must be in [0.001, {}] s, got {}",
+                                            G::kMaxTimeoutMs / 1000, CliNumber(timeout_s)));
+  // the exporter's ranges (its constants), named by this table's keys
   auto whole = [](const char* key, int v, int lo, int hi) {
     if (v < lo || v > hi)
       throw std::invalid_argument(fmt::format("export options: {} must be in {}..{}, got {}", key, lo, hi, v));
   };
   whole("node", node, 1, fw::gripper::kMaxNode);
-  whole("retransmit_ms", retransmit_ms, 1, 10000);
-  whole("max_tries", max_tries, 1, 1000);
+  whole("retransmit_ms", retransmit_ms, 1, G::kMaxRetransmitMs);
+  whole("max_tries", max_tries, 1, G::kMaxTries);
   whole("window", window, 1, fw::gripper::kMaxWindow);
-  whole("max_attempts", max_attempts, 1, 10);
+  whole("max_attempts", max_attempts, 1, G::kMaxAttempts);
   whole("transfer_id", transfer_id, -1, 255);
-  try {
-    ExporterOptions(*this).Check();
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(std::string("export options: ") + e.what());
-  }
 }
 
 int RunExportStage(const ExportStageOptions& a) {

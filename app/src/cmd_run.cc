@@ -125,7 +125,7 @@ void ApplyRunSets(const PipelineArgs& a, PipelinePlan& p) {
         else if (key == "max_opening_mm")  // rig.yaml's name for it
           p.plan.nga.max_opening_m = util::ParseOptionNumber(value) / 1000;
         else
-          planner::SetNgaOption(p.plan.nga, key, util::ParseOptionNumber(value));
+          util::SetOption(planner::NgaOptionFields(), p.plan.nga, key, value, "plan");
       } catch (const std::invalid_argument& e) {
         throw acq::InputError(fmt::format("--set {}: {}", kv, e.what()));
       }

@@ -16,14 +16,16 @@ using namespace std::chrono_literals;
 void GripperExportOptions::Check() const {
   auto bad = [](const std::string& what) { throw InputError("gripper export options: " + what); };
   if (node < 1 || node > gripper::kMaxNode) bad(fmt::format("node = {} is outside 1..{}", node, gripper::kMaxNode));
-  if (retransmit_timeout < 1ms || retransmit_timeout > 10000ms)
-    bad(fmt::format("retransmit_timeout = {} ms is outside 1..10000 ms", retransmit_timeout.count()));
-  if (max_tries < 1 || max_tries > 1000) bad(fmt::format("max_tries = {} is outside 1..1000", max_tries));
+  if (retransmit_timeout < 1ms || retransmit_timeout.count() > kMaxRetransmitMs)
+    bad(fmt::format("retransmit_timeout = {} ms is outside 1..{} ms", retransmit_timeout.count(), kMaxRetransmitMs));
+  if (max_tries < 1 || max_tries > kMaxTries) bad(fmt::format("max_tries = {} is outside 1..{}", max_tries, kMaxTries));
   if (window < 1 || window > gripper::kMaxWindow)
     bad(fmt::format("window = {} is outside 1..{}", window, gripper::kMaxWindow));
-  if (timeout < 1ms || timeout > 600000ms) bad(fmt::format("timeout = {} ms is outside 1..600000 ms", timeout.count()));
+  if (timeout < 1ms || timeout.count() > kMaxTimeoutMs)
+    bad(fmt::format("timeout = {} ms is outside 1..{} ms", timeout.count(), kMaxTimeoutMs));
   if (transfer_id < -1 || transfer_id > 255) bad(fmt::format("transfer_id = {} is outside -1..255", transfer_id));
-  if (max_attempts < 1 || max_attempts > 10) bad(fmt::format("max_attempts = {} is outside 1..10", max_attempts));
+  if (max_attempts < 1 || max_attempts > kMaxAttempts)
+    bad(fmt::format("max_attempts = {} is outside 1..{}", max_attempts, kMaxAttempts));
 }
 
 GripperExporter::GripperExporter(CanBus& bus, const Clock& clock, const GripperPanel& panel,

@@ -244,6 +244,8 @@ uint16_t PanelCrc(std::span<const CanFrame> axis_frames);
 // ---- the sender ------------------------------------------------------------------------------
 
 struct GripperExportOptions {
+  // The ranges Check() accepts (also named by app's export options, whose keys differ).
+  static constexpr int kMaxRetransmitMs = 10000, kMaxTries = 1000, kMaxAttempts = 10, kMaxTimeoutMs = 600000;
   int node = 1;                                         // gripper controller node, 1..8
   std::chrono::milliseconds retransmit_timeout{50};     // resend an unacknowledged frame after, 1..10000 ms
   int max_tries = 20;                                   // sends of one frame before giving up, 1..1000
