@@ -95,10 +95,12 @@ int RunStageGuarded(const std::function<int()>& stage) {
     spdlog::error("{} — {}", e.what(), e.hint());
     return kExitStorage;
   } catch (const std::filesystem::filesystem_error& e) {
-    // A folder or a copy that could not be made: the disk, not the input.
+    // A folder or a copy that could not be made: the disk, not the input (a file or folder in the
+    // way of an output folder, ENOTDIR/EEXIST, as a folder in the way of an output file is).
     const int err = e.code().value();
     spdlog::error("{}", e.what());
-    return err == ENOSPC || err == EDQUOT || err == EFBIG || err == EROFS || err == EACCES || err == EPERM || err == EIO
+    return err == ENOSPC || err == EDQUOT || err == EFBIG || err == EROFS || err == EACCES || err == EPERM ||
+                   err == EIO || err == ENOTDIR || err == EEXIST || err == EISDIR || err == ENAMETOOLONG
                ? kExitStorage
                : kExitJobFailed;
   } catch (const std::invalid_argument& e) {  // every module's InputError derives from it

@@ -27,6 +27,7 @@
 #include "ngarig/app/rig_config.h"
 #include "ngarig/app/run_pipeline.h"
 #include "ngarig/sim/render_session.h"
+#include "ngarig/util/atomic_write.h"
 
 namespace ngarig::app {
 namespace {
@@ -98,7 +99,7 @@ int RunBenchPipeline(const BenchArgs& a) {
 
 struct SuiteArgs {
   std::string objects = "all", materials = "glaze,smooth,patches,glossy,texture", paths = "background,predicted";
-  std::string ycb, out, json, config;
+  std::string ycb, out, json, config, rig = "default";
   std::vector<std::string> middlebury;
   bool voxel_given = false;
   double voxel_mm = planner::ReconstructionOptions{}.voxel_mm;
@@ -119,6 +120,7 @@ int RunBenchReconstruction(const SuiteArgs& a) {
   if (!a.config.empty()) o.reconstruction = LoadRigConfig(a.config).reconstruction;
   if (a.config.empty() || a.voxel_given) o.reconstruction.voxel_mm = a.voxel_mm;
   o.reconstruction.Check();
+  o.rig = sim::LoadRig(a.rig);  // cameras, lights, views; each case's object replaces the rig's
   o.ycb_dir = a.ycb;
   o.out_dir = a.out;
   o.threads = a.threads;
@@ -143,6 +145,8 @@ int RunBenchReconstruction(const SuiteArgs& a) {
     if (!fs::exists(m)) throw std::invalid_argument("--middlebury " + m + ": no such file");
   std::cout << "bench reconstruction: " << objects.size() << " objects x " << materials.size() << " materials x "
             << paths.size() << " silhouette paths, " << o.reconstruction.voxel_mm << " mm voxels, "
+            << (a.rig == "default" ? std::string("the default rig") : "the rig " + a.rig) << " (" << o.rig.views
+            << " views of " << o.rig.camera.width_px << " x " << o.rig.camera.height_px << "), "
             << (a.config.empty() ? std::string("default options") : "the options of " + a.config) << "\n";
   const eval::BackgroundPass background(o.rig);
   std::vector<eval::CaseResult> cases;
@@ -179,9 +183,7 @@ int RunBenchReconstruction(const SuiteArgs& a) {
   for (const auto& m : a.middlebury) real.push_back(eval::RunMiddlebury(m, o));
   std::cout << "\n" << eval::FormatSuiteTable(cases, real);
   if (!a.json.empty()) {
-    std::ofstream out(a.json);
-    out << eval::SuiteToJsonText(cases, real) << "\n";
-    if (!out) throw std::runtime_error(a.json + ": cannot write");
+    util::WriteFileAtomic(a.json, eval::SuiteToJsonText(cases, real) + "\n");
   }
   return kExitOk;
 }
@@ -211,6 +213,10 @@ void RegisterBenchCommand(CLI::App& app, CommandAction& action) {
   rc->add_option("--voxel-mm", r->voxel_mm, "voxel edge, millimetres")->capture_default_str();
   rc->add_option("--config", r->config, "a rig.yaml whose reconstruction section replaces the defaults")
       ->check(CLI::ExistingFile);
+  rc->add_option("--rig", r->rig,
+                 "the simulated rig the cases are rendered on: default, or a rig file as for `ngarig sim render --rig` "
+                 "(camera, placement, light, views; its object is replaced by each case's)")
+      ->capture_default_str();
   rc->add_option("--out", r->out, "write each case's masks, meshes and pictures under this folder");
   rc->add_option("--json", r->json, "write the figures as JSON to this file");
   rc->add_option("--threads", r->threads, "worker threads (0: all cores)")->capture_default_str();

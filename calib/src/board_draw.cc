@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "ngarig/calib/board.h"
+#include "ngarig/util/atomic_write.h"
 #include "ngarig/util/image_write.h"
 
 namespace ngarig::calib {
@@ -75,12 +76,12 @@ class SvgCanvas : public Canvas {
           << Num(h / kCapToEm) << "\" text-anchor=\"middle\" fill=\"" << Grey(g) << "\">" << XmlEscape(s) << "</text>\n";
   }
   void Finish(const fs::path& path) override {
-    std::ofstream o(path);
-    if (!o) throw InputError(path.string() + ": cannot write the drawing");
+    std::ostringstream o;
     o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << Num(w_)
       << "mm\" height=\"" << Num(h_) << "mm\" viewBox=\"0 0 " << Num(w_) << " " << Num(h_)
       << "\" shape-rendering=\"crispEdges\">\n<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n"
       << body_.str() << "</svg>\n";
+    util::WriteFileAtomic(path, o.str());  // whole or not at all; a failure is a WriteError (exit 5)
   }
 
  private:
@@ -159,9 +160,7 @@ class PdfCanvas : public Canvas {
     }
     out += "trailer\n<< /Size " + std::to_string(objs.size() + 1) + " /Root 1 0 R >>\nstartxref\n" + std::to_string(xref) +
            "\n%%EOF\n";
-    std::ofstream o(path, std::ios::binary);
-    if (!o) throw InputError(path.string() + ": cannot write the drawing");
-    o << out;
+    util::WriteFileAtomic(path, out);
   }
 
  private:

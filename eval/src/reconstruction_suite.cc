@@ -26,6 +26,7 @@
 #include "ngarig/planner/reconstruction_io.h"
 #include "ngarig/planner/silhouette.h"
 #include "ngarig/sim/render.h"
+#include "ngarig/util/atomic_write.h"
 
 namespace ngarig::eval {
 namespace {
@@ -203,9 +204,7 @@ void WriteCaseInputs(const RenderedCase& rc, const fs::path& dir) {
                     {"table_from_camera", t}});
   }
   const fs::path file = dir / "cameras.json";
-  std::ofstream out(file);
-  out << cams.dump(1) << "\n";
-  if (!out) throw std::runtime_error(file.string() + ": cannot write");
+  util::WriteFileAtomic(file, cams.dump(1) + "\n");
 }
 
 namespace {

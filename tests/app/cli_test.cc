@@ -52,6 +52,16 @@ TEST(Cli, APlanIsWrittenWholeAndAFailedWriteIsTheStorageStatus) {
   EXPECT_EQ(Ngarig({"plan", "--mesh", (dir.path() / "cube.obj").string(), "--out", (blocked / "axes.json").string()}),
             kExitStorage);
   EXPECT_TRUE(std::filesystem::is_directory(blocked / "axes.json" / "keep"));
+  // A file in the way of the output folder: the same status, the message names the path.
+  std::ofstream(dir.path() / "a_file") << "x";
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(Ngarig({"plan", "--mesh", (dir.path() / "cube.obj").string(), "--out",
+                    (dir.path() / "a_file" / "plan" / "axes.json").string()}),
+            kExitStorage);
+  EXPECT_NE(testing::internal::GetCapturedStderr().find("a_file"), std::string::npos);
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(Ngarig({"board", "--board", "ring", "--out", (dir.path() / "a_file" / "b.svg").string()}), kExitStorage);
+  EXPECT_NE(testing::internal::GetCapturedStderr().find("a_file"), std::string::npos);
 }
 
 TEST(Cli, RunChecksEverythingBeforeAnyStage) {

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "ngarig/test/support.h"
+#include "ngarig/util/atomic_write.h"
 
 namespace ngarig::calib {
 namespace {
@@ -293,6 +294,31 @@ TEST(BoardDrawing, SvgAndPdfAreAtTrueScale) {
   EXPECT_EQ(pdf.substr(first, 7), "1 0 obj");
   EXPECT_THROW(DrawBoard(L, 0, dir / "b.eps"), InputError);
   EXPECT_THROW(DrawBoard(L, 9, dir / "b.svg"), InputError);
+}
+
+// A drawing is written whole or not at all (issue #17): over an old file, the new one replaces it with
+// no temporary left beside it; into a folder that cannot take it, a WriteError (a storage fault, exit
+// 5, not bad input) naming the file, for each format.
+TEST(BoardDrawing, IsWrittenAtomicallyAndAFailedWriteIsAStorageError) {
+  test::TempDir dir;
+  const BoardLayout L = DefaultRigLayout();
+  for (const char* name : {"b.svg", "b.pdf", "b.png"}) {
+    const std::filesystem::path path = dir / name;
+    { std::ofstream(path) << "old"; }
+    DrawBoard(L, 0, path);
+    EXPECT_NE(ReadAll(path), "old") << name;
+    const std::filesystem::path missing = dir / "no-such-folder" / name;
+    try {
+      DrawBoard(L, 0, missing);
+      ADD_FAILURE() << name << ": no error for a folder that does not exist";
+    } catch (const util::WriteError& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << name << ": not a WriteError: " << e.what();
+    }
+  }
+  for (const auto& f : std::filesystem::directory_iterator(dir.path()))
+    EXPECT_EQ(f.path().filename().string().find(".tmp-"), std::string::npos) << f.path();
 }
 
 // The printed PNG is what apriltag reads: every tag found, at the expected place and scale.

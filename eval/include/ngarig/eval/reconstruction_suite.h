@@ -60,7 +60,7 @@ RenderedCase RenderCase(const std::string& object, const std::string& material, 
 // A case's inputs, for study outside the suite: dir/views/ (the frames), dir/background/ (the empty
 // turntable), dir/masks/ (the true masks), PNG named after the views, and dir/cameras.json (per view:
 // name, fx fy cx cy, dist [k1 k2 p1 p2 k3], w, h, table_from_camera as 16 numbers, row-major).
-// Throws std::runtime_error naming the file it cannot write.
+// Throws util::WriteError naming the file it cannot write (each file written whole or not at all).
 void WriteCaseInputs(const RenderedCase& rendered, const std::filesystem::path& dir);
 
 // One mesh against the truth.
