@@ -195,6 +195,31 @@ INSTANTIATE_TEST_SUITE_P(Subset, PredictedCase,
                            return std::string(std::get<0>(param_info.param)) + "_" + std::get<1>(param_info.param);
                          });
 
+// Another rig: 12 views, 30 degrees apart (the default rig has 20, 18 degrees apart). A small hole
+// stays open when enough views see through it; a count of views chosen on 20 (4) closed the mug's
+// handle and the bracket's bolt holes on 12 (2 - 3 views look through each), and the result was
+// reported ok with the wrong genus. The count is now a share of the views (hole_confirm_fraction,
+// HoleConfirmViews: 2 of 12, 4 of 20, 7 of 36). Asserted: the truth's topology, one piece.
+class TwelveViewCase : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(TwelveViewCase, KeepsTheHolesTheViewsSeeThrough) {
+  const char* object = GetParam();
+  SuiteOptions o = Options();
+  o.rig.views = 12;
+  o.rig.step_deg = 30;
+  const BackgroundPass background(o.rig);
+  const RenderedCase rc = RenderCase(object, "glaze", o, background);
+  ASSERT_EQ(rc.views.size(), 12u);
+  const CaseResult c = RunCase(rc, planner::SilhouetteMethod::kBackground, o);
+  ASSERT_TRUE(c.error.empty()) << c.error;
+  std::printf("%s", FormatSuiteTable({c}, {}).c_str());
+  EXPECT_EQ(c.result.components, 1) << object;
+  EXPECT_EQ(c.result.genus, c.truth_genus) << object << ": the silhouettes' holes were filled";
+  EXPECT_TRUE(c.not_worse_than_hull) << object;
+}
+
+INSTANTIATE_TEST_SUITE_P(Rig12Views, TwelveViewCase, ::testing::Values("mug", "bracket"));
+
 // The self-check on a case where colouring must fail: a threshold no real image meets carves into the
 // object; the self-check sees it and the result is the hull, with a reason.
 TEST(SelfCheck, AThresholdNoImageMeetsFallsBackToTheHull) {

@@ -85,6 +85,28 @@ ReconstructionOptions Fast() {
 
 // ---- options ------------------------------------------------------------------------------------
 
+// The views that must see through a small silhouette hole: the same share of a ring of views on any
+// number of views (the arc of the turntable over which a hole is seen through), with a floor.
+TEST(ReconstructionOptions, HoleConfirmViewsAreAShareOfTheViews) {
+  ReconstructionOptions o;
+  EXPECT_EQ(HoleConfirmViews(20, o), 4);  // the count chosen on the default rig
+  EXPECT_EQ(HoleConfirmViews(12, o), 2);
+  EXPECT_EQ(HoleConfirmViews(36, o), 7);
+  EXPECT_EQ(HoleConfirmViews(16, o), 3);
+  EXPECT_EQ(HoleConfirmViews(5, o), 2);   // the floor, hole_confirm_views
+  EXPECT_EQ(HoleConfirmViews(1, o), 1);   // never more than the views there are
+  o.hole_confirm_views = 5;
+  EXPECT_EQ(HoleConfirmViews(12, o), 5);  // a larger floor wins
+  o.hole_confirm_fraction = 0;
+  EXPECT_EQ(HoleConfirmViews(36, o), 5);  // the count alone
+  o.hole_confirm_views = 0;
+  o.hole_confirm_fraction = 0.2;
+  EXPECT_EQ(HoleConfirmViews(20, o), 0);  // 0: every small hole filled
+  o = {};
+  o.hole_confirm_fraction = 1.5;
+  EXPECT_THROW(o.Check(), InputError);
+}
+
 TEST(ReconstructionOptions, NestedSilhouetteOptionsAreChecked) {
   ReconstructionOptions o;
   EXPECT_NO_THROW(o.Check());

@@ -186,9 +186,14 @@ std::size_t RepairSilhouettes(ViewSet& set, std::vector<cv::Mat>& masks, const s
 // `hole_confirm_views` views to carve a voxel, covers a hole that one view (or fewer than that many)
 // alone sees, and leaves a hole open that enough views see through. Each filled pixel that hull does
 // not cover is background again. masks: the original geometry, updated; holes: the pixels
-// FillSmallHoles filled per view. Returns the pixels reopened, all views.
+// FillSmallHoles filled per view. Returns the pixels reopened, all views; `confirm_views` gets the
+// views that had to see through a hole (HoleConfirmViews).
 std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, const std::vector<cv::Mat>& holes,
-                                 const ReconstructionOptions& o) {
+                                 const ReconstructionOptions& o, int& confirm_views) {
+  int used = 0;
+  for (const auto& v : set.impl().views) used += v.used;
+  confirm_views = HoleConfirmViews(used, o);
+  if (confirm_views == 0) return 0;
   // A hole smaller than one voxel's footprint (at the point the cameras look at) stays filled
   // whatever the views say; only the views with larger ones change (the paper's workload: none).
   std::vector<Eigen::Vector3d> centres, axes;
@@ -215,7 +220,7 @@ std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, cons
     set.SetMask(k, set.Undistorted(k, masks[static_cast<std::size_t>(k)] & ~candidates[i]));
   }
   ReconstructionOptions oc = o;
-  oc.hull_veto_views = o.hole_confirm_views;
+  oc.hull_veto_views = confirm_views;
   VoxelGrid confirmed;
   try {
     confirmed = VisualHull(set, oc);
@@ -334,10 +339,12 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
 
   t = std::chrono::steady_clock::now();
   if (hole_pixels > 0) {
-    const std::size_t reopened = ReopenConfirmedHoles(set, r.masks, holes, o);
+    const std::size_t reopened = ReopenConfirmedHoles(set, r.masks, holes, o, r.hole_confirm_views);
+    r.hole_pixels_filled = hole_pixels;
+    r.hole_pixels_reopened = reopened;
     spdlog::info("silhouettes: {} of the {} pixels of small holes filled are open again: {} or more views see through "
                  "them ({:.3f} s)",
-                 reopened, hole_pixels, o.hole_confirm_views, Since(t));
+                 reopened, hole_pixels, r.hole_confirm_views, Since(t));
   }
   std::vector<cv::Mat>().swap(holes);  // a mask per view: not kept through the colouring
   if (o.repair_silhouettes) {

@@ -89,6 +89,9 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
     views.push_back({{"name", v.name}, {"used_for_hull", v.used_for_hull}, {"mask_pixels", v.mask_pixels},
                      {"reprojection_iou", v.reprojection_iou}});
   j["views"] = views;
+  j["silhouette_holes"] = {{"pixels_filled", r.hole_pixels_filled},
+                           {"pixels_reopened", r.hole_pixels_reopened},
+                           {"confirm_views", r.hole_confirm_views}};
   j["reprojection_iou"] = {{"mean", r.mean_reprojection_iou}, {"min", r.min_reprojection_iou}};
   // The self-check (issue #16): the coloured result against its own visual hull. status "degraded"
   // means the mesh is the visual hull because colouring made it worse; `reason` says how.

@@ -78,7 +78,9 @@ std::vector<F> MakeFields() {
   f.push_back(Num("bbox_margin_mm", &O::bbox_margin_mm, "mm", "padding around the visual hull's box"));
   f.push_back(Int("hull_veto_views", &O::hull_veto_views, "views", "views that must see background to cut the hull"));
   f.push_back(Int("hole_confirm_views", &O::hole_confirm_views, "views",
-                  "a small silhouette hole stays open when this many views see through it (0 = fill every one)"));
+                  "a small silhouette hole stays open when this many views see through it, at least (0 = fill every one)"));
+  f.push_back(Num("hole_confirm_fraction", &O::hole_confirm_fraction, "fraction",
+                  "... and this fraction of the views that see the object, rounded (0.2: 4 of 20)"));
   f.push_back(Bool("repair_silhouettes", &O::repair_silhouettes,
                    "fill silhouette pixels one view misses and the other views see as object"));
   // colouring

@@ -94,6 +94,7 @@ void ReconstructionOptions::Check() const {
   if (hull_veto_views < 1 || hull_veto_views > 100) Bad("hull_veto_views must be in 1..100, got " + std::to_string(hull_veto_views));
   if (hole_confirm_views < 0 || hole_confirm_views > 100)
     Bad("hole_confirm_views must be in 0..100, got " + std::to_string(hole_confirm_views));
+  Range("hole_confirm_fraction", hole_confirm_fraction, 0, 1);
   if (!(threshold > 0) || !std::isfinite(threshold)) Bad("threshold must be a positive number (8-bit levels), got " + Num(threshold));
   Range("adaptive_gain", adaptive_gain, 0, 10);
   Range("max_view_angle_deg", max_view_angle_deg, 1, 90, " deg");
@@ -112,6 +113,12 @@ void ReconstructionOptions::Check() const {
   Range("self_check_max_plate_gap_voxels", self_check_max_plate_gap_voxels, 0, 1000);
   if (threads < 0 || threads > 1024) Bad("threads must be in 0..1024 (0 = all cores)");
   silhouette.Check();
+}
+
+int HoleConfirmViews(int used, const ReconstructionOptions& o) {
+  if (o.hole_confirm_views == 0 || used <= 0) return 0;
+  const int share = static_cast<int>(std::lround(o.hole_confirm_fraction * used));
+  return std::min(used, std::max(o.hole_confirm_views, share));
 }
 
 }  // namespace ngarig::planner

@@ -210,6 +210,10 @@ struct ReconstructionResult {
   std::size_t removed_component_voxels = 0;
   int voxel_components = 0;
   std::size_t cavity_voxels_filled = 0;
+  // Small silhouette holes (hole_confirm_views): pixels filled, all views; of them, open again because
+  // `hole_confirm_views` views (HoleConfirmViews of the views that see the object) see through them.
+  std::size_t hole_pixels_filled = 0, hole_pixels_reopened = 0;
+  int hole_confirm_views = 0;
   ReconstructionTimings timings;
   double mean_reprojection_iou = 0;
   double min_reprojection_iou = 0;

@@ -141,8 +141,13 @@ struct ReconstructionOptions {
   // carve, leaves it uncovered): a bolt hole several views look through stays open. Only where the
   // silhouettes compare with a measured background (kBackground, kDarkThreshold): a predicted
   // background takes a highlight that stays in place while the table turns for the room. 0 = fill
-  // every small hole. Range 0..100 views.
-  int hole_confirm_views = 4;
+  // every small hole. Range 0..100 views. How many views: hole_confirm_fraction of the views that see
+  // the object, rounded, and at least hole_confirm_views (HoleConfirmViews): a hole seen through over
+  // the same arc of the turntable keeps the same verdict on 12, 20 or 36 views (measured: 4 of 12
+  // views closes the mug's handle and the bracket's bolt holes, 2 of 20 opens false holes on a glossy
+  // teapot).
+  int hole_confirm_views = 2;
+  double hole_confirm_fraction = 0.2;  // 4 of 20 views (the count chosen on the default rig); 0..1
 
   // ---- voxel colouring (eq. (4)) -------------------------------------------------------------
   bool colouring = true;            // false: the visual hull only
@@ -232,5 +237,10 @@ struct ReconstructionOptions {
   // Throws InputError naming the option.
   void Check() const;
 };
+
+// The views that must see through a small silhouette hole to keep it open when `used` views see the
+// object: max(hole_confirm_views, round(hole_confirm_fraction x used)), at most `used`; 0 when
+// hole_confirm_views is 0 (every small hole filled).
+int HoleConfirmViews(int used, const ReconstructionOptions& o);
 
 }  // namespace ngarig::planner
