@@ -18,6 +18,7 @@
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/reconstruction_eval.h"
 #include "ngarig/planner/reconstruction_io.h"
+#include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/planner/silhouette.h"
 #include "ngarig/planner/synthetic_scene.h"
 #include "ngarig/planner/voxel_surface.h"
@@ -1307,6 +1308,29 @@ TEST(ReconstructionOutput, WritesMasksVoxelsMeshQualityAndPictures) {
   EXPECT_EQ(j["mesh"]["boundary_edges"], 0);
   EXPECT_EQ(j["convex_hull_comparison"]["genus"], 0);
   EXPECT_EQ(j["views"].size(), 8u);
+  // Every option of the table is recorded, typed, and reads back to the options used (issue #17:
+  // the quality report listed 17 chosen ones); voxel_mm and silhouette are what the run decided.
+  const auto& recorded = j["options"];
+  ReconstructionOptions back;
+  for (const auto& f : ReconstructionOptionFields()) {
+    ASSERT_TRUE(recorded.contains(f.key)) << f.key;
+    if (f.key == "voxel_mm" || f.key == "silhouette") continue;
+    const auto& v = recorded[f.key];
+    const std::string text = v.is_string() ? v.get<std::string>() : v.is_null() ? std::string() : v.dump();
+    SetReconstructionOption(back, f.key, text);
+    EXPECT_EQ(f.get(back), f.get(o)) << f.key << " recorded as " << v.dump();
+    if (f.kind == "number" || f.kind == "integer") {
+      EXPECT_TRUE(v.is_number()) << f.key;
+    }
+    if (f.kind == "bool") {
+      EXPECT_TRUE(v.is_boolean()) << f.key;
+    }
+  }
+  EXPECT_EQ(recorded["voxel_mm"], r.voxel_mm);
+  EXPECT_EQ(recorded["voxel_mm_asked"], o.voxel_mm);
+  EXPECT_EQ(recorded["silhouette"], SilhouetteMethodName(r.silhouette_method));
+  EXPECT_EQ(recorded["silhouette_asked"], SilhouetteMethodName(o.silhouette.method));
+  EXPECT_TRUE(j["silhouette_holes"].contains("confirm_views"));
   const cv::Mat m = cv::imread((d / "masks/view_000.png").string(), cv::IMREAD_GRAYSCALE);
   EXPECT_EQ(MaskIoU(m, r.masks[0]), 1.0);
 }

@@ -12,6 +12,7 @@
 
 #include "ngarig/planner/mesh_io.h"
 #include "ngarig/planner/mesh_preview.h"
+#include "ngarig/planner/reconstruction_option_table.h"
 #include "ngarig/planner/voxel_surface.h"
 #include "parallel.h"
 
@@ -48,24 +49,26 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
   j["mesh"] = TopologyJson(r.topology, r.mesh);
   const Eigen::AlignedBox3d b = BoundingBox(r.mesh);
   j["mesh"]["bbox_m"] = {{"min", {b.min().x(), b.min().y(), b.min().z()}}, {"max", {b.max().x(), b.max().y(), b.max().z()}}};
-  j["options"] = {{"voxel_mm", r.voxel_mm > 0 ? r.voxel_mm : o.voxel_mm},  // the edge used
-                  {"voxel_mm_asked", o.voxel_mm},
-                  {"max_voxel_px", o.max_voxel_px},
-                  {"coarse_levels", o.coarse_levels},
-                  {"colouring", o.colouring},
-                  {"threshold", o.threshold},
-                  {"adaptive_threshold", o.adaptive_threshold},
-                  {"adaptive_gain", o.adaptive_gain},
-                  {"normalise_shading", o.normalise_shading},
-                  {"exclude_highlights", o.exclude_highlights},
-                  {"min_views", o.min_views},
-                  {"measure", ConsistencyMeasureName(o.measure)},
-                  {"min_support", o.min_support},
-                  {"close_radius_mm", o.close_radius_mm},
-                  {"preserve_topology", o.preserve_topology},
-                  {"ground_plane", o.ground_plane},
-                  {"surface", SurfaceMethodName(o.surface)},
-                  {"silhouette", SilhouetteMethodName(r.silhouette_method)}};
+  // Every option, from the option table (issue #17: declared once), typed as its kind; then the
+  // figures the run decided: voxel_mm is the edge used (voxel_mm_asked the option's value) and
+  // silhouette the method used (silhouette_asked the option's, e.g. auto).
+  nlohmann::json options = nlohmann::json::object();
+  for (const auto& f : ReconstructionOptionFields()) {
+    const std::string text = f.get(o);
+    if (f.kind == "number" || f.kind == "optional_number")
+      options[f.key] = text.empty() ? nlohmann::json() : nlohmann::json(util::ParseOptionNumber(text));
+    else if (f.kind == "integer")
+      options[f.key] = util::ParseOptionWhole<long long>(text);
+    else if (f.kind == "bool")
+      options[f.key] = util::ParseOptionBool(text);
+    else
+      options[f.key] = text;
+  }
+  options["voxel_mm_asked"] = o.voxel_mm;
+  options["voxel_mm"] = r.voxel_mm > 0 ? r.voxel_mm : o.voxel_mm;
+  options["silhouette_asked"] = options.value("silhouette", std::string());
+  options["silhouette"] = SilhouetteMethodName(r.silhouette_method);
+  j["options"] = std::move(options);
   j["voxels"] = {{"grid", {r.voxels.dims.x(), r.voxels.dims.y(), r.voxels.dims.z()}},
                  {"grid_voxels", r.voxels.size()},
                  {"hull_voxels", r.hull.voxels},
