@@ -3,6 +3,7 @@
 // plain single-resolution pass, voxel colouring, and the surface. Wall clock, 2 worker threads
 // (the lead's machine has 2 cores); the views are rendered once before the benchmarks run.
 #include <benchmark/benchmark.h>
+#include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
 #include <sys/resource.h>
@@ -222,6 +223,9 @@ const LargeWorkload& GetLarge() {
 
 void LargeWorkload36x1280x960At1mm(benchmark::State& state) {
   const auto& w = GetLarge();
+  // SPDLOG_LEVEL=debug (or info): the reconstruction's own log lines, its steps' times among them
+  // (the rendering above stays quiet).
+  spdlog::cfg::load_env_levels();
   ReconstructionResult r;
   // The peak resident memory of the reconstruction itself (its inputs, ~270 MB, included): Linux
   // resets the process's high-water mark when "5" is written to /proc/self/clear_refs.

@@ -27,6 +27,20 @@ double Since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// One step's wall time in the debug log ("reconstruction step: NAME 0.123 s"), for finding where
+// the time goes (SPDLOG_LEVEL=debug in the benchmark, --log-level debug in the CLI).
+class StepTimer {
+ public:
+  explicit StepTimer(const char* name) : name_(name), t0_(std::chrono::steady_clock::now()) {}
+  ~StepTimer() { spdlog::debug("reconstruction step: {} {:.3f} s", name_, Since(t0_)); }
+  StepTimer(const StepTimer&) = delete;
+  StepTimer& operator=(const StepTimer&) = delete;
+
+ private:
+  const char* name_;
+  std::chrono::steady_clock::time_point t0_;
+};
+
 // A mask in the undistorted (pinhole, same K) geometry brought back to the camera's own image: each
 // original pixel takes the undistorted pixel its centre maps to. The maps are made once per camera.
 cv::Mat ToOriginalGeometry(const cv::Mat& undistorted, const calib::CameraIntrinsics& c) {
@@ -363,7 +377,11 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     };
     auto candidate = [&](const ViewSet& s) {
       Candidate c;
-      c.hull = VisualHull(s, o, &c.stats);
+      {
+        StepTimer step("candidate hull");
+        c.hull = VisualHull(s, o, &c.stats);
+      }
+      StepTimer step("candidate topology");
       VoxelGrid g = c.hull;
       RemoveSmallComponents(g, o.min_component_fraction, nullptr);
       CropToSolid(g, 2);
@@ -374,7 +392,11 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
       return c;
     };
     Candidate plain = candidate(set);
-    const std::size_t filled = RepairSilhouettes(set, r.masks, views, o);
+    std::size_t filled = 0;
+    {
+      StepTimer step("repair (its hull, reprojection, masks)");
+      filled = RepairSilhouettes(set, r.masks, views, o);
+    }
     if (filled) {
       Candidate repaired = candidate(set);
       const bool keep_plain =
@@ -412,6 +434,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   // views keep, comes back). The colour test, the stored masks and the reprojection figures use these;
   // with silhouette_rule, carving keeps them all covered.
   {
+    StepTimer step("hull-consistent silhouettes");
     const std::vector<cv::Mat> covered = Reprojection(r.voxels, set.impl().views, o.threads);
     std::vector<cv::Mat> refined(views.size());
     std::size_t before = 0, after = 0;
@@ -458,12 +481,14 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   if (o.colouring) {
     const std::vector<uint8_t> limit = r.voxels.occupied;
     try {
+      StepTimer step("colouring passes");
       r.colouring = ColourVoxels(r.voxels, set, o, o.silhouette_rule ? &rays : nullptr);
     } catch (const ReconstructionError& e) {
       if (!o.self_check) throw;
       colouring_failed = e.what();
       r.voxels = hull;
     }
+    StepTimer step("closing");
     r.closed_voxels = CloseWithin(r.voxels, limit, o.close_radius_mm / o.voxel_mm, o.preserve_topology, o.threads);
     if (colouring_failed.empty()) spdlog::info("voxel colouring: {} passes, {} voxels carved ({} refilled by the closing), {} surface voxels, mean "
                  "deviation {:.1f}, {:.3f} s",
@@ -480,17 +505,21 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     return std::make_pair(removed, filled);
   };
   int components = 0;
+  std::optional<StepTimer> clean_step(std::in_place, "clean-up and paint");
   const auto [removed, filled] = clean_up(r.voxels, &components);
   r.removed_component_voxels += removed;
   r.voxel_components = std::max(r.voxel_components, components);
   r.cavity_voxels_filled = filled;
   // Colour the surface as it is now (clean-up and carving expose voxels never painted).
   PaintVoxels(r.voxels, set, o);
+  clean_step.reset();
   r.timings.colouring = Since(t);
 
   t = std::chrono::steady_clock::now();
+  std::optional<StepTimer> mesh_step(std::in_place, "mesh and topology");
   r.mesh = VoxelSurface(r.voxels, o);
   r.topology = AnalyzeTopology(r.mesh);
+  mesh_step.reset();
   auto reprojection = [&](const TriangleMesh& mesh, std::vector<double>& iou) {
     iou.assign(views.size(), 0.0);
     ParallelFor(o.threads, static_cast<int>(views.size()), [&](int i) {
@@ -508,12 +537,16 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
     return std::make_pair(used ? sum / used : 0.0, used ? mn : 0.0);
   };
   std::vector<double> iou;
-  std::tie(r.mean_reprojection_iou, r.min_reprojection_iou) = reprojection(r.mesh, iou);
+  {
+    StepTimer step("mesh reprojection");
+    std::tie(r.mean_reprojection_iou, r.min_reprojection_iou) = reprojection(r.mesh, iou);
+  }
 
   // Self-check (issue #16): the coloured result against its own visual hull.
   SelfCheck& sc = r.self_check;
   sc.colouring_run = o.colouring;
   if (o.colouring) {
+    StepTimer step("self-check (the hull's mesh and reprojection)");
     clean_up(hull, nullptr);
     r.hull_mesh = VoxelSurface(hull, o);
     const MeshTopology ht = AnalyzeTopology(r.hull_mesh);
