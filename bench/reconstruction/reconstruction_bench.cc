@@ -8,6 +8,7 @@
 
 #include <sys/resource.h>
 
+#include <cstdlib>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -15,6 +16,7 @@
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/silhouette.h"
 #include "ngarig/planner/voxel_surface.h"
+#include "ngarig/util/memory.h"
 #include "ngarig/sim/render.h"
 
 namespace ngarig::planner {
@@ -250,4 +252,15 @@ BENCHMARK(LargeWorkload36x1280x960At1mm)->Unit(benchmark::kMillisecond)->UseReal
 }  // namespace
 }  // namespace ngarig::planner
 
-BENCHMARK_MAIN();
+// As ngarig's own main: freed large buffers are kept for reuse (util/memory.h), so the figures are
+// the ones `ngarig reconstruct` gets. NGARIG_BENCH_MALLOC_DEFAULTS=1 keeps glibc's defaults, to
+// measure what the policy is worth.
+int main(int argc, char** argv) {
+  if (const char* d = std::getenv("NGARIG_BENCH_MALLOC_DEFAULTS"); !d || std::string(d) != "1")
+    ngarig::util::KeepFreedMemory();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

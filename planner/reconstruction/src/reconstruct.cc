@@ -13,6 +13,7 @@
 #include "ngarig/planner/reconstruction.h"
 #include "ngarig/planner/silhouette.h"
 #include "ngarig/planner/voxel_surface.h"
+#include "ngarig/util/memory.h"
 #include "parallel.h"
 #include "silhouette_rays.h"
 #include "view_set_impl.h"
@@ -227,6 +228,7 @@ std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, cons
     candidates.push_back(std::move(c));
   }
   if (with_holes.empty()) return 0;
+  std::optional<StepTimer> masks_step(std::in_place, "holes: masks with the holes open");
   std::vector<cv::Mat> filled;
   for (std::size_t i = 0; i < with_holes.size(); ++i) {
     const int k = with_holes[i];
@@ -235,8 +237,10 @@ std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, cons
   }
   ReconstructionOptions oc = o;
   oc.hull_veto_views = confirm_views;
+  masks_step.reset();
   VoxelGrid confirmed;
   try {
+    StepTimer step("holes: the hull that needs that many views");
     confirmed = VisualHull(set, oc);
   } catch (const ReconstructionError&) {
     for (std::size_t i = 0; i < with_holes.size(); ++i) set.SetMask(with_holes[i], filled[i]);
@@ -244,6 +248,7 @@ std::size_t ReopenConfirmedHoles(ViewSet& set, std::vector<cv::Mat>& masks, cons
   }
   std::vector<PreparedView> views;
   for (const int k : with_holes) views.push_back(set.impl().views[static_cast<std::size_t>(k)]);
+  StepTimer step("holes: reprojection and masks");
   const std::vector<cv::Mat> covered = Reprojection(confirmed, views, o.threads);
   std::size_t reopened = 0;
   const Eigen::Vector3d solid_centre = confirmed.SolidBounds().center();
@@ -684,6 +689,7 @@ ReconstructionResult Reconstruct(const std::vector<CalibratedView>& views, const
   }
   r.timings.surface = Since(t);
   r.timings.total = Since(start);
+  util::ReturnFreedMemory();  // the steps' freed buffers back to the kernel (util/memory.h)
   spdlog::info("mesh: {} vertices, {} faces, {} components, genus {}, {} boundary edges; reprojection IoU mean {:.4f} "
                "min {:.4f}; total {:.3f} s",
                r.topology.vertices, r.topology.faces, r.topology.components, r.topology.genus,
