@@ -64,6 +64,33 @@ TEST(Cli, APlanIsWrittenWholeAndAFailedWriteIsTheStorageStatus) {
   EXPECT_NE(testing::internal::GetCapturedStderr().find("a_file"), std::string::npos);
 }
 
+// The reconstruction suite on a rig it is given (--rig, a sim rig file): the cases are rendered
+// with that rig's views; a bad rig file is bad input naming the file and field, before any case.
+TEST(Cli, BenchReconstructionRendersOnTheRigItIsGiven) {
+  test::TempDir dir;
+  std::ofstream(dir.path() / "eight.yaml") << "views: 8\nstep_deg: 45\n";
+  std::ofstream(dir.path() / "bad.yaml") << "views: -3\n";
+  const auto json_path = dir.path() / "suite.json";
+  testing::internal::CaptureStdout();
+  EXPECT_EQ(Ngarig({"--log-level", "warn", "bench", "reconstruction", "--objects", "box", "--materials", "glaze",
+                    "--paths", "background", "--rig", (dir.path() / "eight.yaml").string(), "--json",
+                    json_path.string()}),
+            kExitOk);
+  const std::string out = testing::internal::GetCapturedStdout();
+  EXPECT_NE(out.find("(8 views of 640 x 480)"), std::string::npos) << out;
+  std::ifstream in(json_path);
+  const auto j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["cases"].size(), 1u);
+  EXPECT_EQ(j["cases"][0]["object"], "box");
+  EXPECT_EQ(j["cases"][0]["status"], "ok") << j["cases"][0].dump();
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(Ngarig({"bench", "reconstruction", "--objects", "box", "--rig", (dir.path() / "bad.yaml").string()}),
+            kExitBadInput);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("bad.yaml"), std::string::npos) << err;
+  EXPECT_NE(err.find("views"), std::string::npos) << err;
+}
+
 TEST(Cli, RunChecksEverythingBeforeAnyStage) {
   test::TempDir dir;
   const auto out = dir.path() / "s";
