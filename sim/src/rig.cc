@@ -1,4 +1,5 @@
 #include "ngarig/sim/rig.h"
+#include "ngarig/util/option_table.h"
 #include "ngarig/util/units.h"
 
 #include <cmath>
@@ -22,7 +23,9 @@ Eigen::Vector3d Dir(double azimuth_deg, double elevation_deg) {
   throw calib::InputError("rig: " + field + " " + why);
 }
 void Range(const std::string& field, double v, double lo, double hi) {
-  if (!(v >= lo && v <= hi)) Bad(field, "must be in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " + std::to_string(v));
+  // Shortest round-trip text: "1..100000, got -3", not "1.000000..100000.000000, got -3.000000".
+  auto text = [](double x) { return util::FormatOptionNumber(x); };
+  if (!(v >= lo && v <= hi)) Bad(field, "must be in " + text(lo) + ".." + text(hi) + ", got " + text(v));
 }
 void Color(const std::string& field, const Eigen::Vector3d& c) {
   for (int k = 0; k < 3; ++k)

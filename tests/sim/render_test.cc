@@ -489,6 +489,14 @@ TEST(Rig, JsonRoundTripsAndYamlLoads) {
   }
   EXPECT_THROW(RigFromJsonText(R"({"quality": {"samples": 0}})"), calib::InputError);
   EXPECT_THROW(RigFromJsonText(R"({"camera": {"k1": -3.0}})"), calib::InputError);  // folds over
+  try {
+    RigFromJsonText(R"({"views": -3})", "bad.yaml");
+    FAIL() << "no error";
+  } catch (const calib::InputError& e) {
+    // The file, the field and the range, in plain numbers.
+    EXPECT_NE(std::string(e.what()).find("bad.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("views must be in 1..100000, got -3"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Rig, DefaultFitsTheViewAndTheCameraLooksAtTheAxis) {
