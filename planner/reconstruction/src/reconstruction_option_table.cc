@@ -90,6 +90,10 @@ std::vector<F> MakeFields() {
   f.push_back(Num("threshold", &O::threshold, "levels", "colour consistency, eq. (4): dR + dG + dB, 8-bit levels"));
   f.push_back(Bool("adaptive_threshold", &O::adaptive_threshold, "the footprint's own texture raises the threshold"));
   f.push_back(Num("adaptive_gain", &O::adaptive_gain, "", "the texture term's weight (0..10)"));
+  f.push_back(Num("threshold_brightness_ref", &O::threshold_brightness_ref, "levels",
+                  "views seeing a voxel darker than this on average: the threshold shrinks in proportion (0: off)"));
+  f.push_back(Num("threshold_dark_floor", &O::threshold_dark_floor, "fraction",
+                  "... to at least this fraction of itself"));
   f.push_back(Bool("normalise_shading", &O::normalise_shading,
                    "compare brightness-normalised colours (false: raw RGB, the paper)"));
   f.push_back(Bool("exclude_highlights", &O::exclude_highlights, "views seeing a specular highlight on a voxel are left out of its test"));

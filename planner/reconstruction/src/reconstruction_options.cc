@@ -97,6 +97,8 @@ void ReconstructionOptions::Check() const {
   Range("hole_confirm_fraction", hole_confirm_fraction, 0, 1);
   if (!(threshold > 0) || !std::isfinite(threshold)) Bad("threshold must be a positive number (8-bit levels), got " + Num(threshold));
   Range("adaptive_gain", adaptive_gain, 0, 10);
+  Range("threshold_brightness_ref", threshold_brightness_ref, 0, 255, " levels");
+  Range("threshold_dark_floor", threshold_dark_floor, 0, 1);
   Range("max_view_angle_deg", max_view_angle_deg, 1, 90, " deg");
   Range("min_support", min_support, 0, 1);
   if (min_footprint_px < 1) Bad("min_footprint_px must be at least 1");

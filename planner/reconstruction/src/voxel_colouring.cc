@@ -600,7 +600,10 @@ class Colouring {
       });
       out.robust = spread(means, std::max(2, (3 * nt + 3) / 4));
     }
-    const double threshold = o_.threshold + (o_.adaptive_threshold ? o_.adaptive_gain * texture : 0.0);
+    double threshold = o_.threshold + (o_.adaptive_threshold ? o_.adaptive_gain * texture : 0.0);
+    // Darker than the reference in its views: the texture's contrast is smaller by the same factor.
+    if (o_.threshold_brightness_ref > 0 && mean_brightness < o_.threshold_brightness_ref)
+      threshold *= std::max(o_.threshold_dark_floor, mean_brightness / o_.threshold_brightness_ref);
     out.tested = true;
     out.deviation = d;
     out.texture = texture;

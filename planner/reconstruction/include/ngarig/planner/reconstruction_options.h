@@ -158,6 +158,14 @@ struct ReconstructionOptions {
   bool adaptive_threshold = false;  // scale the threshold with the footprint's texture (Slabaugh et al.):
                                     // consistent when dR+dG+dB < threshold + adaptive_gain * mean per-view std
   double adaptive_gain = 1.0;       // the texture term's weight, 0..10
+  // Under fixed lights a part of the object lit at a grazing angle, or in shadow, is darker in every
+  // view, and the contrast of its texture in the encoded image shrinks with its brightness (an sRGB
+  // level v of albedo rho under light E: dv ~ v drho / rho), so a fixed threshold passes free space
+  // there that it would carve in the light. Where a voxel's views see it darker than
+  // threshold_brightness_ref on average (8-bit levels), the threshold shrinks in proportion, to at
+  // least threshold_dark_floor of itself. 0 = off (the threshold everywhere).
+  double threshold_brightness_ref = 0;
+  double threshold_dark_floor = 0.5;  // 0..1
   // Compare brightness-normalised colours (each pixel scaled to the footprint's mean brightness per
   // view) instead of raw RGB: on a turntable the light does not turn with the object, so a surface
   // point's shading changes from view to view. false = the paper's test on raw RGB.
