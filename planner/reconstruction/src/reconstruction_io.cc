@@ -1,6 +1,7 @@
 #include "ngarig/planner/reconstruction_io.h"
 #include "ngarig/util/image_write.h"
 #include "ngarig/util/atomic_write.h"
+#include "ngarig/util/option_json.h"
 
 #include <algorithm>
 #include <fstream>
@@ -53,17 +54,7 @@ std::string QualityJson(const ReconstructionResult& r, const ReconstructionOptio
   // figures the run decided: voxel_mm is the edge used (voxel_mm_asked the option's value) and
   // silhouette the method used (silhouette_asked the option's, e.g. auto).
   nlohmann::json options = nlohmann::json::object();
-  for (const auto& f : ReconstructionOptionFields()) {
-    const std::string text = f.get(o);
-    if (f.kind == "number" || f.kind == "optional_number")
-      options[f.key] = text.empty() ? nlohmann::json() : nlohmann::json(util::ParseOptionNumber(text));
-    else if (f.kind == "integer")
-      options[f.key] = util::ParseOptionWhole<long long>(text);
-    else if (f.kind == "bool")
-      options[f.key] = util::ParseOptionBool(text);
-    else
-      options[f.key] = text;
-  }
+  util::AddOptionsJson(ReconstructionOptionFields(), o, options);
   options["voxel_mm_asked"] = o.voxel_mm;
   options["voxel_mm"] = r.voxel_mm > 0 ? r.voxel_mm : o.voxel_mm;
   options["silhouette_asked"] = options.value("silhouette", std::string());
