@@ -463,8 +463,12 @@ void ResumeAndJudge(CaseResult& c, const fs::path& session, const fs::path& dir,
       r.insert(r.end(), {"--out", session.string()});  // a start that failed before session.json: the same --out
     c.resume = RunChild(r, dir / "resume.log", 0, 0, 0, a.timeout_s);
     const SessionVerdict after = JudgeSession(session, false);
-    if (c.resume.exit_code != 0)
-      c.resume_problem = fmt::format("exit {}{}", c.resume.exit_code, c.resume.hung ? " (hung)" : "");
+    if (c.resume.exit_code != 0) {
+      // What the resume said, so that a failure in CI explains itself (the case folder may be gone).
+      const std::string said = FirstErrorLine(ReadBytes(dir / "resume.log"));
+      c.resume_problem = fmt::format("exit {}{}{}{}", c.resume.exit_code, c.resume.hung ? " (hung)" : "",
+                                     said.empty() ? "" : ": ", said);
+    }
     else if (!after.intact)
       c.resume_problem = after.problem;
     else if (!after.complete || after.good_views != kViews)

@@ -169,8 +169,8 @@ struct ScanRig {
     if (!sim_drive) return;
     const sim::SimDriveSnapshot t = sim_drive->Snapshot();
     spdlog::info("sim drive at exit (ground truth, not from the bus): state={} velocity_counts_s={:.1f} "
-                 "heartbeat_losses={}",
-                 sim::ToString(t.state), t.velocity_counts_s, t.heartbeat_losses);
+                 "heartbeat_losses={} held_up={}",
+                 sim::ToString(t.state), t.velocity_counts_s, t.heartbeat_losses, t.held_up);
   }
 };
 

@@ -50,6 +50,8 @@ void HeartbeatOptions::Check() const {
     throw InputError("heartbeat: first_timeout must be in (0, 10 min]");
   if (consumer_time <= std::chrono::nanoseconds{0} || consumer_time > std::chrono::seconds(65))
     throw InputError("heartbeat: consumer_time must be in (0, 65 s] (CiA 301: 16-bit milliseconds)");
+  if (held_up_after < std::chrono::nanoseconds{0} || held_up_after > std::chrono::seconds(65))
+    throw InputError("heartbeat: held_up_after must be in [0, 65 s]");
 }
 
 HeartbeatConsumer::HeartbeatConsumer(uint8_t node, HeartbeatOptions options) : node_(node), options_(options) {
@@ -92,6 +94,11 @@ bool HeartbeatConsumer::OnFrame(const CanFrame& f) {
 }
 
 void HeartbeatConsumer::Step(std::chrono::nanoseconds now) {
+  if (options_.held_up_after.count() > 0 && last_step_ && now - *last_step_ > options_.held_up_after) {
+    deadline_ += now - *last_step_;  // not watched meanwhile: not the producer's silence
+    ++held_up_;
+  }
+  last_step_ = now;
   if (arm_pending_) {
     arm_pending_ = false;
     deadline_ = now + options_.first_timeout;

@@ -200,10 +200,12 @@ Cia402Options MasterOptions(const TurntableOptions& o) {
   m.quick_stop_timeout = std::min(o.state_timeout, o.stop_timeout);
   return m;
 }
-HeartbeatOptions HbOptions(const TurntableOptions& o) {
+// real_time: no simulated-time idle hook, so a pause of this process is not the drive's silence.
+HeartbeatOptions HbOptions(const TurntableOptions& o, bool real_time) {
   HeartbeatOptions h;
   h.first_timeout = o.boot_timeout;
   h.consumer_time = HeartbeatConsumerTime(o);
+  if (real_time) h.held_up_after = kRealTimeHeldUpAfter;
   return h;
 }
 SdoOptions MakeSdoOptions(const TurntableOptions& o) {
@@ -225,7 +227,7 @@ Turntable::Turntable(CanBus& bus, const Clock& clock, TurntableOptions opts, std
       node_(static_cast<uint8_t>(opts_.node_id)),
       cpr_(opts_.CountsPerRev()),
       nmt_([this](const CanFrame& f) { Send(f); }),
-      hb_(node_, HbOptions(opts_)),
+      hb_(node_, HbOptions(opts_, !idle_)),
       emcy_(node_),
       sdo_(node_, [this](const CanFrame& f) { Send(f); }, MakeSdoOptions(opts_)),
       master_(node_, sdo_, [this](const CanFrame& f) { Send(f); }, MasterOptions(opts_), &emcy_),
@@ -555,7 +557,7 @@ void Turntable::Connect(bool enable) {
         supported_modes_.reset();
         master_.Reset();
         emcy_.Clear();
-        hb_.set_options(HbOptions(opts_));
+        hb_.set_options(HbOptions(opts_, !idle_));
         hb_.Arm();
 
         // 1. The drive's first life sign.
@@ -825,7 +827,7 @@ TurntableStatus Turntable::Inspect() {
   st.passive = true;
   st.node = node_;
   drive_answered_ = false;
-  hb_.set_options(HbOptions(opts_));
+  hb_.set_options(HbOptions(opts_, !idle_));
   hb_.Arm();
   auto add = [&](const std::string& k, const std::string& v) { st.objects.emplace_back(k, v); };
   // A read that the drive aborts is reported ("not present"); a timeout ends the inspection.

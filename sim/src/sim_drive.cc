@@ -131,6 +131,18 @@ void SimDrive::Impl::FinishBoot() {
 void SimDrive::Impl::Poll(const std::optional<fw::CanFrame>& first) {
   if (!powered_) PowerOn();
   now_ = std::max(now_, static_cast<Ns>(clock_.Now().count()));
+  const Ns held_up_after = std::chrono::duration_cast<std::chrono::nanoseconds>(opt_.held_up_after).count();
+  if (held_up_after > 0 && last_poll_ >= 0 && now_ - last_poll_ > held_up_after) {
+    // This thread was held up (the host paused the process): the consumers did not watch meanwhile.
+    const Ns held = now_ - last_poll_;
+    for (Consumer& c : consumers_)
+      if (c.armed) c.last += held;
+    ++held_up_;
+    if (held_up_ == 1 || held_up_ % 100 == 0)
+      Log(fmt::format("held up {:.0f} ms by the host (#{}): the heartbeat consumers do not count it",
+                      static_cast<double>(held) / 1e6, held_up_));
+  }
+  last_poll_ = now_;
   Advance(now_);
   if (first) HandleFrame(*first);
   while (auto f = bus_.Receive(std::chrono::nanoseconds(0))) HandleFrame(*f);
@@ -889,6 +901,7 @@ SimDriveSnapshot SimDrive::Snapshot() const {
   s.setpoints_accepted = d.setpoints_;
   s.boot_count = d.boot_count_;
   s.heartbeat_losses = d.heartbeat_losses_;
+  s.held_up = d.held_up_;
   s.last_heartbeat_loss = std::chrono::nanoseconds(d.last_heartbeat_loss_);
   s.sim_time = std::chrono::nanoseconds(d.sim_);
   return s;

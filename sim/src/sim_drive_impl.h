@@ -206,6 +206,8 @@ struct SimDrive::Impl {
   };
   Consumer consumers_[5];  // subs 1..4
   uint32_t heartbeat_losses_ = 0;
+  uint32_t held_up_ = 0;   // Poll()s late by more than held_up_after
+  Ns last_poll_ = -1;      // the clock at the previous Poll()
   Ns last_heartbeat_loss_ = -1;
   bool hb_error_ = false;  // error register bit 4 while a consumed heartbeat is lost
 

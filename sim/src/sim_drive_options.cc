@@ -270,6 +270,7 @@ void SimDriveOptions::Check() const {
   CheckMs(sdo_server_timeout, "sdo_server_timeout", 1, 60'000);
   CheckMs(boot_time, "boot_time", 0, 60'000);
   CheckMs(homing_time, "homing_time", 0, 60'000);
+  CheckMs(held_up_after, "held_up_after", 0, 60'000);
   if (!(servo_bandwidth_hz >= 1 && servo_bandwidth_hz <= 200)) Bad("servo_bandwidth_hz must be in 1..200 Hz");
   if (!(servo_damping >= 0.05 && servo_damping <= 2)) Bad("servo_damping must be in 0.05..2");
   if (device_name.empty() || device_name.size() > 255) Bad("device_name must be 1..255 characters");

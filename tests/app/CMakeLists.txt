@@ -49,6 +49,15 @@ ngarig_add_gtest(app_degraded_test MODULE app LABELS integration TIMEOUT 300
 ngarig_add_script_test(app/ngarig_bench_faults_one_seed_of_every_row LABELS integration slow faults TIMEOUT 900
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bench_faults_check.py $<TARGET_FILE:ngarig>
           ${CMAKE_CURRENT_BINARY_DIR}/bench_faults_work)
+# Its 34 scans wait on real time with 150..350 ms heartbeat supervision: alone, not beside the
+# reconstruction tests that take every core (CI failed there once: a resume, exit 3).
+set_tests_properties(app/ngarig_bench_faults_one_seed_of_every_row PROPERTIES RUN_SERIAL TRUE)
+
+# A pause of the whole host (SIGSTOP of `scan --sim`: ngarig and the simulated drive held up together)
+# is not a lost heartbeat on either side: the scan completes.
+ngarig_add_script_test(app/ngarig_scan_survives_host_pauses LABELS integration TIMEOUT 180
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/host_pause.py $<TARGET_FILE:ngarig>
+          ${CMAKE_CURRENT_BINARY_DIR}/host_pause_work)
 
 # The bad-input corpus (issue #22): every command that reads a file x the classes of bad input that apply
 # to its format -> exit 2 naming the file (and the field where one is at fault) within 30 s and 4 GiB.

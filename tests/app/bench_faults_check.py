@@ -47,9 +47,18 @@ def fail(case, what):
     failures.append(f"{case['row']} seed {case['seed']} ({case['fault']}): {what}")
 
 
-def scan_log(case):
-    with open(os.path.join(out, f"{case['row']}-{case['seed']}", "scan.log"), errors="replace") as f:
+def scan_log(case, name="scan.log"):
+    with open(os.path.join(out, f"{case['row']}-{case['seed']}", name), errors="replace") as f:
         return f.read()
+
+
+def show_log_tail(case, name, lines=25):
+    """A failed case's log in the test's output: CI keeps no case folder."""
+    try:
+        tail = scan_log(case, name).splitlines()[-lines:]
+    except OSError as e:
+        tail = [f"(no {name}: {e})"]
+    print(f"--- {case['row']} seed {case['seed']}: last lines of {name}\n  " + "\n  ".join(tail))
 
 
 for c in cases:
@@ -61,6 +70,7 @@ for c in cases:
         fail(c, f"session not intact: {c.get('session_problem')}")
     if c["resume_needed"] and not c["resume_ok"]:
         fail(c, f"resume failed: {c.get('resume_problem')}")
+        show_log_tail(c, "resume.log")
     if c["lost_frames"] != 0:
         fail(c, f"{c['lost_frames']} frame(s) lost")
     if not c["claim_honest"]:

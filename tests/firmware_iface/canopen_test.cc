@@ -94,6 +94,38 @@ TEST(HeartbeatConsumer, ConsumerTimeAfterTheFirstHeartbeat) {
   EXPECT_EQ(hb.status(), HeartbeatConsumer::Status::kWaitingFirst);
 }
 
+// ngarig's process paused (SIGSTOP, a starved host): the consumer did not watch, so the gap is not the
+// producer's silence; frames that arrived meanwhile are heard, and a dead producer is still declared lost
+// one consumer time after the consumer runs again. Off (0), the same jump times out.
+TEST(HeartbeatConsumer, TimeTheConsumerWasHeldUpIsNotTheProducersSilence) {
+  for (const bool credit : {true, false}) {
+    SCOPED_TRACE(credit ? "held_up_after 100 ms" : "held_up_after 0 (off)");
+    HeartbeatOptions o = Hb(5000ms, 350ms);
+    o.held_up_after = credit ? 100ms : 0ms;
+    HeartbeatConsumer hb(2, o);
+    hb.Arm();
+    hb.Step(0ms);
+    hb.OnFrame(F(0x702, "05"));
+    hb.Step(1ms);
+    ASSERT_EQ(hb.status(), HeartbeatConsumer::Status::kAlive);
+    hb.Step(90ms);    // steps 89 ms apart: not held up
+    hb.Step(1090ms);  // paused for a second
+    EXPECT_EQ(hb.timed_out(), !credit);
+    EXPECT_EQ(hb.held_up(), credit ? 1u : 0u);
+    if (!credit) continue;
+    hb.OnFrame(F(0x702, "05"));  // the live producer, heard at the next steps
+    hb.Step(1091ms);
+    EXPECT_EQ(hb.status(), HeartbeatConsumer::Status::kAlive);
+    for (int ms = 1092; ms < 1441; ++ms) hb.Step(std::chrono::milliseconds(ms));
+    EXPECT_FALSE(hb.timed_out());
+    hb.Step(1441ms);  // 350 ms of silence watched at 1 ms steps
+    EXPECT_TRUE(hb.timed_out());
+  }
+  HeartbeatOptions bad = Hb(5000ms, 350ms);
+  bad.held_up_after = -1ms;
+  EXPECT_THROW(bad.Check(), InputError);
+}
+
 TEST(HeartbeatConsumer, BootUpIsCountedAsAReboot) {
   HeartbeatConsumer hb(2, Hb(1000ms, 150ms));
   hb.Arm();

@@ -1462,6 +1462,35 @@ TEST(SimDriveSupervision, TheConsumerTimesOutAfterItsTimeAndStartsWithTheFirstHe
   EXPECT_TRUE(rig.FirstEmcy(0x0000, mark2).has_value()) << "error reset when the heartbeat is back";
 }
 
+// The simulated drive shares the host with ngarig: a pause of the process (SIGSTOP, a starved CI machine)
+// holds the drive's thread up as well as ngarig's heartbeat thread. A real drive would have kept watching
+// and heard the heartbeats; the simulated one does not count the time it was not running.
+TEST(SimDriveSupervision, TimeTheDriveWasHeldUpIsNotTheMastersSilence) {
+  for (const bool credit : {true, false}) {
+    SCOPED_TRACE(credit ? "held_up_after 20 ms" : "held_up_after 0 (off)");
+    SimDriveOptions o;
+    o.held_up_after = credit ? 20ms : 0ms;
+    Supervised rig(o);
+    rig.Configure();
+    rig.EnablePp();
+    rig.MasterHeartbeats(300ms);
+    rig.Step(600ms);  // the process was paused: the drive's next Poll() comes 600 ms later
+    rig.Send(0x77F, {0x05});  // ngarig's heartbeat thread runs again too
+    rig.MasterHeartbeats(300ms);
+    EXPECT_EQ(rig.drive->Snapshot().heartbeat_losses, credit ? 0u : 1u);
+    EXPECT_EQ(rig.drive->Snapshot().held_up, credit ? 1u : 0u);
+    if (!credit) continue;
+    EXPECT_EQ(rig.drive->State(), Cia402State::kOperationEnabled);
+    // The master's heartbeat stopping while the drive runs still trips within the consumer time.
+    const size_t mark = rig.Mark();
+    rig.Run(400ms);
+    const auto emcy = rig.FirstEmcy(0x8130, mark);
+    ASSERT_TRUE(emcy.has_value()) << "no EMCY 0x8130";
+    EXPECT_EQ(*emcy - rig.last_sent_us, 150'000);
+    EXPECT_EQ(rig.drive->Snapshot().heartbeat_losses, 1u);
+  }
+}
+
 TEST(SimDriveSupervision, AbortConnectionOptionsAndErrorBehaviour) {
   struct Case {
     int16_t option;

@@ -93,6 +93,13 @@ struct HeartbeatOptions {
   // producer periods plus a margin, so that jitter and a single lost heartbeat are tolerated;
   // the turntable uses 3 x period + 50 ms. Default 350 ms (for a 100 ms producer).
   std::chrono::nanoseconds consumer_time = std::chrono::milliseconds(350);
+  // A Step() this long after the one before means the consumer itself was held up (its process
+  // paused or starved): it was not watching, so that time does not count as the producer's silence
+  // (the deadline moves on by the gap). Frames that arrived meanwhile are dispatched before the
+  // Step() that sees the gap, so a live producer is heard; a dead one is still declared lost, one
+  // consumer time after the consumer runs again. 0 = off (a manual clock may jump on purpose);
+  // [0, 65 s]. The turntable turns it on in real time (kRealTimeHeldUpAfter).
+  std::chrono::nanoseconds held_up_after{0};
   void Check() const;
 };
 
@@ -121,6 +128,8 @@ class HeartbeatConsumer {
   std::optional<std::chrono::nanoseconds> last_heard() const { return last_heard_; }
   // The longest gap between two heartbeats seen while alive (at Step() resolution).
   std::chrono::nanoseconds longest_gap() const { return longest_gap_; }
+  // Step()s that came later than held_up_after after the one before (the consumer was held up).
+  uint32_t held_up() const { return held_up_; }
   const HeartbeatOptions& options() const { return options_; }
   void set_options(const HeartbeatOptions& o);
   uint8_t node() const { return node_; }
@@ -139,7 +148,13 @@ class HeartbeatConsumer {
   std::chrono::nanoseconds deadline_{0};
   std::chrono::nanoseconds longest_gap_{0};
   std::optional<std::chrono::nanoseconds> last_alive_;
+  std::optional<std::chrono::nanoseconds> last_step_;
+  uint32_t held_up_ = 0;
 };
+
+// The turntable's real-time held_up_after for the drive's heartbeat: far above its 1 ms receive wait,
+// far below the 350 ms consumer time.
+inline constexpr std::chrono::milliseconds kRealTimeHeldUpAfter{100};
 
 // ---- Heartbeat producer (ngarig's own, for the drive to supervise the master) -----------------
 

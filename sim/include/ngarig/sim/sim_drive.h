@@ -157,6 +157,14 @@ struct SimDriveOptions {
   double servo_damping = 0.4;
 
   std::string device_name = "ngarig sim drive";  // 0x1008 (segmented upload), 1..255 chars
+
+  // A Poll() this long after the one before means the drive's own thread was held up: the host
+  // paused or starved the process the simulated drive runs in, which a real drive (its own CPU) never
+  // is. Its heartbeat consumers (0x1016) do not count that time, so a host pause that stopped ngarig's
+  // heartbeat and the drive alike is not taken for a dead ngarig, while ngarig's heartbeat stopping
+  // with the drive running still trips within the consumer time. 0 = off (a test's manual clock may
+  // jump on purpose); 0..60000 ms. SimDriveRunner in real time turns it on (20 ms) where left at 0.
+  std::chrono::milliseconds held_up_after{0};
   // Log NMT / CiA 402 state changes, faults and set-points at info level (else debug).
   bool log_state_changes = false;
 
@@ -199,6 +207,7 @@ struct SimDriveSnapshot {
   uint32_t setpoints_accepted = 0;
   uint32_t boot_count = 0;     // boot-up messages sent (power-on, reboots, resets)
   uint32_t heartbeat_losses = 0;  // heartbeat consumer (0x1016) timeouts since power-on
+  uint32_t held_up = 0;           // Poll()s late by more than held_up_after (the host held the drive up)
   std::chrono::nanoseconds last_heartbeat_loss{-1};  // clock time of the last one (-1: none)
   std::chrono::nanoseconds sim_time{0};  // time the simulation has been stepped to
 };
@@ -241,8 +250,10 @@ class SimDrive {
 };
 
 // Runs a SimDrive on `bus` in its own thread in real time: waits up to 1 ms on bus.Receive,
-// then Poll()s. Starts on construction; Stop() (or the destructor) joins the thread. A Send that
+// then Poll()s. On the steady clock, held_up_after left at 0 becomes kRealTimeHeldUpAfter. Starts on construction; Stop() (or the destructor) joins the thread. A Send that
 // throws (e.g. bus-off) is logged and counted, and the drive keeps running, as a real one would.
+inline constexpr std::chrono::milliseconds kRealTimeHeldUpAfter{20};  // 20 x the runner's 1 ms poll
+
 class SimDriveRunner {
  public:
   SimDriveRunner(fw::CanBus& bus, SimDriveOptions options = {});
