@@ -7,6 +7,7 @@
 
 #include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::app {
@@ -14,10 +15,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return RunCli(args);
-}
+using test::Ngarig;
 
 TEST(ScanCli, BadUsageAndBadInputExitTwo) {
   test::TempDir dir;

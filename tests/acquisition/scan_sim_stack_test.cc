@@ -21,6 +21,7 @@
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
+#include "ngarig/test/virtual_bus_checks.h"
 #include "scan_fixture.h"
 
 namespace ngarig::acq {
@@ -30,11 +31,7 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using testing::ReadBytes;
 
-const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
-  std::string open;
-  for (auto& n : fw::LiveVirtualChannels()) open += n + " ";
-  return open.empty() ? std::string() : "still open after the test: " + open;
-});
+const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", test::VirtualBusesStillOpen);
 
 std::string UniqueChannel() {
   static int n = 0;

@@ -18,6 +18,7 @@
 #include "ngarig/firmware_iface/socketcan_bus.h"
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/test/child_process.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::test {
@@ -28,10 +29,6 @@ namespace fs = std::filesystem;
 
 std::string Iface() { return VcanIface(); }
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return app::RunCli(args);
-}
 
 // `ngarig sim drive --can IFACE --node 1 [--faults FILE]` as a child process, up once its
 // first heartbeat is on the bus; SIGTERM on destruction.

@@ -16,6 +16,7 @@
 
 #include "ngarig/app/cli.h"
 #include "ngarig/app/report.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 #ifndef NGARIG_SOURCE_DIR_FOR_TESTS
@@ -28,10 +29,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return RunCli(args);
-}
+using test::Ngarig;
 
 json Read(const fs::path& p) {
   std::ifstream in(p);

@@ -7,15 +7,13 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::app {
 namespace {
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return RunCli(args);
-}
+using test::Ngarig;
 
 TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(Ngarig({"--help"}), kExitOk);

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "ngarig/app/cli.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::app {
@@ -19,10 +20,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return RunCli(args);
-}
+using test::Ngarig;
 
 nlohmann::json Read(const fs::path& p) {
   std::ifstream in(p);

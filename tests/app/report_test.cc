@@ -16,6 +16,7 @@
 
 #include "ngarig/app/cli.h"
 #include "ngarig/app/report.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::app {
@@ -23,10 +24,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return RunCli(args);
-}
+using test::Ngarig;
 
 std::string Chromium() {
   for (const char* c : {"/usr/bin/chromium", "/usr/bin/chromium-browser"})

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "ngarig/app/cli.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 
 namespace ngarig::test {
@@ -36,10 +37,6 @@ using nlohmann::json;
 
 fs::path Golden() { return DataDir() / "recorded_teapot"; }
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return app::RunCli(args);
-}
 
 json ReadJson(const fs::path& p) {
   std::ifstream in(p);

@@ -17,6 +17,7 @@
 #include "ngarig/acquisition/session.h"
 #include "ngarig/app/cli.h"
 #include "ngarig/sim/sim_drive.h"
+#include "ngarig/test/ngarig_cli.h"
 #include "ngarig/test/support.h"
 #include "ngarig/util/units.h"
 
@@ -27,10 +28,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
-int Ngarig(std::vector<std::string> args) {
-  args.insert(args.begin(), "ngarig");
-  return app::RunCli(args);
-}
 
 json ReadJson(const fs::path& p) {
   std::ifstream in(p);

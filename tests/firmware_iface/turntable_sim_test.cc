@@ -11,6 +11,7 @@
 #include "ngarig/sim/sim_drive.h"
 #include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
+#include "ngarig/test/virtual_bus_checks.h"
 #include "sim_faults_for.h"
 #include "turntable_contract.h"
 
@@ -19,11 +20,7 @@ namespace {
 
 using namespace std::chrono_literals;
 
-const PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
-  std::string open;
-  for (auto& n : fw::LiveVirtualChannels()) open += n + " ";
-  return open.empty() ? std::string() : "still open after the test: " + open;
-});
+const PostTestCheck kNoLeakedBuses("virtual CAN buses", test::VirtualBusesStillOpen);
 
 std::string UniqueChannel() {
   static int n = 0;

@@ -6,15 +6,12 @@
 #include "can_bus_contract.h"
 #include "ngarig/firmware_iface/candump_log.h"
 #include "ngarig/firmware_iface/virtual_bus.h"
+#include "ngarig/test/virtual_bus_checks.h"
 
 namespace ngarig::fw {
 namespace {
 
-const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
-  std::string open;
-  for (auto& n : LiveVirtualChannels()) open += n + " ";
-  return open.empty() ? std::string() : "still open after the test: " + open;
-});
+const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", test::VirtualBusesStillOpen);
 
 std::string NextChannel() {
   static std::atomic<int> n{0};

@@ -7,17 +7,14 @@
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/open_can_bus.h"
 #include "ngarig/test/support.h"
+#include "ngarig/test/virtual_bus_checks.h"
 
 namespace ngarig::fw {
 namespace {
 
 using namespace std::chrono_literals;
 
-const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
-  std::string open;
-  for (auto& n : LiveVirtualChannels()) open += n + " ";
-  return open.empty() ? std::string() : "still open after the test: " + open;
-});
+const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", test::VirtualBusesStillOpen);
 
 fw::CanFrame Frame(uint32_t id, uint8_t b0 = 0) {
   const uint8_t d[] = {b0, 2, 3};

@@ -14,24 +14,18 @@
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
+#include "ngarig/test/virtual_bus_checks.h"
 
 namespace ngarig::sim {
 namespace {
 
-using fw::LiveVirtualChannels;
 using fw::VirtualBus;
-using fw::VirtualBusFaults;
-using fw::VirtualBusOptions;
 
 using namespace std::chrono_literals;
 using fw::CanFrame;
 using Bytes = std::vector<uint8_t>;
 
-const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
-  std::string open;
-  for (auto& n : LiveVirtualChannels()) open += n + " ";
-  return open.empty() ? std::string() : "still open after the test: " + open;
-});
+const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", test::VirtualBusesStillOpen);
 
 std::string UniqueChannel() {
   static int n = 0;

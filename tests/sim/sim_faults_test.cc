@@ -14,10 +14,7 @@
 namespace ngarig::sim {
 namespace {
 
-using fw::LiveVirtualChannels;
 using fw::VirtualBus;
-using fw::VirtualBusFaults;
-using fw::VirtualBusOptions;
 
 using namespace std::chrono_literals;
 

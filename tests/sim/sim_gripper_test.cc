@@ -15,11 +15,11 @@
 #include "ngarig/sim/sim_gripper.h"
 #include "ngarig/firmware_iface/virtual_bus.h"
 #include "ngarig/test/support.h"
+#include "ngarig/test/virtual_bus_checks.h"
 
 namespace ngarig::sim {
 namespace {
 
-using fw::LiveVirtualChannels;
 using fw::VirtualBus;
 using fw::VirtualBusFaults;
 using fw::VirtualBusOptions;
@@ -27,11 +27,7 @@ using fw::VirtualBusOptions;
 using namespace std::chrono_literals;
 namespace gp = fw::gripper;
 
-const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", [] {
-  std::string open;
-  for (auto& n : LiveVirtualChannels()) open += n + " ";
-  return open.empty() ? std::string() : "still open after the test: " + open;
-});
+const test::PostTestCheck kNoLeakedBuses("virtual CAN buses", test::VirtualBusesStillOpen);
 
 // A panel of n axes from test::Rng(salt), or from a generator seeded with salt alone (fixed).
 fw::GripperPanel Panel(int n, uint64_t salt, bool fixed = false) {
