@@ -468,8 +468,7 @@ void ResumeAndJudge(CaseResult& c, const fs::path& session, const fs::path& dir,
       const std::string said = FirstErrorLine(ReadBytes(dir / "resume.log"));
       c.resume_problem = fmt::format("exit {}{}{}{}", c.resume.exit_code, c.resume.hung ? " (hung)" : "",
                                      said.empty() ? "" : ": ", said);
-    }
-    else if (!after.intact)
+    } else if (!after.intact)
       c.resume_problem = after.problem;
     else if (!after.complete || after.good_views != kViews)
       c.resume_problem = fmt::format("not complete ({} good views)", after.good_views);

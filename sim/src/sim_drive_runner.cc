@@ -6,7 +6,7 @@
 namespace ngarig::sim {
 
 SimDriveRunner::SimDriveRunner(fw::CanBus& bus, SimDriveOptions options) : bus_(bus) {
-  if (options.held_up_after.count() == 0) options.held_up_after = kRealTimeHeldUpAfter;
+  if (options.held_up_after.count() == 0) options.held_up_after = kRunnerHeldUpAfter;
   drive_ = std::make_unique<SimDrive>(bus_, steady_, std::move(options));
   Start();
 }

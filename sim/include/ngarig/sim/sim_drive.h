@@ -163,7 +163,7 @@ struct SimDriveOptions {
   // is. Its heartbeat consumers (0x1016) do not count that time, so a host pause that stopped ngarig's
   // heartbeat and the drive alike is not taken for a dead ngarig, while ngarig's heartbeat stopping
   // with the drive running still trips within the consumer time. 0 = off (a test's manual clock may
-  // jump on purpose); 0..60000 ms. SimDriveRunner in real time turns it on (20 ms) where left at 0.
+  // jump on purpose); 0..60000 ms. SimDriveRunner in real time turns it on (kRunnerHeldUpAfter) where left at 0.
   std::chrono::milliseconds held_up_after{0};
   // Log NMT / CiA 402 state changes, faults and set-points at info level (else debug).
   bool log_state_changes = false;
@@ -250,9 +250,10 @@ class SimDrive {
 };
 
 // Runs a SimDrive on `bus` in its own thread in real time: waits up to 1 ms on bus.Receive,
-// then Poll()s. On the steady clock, held_up_after left at 0 becomes kRealTimeHeldUpAfter. Starts on construction; Stop() (or the destructor) joins the thread. A Send that
-// throws (e.g. bus-off) is logged and counted, and the drive keeps running, as a real one would.
-inline constexpr std::chrono::milliseconds kRealTimeHeldUpAfter{20};  // 20 x the runner's 1 ms poll
+// then Poll()s; on the steady clock a held_up_after left at 0 becomes kRunnerHeldUpAfter. Starts on
+// construction; Stop() (or the destructor) joins the thread. A Send that throws (e.g. bus-off) is
+// logged and counted, and the drive keeps running, as a real one would.
+inline constexpr std::chrono::milliseconds kRunnerHeldUpAfter{20};  // 20 x the runner's 1 ms poll
 
 class SimDriveRunner {
  public:
