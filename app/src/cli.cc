@@ -33,7 +33,8 @@ std::string VersionString() { return std::string("ngarig ") + NGARIG_VERSION; }
 
 int RunCli(const std::vector<std::string>& args) {
   CLI::App app{"ngarig — scan an object on a turntable and plan Natural Grasping Axes for a gripper.\n"
-               "Exit codes: 0 ok, 1 job failed, 2 bad usage or input, 3 hardware fault.",
+               "Exit codes: 0 ok, 1 job failed, 2 bad usage or input, 3 hardware fault, 4 completed but degraded,\n"
+               "5 storage (a file could not be written); docs/cli.md.",
                "ngarig"};
   app.set_version_flag("--version", VersionString());
   std::string log_level = "info";

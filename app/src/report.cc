@@ -250,7 +250,10 @@ void CalibrationSection(std::ostream& h, const fs::path& dir) {
     for (const char* key : {"rms_px", "reprojection_rms_px", "views_used", "views_excluded", "axis_direction"})
       if (c->contains(key))
         h << "<tr><th class=\"l\">" << key << "</th><td>"
-          << ((*c)[key].is_number() ? Num((*c)[key], 3) : Escape((*c)[key].dump())) << "</td></tr>";
+          << ((*c)[key].is_number_integer() ? Num((*c)[key], 0)
+              : (*c)[key].is_number() ? Num((*c)[key], 3)
+                                      : Escape((*c)[key].dump()))
+          << "</td></tr>";
     h << "</table>";
   } else {
     h << "<p>no calibration in this session</p>";
