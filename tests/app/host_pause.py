@@ -1,10 +1,11 @@
 #!/usr/bin/python3
 """A pause of the whole host is not a lost drive and not a dead ngarig.
 
-`ngarig scan --sim` runs the simulated drive in its own process, so SIGSTOP holds up ngarig's heartbeat
+`ngarig scan --sim` runs the simulated drive in ngarig's own process, so SIGSTOP holds up ngarig's heartbeat
 thread, its drive master and the simulated drive together (as a starved CI machine does). Each side's
 heartbeat supervision must not count the time it was not running itself: the scan is paused 4 times for
-0.5..0.9 s (more than both consumer times, 150 ms at the drive and 350 ms at ngarig) and must complete
+0.45..0.75 s (more than both consumer times, 150 ms at the drive and 350 ms at ngarig; less than the
+master's set-point acknowledge and state timeouts, 0.9 and 1 s, which this rule does not cover) and must complete
 with no heartbeat loss on either side, the simulated drive saying it was held up. That the supervision
 still trips where only the other side goes silent is held by the unit tests
 (HeartbeatConsumer.TimeTheConsumerWasHeldUpIsNotTheProducersSilence,
@@ -28,7 +29,7 @@ with open(log_path, "w") as log:
     p = subprocess.Popen([ngarig, "--log-level", "info", "scan", "--sim", "--camera", "test", "--out",
                           os.path.join(work, "session")], stdout=log, stderr=subprocess.STDOUT)
     time.sleep(3.0)  # connected, homed and moving
-    for pause_s in (0.5, 0.6, 0.75, 0.9):
+    for pause_s in (0.45, 0.55, 0.65, 0.75):
         if p.poll() is not None:
             break
         p.send_signal(signal.SIGSTOP)
@@ -57,5 +58,5 @@ if failures:
     print("\n".join(text.splitlines()[-30:]))
     print("FAIL:\n  " + "\n  ".join(failures))
     sys.exit(1)
-print("PASS: 4 host pauses of 0.5..0.9 s, the scan completed with no heartbeat loss on either side")
+print("PASS: 4 host pauses of 0.45..0.75 s, the scan completed with no heartbeat loss on either side")
 shutil.rmtree(work, ignore_errors=True)
