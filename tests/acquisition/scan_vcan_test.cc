@@ -29,7 +29,6 @@ namespace fs = std::filesystem;
 
 std::string Iface() { return VcanIface(); }
 
-
 // `ngarig sim drive --can IFACE --node 1 [--faults FILE]` as a child process, up once its
 // first heartbeat is on the bus; SIGTERM on destruction.
 class DriveProcess {

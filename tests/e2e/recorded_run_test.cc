@@ -37,7 +37,6 @@ using nlohmann::json;
 
 fs::path Golden() { return DataDir() / "recorded_teapot"; }
 
-
 json ReadJson(const fs::path& p) {
   std::ifstream in(p);
   if (!in) throw std::runtime_error("cannot read " + p.string());

@@ -28,7 +28,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 constexpr double kDeg = util::kRadPerDeg;  // ngarig/util/units.h
 
-
 json ReadJson(const fs::path& p) {
   std::ifstream in(p);
   EXPECT_TRUE(in) << p;
