@@ -200,12 +200,10 @@ Cia402Options MasterOptions(const TurntableOptions& o) {
   m.quick_stop_timeout = std::min(o.state_timeout, o.stop_timeout);
   return m;
 }
-// real_time: no simulated-time idle hook, so a pause of this process is not the drive's silence.
-HeartbeatOptions HbOptions(const TurntableOptions& o, bool real_time) {
+HeartbeatOptions HbOptions(const TurntableOptions& o) {
   HeartbeatOptions h;
   h.first_timeout = o.boot_timeout;
   h.consumer_time = HeartbeatConsumerTime(o);
-  if (real_time) h.held_up_after = kRealTimeHeldUpAfter;
   return h;
 }
 SdoOptions MakeSdoOptions(const TurntableOptions& o) {
@@ -219,15 +217,17 @@ nanoseconds ProducerPeriod(const TurntableOptions& o) {
 }
 }  // namespace
 
-Turntable::Turntable(CanBus& bus, const Clock& clock, TurntableOptions opts, std::function<void()> idle)
+Turntable::Turntable(CanBus& bus, const Clock& clock, TurntableOptions opts, std::function<void()> idle,
+                     std::optional<nanoseconds> held_up_after)
     : bus_(bus),
       clock_(clock),
       opts_(Checked(opts)),
       idle_(std::move(idle)),
+      time_(clock, held_up_after.value_or(idle_ ? nanoseconds{0} : nanoseconds(kRealTimeHeldUpAfter))),
       node_(static_cast<uint8_t>(opts_.node_id)),
       cpr_(opts_.CountsPerRev()),
       nmt_([this](const CanFrame& f) { Send(f); }),
-      hb_(node_, HbOptions(opts_, !idle_)),
+      hb_(node_, HbOptions(opts_)),
       emcy_(node_),
       sdo_(node_, [this](const CanFrame& f) { Send(f); }, MakeSdoOptions(opts_)),
       master_(node_, sdo_, [this](const CanFrame& f) { Send(f); }, MasterOptions(opts_), &emcy_),
@@ -385,10 +385,10 @@ void Turntable::Pump() {
     if (!stopping_) throw;  // the halt goes on: its sends are retried
     spdlog::debug("turntable: receive failed while stopping: {}", e.what());
   }
-  const nanoseconds now = clock_.Now();
+  const nanoseconds now = time_.Now();
   if (idle_) {  // simulated time: ngarig's heartbeat is produced by the loop (no thread)
     std::lock_guard lk(producer_mu_);
-    producer_.Step(now);
+    producer_.Step(clock_.Now());
   }
   hb_.Step(now);
   emcy_.Step(now);
@@ -470,13 +470,13 @@ void Turntable::CheckHealth() {
 
 template <class Done>
 void Turntable::RunUntil(Done done, nanoseconds timeout, const std::string& what, bool health, bool stoppable) {
-  const nanoseconds deadline = clock_.Now() + timeout;
+  const nanoseconds deadline = time_.Now() + timeout;
   for (;;) {
     Pump();
     if (health) CheckHealth();
     if (done()) return;
     if (stoppable) CheckStopRequest();
-    if (clock_.Now() >= deadline)
+    if (time_.Now() >= deadline)
       throw CanTimeoutError(fmt::format("node {}: {} did not finish within {} ms", node_, what, util::WholeMs(timeout)),
                             "the drive does not answer as expected; check it and the bus, then reconnect");
     Idle();
@@ -557,7 +557,7 @@ void Turntable::Connect(bool enable) {
         supported_modes_.reset();
         master_.Reset();
         emcy_.Clear();
-        hb_.set_options(HbOptions(opts_, !idle_));
+        hb_.set_options(HbOptions(opts_));
         hb_.Arm();
 
         // 1. The drive's first life sign.
@@ -785,13 +785,13 @@ void Turntable::WaitSettled(nanoseconds timeout) {
     return;
   }
   Guard("waiting for the move to settle", [&] {
-    const nanoseconds deadline = clock_.Now() + timeout;
+    const nanoseconds deadline = time_.Now() + timeout;
     for (;;) {
       Pump();
       CheckHealth();
       if (!master_.busy()) break;
       CheckStopRequest();
-      if (clock_.Now() >= deadline)
+      if (time_.Now() >= deadline)
         throw MotionTimeoutError(
             fmt::format("node {}: target {} counts not reached within {} ms: position actual {} counts, statusword {}",
                         node_, target_.value_or(0), util::WholeMs(timeout), PositionCounts(),
@@ -827,7 +827,7 @@ TurntableStatus Turntable::Inspect() {
   st.passive = true;
   st.node = node_;
   drive_answered_ = false;
-  hb_.set_options(HbOptions(opts_, !idle_));
+  hb_.set_options(HbOptions(opts_));
   hb_.Arm();
   auto add = [&](const std::string& k, const std::string& v) { st.objects.emplace_back(k, v); };
   // A read that the drive aborts is reported ("not present"); a timeout ends the inspection.
@@ -930,7 +930,7 @@ TurntableStatus Turntable::Inspect() {
 void Turntable::RunHalt() {
   // The master's halt ends itself (stop_timeout); this bound only guards against a clock that
   // does not move.
-  const nanoseconds deadline = clock_.Now() + nanoseconds(opts_.stop_timeout) + milliseconds(500);
+  const nanoseconds deadline = time_.Now() + nanoseconds(opts_.stop_timeout) + milliseconds(500);
   nanoseconds next_restart{0};
   bool said = false;
   while (master_.halting()) {
@@ -940,7 +940,7 @@ void Turntable::RunHalt() {
       spdlog::debug("node {}: halt: {}", node_, e.what());
     }
     if (!master_.halting()) break;
-    const nanoseconds now = clock_.Now();
+    const nanoseconds now = time_.Now();
     if ((bus_off_ || bus_.BusOff()) && now >= next_restart) {
       next_restart = now + milliseconds(100);
       std::string why;

@@ -2,14 +2,15 @@
 """A pause of the whole host is not a lost drive and not a dead ngarig.
 
 `ngarig scan --sim` runs the simulated drive in ngarig's own process, so SIGSTOP holds up ngarig's heartbeat
-thread, its drive master and the simulated drive together (as a starved CI machine does). Each side's
-heartbeat supervision must not count the time it was not running itself: the scan is paused 4 times for
-0.45..0.75 s (more than both consumer times, 150 ms at the drive and 350 ms at ngarig; less than the
-master's set-point acknowledge and state timeouts, 0.9 and 1 s, which this rule does not cover) and must complete
-with no heartbeat loss on either side, the simulated drive saying it was held up. That the supervision
-still trips where only the other side goes silent is held by the unit tests
-(HeartbeatConsumer.TimeTheConsumerWasHeldUpIsNotTheProducersSilence,
-SimDriveSupervision.TimeTheDriveWasHeldUpIsNotTheMastersSilence) and the drive-dies tests on vcan.
+thread, its drive master and the simulated drive together (as a starved CI machine does). No side may count
+the time it was not running itself as the other's silence: the scan is paused 4 times for 0.45..2 s (more than
+both heartbeat consumer times, 150 ms at the drive and 350 ms at ngarig, and than the master's SDO (2 x 300 ms),
+set-point acknowledge (0.9 s) and state (1 s) timeouts) and must complete with no heartbeat loss on either side,
+the simulated drive saying it was held up. ngarig's side is its protocol time (fw::RunningTimeClock, which leaves
+hold-ups out of every timeout), the drive's its consumers' held_up_after. That the supervision still trips where
+only the other side goes silent is held by the unit tests (Turntable.TimeTheLoopWasHeldUpIsNotTheDrivesSilence,
+RunningTimeClock.*, SimDriveSupervision.TimeTheDriveWasHeldUpIsNotTheMastersSilence) and the drive-dies tests on
+vcan. PAUSES=0.5,1,... (seconds) overrides the pauses.
 
 Usage: host_pause.py NGARIG WORKDIR
 """
@@ -29,7 +30,8 @@ with open(log_path, "w") as log:
     p = subprocess.Popen([ngarig, "--log-level", "info", "scan", "--sim", "--camera", "test", "--out",
                           os.path.join(work, "session")], stdout=log, stderr=subprocess.STDOUT)
     time.sleep(3.0)  # connected, homed and moving
-    for pause_s in (0.45, 0.55, 0.65, 0.75):
+    pauses = [float(x) for x in os.environ.get("PAUSES", "0.45,0.9,1.4,2.0").split(",")]
+    for pause_s in pauses:
         if p.poll() is not None:
             break
         p.send_signal(signal.SIGSTOP)
@@ -49,8 +51,8 @@ if not m:
 else:
     if int(m.group(2)) != 0:
         failures.append(f"the simulated drive lost ngarig's heartbeat {m.group(2)} time(s)")
-    if int(m.group(3)) < 4:
-        failures.append(f"the simulated drive was held up {m.group(3)} time(s), 4 pauses sent")
+    if int(m.group(3)) < len(pauses):
+        failures.append(f"the simulated drive was held up {m.group(3)} time(s), {len(pauses)} pauses sent")
     print(f"sim drive at exit: state={m.group(1)} heartbeat_losses={m.group(2)} held_up={m.group(3)}")
 if "heartbeat lost" in text:
     failures.append("ngarig declared the drive's heartbeat lost")
@@ -58,5 +60,5 @@ if failures:
     print("\n".join(text.splitlines()[-30:]))
     print("FAIL:\n  " + "\n  ".join(failures))
     sys.exit(1)
-print("PASS: 4 host pauses of 0.45..0.75 s, the scan completed with no heartbeat loss on either side")
+print(f"PASS: {len(pauses)} host pauses of {min(pauses)}..{max(pauses)} s, the scan completed with no heartbeat loss on either side")
 shutil.rmtree(work, ignore_errors=True)

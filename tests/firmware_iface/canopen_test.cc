@@ -6,6 +6,7 @@
 #include <random>
 
 #include "canopen_test_util.h"
+#include "ngarig/firmware_iface/clock.h"
 #include "ngarig/firmware_iface/error.h"
 #include "ngarig/firmware_iface/pdo.h"
 
@@ -124,6 +125,30 @@ TEST(HeartbeatConsumer, TimeTheConsumerWasHeldUpIsNotTheProducersSilence) {
   HeartbeatOptions bad = Hb(5000ms, 350ms);
   bad.held_up_after = -1ms;
   EXPECT_THROW(bad.Check(), InputError);
+}
+
+// The turntable's protocol time: a gap of more than held_up_after between two readings is left out,
+// down to held_up_after (time still moves on by that much per reading, so a loop that is always late
+// reaches its deadlines); shorter gaps and an off threshold pass the base clock through.
+TEST(RunningTimeClock, LeavesOutWhatAGapExceedsTheThresholdBy) {
+  ManualClock base(5s);
+  RunningTimeClock off(base, 0ms);
+  RunningTimeClock t(base, 100ms);
+  EXPECT_EQ(t.Now(), 5s);
+  base.Advance(100ms);  // at the threshold: not held up
+  EXPECT_EQ(t.Now(), 5100ms);
+  base.Advance(1500ms);  // paused
+  EXPECT_EQ(t.Now(), 5200ms);
+  EXPECT_EQ(t.held_ups(), 1u);
+  EXPECT_EQ(t.left_out(), 1400ms);
+  for (int i = 0; i < 10; ++i) {  // always 150 ms late: 100 ms a reading
+    base.Advance(150ms);
+    t.Now();
+  }
+  EXPECT_EQ(t.Now(), 6200ms);
+  EXPECT_EQ(t.held_ups(), 11u);
+  EXPECT_EQ(off.Now(), base.Now());
+  EXPECT_EQ(off.held_ups(), 0u);
 }
 
 TEST(HeartbeatConsumer, BootUpIsCountedAsAReboot) {

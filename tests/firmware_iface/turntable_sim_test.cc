@@ -2,9 +2,12 @@
 // with a ManualClock advanced 1 ms per idle: the contract suite (turntable_contract.h) plus the
 // turntable's own checks (options, target rounding, signals). Deterministic and instant.
 #include <gtest/gtest.h>
+#include <spdlog/spdlog.h>
 
 #include <csignal>
+#include <cstdio>
 #include <deque>
+#include <map>
 #include <random>
 
 #include "ngarig/firmware_iface/turntable.h"
@@ -171,6 +174,83 @@ TEST(Turntable, TargetCountsNeverAccumulateRounding) {
   EXPECT_THROW(tt.TargetCounts(1e9), fw::InputError);
   EXPECT_THROW(tt.TargetCounts(std::nan("")), fw::InputError);
   EXPECT_THROW(tt.MoveToDeg(18), fw::DriveStateError) << "not connected";
+}
+
+// ngarig's process held up (SIGSTOP, a starved host) while one of the protocol's waits is open: the
+// drive, simulated in the same process, is held up with it, so its answer is not there yet when the
+// turntable's loop runs again. That gap is not the drive's silence: with the turntable's protocol
+// time (held_up_after 100 ms, its real-time default) a 1.5 s hold-up at any point of a connect and
+// two moves changes nothing; without it (0, off) the same hold-up ends many of those calls with a
+// timeout, which is what a starved CI machine saw of the real-time scans. Run twice: with the
+// default heartbeat consumer time (350 ms, the wait that is always open, so it trips first) and with
+// one of 5 s, so that the SDO, set-point and state waits are what the hold-up lands in.
+TEST(Turntable, TimeTheLoopWasHeldUpIsNotTheDrivesSilence) {
+  sim::SimDriveOptions drive;
+  drive.held_up_after = 20ms;  // the simulated drive's own consumers credit the hold-up too
+  const spdlog::level::level_enum level = spdlog::get_level();
+  spdlog::set_level(spdlog::level::off);  // 700 connects and halts
+  struct Restore {
+    spdlog::level::level_enum level;
+    ~Restore() { spdlog::set_level(level); }
+  } restore{level};
+  for (const bool long_heartbeat : {false, true}) {
+    SCOPED_TRACE(long_heartbeat ? "heartbeat consumer 5 s" : "default heartbeat consumer");
+    fw::TurntableOptions opts;
+    if (long_heartbeat) opts.heartbeat_consumer_margin = 5000ms;
+    int64_t* connect_ticks = nullptr;
+    auto run = [&](int64_t jump_at, std::chrono::nanoseconds held_up_after, uint32_t* held_ups,
+                   int64_t* total) -> std::string {
+      SimRig rig(drive);
+      int64_t ticks = 0;
+      auto idle = [&] {
+        if (++ticks == jump_at)
+          rig.manual_clock().Advance(1500ms);  // both sides held up: the drive is not polled
+        else
+          rig.Advance(1ms);
+      };
+      fw::Turntable tt(rig.bus(), rig.clock(), opts, idle, held_up_after);
+      try {
+        tt.Connect();
+        if (connect_ticks) *connect_ticks = ticks;
+        tt.MoveToDegAndWait(18);
+        tt.MoveToDegAndWait(36);
+        if (std::abs(tt.PositionDeg() - 36) > opts.position_window_deg)  // "target reached": within the window
+          return "ended off target: " + std::to_string(tt.PositionDeg()) + " deg";
+      } catch (const std::exception& e) {
+        return e.what();
+      }
+      if (held_ups) *held_ups = tt.held_ups();
+      if (total) *total = ticks;
+      return "";
+    };
+    int64_t total = 0, connected = 0;
+    connect_ticks = &connected;
+    ASSERT_EQ(run(-1, 100ms, nullptr, &total), "");
+    connect_ticks = nullptr;
+    ASSERT_GT(total, 100);
+    int positions = 0;
+    std::map<std::string, int> failed_without;  // by the error's first words
+    // Every idle of the connect (its SDO and state waits follow each other closely), then 60 points
+    // through the two moves.
+    for (int64_t at = 1; at < total; at += at < connected ? 1 : std::max<int64_t>(1, total / 60)) {
+      ++positions;
+      uint32_t held_ups = 0;
+      EXPECT_EQ(run(at, 100ms, &held_ups, nullptr), "") << "held up at idle " << at << " of " << total;
+      EXPECT_GE(held_ups, 1u) << at;
+      const std::string e = run(at, 0ns, nullptr, nullptr);
+      if (!e.empty()) ++failed_without[e.substr(0, e.find_first_of("0123456789", 8))];
+    }
+    int failed = 0;
+    std::printf("%s: held up 1.5 s at %d points of %lld idles (connected after %lld); without the rule:\n",
+                long_heartbeat ? "heartbeat consumer 5 s" : "default heartbeat consumer", positions,
+                static_cast<long long>(total), static_cast<long long>(connected));
+    for (const auto& [what, n] : failed_without) {
+      std::printf("  %3d x %s...\n", n, what.c_str());
+      failed += n;
+    }
+    EXPECT_GT(failed, 0) << "no hold-up hit an open wait: the test does not test the rule";
+    if (long_heartbeat) EXPECT_GE(failed_without.size(), 2u) << "the hold-ups hit only one kind of wait";
+  }
 }
 
 TEST(Turntable, SigintStopsTheMotorAndInterruptsTheCall) {

@@ -98,7 +98,8 @@ struct HeartbeatOptions {
   // (the deadline moves on by the gap). Frames that arrived meanwhile are dispatched before the
   // Step() that sees the gap, so a live producer is heard; a dead one is still declared lost, one
   // consumer time after the consumer runs again. 0 = off (a manual clock may jump on purpose);
-  // [0, 65 s]. The turntable turns it on in real time (kRealTimeHeldUpAfter).
+  // [0, 65 s]. For a consumer stepped on a clock that counts hold-ups itself (the turntable's
+  // RunningTimeClock) it stays off.
   std::chrono::nanoseconds held_up_after{0};
   void Check() const;
 };
@@ -152,8 +153,8 @@ class HeartbeatConsumer {
   uint32_t held_up_ = 0;
 };
 
-// The turntable's real-time held_up_after for the drive's heartbeat: far above its 1 ms receive wait,
-// far below the 350 ms consumer time.
+// The turntable's real-time hold-up threshold (its RunningTimeClock): far above its loop's 1 ms
+// receive wait, far below the shortest protocol timeout it guards (the 300 ms SDO timeout).
 inline constexpr std::chrono::milliseconds kRealTimeHeldUpAfter{100};
 
 // ---- Heartbeat producer (ngarig's own, for the drive to supervise the master) -----------------

@@ -4,6 +4,8 @@
 // deterministic and instant. Real time (SteadyClock) is used only at the edges (the CLI).
 #include <atomic>
 #include <chrono>
+#include <cstdint>
+#include <optional>
 
 namespace ngarig::fw {
 
@@ -31,6 +33,40 @@ class ManualClock final : public Clock {
 
  private:
   std::atomic<int64_t> now_;
+};
+
+// The time its reader was running: the base clock, less what each gap of more than
+// `held_up_after` between two readings exceeds it by. For a protocol loop that reads the clock every
+// millisecond or so and dispatches the frames that came meanwhile before it reads it: a longer gap
+// means the loop itself was held up (its process paused or starved of CPU), not that the other
+// side went quiet, so it does not count against a deadline. A live peer's answers were queued
+// meanwhile and are heard first; a dead one is still found out, one timeout after the loop runs
+// again. Time moves on by at least `held_up_after` per reading, so a loop that is always late still
+// reaches its deadlines (at most gap / held_up_after times later). 0 = off: the base clock as it is.
+// One reader thread.
+class RunningTimeClock final : public Clock {
+ public:
+  RunningTimeClock(const Clock& base, std::chrono::nanoseconds held_up_after)
+      : base_(base), held_up_after_(held_up_after) {}
+  std::chrono::nanoseconds Now() const override {
+    const std::chrono::nanoseconds now = base_.Now();
+    if (held_up_after_.count() > 0 && last_ && now - *last_ > held_up_after_) {
+      left_out_ += now - *last_ - held_up_after_;
+      ++held_ups_;
+    }
+    last_ = now;
+    return now - left_out_;
+  }
+  std::chrono::nanoseconds held_up_after() const { return held_up_after_; }
+  std::chrono::nanoseconds left_out() const { return left_out_; }  // in all
+  uint32_t held_ups() const { return held_ups_; }                  // readings that found a gap
+
+ private:
+  const Clock& base_;
+  std::chrono::nanoseconds held_up_after_;
+  mutable std::optional<std::chrono::nanoseconds> last_;
+  mutable std::chrono::nanoseconds left_out_{0};
+  mutable uint32_t held_ups_ = 0;
 };
 
 }  // namespace ngarig::fw

@@ -137,7 +137,13 @@ struct TurntableStatus {
 class Turntable {
  public:
   // `bus` and `clock` must outlive the turntable. Options are checked here (before any frame).
-  Turntable(CanBus& bus, const Clock& clock, TurntableOptions opts, std::function<void()> idle = {});
+  // held_up_after: the protocol's timeouts (SDO, set-point acknowledge, state transitions, the
+  // drive's heartbeat, the settle and homing waits) run on `clock` less the time the turntable's
+  // loop was held up (RunningTimeClock): a gap of more than this between two readings is the host
+  // pausing ngarig, not the drive going quiet. Default: kRealTimeHeldUpAfter in real time (no idle
+  // hook), off with an idle hook (simulated time, where a test's clock may jump on purpose).
+  Turntable(CanBus& bus, const Clock& clock, TurntableOptions opts, std::function<void()> idle = {},
+            std::optional<std::chrono::nanoseconds> held_up_after = std::nullopt);
   ~Turntable();  // stops the motor if it may be enabled
   Turntable(const Turntable&) = delete;
   Turntable& operator=(const Turntable&) = delete;
@@ -205,6 +211,9 @@ class Turntable {
   // The drive's consumer time for ngarig's heartbeat as configured (nullopt: not supervised).
   std::optional<std::chrono::milliseconds> drive_consumer_time() const { return supervised_consumer_; }
   TurntableState state() const { return state_; }
+  // Readings of the protocol's time that found the loop held up, and the time left out in all.
+  uint32_t held_ups() const { return time_.held_ups(); }
+  std::chrono::nanoseconds held_up_time() const { return time_.left_out(); }
   const TurntableOptions& options() const { return opts_; }
 
   // For StopOnSignal.
@@ -237,6 +246,7 @@ class Turntable {
   const Clock& clock_;
   TurntableOptions opts_;
   std::function<void()> idle_;
+  RunningTimeClock time_;  // the protocol's time: clock_ less the loop's hold-ups
   uint8_t node_;
   int64_t cpr_;
 
