@@ -30,7 +30,7 @@ ngarig_add_gtest(planner_reconstruction_observed_test MODULE planner LABELS unit
 # Issue #18: the same shape in several tessellations gives the same flags and top axis.
 ngarig_add_gtest(planner_nga_tessellation_test MODULE planner LABELS unit
   SOURCES nga_tessellation_test.cc
-  LINKS ngarig_nga ngarig_reconstruction ngarig_test_doubles)
+  LINKS ngarig_nga ngarig_reconstruction ngarig_sim ngarig_test_doubles)
 # Issue #18 item 4: the Ferrari–Canny epsilon of each axis's contacts.
 ngarig_add_gtest(planner_grasp_quality_test MODULE planner LABELS unit
   SOURCES grasp_quality_test.cc

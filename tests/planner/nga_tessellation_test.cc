@@ -12,8 +12,11 @@
 #include <vector>
 
 #include "ngarig/planner/nga.h"
+#include "ngarig/planner/marching_cubes.h"
 #include "ngarig/planner/nga_shapes.h"
+#include "ngarig/planner/reconstruction_eval.h"
 #include "ngarig/planner/synthetic_scene.h"
+#include "ngarig/sim/teapot.h"
 #include "ngarig/util/units.h"
 
 namespace ngarig::planner {
@@ -184,6 +187,82 @@ TEST(NgaTessellation, DefaultProfilesHoldOnEveryTessellationButUvSpheres) {
 // of the table holds, UV spheres included.
 TEST(NgaTessellation, AreaWeightedCriterionHoldsOnEveryTessellation) {
   EXPECT_EQ(CheckFamilies(NgaProfile::kScan, 1, true), 0);
+}
+
+// Marching cubes of a closed mesh's signed distance (inside positive) sampled every step_m: the
+// surface a reconstruction's voxels give of that mesh, at that voxel size. The distance is computed
+// where the inside flag changes between neighbouring samples (the cubes the surface cuts); elsewhere
+// only its sign matters.
+TriangleMesh MarchingCubesOfMesh(const TriangleMesh& m, double step_m) {
+  Eigen::Vector3d lo = m.vertices.front(), hi = lo;
+  for (const auto& v : m.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  lo -= Eigen::Vector3d::Constant(2 * step_m);
+  hi += Eigen::Vector3d::Constant(2 * step_m);
+  const Eigen::Vector3i n = ((hi - lo) / step_m).array().ceil().cast<int>() + 1;
+  const std::vector<uint8_t> inside = VoxeliseMesh(m, lo, step_m, n);
+  auto at = [&](int i, int j, int k) {
+    return static_cast<std::size_t>(i) + static_cast<std::size_t>(n.x()) * (static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * static_cast<std::size_t>(k));
+  };
+  std::vector<float> field(inside.size());
+  std::vector<std::size_t> band;
+  std::vector<Eigen::Vector3d> points;
+  for (int k = 0; k < n.z(); ++k)
+    for (int j = 0; j < n.y(); ++j)
+      for (int i = 0; i < n.x(); ++i) {
+        const std::size_t c = at(i, j, k);
+        field[c] = static_cast<float>(inside[c] ? step_m : -step_m);
+        bool edge = false;
+        for (const auto& d : {Eigen::Vector3i(1, 0, 0), Eigen::Vector3i(-1, 0, 0), Eigen::Vector3i(0, 1, 0),
+                              Eigen::Vector3i(0, -1, 0), Eigen::Vector3i(0, 0, 1), Eigen::Vector3i(0, 0, -1)}) {
+          const Eigen::Vector3i q = Eigen::Vector3i(i, j, k) + d;
+          if ((q.array() >= 0).all() && (q.array() < n.array()).all() && inside[at(q.x(), q.y(), q.z())] != inside[c])
+            edge = true;
+        }
+        if (!edge) continue;
+        band.push_back(c);
+        points.push_back(lo + step_m * Eigen::Vector3d(i, j, k));
+      }
+  const std::vector<double> d = DistancesToMesh(points, m);
+  for (std::size_t b = 0; b < band.size(); ++b)
+    field[band[b]] = static_cast<float>(inside[band[b]] ? d[b] : -d[b]);
+  return ::ngarig::planner::MarchingCubes(field, n, lo, step_m, 0.0f);
+}
+
+// The paper's object: the teapot as made and as marching cubes of its signed distance at 1, 2 and 4
+// mm (the surface a scan gives of it, without any reconstruction error). The paper ranks the body
+// axis (vertical) first; the target is that top axis, within 2 deg and defined, on every tessellation.
+// The scan profile (what a reconstruction is planned with) must hold on every one: so where the
+// e2e scans rank the horizontal axis first (docs/nga.md), that is the reconstruction's shape (its
+// hull excess in the concave parts), not the planner's meshing. The cad profile (the paper as written,
+// per-face normals) is printed: it moves 2.6 - 11 deg on these surfaces (why the scan profile exists).
+TEST(NgaTessellation, TheTeapotsTopAxisDoesNotDependOnItsMeshing) {
+  const TriangleMesh teapot = sim::MakeTeapot();
+  const std::vector<Tessellation> meshes = {{"as made", teapot},
+                                            {"marching cubes 4 mm", MarchingCubesOfMesh(teapot, 0.004)},
+                                            {"marching cubes 2 mm", MarchingCubesOfMesh(teapot, 0.002)},
+                                            {"marching cubes 1 mm", MarchingCubesOfMesh(teapot, 0.001)}};
+  int missed = 0;
+  for (const NgaProfile profile : {NgaProfile::kCad, NgaProfile::kScan}) {
+    NgaOptions o;
+    ApplyNgaProfile(o, profile);
+    for (const Tessellation& t : meshes) {
+      const Row row = PlanRow(t.mesh, o);
+      const double angle = LineAngleDeg(row.direction, Eigen::Vector3d::UnitZ());
+      const bool ok = !row.ill_defined && angle < 2.0;
+      missed += !ok;
+      std::printf("[figures] %s profile | teapot | %s | %zu faces | %zu surfaces | gap %.3f | %s | top axis %.2f deg "
+                  "from the body axis%s\n",
+                  NgaProfileName(profile), t.name.c_str(), row.faces, row.surfaces, row.gap,
+                  row.ill_defined ? "ill-defined" : "defined", angle, ok ? "" : " | TARGET NOT MET");
+      if (t.name == "as made" || profile == NgaProfile::kScan) {
+        EXPECT_TRUE(ok) << NgaProfileName(profile) << ", " << t.name << ": gap " << row.gap << ", " << angle << " deg";
+      }
+    }
+  }
+  std::printf("[figures] teapot rows missing the target: %d of 8 (target 0; the scan profile's 4 are asserted)\n", missed);
 }
 
 TEST(NgaTessellation, RandomSplitsLeaveTheGeometryAsItIs) {
