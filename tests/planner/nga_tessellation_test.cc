@@ -235,8 +235,8 @@ TriangleMesh MarchingCubesOfMesh(const TriangleMesh& m, double step_m) {
 // mm (the surface a scan gives of it, without any reconstruction error). The paper ranks the body
 // axis (vertical) first; the target is that top axis, within 2 deg and defined, on every tessellation.
 // The scan profile (what a reconstruction is planned with) must hold on every one: so where the
-// e2e scans rank the horizontal axis first (docs/nga.md), that is the reconstruction's shape (its
-// hull excess in the concave parts), not the planner's meshing. The cad profile (the paper as written,
+// e2e scans rank the horizontal axis first (docs/nga.md), that is the reconstruction's shape (the
+// hull's excess where no silhouette shows a concavity), not the planner's meshing. The cad profile (the paper as written,
 // per-face normals) is printed: it moves 2.6 - 11 deg on these surfaces (why the scan profile exists).
 TEST(NgaTessellation, TheTeapotsTopAxisDoesNotDependOnItsMeshing) {
   const TriangleMesh teapot = sim::MakeTeapot();
