@@ -231,38 +231,74 @@ TriangleMesh MarchingCubesOfMesh(const TriangleMesh& m, double step_m) {
   return ::ngarig::planner::MarchingCubes(field, n, lo, step_m, 0.0f);
 }
 
-// The paper's object: the teapot as made and as marching cubes of its signed distance at 1, 2 and 4
-// mm (the surface a scan gives of it, without any reconstruction error). The paper ranks the body
-// axis (vertical) first; the target is that top axis, within 2 deg and defined, on every tessellation.
-// The scan profile (what a reconstruction is planned with) must hold on every one: so where the
-// e2e scans rank the horizontal axis first (docs/nga.md), that is the reconstruction's shape (the
-// hull's excess where no silhouette shows a concavity), not the planner's meshing. The cad profile (the paper as written,
-// per-face normals) is printed: it moves 2.6 - 11 deg on these surfaces (why the scan profile exists).
+// The surface a reconstruction makes of a mesh's voxels at step_m: marching cubes on the occupancy
+// (inside 1, outside 0, at 0.5), then the reconstruction's 10 Taubin passes (voxel_surface.cc).
+TriangleMesh VoxelSurfaceOfMesh(const TriangleMesh& m, double step_m) {
+  Eigen::Vector3d lo = m.vertices.front(), hi = lo;
+  for (const auto& v : m.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  lo -= Eigen::Vector3d::Constant(2 * step_m);
+  hi += Eigen::Vector3d::Constant(2 * step_m);
+  const Eigen::Vector3i n = ((hi - lo) / step_m).array().ceil().cast<int>() + 1;
+  const std::vector<uint8_t> inside = VoxeliseMesh(m, lo, step_m, n);
+  std::vector<float> field(inside.begin(), inside.end());
+  TriangleMesh out = ::ngarig::planner::MarchingCubes(field, n, lo, step_m, 0.5f);
+  TaubinSmooth(out, 10);
+  return out;
+}
+
+// The paper's object: the teapot as made, as marching cubes of its signed distance at 4, 2 and 1 mm
+// (smooth surfaces of the exact shape), and as the surface the reconstruction makes of its voxels at
+// those sizes (occupancy marching cubes and Taubin smoothing: what a perfect scan gives), also with
+// the teapot turned 30 deg (the voxel grid's axes are the table's). The paper ranks the body axis
+// (vertical) first; the target is that top axis, defined and within 2 deg, on every tessellation.
+// Asserted where it holds with the defaults (the mesh as made with both profiles, the signed-distance
+// surfaces with the scan profile); the rest print TARGET NOT MET (issue #18). With the scan profile
+// every voxel surface puts the horizontal (spout-handle) axis first: its score is larger than the
+// body axis's on every tessellation (850 against 650 - 700 cm2), and only its eigen-gap, which sits
+// near the ill-defined threshold (0.05 as made, 0.11 - 0.20 on voxel surfaces), ranks it below
+// (docs/nga.md). partner_area_weights 1 is printed beside them.
 TEST(NgaTessellation, TheTeapotsTopAxisDoesNotDependOnItsMeshing) {
   const TriangleMesh teapot = sim::MakeTeapot();
-  const std::vector<Tessellation> meshes = {{"as made", teapot},
-                                            {"marching cubes 4 mm", MarchingCubesOfMesh(teapot, 0.004)},
-                                            {"marching cubes 2 mm", MarchingCubesOfMesh(teapot, 0.002)},
-                                            {"marching cubes 1 mm", MarchingCubesOfMesh(teapot, 0.001)}};
+  std::vector<Tessellation> meshes = {{"as made", teapot}};
+  for (const double mm : {4.0, 2.0, 1.0}) {
+    meshes.push_back({"signed distance, marching cubes " + std::to_string(static_cast<int>(mm)) + " mm",
+                      MarchingCubesOfMesh(teapot, mm / 1000)});
+    meshes.push_back({"voxels " + std::to_string(static_cast<int>(mm)) + " mm, as reconstructed",
+                      VoxelSurfaceOfMesh(teapot, mm / 1000)});
+  }
+  // The same with the teapot turned 30 deg about the vertical before its voxels are taken: the voxel
+  // grid's axes are the table's, and the teapot's spout-handle line lies along x as made.
+  TriangleMesh turned = teapot;
+  const Eigen::Matrix3d rz = Eigen::AngleAxisd(30 * kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  for (auto& v : turned.vertices) v = rz * v;
+  for (const double mm : {2.0})
+    meshes.push_back({"voxels " + std::to_string(static_cast<int>(mm)) + " mm, turned 30 deg",
+                      VoxelSurfaceOfMesh(turned, mm / 1000)});
   int missed = 0;
-  for (const NgaProfile profile : {NgaProfile::kCad, NgaProfile::kScan}) {
+  for (const auto& [profile, w] : {std::pair{NgaProfile::kCad, 0}, std::pair{NgaProfile::kScan, 0},
+                                   std::pair{NgaProfile::kScan, 1}}) {
     NgaOptions o;
     ApplyNgaProfile(o, profile);
+    o.partner_area_weights = w;
     for (const Tessellation& t : meshes) {
       const Row row = PlanRow(t.mesh, o);
       const double angle = LineAngleDeg(row.direction, Eigen::Vector3d::UnitZ());
       const bool ok = !row.ill_defined && angle < 2.0;
-      missed += !ok;
-      std::printf("[figures] %s profile | teapot | %s | %zu faces | %zu surfaces | gap %.3f | %s | top axis %.2f deg "
-                  "from the body axis%s\n",
-                  NgaProfileName(profile), t.name.c_str(), row.faces, row.surfaces, row.gap,
+      if (w == 0) missed += !ok;
+      std::printf("[figures] %s profile, partner_area_weights %d | teapot | %s | %zu faces | %zu surfaces | gap %.3f | "
+                  "%s | top axis %.2f deg from the body axis%s\n",
+                  NgaProfileName(profile), w, t.name.c_str(), row.faces, row.surfaces, row.gap,
                   row.ill_defined ? "ill-defined" : "defined", angle, ok ? "" : " | TARGET NOT MET");
-      if (t.name == "as made" || profile == NgaProfile::kScan) {
+      if (w == 0 && (t.name == "as made" || (profile == NgaProfile::kScan && t.name.rfind("signed", 0) == 0))) {
         EXPECT_TRUE(ok) << NgaProfileName(profile) << ", " << t.name << ": gap " << row.gap << ", " << angle << " deg";
       }
     }
   }
-  std::printf("[figures] teapot rows missing the target: %d of 8 (target 0; the scan profile's 4 are asserted)\n", missed);
+  std::printf("[figures] teapot rows missing the target with the defaults: %d of %zu (target 0)\n", missed,
+              2 * meshes.size());
 }
 
 TEST(NgaTessellation, RandomSplitsLeaveTheGeometryAsItIs) {
