@@ -189,62 +189,65 @@ TEST(NgaTessellation, AreaWeightedCriterionHoldsOnEveryTessellation) {
   EXPECT_EQ(CheckFamilies(NgaProfile::kScan, 1, true), 0);
 }
 
-// Marching cubes of a closed mesh's signed distance (inside positive) sampled every step_m: the
-// surface a reconstruction's voxels give of that mesh, at that voxel size. The distance is computed
-// where the inside flag changes between neighbouring samples (the cubes the surface cuts); elsewhere
-// only its sign matters.
-TriangleMesh MarchingCubesOfMesh(const TriangleMesh& m, double step_m) {
+// A closed mesh's inside flags on a grid of step_m around it (two steps of margin), x fastest.
+struct Occupancy {
+  Eigen::Vector3d lo;  // the first sample's position
+  Eigen::Vector3i n;   // samples per axis
+  std::vector<uint8_t> inside;
+  std::size_t At(int i, int j, int k) const {
+    return static_cast<std::size_t>(i) +
+           static_cast<std::size_t>(n.x()) * (static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * static_cast<std::size_t>(k));
+  }
+};
+Occupancy OccupancyOf(const TriangleMesh& m, double step_m) {
   Eigen::Vector3d lo = m.vertices.front(), hi = lo;
   for (const auto& v : m.vertices) {
     lo = lo.cwiseMin(v);
     hi = hi.cwiseMax(v);
   }
-  lo -= Eigen::Vector3d::Constant(2 * step_m);
-  hi += Eigen::Vector3d::Constant(2 * step_m);
-  const Eigen::Vector3i n = ((hi - lo) / step_m).array().ceil().cast<int>() + 1;
-  const std::vector<uint8_t> inside = VoxeliseMesh(m, lo, step_m, n);
-  auto at = [&](int i, int j, int k) {
-    return static_cast<std::size_t>(i) + static_cast<std::size_t>(n.x()) * (static_cast<std::size_t>(j) + static_cast<std::size_t>(n.y()) * static_cast<std::size_t>(k));
-  };
-  std::vector<float> field(inside.size());
+  Occupancy o;
+  o.lo = lo - Eigen::Vector3d::Constant(2 * step_m);
+  o.n = ((hi + Eigen::Vector3d::Constant(2 * step_m) - o.lo) / step_m).array().ceil().cast<int>() + 1;
+  o.inside = VoxeliseMesh(m, o.lo, step_m, o.n);
+  return o;
+}
+
+// Marching cubes of a closed mesh's signed distance (inside positive) sampled every step_m: a smooth
+// surface of the exact shape. The distance is computed where the inside flag changes between
+// neighbouring samples (the cubes the surface cuts); elsewhere only its sign matters.
+TriangleMesh MarchingCubesOfMesh(const TriangleMesh& m, double step_m) {
+  const Occupancy g = OccupancyOf(m, step_m);
+  std::vector<float> field(g.inside.size());
   std::vector<std::size_t> band;
   std::vector<Eigen::Vector3d> points;
-  for (int k = 0; k < n.z(); ++k)
-    for (int j = 0; j < n.y(); ++j)
-      for (int i = 0; i < n.x(); ++i) {
-        const std::size_t c = at(i, j, k);
-        field[c] = static_cast<float>(inside[c] ? step_m : -step_m);
+  for (int k = 0; k < g.n.z(); ++k)
+    for (int j = 0; j < g.n.y(); ++j)
+      for (int i = 0; i < g.n.x(); ++i) {
+        const std::size_t c = g.At(i, j, k);
+        field[c] = static_cast<float>(g.inside[c] ? step_m : -step_m);
         bool edge = false;
         for (const auto& d : {Eigen::Vector3i(1, 0, 0), Eigen::Vector3i(-1, 0, 0), Eigen::Vector3i(0, 1, 0),
                               Eigen::Vector3i(0, -1, 0), Eigen::Vector3i(0, 0, 1), Eigen::Vector3i(0, 0, -1)}) {
           const Eigen::Vector3i q = Eigen::Vector3i(i, j, k) + d;
-          if ((q.array() >= 0).all() && (q.array() < n.array()).all() && inside[at(q.x(), q.y(), q.z())] != inside[c])
+          if ((q.array() >= 0).all() && (q.array() < g.n.array()).all() && g.inside[g.At(q.x(), q.y(), q.z())] != g.inside[c])
             edge = true;
         }
         if (!edge) continue;
         band.push_back(c);
-        points.push_back(lo + step_m * Eigen::Vector3d(i, j, k));
+        points.push_back(g.lo + step_m * Eigen::Vector3d(i, j, k));
       }
   const std::vector<double> d = DistancesToMesh(points, m);
   for (std::size_t b = 0; b < band.size(); ++b)
-    field[band[b]] = static_cast<float>(inside[band[b]] ? d[b] : -d[b]);
-  return ::ngarig::planner::MarchingCubes(field, n, lo, step_m, 0.0f);
+    field[band[b]] = static_cast<float>(g.inside[band[b]] ? d[b] : -d[b]);
+  return ::ngarig::planner::MarchingCubes(field, g.n, g.lo, step_m, 0.0f);
 }
 
 // The surface a reconstruction makes of a mesh's voxels at step_m: marching cubes on the occupancy
 // (inside 1, outside 0, at 0.5), then the reconstruction's 10 Taubin passes (voxel_surface.cc).
 TriangleMesh VoxelSurfaceOfMesh(const TriangleMesh& m, double step_m) {
-  Eigen::Vector3d lo = m.vertices.front(), hi = lo;
-  for (const auto& v : m.vertices) {
-    lo = lo.cwiseMin(v);
-    hi = hi.cwiseMax(v);
-  }
-  lo -= Eigen::Vector3d::Constant(2 * step_m);
-  hi += Eigen::Vector3d::Constant(2 * step_m);
-  const Eigen::Vector3i n = ((hi - lo) / step_m).array().ceil().cast<int>() + 1;
-  const std::vector<uint8_t> inside = VoxeliseMesh(m, lo, step_m, n);
-  std::vector<float> field(inside.begin(), inside.end());
-  TriangleMesh out = ::ngarig::planner::MarchingCubes(field, n, lo, step_m, 0.5f);
+  const Occupancy g = OccupancyOf(m, step_m);
+  const std::vector<float> field(g.inside.begin(), g.inside.end());
+  TriangleMesh out = ::ngarig::planner::MarchingCubes(field, g.n, g.lo, step_m, 0.5f);
   TaubinSmooth(out, 10);
   return out;
 }
