@@ -249,7 +249,9 @@ TEST(Turntable, TimeTheLoopWasHeldUpIsNotTheDrivesSilence) {
       failed += n;
     }
     EXPECT_GT(failed, 0) << "no hold-up hit an open wait: the test does not test the rule";
-    if (long_heartbeat) EXPECT_GE(failed_without.size(), 2u) << "the hold-ups hit only one kind of wait";
+    if (long_heartbeat) {
+      EXPECT_GE(failed_without.size(), 2u) << "the hold-ups hit only one kind of wait";
+    }
   }
 }
 
