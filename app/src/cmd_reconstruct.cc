@@ -302,7 +302,7 @@ int RunReconstructStage(const ReconstructStageOptions& so) {
   const auto& views = in.views;
   spdlog::info("reconstruct: {} views, {} mm voxels, silhouettes '{}', {}", views.size(), planner::EffectiveVoxelMm(views, o),
                planner::SilhouetteMethodName(planner::ResolveSilhouetteMethod(views, o.silhouette.method)),
-               o.colouring ? "voxel colouring (threshold " + std::to_string(o.threshold) + ")" : "visual hull only");
+               o.colouring ? fmt::format("voxel colouring (threshold {})", o.threshold) : std::string("visual hull only"));
   const planner::ReconstructionResult r = planner::Reconstruct(views, o);
   const TruthComparison truth = CompareWithTruth(so, views, r);
 
