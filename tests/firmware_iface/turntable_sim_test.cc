@@ -197,13 +197,18 @@ TEST(Turntable, TimeTheLoopWasHeldUpIsNotTheDrivesSilence) {
     SCOPED_TRACE(long_heartbeat ? "heartbeat consumer 5 s" : "default heartbeat consumer");
     fw::TurntableOptions opts;
     if (long_heartbeat) opts.heartbeat_consumer_margin = 5000ms;
-    int64_t* connect_ticks = nullptr;
-    auto run = [&](int64_t jump_at, std::chrono::nanoseconds held_up_after, uint32_t* held_ups,
-                   int64_t* total) -> std::string {
+    struct Run {
+      std::string error;   // empty: every call succeeded and the table is at the target
+      int64_t ticks = 0;      // idles so far (the halt at destruction counts on)
+      int64_t connected = 0;  // idles when Connect() returned
+      int64_t moved = 0;      // idles when the second move had settled
+      uint32_t held_ups = 0;
+    };
+    auto run = [&](int64_t jump_at, std::chrono::nanoseconds held_up_after) {
+      Run r;
       SimRig rig(drive);
-      int64_t ticks = 0;
       auto idle = [&] {
-        if (++ticks == jump_at)
+        if (++r.ticks == jump_at)
           rig.manual_clock().Advance(1500ms);  // both sides held up: the drive is not polled
         else
           rig.Advance(1ms);
@@ -211,22 +216,21 @@ TEST(Turntable, TimeTheLoopWasHeldUpIsNotTheDrivesSilence) {
       fw::Turntable tt(rig.bus(), rig.clock(), opts, idle, held_up_after);
       try {
         tt.Connect();
-        if (connect_ticks) *connect_ticks = ticks;
+        r.connected = r.ticks;
         tt.MoveToDegAndWait(18);
         tt.MoveToDegAndWait(36);
+        r.moved = r.ticks;
         if (std::abs(tt.PositionDeg() - 36) > opts.position_window_deg)  // "target reached": within the window
-          return "ended off target: " + std::to_string(tt.PositionDeg()) + " deg";
+          r.error = "ended off target: " + std::to_string(tt.PositionDeg()) + " deg";
       } catch (const std::exception& e) {
-        return e.what();
+        r.error = e.what();
       }
-      if (held_ups) *held_ups = tt.held_ups();
-      if (total) *total = ticks;
-      return "";
+      r.held_ups = tt.held_ups();
+      return r;
     };
-    int64_t total = 0, connected = 0;
-    connect_ticks = &connected;
-    ASSERT_EQ(run(-1, 100ms, nullptr, &total), "");
-    connect_ticks = nullptr;
+    const Run reference = run(-1, 100ms);
+    ASSERT_EQ(reference.error, "");
+    const int64_t total = reference.moved, connected = reference.connected;
     ASSERT_GT(total, 100);
     int positions = 0;
     std::map<std::string, int> failed_without;  // by the error's first words
@@ -234,10 +238,10 @@ TEST(Turntable, TimeTheLoopWasHeldUpIsNotTheDrivesSilence) {
     // through the two moves.
     for (int64_t at = 1; at < total; at += at < connected ? 1 : std::max<int64_t>(1, total / 60)) {
       ++positions;
-      uint32_t held_ups = 0;
-      EXPECT_EQ(run(at, 100ms, &held_ups, nullptr), "") << "held up at idle " << at << " of " << total;
-      EXPECT_GE(held_ups, 1u) << at;
-      const std::string e = run(at, 0ns, nullptr, nullptr);
+      const Run with = run(at, 100ms);
+      EXPECT_EQ(with.error, "") << "held up at idle " << at << " of " << total;
+      EXPECT_GE(with.held_ups, 1u) << at;
+      const std::string e = run(at, 0ns).error;
       if (!e.empty()) ++failed_without[e.substr(0, e.find_first_of("0123456789", 8))];
     }
     int failed = 0;

@@ -57,7 +57,6 @@ class RunningTimeClock final : public Clock {
     last_ = now;
     return now - left_out_;
   }
-  std::chrono::nanoseconds held_up_after() const { return held_up_after_; }
   std::chrono::nanoseconds left_out() const { return left_out_; }  // in all
   uint32_t held_ups() const { return held_ups_; }                  // readings that found a gap
 

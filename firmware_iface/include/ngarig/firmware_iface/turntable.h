@@ -211,9 +211,8 @@ class Turntable {
   // The drive's consumer time for ngarig's heartbeat as configured (nullopt: not supervised).
   std::optional<std::chrono::milliseconds> drive_consumer_time() const { return supervised_consumer_; }
   TurntableState state() const { return state_; }
-  // Readings of the protocol's time that found the loop held up, and the time left out in all.
+  // Readings of the protocol's time that found the loop held up.
   uint32_t held_ups() const { return time_.held_ups(); }
-  std::chrono::nanoseconds held_up_time() const { return time_.left_out(); }
   const TurntableOptions& options() const { return opts_; }
 
   // For StopOnSignal.
